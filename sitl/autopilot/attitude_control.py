@@ -1,0 +1,107 @@
+"""PX4's multicopter attitude and rate loops, as pure functions and a small PID state.
+
+Attitude: the quaternion P controller of PX4 `AttitudeControl.cpp` (Brescianini,
+Hehn, D'Andrea, "Nonlinear quadrocopter attitude control", ETH 2013): the thrust
+direction (reduced attitude) is corrected first, yaw is blended in with weight
+MC_YAW_WEIGHT, and the rate setpoint is P times the attitude error vector.
+
+Rates: PID on the body-rate error with a low-passed D term on the measured rate
+and a clamped integrator (PX4 `RateControl.cpp`). The output is an angular
+acceleration [rad/s^2]; `torque_from_acceleration` turns it into torque with the
+airframe model's inertia and the gyroscopic term omega x I omega.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from sitl.rotation import Quat, Vec3, dcm_z, q_canonical, q_conj, q_from_two_vectors, q_mul, q_rotate_inv
+
+
+@dataclass(frozen=True)
+class AttitudeGains:
+    p: Vec3  # MC_ROLL_P, MC_PITCH_P, MC_YAW_P [1/s]
+    yaw_weight: float  # MC_YAW_WEIGHT
+    rate_max: Vec3  # [rad/s]
+
+
+@dataclass(frozen=True)
+class RateGains:
+    p: Vec3  # [1/s]
+    i: Vec3  # [1/s^2]
+    d: Vec3  # [-]
+    int_lim: float  # [rad/s^2]
+    dterm_cutoff_hz: float
+    inertia: Vec3  # VEH_IXX, VEH_IYY, VEH_IZZ [kg m^2]
+
+
+def attitude_rate_setpoint(q: Quat, q_sp: Quat, yawspeed_ff: float, g: AttitudeGains) -> Vec3:
+    """Body rate setpoint [rad/s] that turns attitude q towards q_sp."""
+    e_z = dcm_z(q)
+    e_z_d = dcm_z(q_sp)
+    q_red = q_from_two_vectors(e_z, e_z_d)
+    if abs(q_red[1]) > 1.0 - 1e-5 or abs(q_red[2]) > 1.0 - 1e-5:
+        # thrust direction reversed: a pure tilt would be ambiguous; use the full attitude
+        q_red = q_sp
+    else:
+        q_red = q_mul(q_red, q)
+    # the yaw part left over after the tilt, scaled by the yaw weight
+    q_mix = q_canonical(q_mul(q_conj(q_red), q_sp))
+    w = max(-1.0, min(1.0, q_mix[0]))
+    z = max(-1.0, min(1.0, q_mix[3]))
+    a = g.yaw_weight * math.acos(w)
+    b = g.yaw_weight * math.asin(z)
+    q_sp_mixed = q_mul(q_red, (math.cos(a), 0.0, 0.0, math.sin(b)))
+    q_err = q_canonical(q_mul(q_conj(q), q_sp_mixed))
+    rate = [2.0 * q_err[1] * g.p[0], 2.0 * q_err[2] * g.p[1], 2.0 * q_err[3] * g.p[2]]
+    if yawspeed_ff:
+        # yaw rate feed-forward about the world z axis, in body coordinates
+        ff = q_rotate_inv(q, (0.0, 0.0, yawspeed_ff))
+        rate = [rate[0] + ff[0], rate[1] + ff[1], rate[2] + ff[2]]
+    return (
+        max(-g.rate_max[0], min(g.rate_max[0], rate[0])),
+        max(-g.rate_max[1], min(g.rate_max[1], rate[1])),
+        max(-g.rate_max[2], min(g.rate_max[2], rate[2])),
+    )
+
+
+class RateController:
+    """Body-rate PID; `update` returns the angular acceleration setpoint [rad/s^2]."""
+
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self.integral = [0.0, 0.0, 0.0]
+        self._rate_lp: list[float] | None = None
+        self._rate_lp_prev: list[float] | None = None
+
+    def update(self, rate: Vec3, rate_sp: Vec3, g: RateGains, dt: float, integrate: bool) -> Vec3:
+        # low-passed measured rate for the D term (first order, cutoff MC_DTERM_CUTOFF)
+        if self._rate_lp is None:
+            self._rate_lp = list(rate)
+            self._rate_lp_prev = list(rate)
+        alpha = 1.0 if g.dterm_cutoff_hz <= 0.0 else 1.0 - math.exp(-2.0 * math.pi * g.dterm_cutoff_hz * dt)
+        out = []
+        for i in range(3):
+            self._rate_lp_prev[i] = self._rate_lp[i]
+            self._rate_lp[i] += alpha * (rate[i] - self._rate_lp[i])
+            rate_dot = (self._rate_lp[i] - self._rate_lp_prev[i]) / dt
+            err = rate_sp[i] - rate[i]
+            out.append(g.p[i] * err + self.integral[i] - g.d[i] * rate_dot)
+            if integrate:
+                lim = g.int_lim
+                self.integral[i] = max(-lim, min(lim, self.integral[i] + g.i[i] * err * dt))
+        return (out[0], out[1], out[2])
+
+
+def torque_from_acceleration(alpha: Vec3, rate: Vec3, inertia: Vec3) -> Vec3:
+    """tau = I alpha + omega x (I omega), body FRD [N m]."""
+    Ixx, Iyy, Izz = inertia
+    wx, wy, wz = rate
+    return (
+        Ixx * alpha[0] + (Izz - Iyy) * wy * wz,
+        Iyy * alpha[1] + (Ixx - Izz) * wz * wx,
+        Izz * alpha[2] + (Iyy - Ixx) * wx * wy,
+    )

@@ -1,0 +1,437 @@
+"""One vehicle's autopilot: commander (arming, modes, failsafes) and the control cascade.
+
+Behaves as PX4 does towards MAVLink clients (see `docs/autopilot.md`):
+
+* Arming is refused (TEMPORARILY_REJECTED plus a STATUSTEXT reason) until the
+  estimator is ready, in AUTO.LAND/AUTO.RTL, and in OFFBOARD without a setpoint
+  stream. Disarming in the air needs the force flag.
+* Modes: POSCTL, ALTCTL, OFFBOARD, AUTO.TAKEOFF, AUTO.LOITER, AUTO.RTL,
+  AUTO.LAND. Others are DENIED (no RC for MANUAL/STABILIZED/ACRO, no mission).
+* OFFBOARD is entered only while setpoints stream (two within the last second,
+  i.e. >= 2 Hz, simulated time); when none arrives for COM_OF_LOSS_T the
+  COM_OBL_RC_ACT failsafe takes over and is announced.
+* After landing the vehicle disarms itself after COM_DISARM_LAND; if it was
+  armed and never took off, after COM_DISARM_PRFLT.
+
+Control cascade as PX4 structures it: position controller (takeoff, hold,
+land, RTL, offboard position/velocity) -> attitude P -> rate PID -> allocation.
+Pure: all inputs (time, estimate, commands) are explicit; no clocks, no I/O.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from sitl.autopilot import modes
+from sitl.autopilot.allocation import AirframeModel, allocate
+from sitl.autopilot.attitude_control import (
+    AttitudeGains,
+    RateController,
+    RateGains,
+    attitude_rate_setpoint,
+    torque_from_acceleration,
+)
+from sitl.autopilot.inputs import Estimate, OffboardAttitude, OffboardPosition
+from sitl.autopilot.land_detector import LandDetector
+from sitl.autopilot.modes import FlightMode
+from sitl.autopilot.params import Parameters
+from sitl.autopilot.position_control import (
+    AttitudeSetpoint,
+    PositionController,
+    PositionGains,
+    PositionSetpoint,
+)
+from sitl.rotation import IDENTITY, Quat, Vec3, yaw_of
+
+ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
+DENIED = mavlink.MAV_RESULT_DENIED
+TEMPORARILY_REJECTED = mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+
+SEV_INFO = mavlink.MAV_SEVERITY_INFO
+SEV_WARNING = mavlink.MAV_SEVERITY_WARNING
+SEV_CRITICAL = mavlink.MAV_SEVERITY_CRITICAL
+
+#: A setpoint stream counts as alive ("at least 2 Hz") if its last two setpoints
+#: are at most this far apart and the last one is this recent.
+OFFBOARD_SIGNAL_WINDOW_S = 1.0
+TAKEOFF_ACCEPT_M = 0.15
+RTL_ARRIVED_M = 0.5
+
+_LOSS_ACTIONS = {
+    0: ("Position", modes.POSCTL),
+    1: ("Altitude", modes.ALTCTL),
+    2: ("Hold (no RC for Manual)", modes.AUTO_LOITER),
+    3: ("Return", modes.AUTO_RTL),
+    4: ("Land", modes.AUTO_LAND),
+    5: ("Hold", modes.AUTO_LOITER),
+    6: ("Terminate", None),
+    7: ("Disarm", None),
+}
+
+
+@dataclass(frozen=True)
+class CommandOutcome:
+    """The MAV_RESULT of a command and, when refused, the reason for a STATUSTEXT."""
+
+    result: int
+    reason: str | None = None
+
+
+@dataclass(frozen=True)
+class AttitudeTarget:
+    """What the inner loops are tracking (for ATTITUDE_TARGET telemetry)."""
+
+    q: Quat
+    body_rates_rad_s: Vec3
+    thrust: float
+
+
+class Autopilot:
+    def __init__(self, params: Parameters, control_dt_s: float, preflight_s: float, t_us: int = 0):
+        self.params = params
+        self.dt = control_dt_s
+        self.preflight_s = preflight_s
+        self.t_us = t_us
+        self.armed = False
+        self.terminated = False
+        self.mode: FlightMode = modes.AUTO_LOITER
+        self.failsafe = False
+        self.land = LandDetector()
+        self.messages: list[tuple[int, str]] = []  # STATUSTEXT queue (severity, text)
+        self.attitude_target = AttitudeTarget(IDENTITY, (0.0, 0.0, 0.0), 0.0)
+        self.position_target: PositionSetpoint | None = None
+        self._pos_ctrl = PositionController()
+        self._rate_ctrl = RateController()
+        self._params_version = -1
+        self._est: Estimate | None = None
+        self._hold: PositionSetpoint | None = None  # target of the current automatic mode
+        self._takeoff_z: float | None = None
+        self._rtl_land = False  # AUTO.RTL has arrived above home and descends
+        self._in_air_since_arming = False
+        self._landed_since_us: int | None = None
+        self._armed_at_us = 0
+        self._offboard_sp: OffboardAttitude | OffboardPosition | None = None
+        self._offboard_thrust = 0.0
+        self._sp_times_us: tuple[int, int] | None = None  # last two setpoint arrival times
+        self._rebuild_gains()
+
+    # ------------------------------------------------------------------ status
+    @property
+    def ready(self) -> bool:
+        """Estimator converged and health checks passed (armable)."""
+        return self.t_us >= self.preflight_s * 1e6 and not self.terminated
+
+    @property
+    def system_status(self) -> int:
+        if self.terminated:
+            return mavlink.MAV_STATE_FLIGHT_TERMINATION
+        if not self.ready:
+            return mavlink.MAV_STATE_BOOT
+        if self.failsafe:
+            return mavlink.MAV_STATE_CRITICAL
+        return mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
+
+    @property
+    def landed_state(self) -> int:
+        if self.land.landed:
+            return mavlink.MAV_LANDED_STATE_ON_GROUND
+        if self.mode == modes.AUTO_TAKEOFF:
+            return mavlink.MAV_LANDED_STATE_TAKEOFF
+        if self.mode == modes.AUTO_LAND or (self.mode == modes.AUTO_RTL and self._rtl_landing()):
+            return mavlink.MAV_LANDED_STATE_LANDING
+        return mavlink.MAV_LANDED_STATE_IN_AIR
+
+    def offboard_signal(self) -> bool:
+        """Setpoints are streaming at >= 2 Hz (simulated time)."""
+        if self._sp_times_us is None:
+            return False
+        prev, last = self._sp_times_us
+        window = OFFBOARD_SIGNAL_WINDOW_S * 1e6
+        return last - prev <= window and self.t_us - last <= window
+
+    def _say(self, severity: int, text: str) -> None:
+        self.messages.append((severity, text))
+
+    # ---------------------------------------------------------------- commands
+    def arm(self, force: bool = False) -> CommandOutcome:
+        if self.armed:
+            return CommandOutcome(ACCEPTED)
+        reason = None if force else self._arming_refusal()
+        if reason is not None:
+            self._say(SEV_CRITICAL, f"Arming denied: {reason}")
+            return CommandOutcome(TEMPORARILY_REJECTED, reason)
+        self.armed = True
+        self._armed_at_us = self.t_us
+        self._in_air_since_arming = not self.land.landed
+        self._landed_since_us = None
+        self._pos_ctrl.reset()
+        self._rate_ctrl.reset()
+        if self.mode == modes.AUTO_TAKEOFF:
+            self._start_takeoff(None)
+        elif self.mode in (modes.AUTO_LOITER, modes.POSCTL, modes.ALTCTL):
+            self._hold_here()
+        self._say(SEV_INFO, "Armed by external command")
+        return CommandOutcome(ACCEPTED)
+
+    def _arming_refusal(self) -> str | None:
+        if self.terminated:
+            return "flight terminated, reboot required"
+        if not self.ready:
+            return "system not ready (estimator initialising)"
+        if self.mode in (modes.AUTO_LAND, modes.AUTO_RTL):
+            return f"not possible in {self.mode.name}"
+        if self.mode == modes.OFFBOARD and not self.offboard_signal():
+            return "no offboard setpoints"
+        return None
+
+    def disarm(self, force: bool = False) -> CommandOutcome:
+        if not self.armed:
+            return CommandOutcome(ACCEPTED)
+        if not self.land.landed and not force:
+            self._say(SEV_CRITICAL, "Disarming denied: not landed")
+            return CommandOutcome(TEMPORARILY_REJECTED, "not landed")
+        self._disarm("Disarmed by external command")
+        return CommandOutcome(ACCEPTED)
+
+    def _disarm(self, text: str) -> None:
+        self.armed = False
+        self._pos_ctrl.reset()
+        self._rate_ctrl.reset()
+        self._say(SEV_INFO, text)
+
+    def set_mode(self, mode: FlightMode) -> CommandOutcome:
+        if mode not in modes.SUPPORTED_MODES:
+            reason = f"{mode.name} not available (no RC input or mission in this SITL)"
+            self._say(SEV_CRITICAL, f"Switching to {mode.name} denied: {reason}")
+            return CommandOutcome(DENIED, reason)
+        if mode == modes.OFFBOARD and not self.offboard_signal():
+            self._say(SEV_CRITICAL, "Switching to Offboard denied: no setpoints streaming")
+            return CommandOutcome(TEMPORARILY_REJECTED, "no offboard setpoints")
+        if mode == self.mode and not self.failsafe:
+            return CommandOutcome(ACCEPTED)
+        self._enter(mode)
+        return CommandOutcome(ACCEPTED)
+
+    def takeoff(self, altitude_above_home_m: float | None) -> CommandOutcome:
+        if not self.armed:
+            self._say(SEV_CRITICAL, "Takeoff denied: disarmed")
+            return CommandOutcome(TEMPORARILY_REJECTED, "disarmed")
+        if altitude_above_home_m is not None and altitude_above_home_m < 0.5:
+            return CommandOutcome(DENIED, "takeoff altitude below 0.5 m above home")
+        self.mode = modes.AUTO_TAKEOFF
+        self.failsafe = False
+        self._start_takeoff(altitude_above_home_m)
+        return CommandOutcome(ACCEPTED)
+
+    def land_now(self) -> CommandOutcome:
+        return self.set_mode(modes.AUTO_LAND)
+
+    def return_to_launch(self) -> CommandOutcome:
+        return self.set_mode(modes.AUTO_RTL)
+
+    def _enter(self, mode: FlightMode) -> None:
+        self.mode = mode
+        self.failsafe = False
+        if mode == modes.AUTO_TAKEOFF:
+            if self.armed:
+                self._start_takeoff(None)
+        elif mode == modes.OFFBOARD:
+            self._pos_ctrl.reset()
+        else:
+            self._hold_here()
+        if mode == modes.AUTO_RTL and self._hold is not None:
+            self._rtl_land = False
+            z = min(self._hold.position_ned[2], -self.params["RTL_RETURN_ALT"])
+            self._hold = PositionSetpoint((0.0, 0.0, z), None, None, self._hold.yaw)
+
+    def _hold_here(self) -> None:
+        est = self._est
+        if est is None:
+            self._hold = None
+            return
+        x, y, z = est.position_ned_m
+        self._hold = PositionSetpoint((x, y, z), None, None, yaw_of(est.q))
+
+    def _start_takeoff(self, altitude_above_home_m: float | None) -> None:
+        alt = self.params["MIS_TAKEOFF_ALT"] if altitude_above_home_m is None else altitude_above_home_m
+        self._takeoff_z = -alt
+        est = self._est
+        if est is not None:
+            x, y, _ = est.position_ned_m
+            self._hold = PositionSetpoint((x, y, -alt), None, None, yaw_of(est.q))
+
+    # --------------------------------------------------------------- setpoints
+    def offboard_setpoint(self, sp: OffboardAttitude | OffboardPosition) -> None:
+        """A validated setpoint arrived (any mode: it is proof of life for OFFBOARD)."""
+        last = self._sp_times_us[1] if self._sp_times_us else self.t_us - 10**9
+        self._sp_times_us = (last, self.t_us)
+        self._offboard_sp = sp
+        if isinstance(sp, OffboardAttitude) and sp.thrust is not None:
+            self._offboard_thrust = sp.thrust
+
+    # -------------------------------------------------------------------- tick
+    def tick(self, est: Estimate) -> tuple[float, float, float, float]:
+        """One control period: returns the rotor speed commands [rad/s]."""
+        self.t_us = est.t_us
+        self._est = est
+        if self.params.version != self._params_version:
+            self._rebuild_gains()
+        if self._hold is None:
+            self._hold_here()
+        self._check_offboard_loss()
+        thrust_prev = self.attitude_target.thrust
+        landed = self.land.update(est.t_us, -est.position_ned_m[2], est.velocity_ned_m_s, thrust_prev, self._pos_g.hover_thrust)
+        if not landed:
+            self._in_air_since_arming = self._in_air_since_arming or self.armed
+        self._auto_disarm(landed)
+        self._advance_automatic_modes(est, landed)
+        if not self.armed or self.terminated:
+            self._pos_ctrl.reset()
+            self._rate_ctrl.reset()
+            self.attitude_target = AttitudeTarget(est.q, (0.0, 0.0, 0.0), 0.0)
+            return (0.0, 0.0, 0.0, 0.0)
+
+        idle = landed and self.mode not in (modes.OFFBOARD, modes.AUTO_TAKEOFF)
+        if idle:
+            # armed on the ground outside OFFBOARD/TAKEOFF: rotors at idle, loops reset
+            self._pos_ctrl.reset()
+            self._rate_ctrl.reset()
+            self.attitude_target = AttitudeTarget(est.q, (0.0, 0.0, 0.0), 0.0)
+            return allocate(0.0, (0.0, 0.0, 0.0), self._airframe)
+
+        rates_sp, thrust, q_sp = self._inner_setpoint(est)
+        alpha = self._rate_ctrl.update(est.rates_frd_rad_s, rates_sp, self._rate_g, self.dt, integrate=not landed)
+        torque = torque_from_acceleration(alpha, est.rates_frd_rad_s, self._rate_g.inertia)
+        self.attitude_target = AttitudeTarget(q_sp, rates_sp, thrust)
+        return allocate(thrust, torque, self._airframe)
+
+    def _inner_setpoint(self, est: Estimate) -> tuple[Vec3, float, Quat]:
+        """(body rate setpoint, thrust, attitude setpoint) for the current mode."""
+        sp = self._offboard_sp if self.mode == modes.OFFBOARD else None
+        if isinstance(sp, OffboardAttitude):
+            thrust = self._offboard_thrust
+            rates = tuple(0.0 if r is None else r for r in sp.body_rates_rad_s)
+            if sp.q is None:
+                return rates, thrust, est.q
+            yaw_ff = rates[2] if sp.body_rates_rad_s[2] is not None else 0.0
+            return attitude_rate_setpoint(est.q, sp.q, yaw_ff, self._att_g), thrust, sp.q
+        att = self._position_control(est, self._position_setpoint(est, sp))
+        rates = attitude_rate_setpoint(est.q, att.q, att.yawspeed_ff, self._att_g)
+        return rates, att.thrust, att.q
+
+    def _position_setpoint(self, est: Estimate, sp: OffboardPosition | None) -> PositionSetpoint:
+        if isinstance(sp, OffboardPosition):
+            yaw = sp.yaw_rad if sp.yaw_rad is not None else (self._hold.yaw if self._hold else yaw_of(est.q))
+            return PositionSetpoint(
+                sp.position_ned_m, sp.velocity_ned_m_s, sp.acceleration_ned_m_s2, yaw, sp.yawspeed_rad_s or 0.0
+            )
+        hold = self._hold
+        if self.mode == modes.AUTO_LAND or (self.mode == modes.AUTO_RTL and self._rtl_landing()):
+            x, y, _ = hold.position_ned
+            return PositionSetpoint((x, y, None), (0.0, 0.0, self.params["MPC_LAND_SPEED"]), None, hold.yaw)
+        if self.mode == modes.ALTCTL:
+            return PositionSetpoint((None, None, hold.position_ned[2]), (0.0, 0.0, 0.0), None, hold.yaw)
+        return hold
+
+    def _position_control(self, est: Estimate, sp: PositionSetpoint) -> AttitudeSetpoint:
+        g = self._pos_g
+        if self.mode == modes.AUTO_TAKEOFF:
+            g = self._takeoff_g
+        elif self.mode == modes.AUTO_RTL:
+            g = self._rtl_g
+        self.position_target = sp
+        att, _ = self._pos_ctrl.update(est.position_ned_m, est.velocity_ned_m_s, sp, g, self.dt)
+        return att
+
+    # ------------------------------------------------------ automatic behaviour
+    def _advance_automatic_modes(self, est: Estimate, landed: bool) -> None:
+        if self.mode == modes.AUTO_TAKEOFF and self.armed and self._takeoff_z is not None:
+            if abs(est.position_ned_m[2] - self._takeoff_z) < TAKEOFF_ACCEPT_M:
+                self._say(SEV_INFO, "Takeoff complete, holding")
+                self.mode = modes.AUTO_LOITER  # keeps the takeoff target as hold point
+                self._takeoff_z = None
+        elif self.mode == modes.AUTO_RTL and self.armed and not self._rtl_land:
+            x, y, z = est.position_ned_m
+            if math.hypot(x, y) < RTL_ARRIVED_M:
+                self._rtl_land = True
+                self._hold = PositionSetpoint((0.0, 0.0, z), None, None, self._hold.yaw)
+
+    def _rtl_landing(self) -> bool:
+        return self._rtl_land and self.mode == modes.AUTO_RTL
+
+    def _check_offboard_loss(self) -> None:
+        if self.mode != modes.OFFBOARD or self._sp_times_us is None:
+            return
+        if self.t_us - self._sp_times_us[1] <= self.params["COM_OF_LOSS_T"] * 1e6:
+            return
+        action = int(self.params["COM_OBL_RC_ACT"])
+        label, mode = _LOSS_ACTIONS[action]
+        self._say(SEV_CRITICAL, f"Failsafe activated: offboard signal lost, action: {label}")
+        if mode is not None:
+            self._enter(mode)
+        elif action == 6:
+            self.terminated = True
+            self.mode = modes.AUTO_LOITER
+        else:
+            self._disarm("Disarmed by failsafe")
+            self.mode = modes.AUTO_LOITER
+        self.failsafe = True
+
+    def _auto_disarm(self, landed: bool) -> None:
+        if not self.armed:
+            return
+        if not landed:
+            self._landed_since_us = None
+            return
+        if self._landed_since_us is None:
+            self._landed_since_us = self.t_us
+        if self._in_air_since_arming:
+            delay = self.params["COM_DISARM_LAND"]
+            text = "Disarmed by landing"
+        else:
+            delay = self.params["COM_DISARM_PRFLT"]
+            text = "Disarmed by auto preflight disarming"
+        if delay > 0.0 and self.t_us - self._landed_since_us >= delay * 1e6:
+            self._disarm(text)
+            if self.mode in (modes.AUTO_LAND, modes.AUTO_RTL):
+                self._enter(modes.AUTO_LOITER)
+
+    # ------------------------------------------------------------------- gains
+    def _rebuild_gains(self) -> None:
+        P = self.params
+        self._params_version = P.version
+        self._att_g = AttitudeGains(
+            p=(P["MC_ROLL_P"], P["MC_PITCH_P"], P["MC_YAW_P"]),
+            yaw_weight=P["MC_YAW_WEIGHT"],
+            rate_max=tuple(math.radians(P[n]) for n in ("MC_ROLLRATE_MAX", "MC_PITCHRATE_MAX", "MC_YAWRATE_MAX")),
+        )
+        self._rate_g = RateGains(
+            p=(P["MC_ROLLRATE_P"], P["MC_PITCHRATE_P"], P["MC_YAWRATE_P"]),
+            i=(P["MC_ROLLRATE_I"], P["MC_PITCHRATE_I"], P["MC_YAWRATE_I"]),
+            d=(P["MC_ROLLRATE_D"], P["MC_PITCHRATE_D"], P["MC_YAWRATE_D"]),
+            int_lim=P["MC_RR_INT_LIM"],
+            dterm_cutoff_hz=P["MC_DTERM_CUTOFF"],
+            inertia=(P["VEH_IXX"], P["VEH_IYY"], P["VEH_IZZ"]),
+        )
+        self._pos_g = PositionGains(
+            pos_p=(P["MPC_XY_P"], P["MPC_XY_P"], P["MPC_Z_P"]),
+            vel_p=(P["MPC_XY_VEL_P_ACC"], P["MPC_XY_VEL_P_ACC"], P["MPC_Z_VEL_P_ACC"]),
+            vel_i=(P["MPC_XY_VEL_I_ACC"], P["MPC_XY_VEL_I_ACC"], P["MPC_Z_VEL_I_ACC"]),
+            vel_d=(P["MPC_XY_VEL_D_ACC"], P["MPC_XY_VEL_D_ACC"], P["MPC_Z_VEL_D_ACC"]),
+            vel_max_xy=P["MPC_XY_VEL_MAX"],
+            vel_max_up=P["MPC_Z_VEL_MAX_UP"],
+            vel_max_down=P["MPC_Z_VEL_MAX_DN"],
+            hover_thrust=P["MPC_THR_HOVER"],
+            thrust_min=P["MPC_THR_MIN"],
+            thrust_max=P["MPC_THR_MAX"],
+            tilt_max_rad=math.radians(P["MPC_TILTMAX_AIR"]),
+        )
+        self._takeoff_g = replace(self._pos_g, vel_max_up=P["MPC_TKO_SPEED"])
+        self._rtl_g = replace(self._pos_g, vel_max_xy=P["MPC_XY_CRUISE"])
+        self._airframe = AirframeModel(
+            b=P["VEH_KF"], k=P["VEH_KM"], d=P["VEH_ARM_LEN"],
+            w_min=P["VEH_W_MIN"], w_max=P["VEH_W_MAX"], thrust_max_n=P["VEH_THR_MAX"],
+        )

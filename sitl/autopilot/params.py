@@ -1,0 +1,161 @@
+"""The autopilot's parameters: PX4 names where PX4 has one, with default, range and unit.
+
+Served over the MAVLink parameter protocol. Integers are INT32, sent with PX4's
+bytewise encoding (the int32 bits copied into the float field). Setting a
+parameter takes effect at the next control tick: the autopilot rebuilds its
+gains from the table after every accepted set.
+
+Two deliberate differences from PX4, documented here and in the README:
+
+* Rate-loop gains (MC_*RATE_P/I/D) and MC_RR_INT_LIM are inertia-normalised:
+  the rate loop outputs an angular acceleration [rad/s^2] which the allocation
+  multiplies by the inertia VEH_I*. PX4's gains output normalised actuator
+  torque and must be retuned per airframe; ours carry over between vehicles.
+* VEH_* is the autopilot's model of its airframe (what a custom firmware
+  stores): mass, inertia, arm length, rotor coefficients, rotor speed range
+  and VEH_THR_MAX, the collective thrust [N] that normalised thrust 1.0 means.
+  Normalised thrust maps linearly to force (PX4 with THR_MDL_FAC = 1).
+  Defaults come from the vehicle file; the truth physics never reads them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+
+from sitl.vehicle_model import VehicleModel
+
+
+class ParamType(IntEnum):
+    """MAV_PARAM_TYPE values used here."""
+
+    INT32 = 6
+    REAL32 = 9
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    name: str
+    default: float
+    lo: float
+    hi: float
+    kind: ParamType = ParamType.REAL32
+    unit: str = ""
+    doc: str = ""
+
+
+def _f(name, default, lo, hi, unit="", doc=""):
+    return ParamSpec(name, float(default), float(lo), float(hi), ParamType.REAL32, unit, doc)
+
+
+def _i(name, default, lo, hi, doc=""):
+    return ParamSpec(name, int(default), int(lo), int(hi), ParamType.INT32, "", doc)
+
+
+def default_specs(model: VehicleModel, sys_id: int) -> list[ParamSpec]:
+    """Every parameter of one vehicle, defaults taken from its model."""
+    Ixx, Iyy, Izz = model.inertia_kg_m2
+    return [
+        # identity
+        _i("MAV_SYS_ID", sys_id, 1, 254, "MAVLink system id (read at start; changing it needs a restart)"),
+        _i("MAV_TYPE", 2, 2, 2, "MAV_TYPE_QUADROTOR"),
+        # commander
+        _f("COM_OF_LOSS_T", 1.0, 0.0, 60.0, "s", "offboard setpoint loss timeout (simulated time)"),
+        _i("COM_OBL_RC_ACT", 0, 0, 7, "offboard loss action: 0 position, 1 altitude, 2 manual, 3 return, "
+           "4 land, 5 hold, 6 terminate, 7 disarm"),
+        _f("COM_DISARM_LAND", 2.0, -1.0, 20.0, "s", "auto-disarm delay after landing (<= 0: off)"),
+        _f("COM_DISARM_PRFLT", 10.0, -1.0, 20.0, "s", "auto-disarm if armed and not taken off (<= 0: off)"),
+        _f("MIS_TAKEOFF_ALT", 2.5, 0.5, 80.0, "m", "takeoff altitude above home"),
+        _f("RTL_RETURN_ALT", 10.0, 0.0, 150.0, "m", "minimum altitude above home while returning"),
+        # position control
+        _f("MPC_THR_HOVER", model.hover_thrust, 0.1, 0.9, "", "normalised hover thrust"),
+        _f("MPC_THR_MIN", 0.08, 0.02, 0.5, "", "minimum collective thrust in flight"),
+        _f("MPC_THR_MAX", 1.0, 0.1, 1.0, "", "maximum collective thrust"),
+        _f("MPC_XY_P", 0.95, 0.0, 5.0, "1/s"),
+        _f("MPC_Z_P", 1.0, 0.0, 5.0, "1/s"),
+        _f("MPC_XY_VEL_P_ACC", 1.8, 0.0, 10.0, "1/s"),
+        _f("MPC_XY_VEL_I_ACC", 0.4, 0.0, 60.0, "1/s^2"),
+        _f("MPC_XY_VEL_D_ACC", 0.2, 0.0, 2.0, ""),
+        _f("MPC_Z_VEL_P_ACC", 4.0, 0.0, 15.0, "1/s"),
+        _f("MPC_Z_VEL_I_ACC", 2.0, 0.0, 10.0, "1/s^2"),
+        _f("MPC_Z_VEL_D_ACC", 0.0, 0.0, 2.0, ""),
+        _f("MPC_XY_VEL_MAX", 12.0, 0.0, 20.0, "m/s"),
+        _f("MPC_XY_CRUISE", 5.0, 0.5, 20.0, "m/s", "speed of automatic horizontal moves (RTL)"),
+        _f("MPC_Z_VEL_MAX_UP", 3.0, 0.5, 8.0, "m/s"),
+        _f("MPC_Z_VEL_MAX_DN", 1.5, 0.5, 4.0, "m/s"),
+        _f("MPC_TKO_SPEED", 1.5, 0.5, 5.0, "m/s"),
+        _f("MPC_LAND_SPEED", 0.7, 0.2, 3.0, "m/s"),
+        _f("MPC_TILTMAX_AIR", 45.0, 20.0, 89.0, "deg"),
+        # attitude control
+        _f("MC_ROLL_P", 6.5, 0.0, 20.0, "1/s"),
+        _f("MC_PITCH_P", 6.5, 0.0, 20.0, "1/s"),
+        _f("MC_YAW_P", 2.8, 0.0, 10.0, "1/s"),
+        _f("MC_YAW_WEIGHT", 0.4, 0.0, 1.0),
+        _f("MC_ROLLRATE_MAX", 220.0, 0.0, 1800.0, "deg/s"),
+        _f("MC_PITCHRATE_MAX", 220.0, 0.0, 1800.0, "deg/s"),
+        _f("MC_YAWRATE_MAX", 200.0, 0.0, 1800.0, "deg/s"),
+        # rate control (inertia-normalised, see module docstring)
+        _f("MC_ROLLRATE_P", 18.0, 0.0, 200.0, "1/s"),
+        _f("MC_ROLLRATE_I", 10.0, 0.0, 500.0, "1/s^2"),
+        _f("MC_ROLLRATE_D", 0.3, 0.0, 5.0, ""),
+        _f("MC_PITCHRATE_P", 18.0, 0.0, 200.0, "1/s"),
+        _f("MC_PITCHRATE_I", 10.0, 0.0, 500.0, "1/s^2"),
+        _f("MC_PITCHRATE_D", 0.3, 0.0, 5.0, ""),
+        _f("MC_YAWRATE_P", 8.0, 0.0, 200.0, "1/s"),
+        _f("MC_YAWRATE_I", 4.0, 0.0, 500.0, "1/s^2"),
+        _f("MC_YAWRATE_D", 0.0, 0.0, 5.0, ""),
+        _f("MC_RR_INT_LIM", 100.0, 0.0, 1000.0, "rad/s^2", "rate integrator limit (each axis)"),
+        _f("MC_DTERM_CUTOFF", 30.0, 0.0, 1000.0, "Hz", "rate D-term low-pass (0: off)"),
+        # the autopilot's airframe model
+        _f("VEH_MASS", model.mass_kg, 0.01, 1000.0, "kg"),
+        _f("VEH_IXX", Ixx, 1e-6, 100.0, "kg m^2"),
+        _f("VEH_IYY", Iyy, 1e-6, 100.0, "kg m^2"),
+        _f("VEH_IZZ", Izz, 1e-6, 100.0, "kg m^2"),
+        _f("VEH_ARM_LEN", model.arm_length_m, 0.01, 5.0, "m"),
+        _f("VEH_KF", model.thrust_coef_n_s2, 1e-10, 1e-2, "N s^2/rad^2", "b in f = b w^2"),
+        _f("VEH_KM", model.torque_coef_n_m_s2, 1e-12, 1e-3, "N m s^2/rad^2", "k in g = k w^2"),
+        _f("VEH_W_MIN", model.rotor_speed_min_rad_s, 0.0, 1e4, "rad/s", "idle rotor speed when armed"),
+        _f("VEH_W_MAX", model.rotor_speed_max_rad_s, 1.0, 1e4, "rad/s"),
+        _f("VEH_THR_MAX", model.max_thrust_n, 0.1, 1e5, "N", "collective thrust at normalised thrust 1"),
+    ]
+
+
+class Parameters:
+    """An ordered parameter table (PX4 sorts by name) with range-checked setting."""
+
+    def __init__(self, specs: list[ParamSpec]):
+        self._specs = {s.name: s for s in sorted(specs, key=lambda s: s.name)}
+        self.names: tuple[str, ...] = tuple(self._specs)
+        self._values = {s.name: s.default for s in self._specs.values()}
+        self.version = 0  # bumps on every change, so dependants rebuild
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def __getitem__(self, name: str) -> float:
+        return self._values[name]
+
+    def spec(self, name: str) -> ParamSpec | None:
+        return self._specs.get(name)
+
+    def index(self, name: str) -> int:
+        return self.names.index(name)
+
+    def set(self, name: str, value: float) -> str | None:
+        """Set a parameter; returns None on success or the reason it was refused."""
+        spec = self._specs.get(name)
+        if spec is None:
+            return f"unknown parameter {name}"
+        if not math.isfinite(value):
+            return f"{name}: value is not finite"
+        if spec.kind == ParamType.INT32:
+            if value != int(value):
+                return f"{name}: integer parameter"
+            value = int(value)
+        if not spec.lo <= value <= spec.hi:
+            return f"{name} = {value:g} out of range {spec.lo:g} .. {spec.hi:g}"
+        if self._values[name] != value:
+            self._values[name] = value
+            self.version += 1
+        return None

@@ -1,0 +1,193 @@
+"""The autopilot emulation flying the truth physics, without MAVLink (pure closed loop)."""
+
+import math
+
+import pytest
+
+from sitl.autopilot import modes
+from sitl.autopilot.autopilot import ACCEPTED, DENIED, TEMPORARILY_REJECTED, Autopilot
+from sitl.autopilot.inputs import OffboardAttitude, OffboardPosition
+from sitl.autopilot.params import Parameters, default_specs
+from sitl.rotation import q_from_euler, q_to_euler
+from sitl.runtime.simulation import Simulation, VehicleSetup
+from sitl.vehicle_model import GRAVITY_M_S2, load_vehicle_model
+
+TICK_S = 0.004
+
+
+class Harness:
+    def __init__(self, model, preflight_s=0.5, **params):
+        self.model = model
+        table = Parameters(default_specs(model, 1))
+        for name, value in params.items():
+            assert table.set(name, value) is None
+        self.ap = Autopilot(table, TICK_S, preflight_s)
+        self.sim = Simulation([VehicleSetup(model, (0.0, 0.0, 0.0))], [self.ap], 1000, 4)
+
+    @property
+    def t(self):
+        return self.sim.t_us * 1e-6
+
+    @property
+    def pos(self):
+        return self.sim.X[0, 0:3]
+
+    def run(self, seconds, setpoint=None, until=None):
+        for _ in range(int(round(seconds / TICK_S))):
+            self.sim.sync_clocks()
+            if setpoint is not None:
+                self.ap.offboard_setpoint(setpoint)
+            self.sim.step()
+            if until is not None and until():
+                return True
+        self.sim.sync_clocks()
+        return False
+
+    def fly_to_hover(self):
+        self.run(0.6)
+        assert self.ap.arm().result == ACCEPTED
+        assert self.ap.takeoff(None).result == ACCEPTED
+        assert self.run(15.0, until=lambda: self.ap.mode == modes.AUTO_LOITER)
+        self.run(3.0)
+
+
+@pytest.fixture(params=["paper000_quad", "paper003_quad"])
+def model(request, configs_dir):
+    return load_vehicle_model(configs_dir / "vehicles" / f"{request.param}.toml")
+
+
+def test_arming_refused_until_ready_then_accepted(model):
+    h = Harness(model, preflight_s=1.0)
+    out = h.ap.arm()
+    assert out.result == TEMPORARILY_REJECTED and "not ready" in out.reason
+    assert h.ap.messages[-1][1].startswith("Arming denied")
+    h.run(1.0)
+    assert h.ap.arm().result == ACCEPTED and h.ap.armed
+
+
+def test_takeoff_reaches_altitude_and_holds(model):
+    h = Harness(model)
+    h.fly_to_hover()
+    alt = h.ap.params["MIS_TAKEOFF_ALT"]
+    assert h.pos[2] == pytest.approx(-alt, abs=0.1)
+    start = h.pos.copy()
+    h.run(5.0)
+    assert abs(h.pos - start).max() < 0.05
+    assert not h.ap.land.landed
+
+
+def test_hover_thrust_equals_weight(model):
+    """In steady hover the rotors carry exactly the weight: b sum(w^2) = m g."""
+    h = Harness(model)
+    h.fly_to_hover()
+    h.run(5.0)
+    w = h.sim.X[0, 13:17]
+    thrust_n = model.thrust_coef_n_s2 * float((w * w).sum())
+    assert thrust_n == pytest.approx(model.mass_kg * GRAVITY_M_S2, rel=0.01)
+    assert h.ap.attitude_target.thrust == pytest.approx(model.hover_thrust, rel=0.02)
+
+
+def test_takeoff_altitude_parameter_changes_behaviour_at_once(model):
+    h = Harness(model, MIS_TAKEOFF_ALT=4.0)
+    h.fly_to_hover()
+    assert h.pos[2] == pytest.approx(-4.0, abs=0.1)
+
+
+def test_offboard_needs_a_setpoint_stream(model):
+    h = Harness(model)
+    h.run(0.6)
+    out = h.ap.set_mode(modes.OFFBOARD)
+    assert out.result == TEMPORARILY_REJECTED
+    hover = OffboardAttitude(q_from_euler(0, 0, 0), (None, None, None), 0.0)
+    h.ap.offboard_setpoint(hover)
+    assert h.ap.set_mode(modes.OFFBOARD).result == TEMPORARILY_REJECTED  # one setpoint is no stream
+    h.run(0.2, setpoint=hover)
+    assert h.ap.set_mode(modes.OFFBOARD).result == ACCEPTED
+
+
+def test_offboard_attitude_tilts_and_lifts_as_commanded(model):
+    h = Harness(model)
+    h.fly_to_hover()
+    z0 = h.pos[2]
+    sp = OffboardAttitude(q_from_euler(math.radians(10.0), math.radians(-5.0), 0.0), (None, None, None), 1.15 * model.hover_thrust)
+    h.run(0.1, setpoint=sp)
+    assert h.ap.set_mode(modes.OFFBOARD).result == ACCEPTED
+    h.run(1.5, setpoint=sp)
+    roll, pitch, yaw = (math.degrees(a) for a in q_to_euler(tuple(h.sim.X[0, 6:10])))
+    assert roll == pytest.approx(10.0, abs=0.5) and pitch == pytest.approx(-5.0, abs=0.5)
+    assert abs(yaw) < 1.0
+    assert h.pos[2] < z0 - 0.3  # climbed
+    assert h.sim.X[0, 4] > 0.3  # rolled right -> moves east
+    assert h.sim.X[0, 3] > 0.1  # negative pitch is nose down -> moves north
+
+
+def test_offboard_loss_triggers_configured_failsafe_in_time(model):
+    h = Harness(model, COM_OF_LOSS_T=0.5, COM_OBL_RC_ACT=4)
+    h.fly_to_hover()
+    sp = OffboardAttitude(q_from_euler(0.0, 0.0, 0.0), (None, None, None), model.hover_thrust)
+    h.run(0.2, setpoint=sp)
+    assert h.ap.set_mode(modes.OFFBOARD).result == ACCEPTED
+    h.run(0.5, setpoint=sp)
+    last_sp = h.t
+    assert h.run(2.0, until=lambda: h.ap.mode != modes.OFFBOARD)
+    assert 0.5 <= h.t - last_sp <= 0.5 + 2 * TICK_S
+    assert h.ap.mode == modes.AUTO_LAND and h.ap.failsafe
+    assert "offboard signal lost" in h.ap.messages[-1][1]
+    assert h.run(20.0, until=lambda: not h.ap.armed)
+    assert h.pos[2] == 0.0
+
+
+def test_land_then_auto_disarm(model):
+    h = Harness(model)
+    h.fly_to_hover()
+    assert h.ap.land_now().result == ACCEPTED
+    assert h.run(15.0, until=lambda: h.ap.land.landed)
+    t_landed = h.t
+    assert h.run(5.0, until=lambda: not h.ap.armed)
+    assert h.t - t_landed == pytest.approx(h.ap.params["COM_DISARM_LAND"], abs=0.6)
+    assert h.ap.messages[-1][1] == "Disarmed by landing"
+
+
+def test_preflight_auto_disarm(model):
+    h = Harness(model, COM_DISARM_PRFLT=3.0)
+    h.run(0.6)
+    h.ap.arm()
+    assert h.run(5.0, until=lambda: not h.ap.armed)
+    assert h.t == pytest.approx(3.6, abs=0.05)
+
+
+def test_disarm_in_air_needs_force(model):
+    h = Harness(model)
+    h.fly_to_hover()
+    assert h.ap.disarm().result == TEMPORARILY_REJECTED and h.ap.armed
+    assert h.ap.disarm(force=True).result == ACCEPTED and not h.ap.armed
+
+
+def test_unsupported_modes_are_denied(model):
+    h = Harness(model)
+    for mode in (modes.FlightMode(modes.MainMode.MANUAL), modes.FlightMode(modes.MainMode.AUTO, modes.AutoSubMode.MISSION)):
+        assert h.ap.set_mode(mode).result == DENIED
+    assert h.ap.mode == modes.AUTO_LOITER
+
+
+def test_offboard_position_setpoint_is_reached(model):
+    h = Harness(model)
+    h.fly_to_hover()
+    sp = OffboardPosition((3.0, -2.0, -4.0), None, None, math.radians(90.0), None)
+    h.run(0.1, setpoint=sp)
+    assert h.ap.set_mode(modes.OFFBOARD).result == ACCEPTED
+    h.run(12.0, setpoint=sp)
+    assert h.pos == pytest.approx([3.0, -2.0, -4.0], abs=0.05)
+    assert math.degrees(q_to_euler(tuple(h.sim.X[0, 6:10]))[2]) == pytest.approx(90.0, abs=1.0)
+
+
+def test_return_to_launch_comes_home_and_lands(model):
+    h = Harness(model, RTL_RETURN_ALT=3.0)
+    h.fly_to_hover()
+    sp = OffboardPosition((6.0, 4.0, -2.5), None, None, 0.0, None)
+    h.run(0.1, setpoint=sp)
+    h.ap.set_mode(modes.OFFBOARD)
+    h.run(8.0, setpoint=sp)
+    assert h.ap.return_to_launch().result == ACCEPTED
+    assert h.run(40.0, until=lambda: not h.ap.armed)
+    assert abs(h.pos[0]) < 0.3 and abs(h.pos[1]) < 0.3 and h.pos[2] == 0.0
