@@ -144,6 +144,11 @@ class Autopilot:
             return mavlink.MAV_LANDED_STATE_LANDING
         return mavlink.MAV_LANDED_STATE_IN_AIR
 
+    @property
+    def yaw_rad(self) -> float:
+        """Current estimated heading (0 before the first estimate)."""
+        return yaw_of(self._est.q) if self._est is not None else 0.0
+
     def offboard_signal(self) -> bool:
         """Setpoints are streaming at >= 2 Hz (simulated time)."""
         if self._sp_times_us is None:

@@ -15,6 +15,7 @@ import numpy as np
 from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.inputs import Estimate
 from sitl.dynamics import quadrotor as quad
+from sitl.dynamics.battery import CELL_FULL_V, BatteryState, battery_step
 from sitl.rotation import q_rotate_inv
 from sitl.vehicle_model import GRAVITY_M_S2, VehicleModel
 
@@ -49,6 +50,7 @@ class Simulation:
         self.origins = [(v.start_ned_m[0], v.start_ned_m[1], 0.0) for v in vehicles]
         # specific force over the last period, body FRD [m/s^2] (what an IMU integrates)
         self.specific_force_frd = [(0.0, 0.0, -GRAVITY_M_S2)] * n
+        self.batteries = [BatteryState(voltage_v=v.model.battery_cells * CELL_FULL_V) for v in vehicles]
 
     def estimate(self, i: int) -> Estimate:
         """Vehicle i's estimate in its own local frame (origin at its start point)."""
@@ -75,7 +77,13 @@ class Simulation:
         quad.step_fleet(self.X, self.W_cmd, self.P, self.F_ext, self.Tau_ext, self.dt_us * 1e-6, self.steps)
         self.t_us += self.tick_us
         accel = (self.X[:, 3:6] - v_before) / (self.tick_us * 1e-6)
-        for i in range(len(self.vehicles)):
+        dt_s = self.tick_us * 1e-6
+        for i, v in enumerate(self.vehicles):
             a = accel[i]
             q = tuple(self.X[i, 6:10])
             self.specific_force_frd[i] = q_rotate_inv(q, (a[0], a[1], a[2] - GRAVITY_M_S2))
+            m = v.model
+            self.batteries[i] = battery_step(
+                self.batteries[i], self.X[i, 13:17].tolist(), m.hover_rotor_speed_rad_s,
+                m.hover_current_a, m.battery_cells, m.battery_capacity_mah, dt_s,
+            )

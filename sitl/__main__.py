@@ -1,0 +1,3 @@
+from sitl.cli import main
+import sys
+sys.exit(main())

@@ -1,0 +1,130 @@
+"""`sitl run`: the physics process impersonating N PX4 autopilots.
+
+    sitl run                          one default quadrotor, real time
+    sitl run --vehicles 3             three, on a grid 2 m apart
+    sitl run configs/scenarios/x.toml a scenario
+    sitl run ... --speedup 5 | --lockstep | --unpaced | --realtime
+
+Ctrl-C or SIGTERM stops cleanly (sockets closed, a summary printed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from sitl.runtime import pacing
+from sitl.runtime.fleet import Fleet
+from sitl.scenario import default_scenario, load_scenario
+from sitl.validate import ConfigError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="sitl", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run the SITL")
+    run.add_argument("config", nargs="?", type=Path, help="scenario TOML (default: one default quadrotor)")
+    run.add_argument("--vehicles", type=int, metavar="N", help="N copies of the first vehicle on a grid")
+    pace = run.add_mutually_exclusive_group()
+    pace.add_argument("--realtime", action="store_true", help="simulated time runs with the wall clock (default)")
+    pace.add_argument("--lockstep", action="store_true", help="advance only when lockstep companions answered")
+    pace.add_argument("--unpaced", action="store_true", help="as fast as possible")
+    run.add_argument("--speedup", type=float, metavar="K", help="K times real time (with --lockstep: pace without companion)")
+    run.add_argument("--duration", type=float, metavar="S", help="stop after S simulated seconds")
+    run.add_argument("--seed", type=int)
+    run.add_argument("--preflight", type=float, metavar="S", help="simulated seconds until the vehicles are armable")
+    run.add_argument("--bind-host")
+    run.add_argument("--remote-host")
+    run.add_argument("--onboard-bind-base", type=int, metavar="PORT", help="offboard/API link of vehicle i binds PORT+i (14580)")
+    run.add_argument("--onboard-remote-base", type=int, metavar="PORT", help="... and sends to PORT+i (14540)")
+    run.add_argument("--gcs-bind-base", type=int, metavar="PORT", help="GCS link of vehicle i binds PORT+i (18570)")
+    run.add_argument("--gcs-remote-port", type=int, metavar="PORT", help="every GCS link sends to PORT (14550)")
+    return parser
+
+
+def scenario_from_args(args):
+    scenario = load_scenario(args.config) if args.config else default_scenario()
+    if args.vehicles is not None:
+        if not 1 <= args.vehicles <= 250:
+            raise ConfigError(f"--vehicles = {args.vehicles} is out of range (allowed 1 .. 250)")
+        scenario = scenario.with_vehicle_count(args.vehicles)
+    pace = scenario.pace
+    if args.speedup is not None:
+        if not 0.01 <= args.speedup <= 1000.0:
+            raise ConfigError(f"--speedup = {args.speedup:g} is out of range (allowed 0.01 .. 1000)")
+        pace = replace(pace, speedup=args.speedup, mode="lockstep" if args.lockstep else "speedup")
+    if args.realtime:
+        pace = replace(pace, mode="realtime")
+    elif args.lockstep:
+        pace = replace(pace, mode="lockstep")
+    elif args.unpaced:
+        pace = replace(pace, mode="unpaced")
+    sim = scenario.sim
+    if args.duration is not None:
+        sim = replace(sim, duration_s=max(0.0, args.duration))
+    if args.seed is not None:
+        sim = replace(sim, seed=args.seed)
+    if args.preflight is not None:
+        sim = replace(sim, preflight_s=max(0.0, args.preflight))
+    net = scenario.network
+    for field in ("bind_host", "remote_host", "onboard_bind_base", "onboard_remote_base", "gcs_bind_base", "gcs_remote_port"):
+        value = getattr(args, field)
+        if value is not None:
+            net = replace(net, **{field: value})
+    return replace(scenario, pace=pace, sim=sim, network=net)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        scenario = scenario_from_args(args)
+        fleet = Fleet(scenario)
+    except ConfigError as exc:
+        print(f"sitl: configuration error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"sitl: cannot open the MAVLink ports: {exc}", file=sys.stderr)
+        return 2
+
+    stop = {"flag": False}
+
+    def request_stop(signum, frame):
+        stop["flag"] = True
+
+    signal.signal(signal.SIGTERM, request_stop)
+    signal.signal(signal.SIGINT, request_stop)
+    net = scenario.network
+    pace = scenario.pace
+    print(f"sitl: scenario {scenario.name}: {len(scenario.vehicles)} vehicle(s), pace {pace.mode}"
+          + (f" x{pace.speedup:g}" if pace.mode in ("speedup", "lockstep") else ""), flush=True)
+    for i, ve in enumerate(scenario.vehicles):
+        print(
+            f"sitl: vehicle {i} sysid {i + 1} {ve.model.name} at {ve.start_ned_m}: "
+            f"onboard {net.bind_host}:{net.onboard_bind_base + i} -> {net.onboard_remote_base + i}, "
+            f"gcs {net.bind_host}:{net.gcs_bind_base + i} -> {net.gcs_remote_port}",
+            flush=True,
+        )
+    print("sitl: running", flush=True)
+    wall0 = time.perf_counter()
+    try:
+        pacing.run(fleet, pace, scenario.sim.duration_s, lambda: stop["flag"])
+    finally:
+        wall = time.perf_counter() - wall0
+        sim_s = fleet.t_us * 1e-6
+        print(f"sitl: stopped at t = {sim_s:.3f} s simulated, {wall:.3f} s wall "
+              f"(x{sim_s / wall if wall > 0 else 0:.2f})", flush=True)
+        for ep in fleet.endpoints:
+            e = ep.link_errors()
+            print(f"sitl: sysid {ep.sys_id}: rejected {e.total} (malformed {e.malformed}, wrong target "
+                  f"{e.wrong_target}, invalid {e.invalid_value}, unsupported {e.unsupported}); "
+                  f"ignored {dict(ep.ignored)}", flush=True)
+        fleet.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

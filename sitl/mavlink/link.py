@@ -1,0 +1,81 @@
+"""A UDP MAVLink link of one vehicle: a bound socket, a default peer, learned peers.
+
+Like PX4's UDP links: bound to a local port, sending to a configured remote
+port (14540+i or 14550) and also to every address that has sent us valid
+MAVLink (a GCS that connected with `udpout:` to our port). Frames queued during
+a control period go out batched, several frames per datagram (MAVLink over UDP
+allows it; MAVSDK, QGC and pymavlink parse them), which saves a system call per
+message. Send errors are counted, never raised.
+"""
+
+from __future__ import annotations
+
+import socket
+
+#: Keep datagrams within a typical Ethernet MTU even on loopback.
+MAX_DATAGRAM_BYTES = 1400
+MAX_LEARNED_PEERS = 8
+
+Address = tuple[str, int]
+
+
+class UdpLink:
+    def __init__(self, bind: Address, remote: Address):
+        self.bind_address = bind
+        self.remote = remote
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        self.sock.bind(bind)
+        self.sock.setblocking(False)
+        self.peers: list[Address] = []
+        self._queue: list[bytes] = []
+        self.send_errors = 0
+        self.datagrams_sent = 0
+
+    def learn(self, addr: Address) -> None:
+        """Remember a peer that sent valid MAVLink, so that it gets our telemetry too."""
+        if addr != self.remote and addr not in self.peers:
+            if len(self.peers) >= MAX_LEARNED_PEERS:
+                self.peers.pop(0)
+            self.peers.append(addr)
+
+    def receive(self) -> list[tuple[bytes, Address]]:
+        """Every datagram waiting on the socket."""
+        out = []
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                return out
+            except OSError:
+                # e.g. ECONNREFUSED reported for an earlier send: not data, keep reading
+                self.send_errors += 1
+                continue
+            out.append((data, addr))
+
+    def queue(self, frame: bytes) -> None:
+        self._queue.append(frame)
+
+    def flush(self) -> None:
+        """Send the queued frames, batched into datagrams, to the remote and learned peers."""
+        if not self._queue:
+            return
+        datagrams, current, size = [], [], 0
+        for frame in self._queue:
+            if size + len(frame) > MAX_DATAGRAM_BYTES and current:
+                datagrams.append(b"".join(current))
+                current, size = [], 0
+            current.append(frame)
+            size += len(frame)
+        datagrams.append(b"".join(current))
+        self._queue.clear()
+        for dest in (self.remote, *self.peers):
+            for d in datagrams:
+                try:
+                    self.sock.sendto(d, dest)
+                    self.datagrams_sent += 1
+                except OSError:
+                    self.send_errors += 1
+
+    def close(self) -> None:
+        self.sock.close()

@@ -1,0 +1,89 @@
+"""Telemetry stream rates per link kind, and the per-link schedule SET_MESSAGE_INTERVAL edits.
+
+Defaults are PX4's (`mavlink_main.cpp`): the onboard/API link (MAV_MODE
+ONBOARD) and the GCS link (MAV_MODE NORMAL).
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+
+from pymavlink.dialects.v20 import common as mavlink
+
+
+class LinkKind(Enum):
+    ONBOARD = "onboard"  # offboard/API link: companion, MAVSDK (binds 14580+i, sends to 14540+i)
+    GCS = "gcs"  # ground station link: QGC, MAVProxy (binds 18570+i, sends to 14550)
+
+
+M = mavlink
+DEFAULT_RATES_HZ: dict[LinkKind, dict[int, float]] = {
+    LinkKind.ONBOARD: {
+        M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+        M.MAVLINK_MSG_ID_ATTITUDE: 100.0,
+        M.MAVLINK_MSG_ID_HIGHRES_IMU: 50.0,
+        M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 50.0,
+        M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 50.0,
+        M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 30.0,
+        M.MAVLINK_MSG_ID_ODOMETRY: 30.0,
+        M.MAVLINK_MSG_ID_ALTITUDE: 10.0,
+        M.MAVLINK_MSG_ID_ATTITUDE_TARGET: 10.0,
+        M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 10.0,
+        M.MAVLINK_MSG_ID_TIMESYNC: 10.0,
+        M.MAVLINK_MSG_ID_VFR_HUD: 10.0,
+        M.MAVLINK_MSG_ID_SYS_STATUS: 5.0,
+        M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0,
+        M.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5,
+        M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
+    },
+    LinkKind.GCS: {
+        M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+        M.MAVLINK_MSG_ID_ATTITUDE: 15.0,
+        M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 10.0,
+        M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 5.0,
+        M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 1.0,
+        M.MAVLINK_MSG_ID_ALTITUDE: 1.0,
+        M.MAVLINK_MSG_ID_ATTITUDE_TARGET: 2.0,
+        M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 1.5,
+        M.MAVLINK_MSG_ID_VFR_HUD: 4.0,
+        M.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
+        M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
+        M.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5,
+        M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
+    },
+}
+
+
+class StreamSchedule:
+    """Which periodic messages are due on one link; intervals in integer microseconds."""
+
+    def __init__(self, kind: LinkKind):
+        self._defaults = {mid: int(round(1e6 / hz)) for mid, hz in DEFAULT_RATES_HZ[kind].items()}
+        self.interval_us: dict[int, int] = dict(self._defaults)
+        self._next_us: dict[int, int] = {mid: 0 for mid in self.interval_us}
+
+    def set_interval(self, msg_id: int, interval_us: float, t_us: int) -> None:
+        """MAV_CMD_SET_MESSAGE_INTERVAL semantics: -1 stops, 0 restores the default, > 0 sets."""
+        if interval_us < 0:
+            self.interval_us.pop(msg_id, None)
+            self._next_us.pop(msg_id, None)
+            return
+        if interval_us == 0:
+            if msg_id not in self._defaults:
+                self.interval_us.pop(msg_id, None)
+                self._next_us.pop(msg_id, None)
+                return
+            interval_us = self._defaults[msg_id]
+        self.interval_us[msg_id] = max(1, int(round(interval_us)))
+        self._next_us[msg_id] = t_us
+
+    def due(self, t_us: int) -> list[int]:
+        """Message ids due at t_us; each is rescheduled one interval later."""
+        out = []
+        for mid, next_us in self._next_us.items():
+            if next_us <= t_us:
+                out.append(mid)
+                interval = self.interval_us[mid]
+                nxt = next_us + interval
+                self._next_us[mid] = nxt if nxt > t_us else t_us + interval
+        return out

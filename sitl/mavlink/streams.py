@@ -1,0 +1,265 @@
+"""One encoder per outgoing telemetry message: VehicleSnapshot -> MAVLink message.
+
+Field conventions follow PX4's `mavlink/streams/*.hpp`: local NED in metres,
+GLOBAL_POSITION_INT in degE7 / mm / cm/s, HIGHRES_IMU specific force in FRD,
+ODOMETRY velocity in the body frame, every message stamped with simulated time.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from sitl.autopilot.modes import base_mode
+from sitl.mavlink.snapshot import VehicleSnapshot
+from sitl.rotation import q_rotate_inv
+
+SENSORS = (
+    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    | mavlink.MAV_SYS_STATUS_SENSOR_GPS
+    | mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+    | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | mavlink.MAV_SYS_STATUS_SENSOR_YAW_POSITION
+    | mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+    | mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+    | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | mavlink.MAV_SYS_STATUS_AHRS
+    | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
+    | mavlink.MAV_SYS_STATUS_PREARM_CHECK
+)
+#: Unhealthy until the estimator is ready (PX4 reports these after EKF convergence).
+NEEDS_CONVERGENCE = (
+    mavlink.MAV_SYS_STATUS_SENSOR_GPS | mavlink.MAV_SYS_STATUS_AHRS | mavlink.MAV_SYS_STATUS_PREARM_CHECK
+)
+
+CAPABILITIES = (
+    mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+)
+#: PX4's version encoding: major << 24 | minor << 16 | patch << 8 | type (255 = release).
+FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255
+MAVLINK_VERSION = 3
+NAN = float("nan")
+
+Encoder = Callable[[VehicleSnapshot], mavlink.MAVLink_message]
+
+
+def heartbeat(s: VehicleSnapshot) -> mavlink.MAVLink_message:
+    return mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_QUADROTOR,
+        mavlink.MAV_AUTOPILOT_PX4,
+        base_mode(s.mode, s.armed),
+        s.mode.custom_mode,
+        s.system_status,
+        MAVLINK_VERSION,
+    )
+
+
+def sys_status(s: VehicleSnapshot) -> mavlink.MAVLink_message:
+    health = SENSORS if s.ready else SENSORS & ~NEEDS_CONVERGENCE
+    e = s.errors
+    return mavlink.MAVLink_sys_status_message(
+        SENSORS, SENSORS, health,
+        150,  # load, per mille
+        int(s.battery.voltage_v * 1000.0),
+        int(s.battery.current_a * 100.0),
+        int(round(s.battery.remaining * 100.0)),
+        0,  # drop_rate_comm
+        min(e.total, 65535),  # errors_comm: all rejected inbound messages
+        min(e.wrong_target, 65535),  # errors_count1
+        min(e.invalid_value, 65535),  # errors_count2
+        min(e.malformed, 65535),  # errors_count3
+        min(e.unsupported, 65535),  # errors_count4
+    )
+
+
+def extended_sys_state(s: VehicleSnapshot) -> mavlink.MAVLink_message:
+    return mavlink.MAVLink_extended_sys_state_message(mavlink.MAV_VTOL_STATE_UNDEFINED, s.landed_state)
+
+
+def attitude(s: VehicleSnapshot) -> mavlink.MAVLink_message:
+    r, p, y = s.euler_rad
+    wx, wy, wz = s.est.rates_frd_rad_s
+    return mavlink.MAVLink_attitude_message(s.time_boot_ms, r, p, y, wx, wy, wz)
+
+
+def attitude_quaternion(s: VehicleSnapshot) -> mavlink.MAVLink_message:
+    w, x, y, z = s.est.q
+    wx, wy, wz = s.est.rates_frd_rad_s
+    return mavlink.MAVLink_attitude_quaternion_message(s.time_boot_ms, w, x, y, z, wx, wy, wz, (0.0, 0.0, 0.0, 0.0))
+
+
+def highres_imu(s: VehicleSnapshot) -> mavlink.MAVLink_message:
+    ax, ay, az = s.specific_force_frd_m_s2
+    gx, gy, gz = s.est.rates_frd_rad_s
+    mx, my, mz = s.mag_frd_gauss
+    return mavlink.MAVLink_highres_imu_message(
+        s.t_us, ax, ay, az, gx, gy, gz, mx, my, mz,
+        s.pressure_hpa, 0.0, s.alt_amsl_m, s.temperature_c,
+        0x1BFF,  # acc, gyro, mag, abs pressure, pressure alt, temperature updated
+        0,
+    )
+
+
+def global_position_int(s: VehicleSnapshot) -> mavlink.MAVLink_message:
+    vn, ve, vd = s.est.velocity_ned_m_s
+    heading_cdeg = int(round(math.degrees(s.euler_rad[2]) * 100.0)) % 36000
+    return mavlink.MAVLink_global_position_int_message(
+        s.time_boot_ms,
+        int(round(s.lat_deg * 1e7)),
+        int(round(s.lon_deg * 1e7)),
+        int(round(s.alt_amsl_m * 1000.0)),
+        int(round(s.relative_alt_m * 1000.0)),
+        int(round(vn * 100.0)),
+        int(round(ve * 100.0)),
+        int(round(vd * 100.0)),
+        heading_cdeg,
+    )
+
+
+def local_position_ned(s: VehicleSnapshot) -> mavlink.MAVLink_message:
+    x, y, z = s.est.position_ned_m
+    vx, vy, vz = s.est.velocity_ned_m_s
+    return mavlink.MAVLink_local_position_ned_message(s.time_boot_ms, x, y, z, vx, vy, vz)
+
+
+def odometry(s: VehicleSnapshot) -> mavlink.MAVLink_message:
+    x, y, z = s.est.position_ned_m
+    vb = q_rotate_inv(s.est.q, s.est.velocity_ned_m_s)
+    wx, wy, wz = s.est.rates_frd_rad_s
+    unknown = [NAN] + [0.0] * 20  # first element NaN: covariance unknown (MAVLink convention)
+    return mavlink.MAVLink_odometry_message(
+        s.t_us, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD,
+        x, y, z, s.est.q, vb[0], vb[1], vb[2], wx, wy, wz,
+        unknown, unknown, 0, mavlink.MAV_ESTIMATOR_TYPE_AUTOPILOT, 100,
+    )
+
+
+def altitude(s: VehicleSnapshot) -> mavlink.MAVLink_message:
+    local = -s.est.position_ned_m[2]
+    return mavlink.MAVLink_altitude_message(
+        s.t_us, s.alt_amsl_m, s.alt_amsl_m, local, s.relative_alt_m, NAN, local,
+    )
+
+
+def attitude_target(s: VehicleSnapshot) -> mavlink.MAVLink_message:
+    t = s.attitude_target
+    return mavlink.MAVLink_attitude_target_message(s.time_boot_ms, 0, t.q, *t.body_rates_rad_s, t.thrust)
+
+
+def position_target_local_ned(s: VehicleSnapshot) -> mavlink.MAVLink_message:
+    sp = s.position_target
+    pos = sp.position_ned if sp and sp.position_ned else (None, None, None)
+    vel = sp.velocity_ned if sp and sp.velocity_ned else None
+    acc = sp.acceleration_ned if sp and sp.acceleration_ned else None
+    mask = 0
+    if any(p is None for p in pos):
+        mask |= 0b111
+    if vel is None:
+        mask |= 0b111000
+    if acc is None:
+        mask |= 0b111000000
+    px, py, pz = (NAN if p is None else p for p in pos)
+    vx, vy, vz = vel or (NAN, NAN, NAN)
+    ax, ay, az = acc or (NAN, NAN, NAN)
+    yaw = sp.yaw if sp else NAN
+    yaw_rate = sp.yawspeed if sp else NAN
+    return mavlink.MAVLink_position_target_local_ned_message(
+        s.time_boot_ms, mavlink.MAV_FRAME_LOCAL_NED, mask, px, py, pz, vx, vy, vz, ax, ay, az, yaw, yaw_rate
+    )
+
+
+def vfr_hud(s: VehicleSnapshot) -> mavlink.MAVLink_message:
+    vn, ve, vd = s.est.velocity_ned_m_s
+    heading = int(round(math.degrees(s.euler_rad[2]))) % 360
+    throttle = int(round(100.0 * s.attitude_target.thrust))
+    ground = math.hypot(vn, ve)
+    return mavlink.MAVLink_vfr_hud_message(ground, ground, heading, throttle, s.alt_amsl_m, -vd)
+
+
+def battery_status(s: VehicleSnapshot) -> mavlink.MAVLink_message:
+    b = s.battery
+    cell_mv = int(b.voltage_v / s.battery_cells * 1000.0)
+    voltages = [cell_mv if i < s.battery_cells else 65535 for i in range(10)]
+    remaining_s = int(b.remaining * s.battery_capacity_mah / 1000.0 / max(b.current_a, 0.1) * 3600.0)
+    return mavlink.MAVLink_battery_status_message(
+        0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO,
+        2500,  # temperature cdegC
+        voltages,
+        int(b.current_a * 100.0),
+        int(b.consumed_mah),
+        -1,
+        int(round(b.remaining * 100.0)),
+        remaining_s,
+        mavlink.MAV_BATTERY_CHARGE_STATE_OK,
+    )
+
+
+def home_position(s: VehicleSnapshot) -> mavlink.MAVLink_message:
+    h = s.home
+    return mavlink.MAVLink_home_position_message(
+        int(round(h.lat_deg * 1e7)), int(round(h.lon_deg * 1e7)), int(round(h.alt_amsl_m * 1000.0)),
+        *h.local_ned_m, (1.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, s.t_us,
+    )
+
+
+def timesync_request(s: VehicleSnapshot) -> mavlink.MAVLink_message:
+    """A TIMESYNC request (tc1 = 0) carrying our simulated time in ns, as PX4 sends them."""
+    return mavlink.MAVLink_timesync_message(0, s.t_us * 1000)
+
+
+def autopilot_version(sys_id: int) -> mavlink.MAVLink_message:
+    return mavlink.MAVLink_autopilot_version_message(
+        CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0,
+        b"mavbrdg\x00", bytes(8), bytes(8),
+        0, 0, 0x4D42_0000 + sys_id,  # uid: unique per vehicle
+    )
+
+
+def protocol_version() -> mavlink.MAVLink_message:
+    return mavlink.MAVLink_protocol_version_message(200, 100, 200, bytes(8), bytes(8))
+
+
+#: Every periodic stream, by message id.
+STREAMS: dict[int, Encoder] = {
+    mavlink.MAVLINK_MSG_ID_HEARTBEAT: heartbeat,
+    mavlink.MAVLINK_MSG_ID_SYS_STATUS: sys_status,
+    mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: extended_sys_state,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE: attitude,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: attitude_quaternion,
+    mavlink.MAVLINK_MSG_ID_HIGHRES_IMU: highres_imu,
+    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: global_position_int,
+    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: local_position_ned,
+    mavlink.MAVLINK_MSG_ID_ODOMETRY: odometry,
+    mavlink.MAVLINK_MSG_ID_ALTITUDE: altitude,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: attitude_target,
+    mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: position_target_local_ned,
+    mavlink.MAVLINK_MSG_ID_VFR_HUD: vfr_hud,
+    mavlink.MAVLINK_MSG_ID_BATTERY_STATUS: battery_status,
+    mavlink.MAVLINK_MSG_ID_HOME_POSITION: home_position,
+    mavlink.MAVLINK_MSG_ID_TIMESYNC: timesync_request,
+}
+
+#: Messages whose time field the lockstep handshake keys on (they carry time_boot_ms or time_usec).
+STAMPED = frozenset(
+    {
+        mavlink.MAVLINK_MSG_ID_ATTITUDE,
+        mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+        mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
+        mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,
+        mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+        mavlink.MAVLINK_MSG_ID_ODOMETRY,
+        mavlink.MAVLINK_MSG_ID_ALTITUDE,
+        mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET,
+        mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED,
+    }
+)

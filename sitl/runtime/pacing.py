@@ -1,0 +1,80 @@
+"""How simulated time relates to wall time: real time, speed-up, lockstep, unpaced.
+
+Real time / speed-up K: period k ends at wall time start + k T / K. While
+waiting, incoming datagrams are handled as they arrive. If the process falls
+more than `MAX_LAG_S` behind, the schedule restarts from now instead of
+bursting to catch up.
+
+Lockstep (README, "Lockstep"): after a period's telemetry is sent, the next
+period starts only when every lockstep companion has answered the newest
+stamped telemetry it was sent: a SET_ATTITUDE_TARGET or
+SET_POSITION_TARGET_LOCAL_NED whose time_boot_ms equals that telemetry's
+time_boot_ms. A companion joins by sending such a setpoint and leaves when it
+misses `lockstep_timeout_s` of wall time (announced by STATUSTEXT). With no
+companion in lockstep, time advances at the speed-up pace (1.0: real time).
+
+Unpaced: as fast as the machine can, handling traffic between periods.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from sitl.runtime.fleet import Fleet
+from sitl.scenario import PaceSettings
+
+MAX_LAG_S = 0.25
+
+
+def run(
+    fleet: Fleet,
+    pace: PaceSettings,
+    duration_s: float,
+    should_stop: Callable[[], bool],
+    clock: Callable[[], float] = time.perf_counter,
+) -> None:
+    """Step the fleet until duration_s of simulated time (0: forever) or should_stop()."""
+    tick_s = fleet.sim.tick_us * 1e-6
+    factor = pace.wall_factor if pace.mode != "lockstep" else pace.speedup
+    end_us = int(duration_s * 1e6) if duration_s > 0 else None
+    wall0, sim0 = clock(), fleet.t_us
+    while not should_stop() and (end_us is None or fleet.t_us < end_us):
+        fleet.step()
+        if pace.mode == "lockstep" and _lockstep_peers(fleet):
+            _wait_for_lockstep(fleet, pace.lockstep_timeout_s, clock, should_stop)
+            wall0, sim0 = clock(), fleet.t_us
+            continue
+        if factor is None:
+            continue
+        deadline = wall0 + (fleet.t_us - sim0) * 1e-6 / factor
+        now = clock()
+        if now - deadline > MAX_LAG_S:
+            wall0, sim0 = now, fleet.t_us
+            continue
+        while now < deadline and not should_stop():
+            fleet.poll(min(deadline - now, tick_s))
+            now = clock()
+
+
+def _lockstep_peers(fleet: Fleet) -> bool:
+    return any(ep.lockstep_peers for ep in fleet.endpoints)
+
+
+def _wait_for_lockstep(fleet: Fleet, timeout_s: float, clock, should_stop) -> None:
+    start = clock()
+    while not should_stop():
+        pending = [(ep, addr) for ep in fleet.endpoints for addr in ep.lockstep_pending()]
+        if not pending:
+            return
+        remaining = start + timeout_s - clock()
+        if remaining <= 0.0:
+            for ep, addr in pending:
+                del ep.lockstep_peers[addr]
+                ep.ap.messages.append(
+                    (mavlink.MAV_SEVERITY_WARNING, f"Lockstep: {addr[0]}:{addr[1]} did not answer in {timeout_s:g} s, left lockstep")
+                )
+            return
+        fleet.poll(remaining)

@@ -1,0 +1,241 @@
+"""Scenario files (`configs/scenarios/*.toml`): what the physics process runs.
+
+    [sim]       rate_hz, autopilot_rate_hz, seed, duration_s, preflight_s
+    [pace]      mode = "realtime" | "speedup" | "lockstep" | "unpaced", speedup, lockstep_timeout_s
+    [home]      lat_deg, lon_deg, alt_m             (the scenario's NED origin)
+    [network]   bind_host, remote_host, onboard_bind_base, onboard_remote_base,
+                gcs_bind_base, gcs_remote_port
+    [params]    parameter overrides for every vehicle, e.g. COM_OF_LOSS_T = 0.5
+    [[vehicles]] model, start_ned_m, yaw_deg, [vehicles.params]
+
+Every field is validated on load; an error names the file, the field and the
+allowed range, and nothing starts.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from sitl import validate as v
+from sitl.autopilot.params import Parameters, default_specs
+from sitl.geo import GeoReference
+from sitl.vehicle_model import VehicleModel, load_vehicle_model
+
+#: The project's configuration directory (used when a scenario names a model).
+CONFIGS_DIR = Path(__file__).resolve().parents[1] / "configs"
+DEFAULT_MODEL = "paper000_quad"
+GRID_SPACING_M = 2.0
+PACE_MODES = ("realtime", "speedup", "lockstep", "unpaced")
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    rate_hz: int = 1000
+    autopilot_rate_hz: int = 250
+    seed: int = 0
+    duration_s: float = 0.0  # 0: run until stopped
+    preflight_s: float = 1.0  # simulated time until the estimator reports ready
+
+    @property
+    def physics_dt_us(self) -> int:
+        return 1_000_000 // self.rate_hz
+
+    @property
+    def physics_steps_per_tick(self) -> int:
+        return self.rate_hz // self.autopilot_rate_hz
+
+
+@dataclass(frozen=True)
+class PaceSettings:
+    mode: str = "realtime"
+    speedup: float = 1.0
+    lockstep_timeout_s: float = 0.5  # wall time a lockstep companion may take to answer
+
+    @property
+    def wall_factor(self) -> float | None:
+        """Simulated seconds per wall second, or None when unpaced."""
+        if self.mode == "unpaced":
+            return None
+        return 1.0 if self.mode == "realtime" else self.speedup
+
+
+@dataclass(frozen=True)
+class NetworkSettings:
+    bind_host: str = "127.0.0.1"
+    remote_host: str = "127.0.0.1"
+    onboard_bind_base: int = 14580
+    onboard_remote_base: int = 14540
+    gcs_bind_base: int = 18570
+    gcs_remote_port: int = 14550
+
+
+@dataclass(frozen=True)
+class VehicleEntry:
+    model: VehicleModel
+    start_ned_m: tuple[float, float, float]
+    yaw_deg: float = 0.0
+    params: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    sim: SimSettings
+    pace: PaceSettings
+    home: GeoReference
+    network: NetworkSettings
+    vehicles: tuple[VehicleEntry, ...]
+    params: dict[str, float] = field(default_factory=dict)
+
+    def with_vehicle_count(self, n: int) -> "Scenario":
+        """The same scenario with n copies of its first vehicle model on a grid."""
+        model = self.vehicles[0].model
+        return replace(self, vehicles=tuple(VehicleEntry(model, p) for p in grid_positions(n)))
+
+
+def grid_positions(n: int) -> list[tuple[float, float, float]]:
+    """n start points on a square grid, GRID_SPACING_M apart, on the ground."""
+    cols = math.ceil(math.sqrt(n))
+    return [((i // cols) * GRID_SPACING_M, (i % cols) * GRID_SPACING_M, 0.0) for i in range(n)]
+
+
+def default_scenario(n_vehicles: int = 1, configs_dir: Path = CONFIGS_DIR) -> Scenario:
+    model = load_vehicle_model(configs_dir / "vehicles" / f"{DEFAULT_MODEL}.toml")
+    return Scenario(
+        name="default",
+        sim=SimSettings(),
+        pace=PaceSettings(),
+        home=GeoReference(47.397742, 8.545594, 488.0),  # PX4 SITL's default home
+        network=NetworkSettings(),
+        vehicles=tuple(VehicleEntry(model, p) for p in grid_positions(n_vehicles)),
+    )
+
+
+def load_scenario(path: Path) -> Scenario:
+    where = str(path)
+    try:
+        with open(path, "rb") as f:
+            table = tomllib.load(f)
+    except FileNotFoundError:
+        raise v.ConfigError(f"{path}: no such scenario file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise v.ConfigError(f"{path}: not valid TOML: {exc}") from None
+    return parse_scenario(table, where, path.parent)
+
+
+def parse_scenario(table: dict, where: str, base_dir: Path) -> Scenario:
+    v.reject_unknown(table, {"name", "description", "sim", "pace", "home", "network", "params", "vehicles"}, where)
+    sim = _parse_sim(v.subtable(table, "sim", where), f"{where} [sim]")
+    pace = _parse_pace(v.subtable(table, "pace", where), f"{where} [pace]")
+    home = _parse_home(v.subtable(table, "home", where), f"{where} [home]")
+    network = _parse_network(v.subtable(table, "network", where), f"{where} [network]")
+    entries = table.get("vehicles", [])
+    if not isinstance(entries, list) or not 1 <= len(entries) <= 250:
+        raise v.ConfigError(f"{where}: [[vehicles]] must list 1 .. 250 vehicles")
+    vehicles = tuple(_parse_vehicle(e, f"{where} [[vehicles]][{i}]", base_dir) for i, e in enumerate(entries))
+    params = _parse_params(v.subtable(table, "params", where), f"{where} [params]", vehicles[0].model)
+    for i, ve in enumerate(vehicles):
+        _parse_params(ve.params, f"{where} [[vehicles]][{i}].params", ve.model)
+    return Scenario(
+        name=v.text(table, "name", where, default=Path(where).stem),
+        sim=sim, pace=pace, home=home, network=network, vehicles=vehicles, params=params,
+    )
+
+
+def _parse_sim(t: dict, where: str) -> SimSettings:
+    v.reject_unknown(t, {"rate_hz", "autopilot_rate_hz", "seed", "duration_s", "preflight_s"}, where)
+    s = SimSettings(
+        rate_hz=v.integer(t, "rate_hz", where, 100, 10000, default=1000),
+        autopilot_rate_hz=v.integer(t, "autopilot_rate_hz", where, 50, 1000, default=250),
+        seed=v.integer(t, "seed", where, 0, 2**63 - 1, default=0),
+        duration_s=v.number(t, "duration_s", where, 0.0, 1e7, "s", default=0.0),
+        preflight_s=v.number(t, "preflight_s", where, 0.0, 1e6, "s", default=1.0),
+    )
+    if 1_000_000 % s.rate_hz or s.rate_hz % s.autopilot_rate_hz:
+        raise v.ConfigError(
+            f"{where}: rate_hz = {s.rate_hz} must divide 1000000 and be a multiple of "
+            f"autopilot_rate_hz = {s.autopilot_rate_hz}"
+        )
+    return s
+
+
+def _parse_pace(t: dict, where: str) -> PaceSettings:
+    v.reject_unknown(t, {"mode", "speedup", "lockstep_timeout_s"}, where)
+    return PaceSettings(
+        mode=v.text(t, "mode", where, PACE_MODES, default="realtime"),
+        speedup=v.number(t, "speedup", where, 0.01, 1000.0, default=1.0),
+        lockstep_timeout_s=v.number(t, "lockstep_timeout_s", where, 0.001, 60.0, "s", default=0.5),
+    )
+
+
+def _parse_home(t: dict, where: str) -> GeoReference:
+    v.reject_unknown(t, {"lat_deg", "lon_deg", "alt_m"}, where)
+    return GeoReference(
+        v.number(t, "lat_deg", where, -89.0, 89.0, "deg", default=47.397742),
+        v.number(t, "lon_deg", where, -180.0, 180.0, "deg", default=8.545594),
+        v.number(t, "alt_m", where, -400.0, 9000.0, "m", default=488.0),
+    )
+
+
+def _parse_network(t: dict, where: str) -> NetworkSettings:
+    keys = ("onboard_bind_base", "onboard_remote_base", "gcs_bind_base", "gcs_remote_port")
+    v.reject_unknown(t, {"bind_host", "remote_host", *keys}, where)
+    d = NetworkSettings()
+    ports = {k: v.integer(t, k, where, 1, 65535, default=getattr(d, k)) for k in keys}
+    return NetworkSettings(
+        bind_host=v.text(t, "bind_host", where, default=d.bind_host),
+        remote_host=v.text(t, "remote_host", where, default=d.remote_host),
+        **ports,
+    )
+
+
+def _parse_vehicle(t, where: str, base_dir: Path) -> VehicleEntry:
+    if not isinstance(t, dict):
+        raise v.ConfigError(f"{where}: must be a table")
+    v.reject_unknown(t, {"model", "start_ned_m", "yaw_deg", "params"}, where)
+    name = v.text(t, "model", where, default=DEFAULT_MODEL)
+    path = (base_dir / name) if name.endswith(".toml") else _model_path(name, base_dir)
+    start = v.vector(t, "start_ned_m", where, 3, -1e5, 1e5, "m", default=(0.0, 0.0, 0.0))
+    if start[2] != 0.0:
+        raise v.ConfigError(f"{where}: start_ned_m[2] = {start[2]:g}: vehicles start on the ground (z = 0)")
+    return VehicleEntry(
+        model=load_vehicle_model(path),
+        start_ned_m=start,
+        yaw_deg=v.number(t, "yaw_deg", where, -180.0, 180.0, "deg", default=0.0),
+        params=dict(v.subtable(t, "params", where)),
+    )
+
+
+def _model_path(name: str, base_dir: Path) -> Path:
+    beside = base_dir.parent / "vehicles" / f"{name}.toml"
+    return beside if beside.exists() else CONFIGS_DIR / "vehicles" / f"{name}.toml"
+
+
+def _parse_params(t: dict, where: str, model: VehicleModel) -> dict[str, float]:
+    """Check names and ranges against a vehicle's parameter table."""
+    table = Parameters(default_specs(model, 1))
+    out = {}
+    for name, value in t.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise v.ConfigError(f"{where}: {name} = {value!r} is not a number")
+        spec = table.spec(name)
+        if spec is None:
+            raise v.ConfigError(f"{where}: unknown parameter {name}")
+        refusal = table.set(name, float(value))
+        if refusal is not None:
+            raise v.ConfigError(f"{where}: {refusal}")
+        out[name] = float(value)
+    return out
+
+
+def check_ports(s: Scenario) -> None:
+    """Every bound port of every vehicle must be valid and distinct."""
+    n, net = len(s.vehicles), s.network
+    ports = [net.onboard_bind_base + i for i in range(n)] + [net.gcs_bind_base + i for i in range(n)]
+    if max(ports) > 65535 or len(set(ports)) != len(ports):
+        raise v.ConfigError(
+            f"{s.name}: with {n} vehicles the bound ports {min(ports)} .. {max(ports)} overlap or exceed 65535"
+        )
