@@ -7,9 +7,11 @@ Behaves as PX4 does towards MAVLink clients (see `docs/autopilot.md`):
   stream. Disarming in the air needs the force flag.
 * Modes: POSCTL, ALTCTL, OFFBOARD, AUTO.TAKEOFF, AUTO.LOITER, AUTO.RTL,
   AUTO.LAND. Others are DENIED (no RC for MANUAL/STABILIZED/ACRO, no mission).
-* OFFBOARD is entered only while setpoints stream (two within the last second,
-  i.e. >= 2 Hz, simulated time); when none arrives for COM_OF_LOSS_T the
-  COM_OBL_RC_ACT failsafe takes over and is announced.
+* OFFBOARD is entered only while setpoints stream at >= 2 Hz, i.e. the last
+  one is at most 0.5 s old (simulated time; PX4 likewise accepts the switch
+  right after the first setpoint, which MAVSDK's Offboard.start() relies on);
+  when none arrives for COM_OF_LOSS_T the COM_OBL_RC_ACT failsafe takes over
+  and is announced.
 * After landing the vehicle disarms itself after COM_DISARM_LAND; if it was
   armed and never took off, after COM_DISARM_PRFLT.
 
@@ -54,9 +56,8 @@ SEV_INFO = mavlink.MAV_SEVERITY_INFO
 SEV_WARNING = mavlink.MAV_SEVERITY_WARNING
 SEV_CRITICAL = mavlink.MAV_SEVERITY_CRITICAL
 
-#: A setpoint stream counts as alive ("at least 2 Hz") if its last two setpoints
-#: are at most this far apart and the last one is this recent.
-OFFBOARD_SIGNAL_WINDOW_S = 1.0
+#: A setpoint stream counts as alive ("at least 2 Hz") while its last setpoint is this recent.
+OFFBOARD_SIGNAL_WINDOW_S = 0.5
 TAKEOFF_ACCEPT_M = 0.15
 RTL_ARRIVED_M = 0.5
 
@@ -115,7 +116,7 @@ class Autopilot:
         self._armed_at_us = 0
         self._offboard_sp: OffboardAttitude | OffboardPosition | None = None
         self._offboard_thrust = 0.0
-        self._sp_times_us: tuple[int, int] | None = None  # last two setpoint arrival times
+        self._last_sp_us: int | None = None  # arrival time of the last valid setpoint
         self._rebuild_gains()
 
     # ------------------------------------------------------------------ status
@@ -151,11 +152,7 @@ class Autopilot:
 
     def offboard_signal(self) -> bool:
         """Setpoints are streaming at >= 2 Hz (simulated time)."""
-        if self._sp_times_us is None:
-            return False
-        prev, last = self._sp_times_us
-        window = OFFBOARD_SIGNAL_WINDOW_S * 1e6
-        return last - prev <= window and self.t_us - last <= window
+        return self._last_sp_us is not None and self.t_us - self._last_sp_us <= OFFBOARD_SIGNAL_WINDOW_S * 1e6
 
     def _say(self, severity: int, text: str) -> None:
         self.messages.append((severity, text))
@@ -271,8 +268,7 @@ class Autopilot:
     # --------------------------------------------------------------- setpoints
     def offboard_setpoint(self, sp: OffboardAttitude | OffboardPosition) -> None:
         """A validated setpoint arrived (any mode: it is proof of life for OFFBOARD)."""
-        last = self._sp_times_us[1] if self._sp_times_us else self.t_us - 10**9
-        self._sp_times_us = (last, self.t_us)
+        self._last_sp_us = self.t_us
         self._offboard_sp = sp
         if isinstance(sp, OffboardAttitude) and sp.thrust is not None:
             self._offboard_thrust = sp.thrust
@@ -368,9 +364,9 @@ class Autopilot:
         return self._rtl_land and self.mode == modes.AUTO_RTL
 
     def _check_offboard_loss(self) -> None:
-        if self.mode != modes.OFFBOARD or self._sp_times_us is None:
+        if self.mode != modes.OFFBOARD or self._last_sp_us is None:
             return
-        if self.t_us - self._sp_times_us[1] <= self.params["COM_OF_LOSS_T"] * 1e6:
+        if self.t_us - self._last_sp_us <= self.params["COM_OF_LOSS_T"] * 1e6:
             return
         action = int(self.params["COM_OBL_RC_ACT"])
         label, mode = _LOSS_ACTIONS[action]

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import math
 import struct
+import sys
+import traceback
 from collections import Counter
 from typing import Callable
 
@@ -100,7 +102,12 @@ class VehicleEndpoint:
         if msgs:
             link.udp.learn(addr)
         for m in msgs:
-            self._dispatch(link, m, addr, t_us)
+            try:
+                self._dispatch(link, m, addr, t_us)
+            except Exception:  # noqa: BLE001 - a bug here must not take the vehicle down
+                self.errors["internal"] += 1
+                if self.errors["internal"] <= 3:
+                    traceback.print_exc(file=sys.stderr)
 
     def _reject(self, r: Rejected) -> None:
         self.errors[r.why.value] += 1
@@ -166,20 +173,18 @@ class VehicleEndpoint:
                        C.MAV_CMD_REQUEST_PROTOCOL_VERSION, C.MAV_CMD_GET_HOME_POSITION):
             msg_id = {
                 C.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: C.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
-                C.MAV_CMD_REQUEST_PROTOCOL_VERSION: C.MAVLINK_MSG_ID_PROTOCOL_VERSION,
+                C.MAV_CMD_REQUEST_PROTOCOL_VERSION: streams.MSG_ID_PROTOCOL_VERSION,
                 C.MAV_CMD_GET_HOME_POSITION: C.MAVLINK_MSG_ID_HOME_POSITION,
             }.get(command, p[0])
             reply = self._one_shot(msg_id)
             if reply is None:
                 return self._invalid(f"cannot send message {p[0]!r}"), None
             return CommandOutcome(ACCEPTED), reply
-        if not all(math.isfinite(v) for v in p[:4]):
-            return self._invalid("parameter not finite"), None
+        # unused parameters may be NaN (MAVSDK sends them so); each command checks what it reads
         if command == C.MAV_CMD_SET_MESSAGE_INTERVAL:
-            msg_id, interval = int(p[0]), p[1]
-            if p[0] != msg_id or msg_id not in streams.STREAMS:
+            if not (math.isfinite(p[0]) and math.isfinite(p[1])) or p[0] not in streams.STREAMS:
                 return self._invalid(f"no stream for message {p[0]:g}"), None
-            link.schedule.set_interval(msg_id, interval, t_us)
+            link.schedule.set_interval(int(p[0]), p[1], t_us)
             return CommandOutcome(ACCEPTED), None
         if command == C.MAV_CMD_COMPONENT_ARM_DISARM:
             force = p[1] == FORCE_MAGIC
@@ -189,6 +194,8 @@ class VehicleEndpoint:
                 return self.ap.disarm(force), None
             return self._invalid(f"arm value {p[0]:g}"), None
         if command == C.MAV_CMD_DO_SET_MODE:
+            if not all(math.isfinite(x) for x in p[:3]):
+                return self._invalid("mode not finite"), None
             if not int(p[0]) & C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
                 return self._invalid("only PX4 custom modes are supported"), None
             mode = modes.decode_custom_mode(p[1], p[2])
@@ -219,7 +226,7 @@ class VehicleEndpoint:
         msg_id = int(msg_id)
         if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             return streams.autopilot_version(self.sys_id)
-        if msg_id == mavlink.MAVLINK_MSG_ID_PROTOCOL_VERSION:
+        if msg_id == streams.MSG_ID_PROTOCOL_VERSION:
             return streams.protocol_version()
         encoder = streams.STREAMS.get(msg_id)
         return None if encoder is None else encoder(self._snapshot_fn())
@@ -273,6 +280,10 @@ class VehicleEndpoint:
         if m.tc1 == 0:
             link.send(mavlink.MAVLink_timesync_message(t_us * 1000, m.ts1))
 
+    def _on_ping(self, link, m, addr, t_us):
+        if m.target_system == 0 and m.target_component == 0:  # a request: answer as PX4 does
+            link.send(mavlink.MAVLink_ping_message(m.time_usec, m.seq, m.get_srcSystem(), m.get_srcComponent()))
+
     def _on_mission_request_list(self, link, m, addr, t_us):
         if not inbound.targets_us(m.target_system, m.target_component, self.sys_id):
             return self._reject(Rejected(Rejection.WRONG_TARGET, "mission"))
@@ -288,6 +299,7 @@ class VehicleEndpoint:
         mavlink.MAVLINK_MSG_ID_PARAM_SET: _on_param_set,
         mavlink.MAVLINK_MSG_ID_TIMESYNC: _on_timesync,
         mavlink.MAVLINK_MSG_ID_MISSION_REQUEST_LIST: _on_mission_request_list,
+        mavlink.MAVLINK_MSG_ID_PING: _on_ping,
     }
 
     # ---------------------------------------------------------------- outbound

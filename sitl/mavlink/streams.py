@@ -8,6 +8,7 @@ ODOMETRY velocity in the body frame, every message stamped with simulated time.
 from __future__ import annotations
 
 import math
+import struct
 from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -225,8 +226,41 @@ def autopilot_version(sys_id: int) -> mavlink.MAVLink_message:
     )
 
 
+MSG_ID_PROTOCOL_VERSION = 300
+
+
+class ProtocolVersionMessage(mavlink.MAVLink_message):
+    """PROTOCOL_VERSION (#300): in the MAVLink spec, missing from pymavlink 2.4.50's dialects.
+
+    Built on pymavlink's message class; CRC extra 217 computed from the message
+    definition the way pymavlink's generator does (checked against TIMESYNC's 34).
+    """
+
+    id = MSG_ID_PROTOCOL_VERSION
+    msgname = "PROTOCOL_VERSION"
+    fieldnames = ["version", "min_version", "max_version", "spec_version_hash", "library_version_hash"]
+    crc_extra = 217
+    unpacker = struct.Struct("<HHH8s8s")
+    instance_field = None
+    instance_offset = -1
+
+    def __init__(self, version: int, min_version: int, max_version: int, spec_hash: bytes, library_hash: bytes):
+        mavlink.MAVLink_message.__init__(self, self.id, self.msgname)
+        self._fieldnames = self.fieldnames
+        self._instance_field, self._instance_offset = None, -1
+        self.version, self.min_version, self.max_version = version, min_version, max_version
+        self.spec_version_hash, self.library_version_hash = spec_hash, library_hash
+
+    def pack(self, mav, force_mavlink1: bool = False) -> bytes:
+        payload = self.unpacker.pack(
+            self.version, self.min_version, self.max_version, self.spec_version_hash, self.library_version_hash
+        )
+        return self._pack(mav, self.crc_extra, payload, force_mavlink1=force_mavlink1)
+
+
 def protocol_version() -> mavlink.MAVLink_message:
-    return mavlink.MAVLink_protocol_version_message(200, 100, 200, bytes(8), bytes(8))
+    """MAVLink 2 only: version 200, minimum 100, maximum 200."""
+    return ProtocolVersionMessage(200, 100, 200, bytes(8), bytes(8))
 
 
 #: Every periodic stream, by message id.

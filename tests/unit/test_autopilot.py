@@ -100,8 +100,9 @@ def test_offboard_needs_a_setpoint_stream(model):
     assert out.result == TEMPORARILY_REJECTED
     hover = OffboardAttitude(q_from_euler(0, 0, 0), (None, None, None), 0.0)
     h.ap.offboard_setpoint(hover)
-    assert h.ap.set_mode(modes.OFFBOARD).result == TEMPORARILY_REJECTED  # one setpoint is no stream
-    h.run(0.2, setpoint=hover)
+    h.run(0.6)  # the last setpoint is older than a 2 Hz stream allows
+    assert h.ap.set_mode(modes.OFFBOARD).result == TEMPORARILY_REJECTED
+    h.ap.offboard_setpoint(hover)  # as MAVSDK: set a setpoint, then start offboard
     assert h.ap.set_mode(modes.OFFBOARD).result == ACCEPTED
 
 
