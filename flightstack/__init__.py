@@ -1,0 +1,1 @@
+"""The companion computer: estimation, planning and control over MAVLink (see issue 3)."""

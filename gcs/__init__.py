@@ -1,0 +1,1 @@
+"""Operator tooling around the SITL and the companion: scripted flights, logs, reports."""

@@ -1,0 +1,113 @@
+"""Real processes on 127.0.0.1 with free ports, always stopped at teardown."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def free_port_block(n: int, avoid: set[int] = frozenset()) -> int:
+    """A base port such that base .. base+n-1 are free for UDP on loopback."""
+    for _ in range(200):
+        probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        probe.bind(("127.0.0.1", 0))
+        base = probe.getsockname()[1]
+        probe.close()
+        if base + n > 65535 or any(p in avoid for p in range(base, base + n)):
+            continue
+        socks = []
+        try:
+            for p in range(base, base + n):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(s)
+                s.bind(("127.0.0.1", p))
+            return base
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise RuntimeError("no free UDP port block")
+
+
+@dataclass
+class SitlPorts:
+    onboard_bind: int  # vehicle i's offboard link binds onboard_bind + i
+    onboard_remote: int  # ... and sends to onboard_remote + i (where MAVSDK listens)
+    gcs_bind: int
+    gcs_remote: int  # every GCS link sends here (where the ground station listens)
+
+    @classmethod
+    def allocate(cls, n: int) -> "SitlPorts":
+        used: set[int] = set()
+        blocks = []
+        for size in (n, n, n, 1):
+            base = free_port_block(size, used)
+            used |= set(range(base, base + size))
+            blocks.append(base)
+        return cls(*blocks)
+
+    def args(self) -> list[str]:
+        return [
+            "--onboard-bind-base", str(self.onboard_bind),
+            "--onboard-remote-base", str(self.onboard_remote),
+            "--gcs-bind-base", str(self.gcs_bind),
+            "--gcs-remote-port", str(self.gcs_remote),
+        ]
+
+
+class SitlProcess:
+    def __init__(self, args: list[str], n: int, tmp_path: Path):
+        self.ports = SitlPorts.allocate(n)
+        self.log_path = tmp_path / f"sitl-{self.ports.onboard_bind}.log"
+        self._log = open(self.log_path, "w")
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "sitl", "run", *args, *self.ports.args()],
+            stdout=self._log, stderr=subprocess.STDOUT, cwd=ROOT,
+        )
+        deadline = time.monotonic() + 30.0
+        while "sitl: running" not in self.output():
+            if self.proc.poll() is not None or time.monotonic() > deadline:
+                self.stop()
+                raise RuntimeError(f"sitl did not start:\n{self.output()}")
+            time.sleep(0.05)
+
+    def output(self) -> str:
+        return self.log_path.read_text()
+
+    def stop(self) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(10.0)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self._log.close()
+        return self.proc.returncode
+
+
+@pytest.fixture
+def sitl(tmp_path):
+    """Factory: sitl(*cli_args, n=vehicles) starts a SITL process; all are stopped at teardown."""
+    started: list[SitlProcess] = []
+
+    def start(*args: str, n: int = 1) -> SitlProcess:
+        p = SitlProcess(list(args), n, tmp_path)
+        started.append(p)
+        return p
+
+    yield start
+    for p in started:
+        code = p.stop()
+        assert code == 0, f"sitl exited with {code}:\n{p.output()}"
