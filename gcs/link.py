@@ -31,6 +31,7 @@ class MavlinkUdp:
         self.mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=comp_id)
         self.mav.robust_parsing = True
         self.malformed = 0
+        self._pending: list[mavlink.MAVLink_message] = []  # polled but not yet handed out
         self.senders: dict[int, Address] = {}  # system id -> address it was last heard from
 
     @property
@@ -49,8 +50,8 @@ class MavlinkUdp:
 
     def poll(self, timeout_s: float = 0.0) -> list[mavlink.MAVLink_message]:
         """Every message that arrives within timeout_s (returns as soon as some are there)."""
-        out: list[mavlink.MAVLink_message] = []
-        ready, _, _ = select.select([self.sock], [], [], max(0.0, timeout_s))
+        out, self._pending = self._pending, []
+        ready, _, _ = select.select([self.sock], [], [], 0.0 if out else max(0.0, timeout_s))
         while ready:
             data, addr = self.sock.recvfrom(65535)
             for m in self.mav.parse_buffer(data) or []:
@@ -79,10 +80,12 @@ class MavlinkUdp:
         """
         end = time.monotonic() + timeout_s
         while (left := end - time.monotonic()) > 0:
-            for m in self.poll(left):
+            batch = self.poll(left)
+            for i, m in enumerate(batch):
                 if seen is not None:
                     seen.append(m)
                 if predicate(m):
+                    self._pending = batch[i + 1 :] + self._pending
                     return m
         return None
 

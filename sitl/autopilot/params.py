@@ -154,7 +154,7 @@ class Parameters:
                 return f"{name}: integer parameter"
             value = int(value)
         if not spec.lo <= value <= spec.hi:
-            return f"{name} = {value:g} out of range {spec.lo:g} .. {spec.hi:g}"
+            return f"{name}={value:g} outside {spec.lo:g}..{spec.hi:g}"
         if self._values[name] != value:
             self._values[name] = value
             self.version += 1

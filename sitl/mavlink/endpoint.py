@@ -265,12 +265,12 @@ class VehicleEndpoint:
         name = _param_name(m.param_id)
         if self.params.spec(name) is None:
             self._reject(Rejected(Rejection.INVALID_VALUE, f"unknown param {name}"))
-            return self._statustext(mavlink.MAV_SEVERITY_WARNING, f"Param set refused: unknown {name}")
+            return self._statustext(mavlink.MAV_SEVERITY_WARNING, f"Unknown parameter {name}")
         value = bytewise_float_to_int(m.param_value) if m.param_type in _INT_PARAM_TYPES else m.param_value
         refusal = self.params.set(name, value)
         if refusal is not None:
             self._reject(Rejected(Rejection.INVALID_VALUE, refusal))
-            self._statustext(mavlink.MAV_SEVERITY_WARNING, f"Param set refused: {refusal}")
+            self._statustext(mavlink.MAV_SEVERITY_WARNING, refusal)
         # PX4 answers with the (possibly unchanged) value on every link
         for lk in self.links:
             lk.send(self._param_value(name))
