@@ -1,3 +1,5 @@
-from sitl.cli import main
 import sys
+
+from sitl.cli import main
+
 sys.exit(main())
