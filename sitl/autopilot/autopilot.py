@@ -221,8 +221,6 @@ class Autopilot:
         if not self.armed:
             self._say(SEV_CRITICAL, "Takeoff denied: disarmed")
             return CommandOutcome(TEMPORARILY_REJECTED, "disarmed")
-        if altitude_above_home_m is not None and altitude_above_home_m < 0.5:
-            return CommandOutcome(DENIED, "takeoff altitude below 0.5 m above home")
         self.mode = modes.AUTO_TAKEOFF
         self.failsafe = False
         self._start_takeoff(altitude_above_home_m)

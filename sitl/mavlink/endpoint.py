@@ -34,6 +34,7 @@ from sitl.mavlink.snapshot import LinkErrors, VehicleSnapshot
 UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
 FORCE_MAGIC = 21196
 STATUSTEXT_CHUNK = 50
+MIN_TAKEOFF_M, MAX_TAKEOFF_M = 0.5, 1000.0  # NAV_TAKEOFF altitude above home
 
 _INT_PARAM_TYPES = {
     mavlink.MAV_PARAM_TYPE_UINT8, mavlink.MAV_PARAM_TYPE_INT8, mavlink.MAV_PARAM_TYPE_UINT16,
@@ -206,9 +207,10 @@ class VehicleEndpoint:
             alt_amsl = p[6]
             if math.isnan(alt_amsl):
                 return self.ap.takeoff(None), None
-            if not math.isfinite(alt_amsl):
-                return self._invalid("takeoff altitude"), None
-            return self.ap.takeoff(alt_amsl - self.home_alt_amsl_m), None
+            above_home = alt_amsl - self.home_alt_amsl_m
+            if not MIN_TAKEOFF_M <= above_home <= MAX_TAKEOFF_M:  # also false for inf
+                return self._invalid(f"takeoff altitude {above_home:g} m above home"), None
+            return self.ap.takeoff(above_home), None
         if command == C.MAV_CMD_NAV_LAND:
             return self.ap.land_now(), None
         if command == C.MAV_CMD_NAV_RETURN_TO_LAUNCH:

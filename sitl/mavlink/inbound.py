@@ -119,7 +119,7 @@ def set_position_target_local_ned(m, sys_id: int, yaw_now: float) -> OffboardPos
         return Rejected(Rejection.INVALID_VALUE, str(exc))
     yaw = None if mask & YAW_IGNORE else m.yaw
     yaw_rate = None if mask & YAW_RATE_IGNORE else m.yaw_rate
-    if (yaw is not None and not math.isfinite(yaw)) or (
+    if (yaw is not None and not (math.isfinite(yaw) and abs(yaw) <= 2.0 * math.pi)) or (
         yaw_rate is not None and not (math.isfinite(yaw_rate) and abs(yaw_rate) <= MAX_RATE_RAD_S)
     ):
         return Rejected(Rejection.INVALID_VALUE, "yaw or yaw rate")

@@ -50,6 +50,8 @@ class Simulation:
         self.origins = [(v.start_ned_m[0], v.start_ned_m[1], 0.0) for v in vehicles]
         # specific force over the last period, body FRD [m/s^2] (what an IMU integrates)
         self.specific_force_frd = [(0.0, 0.0, -GRAVITY_M_S2)] * n
+        # compile (or load from cache) the physics kernel now, not in the first period
+        quad.step_fleet(self.X.copy(), self.W_cmd, self.P, self.F_ext, self.Tau_ext, 1e-3, 0)
         self.batteries = [BatteryState(voltage_v=v.model.battery_cells * CELL_FULL_V) for v in vehicles]
 
     def estimate(self, i: int) -> Estimate:

@@ -1,0 +1,170 @@
+"""Bad input at the MAVLink boundary: nothing escapes, every rejection is counted, nothing moves.
+
+Datagrams go straight into a vehicle endpoint of a real (socket-bound) fleet:
+random bytes, valid frames with flipped bits or cut short, and well-formed
+messages whose content must be refused (NaN, infinities, out-of-range values,
+wrong targets).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from pymavlink.dialects.v20 import common as mavlink
+
+from sitl.runtime.fleet import Fleet
+from sitl.scenario import NetworkSettings, default_scenario
+from tests.ports import free_port_block
+
+ADDR = ("127.0.0.1", 40000)
+INF, NAN = float("inf"), float("nan")
+BAD_FLOATS = st.sampled_from([NAN, INF, -INF, 1e30, -1e30])
+
+
+@pytest.fixture(scope="module")
+def fleet():
+    n = 1
+    net = NetworkSettings(
+        onboard_bind_base=free_port_block(n), onboard_remote_base=free_port_block(n),
+        gcs_bind_base=free_port_block(n), gcs_remote_port=free_port_block(1),
+    )
+    from dataclasses import replace
+
+    f = Fleet(replace(default_scenario(n), network=net))
+    for _ in range(300):  # past preflight: the vehicle would arm if asked properly
+        f.step()
+    yield f
+    f.close()
+
+
+def frame(msg) -> bytes:
+    return msg.pack(mavlink.MAVLink(None, srcSystem=255, srcComponent=190))
+
+
+def valid_messages():
+    return [
+        mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0),
+        mavlink.MAVLink_set_attitude_target_message(0, 1, 1, 0, (1, 0, 0, 0), 0, 0, 0, 0.9),
+        mavlink.MAVLink_param_set_message(1, 1, b"MPC_THR_HOVER", 0.2, mavlink.MAV_PARAM_TYPE_REAL32),
+        mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 0, NAN),
+    ]
+
+
+def invalid_messages(draw):
+    """A well-formed message that must be refused, and the counter it must bump."""
+    bad = draw(BAD_FLOATS)
+    other = draw(st.integers(2, 254))
+    return draw(
+        st.sampled_from(
+            [
+                (mavlink.MAVLink_set_attitude_target_message(0, 1, 1, 0, (1, 0, 0, 0), 0, 0, 0, bad), "invalid_value"),
+                (mavlink.MAVLink_set_attitude_target_message(0, 1, 1, 0, (bad, 0, 0, 0), 0, 0, 0, 0.9), "invalid_value"),
+                (mavlink.MAVLink_set_attitude_target_message(0, 1, 1, 0, (0.5, 0, 0, 0), 0, 0, 0, 0.9), "invalid_value"),
+                (mavlink.MAVLink_set_attitude_target_message(0, 1, 1, 128, (1, 0, 0, 0), bad, 0, 0, 0.9), "invalid_value"),
+                (mavlink.MAVLink_set_attitude_target_message(0, other, 1, 0, (1, 0, 0, 0), 0, 0, 0, 0.9), "wrong_target"),
+                (mavlink.MAVLink_set_position_target_local_ned_message(0, 1, 1, 1, 0, bad, 0, -5, 0, 0, 0, 0, 0, 0, 0, 0), "invalid_value"),
+                (mavlink.MAVLink_set_position_target_local_ned_message(0, 1, 1, 1, 0, 0, 0, -5, 0, 0, 0, 0, 0, 0, bad, 0), "invalid_value"),
+                (mavlink.MAVLink_set_position_target_local_ned_message(0, other, 1, 1, 0, 0, 0, -5, 0, 0, 0, 0, 0, 0, 0, 0), "wrong_target"),
+                (mavlink.MAVLink_set_position_target_local_ned_message(0, 1, 1, 6, 0, 0, 0, -5, 0, 0, 0, 0, 0, 0, 0, 0), "unsupported"),
+                (mavlink.MAVLink_command_long_message(other, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0), "wrong_target"),
+                (mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, bad, 0, 0, 0, 0, 0, 0), "invalid_value"),
+                (mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, 1, bad, 0, 0, 0, 0, 0), "invalid_value"),
+                (mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 0, bad if not math.isnan(bad) else INF), "invalid_value"),
+                (mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, bad, 1000, 0, 0, 0, 0, 0), "invalid_value"),
+                (mavlink.MAVLink_param_set_message(1, 1, b"MPC_THR_HOVER", bad, mavlink.MAV_PARAM_TYPE_REAL32), "invalid_value"),
+                (mavlink.MAVLink_param_set_message(1, 1, b"NO_SUCH_PARAM", 1.0, mavlink.MAV_PARAM_TYPE_REAL32), "invalid_value"),
+                (mavlink.MAVLink_param_set_message(other, 1, b"MPC_THR_HOVER", 0.2, mavlink.MAV_PARAM_TYPE_REAL32), "wrong_target"),
+                (mavlink.MAVLink_param_request_read_message(1, 1, b"", 9999), "invalid_value"),
+            ]
+        )
+    )
+
+
+@st.composite
+def corrupted_frame(draw) -> bytes:
+    raw = bytearray(frame(draw(st.sampled_from(valid_messages()))))
+    if draw(st.booleans()):
+        for pos in draw(st.lists(st.integers(1, len(raw) - 1), min_size=1, max_size=4, unique=True)):
+            raw[pos] ^= 1 << draw(st.integers(0, 7))
+        return bytes(raw)
+    return bytes(raw[: draw(st.integers(1, len(raw) - 1))])
+
+
+def assert_still(fleet, armed_before=False):
+    ap = fleet.autopilots[0]
+    assert ap.armed == armed_before
+    for _ in range(5):
+        fleet.step()
+    assert np.all(fleet.sim.X[0, 0:6] == 0.0)
+
+
+def rejected(fleet) -> int:
+    return fleet.endpoints[0].link_errors().total
+
+
+SETTINGS = settings(max_examples=300, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
+
+
+@SETTINGS
+@given(data=st.binary(min_size=1, max_size=600))
+def test_random_bytes_are_counted_and_harmless(fleet, data):
+    ep = fleet.endpoints[0]
+    before = rejected(fleet)
+    ep.handle(ep.onboard, data, ADDR, fleet.t_us)
+    assert rejected(fleet) > before
+    assert_still(fleet)
+
+
+@SETTINGS
+@given(data=corrupted_frame())
+def test_corrupted_frames_are_counted_and_harmless(fleet, data):
+    ep = fleet.endpoints[0]
+    hover = ep.params["MPC_THR_HOVER"]
+    before = rejected(fleet)
+    ep.handle(ep.links[1], data, ADDR, fleet.t_us)
+    assert rejected(fleet) > before
+    assert ep.params["MPC_THR_HOVER"] == hover
+    assert_still(fleet)
+
+
+@SETTINGS
+@given(case=st.data())
+def test_well_formed_but_invalid_messages_are_rejected_by_reason(fleet, case):
+    msg, reason = invalid_messages(case.draw)
+    ep = fleet.endpoints[0]
+    hover = ep.params["MPC_THR_HOVER"]
+    counts = dict(ep.errors)
+    ep.handle(ep.onboard, frame(msg), ADDR, fleet.t_us)
+    assert ep.errors[reason] == counts.get(reason, 0) + 1
+    assert sum(ep.errors.values()) == sum(counts.values()) + 1
+    assert ep.params["MPC_THR_HOVER"] == hover
+    assert_still(fleet)
+
+
+@settings(max_examples=50, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(junk=st.binary(min_size=1, max_size=40).filter(lambda b: 0xFD not in b and 0xFE not in b))
+def test_parser_resynchronises_after_junk(fleet, junk):
+    """Junk before a valid frame is counted, and the frame behind it still gets through."""
+    ep = fleet.endpoints[0]
+    before = rejected(fleet)
+    request = mavlink.MAVLink_param_request_read_message(1, 1, b"MPC_THR_HOVER", -1)
+    queued = len(ep.onboard.udp._queue)
+    ep.handle(ep.onboard, junk + frame(request), ADDR, fleet.t_us)
+    assert rejected(fleet) == before + 1
+    assert len(ep.onboard.udp._queue) == queued + 1  # the PARAM_VALUE reply
+    ep.onboard.udp._queue.clear()
+
+
+def test_the_same_messages_valid_do_act(fleet):
+    """The control: the valid originals are accepted (so the tests above can fail)."""
+    ep = fleet.endpoints[0]
+    before = rejected(fleet)
+    ep.handle(ep.onboard, frame(valid_messages()[0]), ADDR, fleet.t_us)
+    assert fleet.autopilots[0].armed
+    ep.handle(ep.onboard, frame(mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0, 0, 0, 0, 0, 0)), ADDR, fleet.t_us)
+    assert not fleet.autopilots[0].armed
+    assert rejected(fleet) == before
