@@ -33,7 +33,9 @@ def build_parser() -> argparse.ArgumentParser:
     pace.add_argument("--realtime", action="store_true", help="simulated time runs with the wall clock (default)")
     pace.add_argument("--lockstep", action="store_true", help="advance only when lockstep companions answered")
     pace.add_argument("--unpaced", action="store_true", help="as fast as possible")
-    run.add_argument("--speedup", type=float, metavar="K", help="K times real time (with --lockstep: pace without companion)")
+    run.add_argument("--speedup", type=float, metavar="K", help="K times real time")
+    run.add_argument("--lockstep-idle", choices=("wait", "run"),
+                     help="lockstep with no companion: wait (time frozen, default) or run at the speedup pace")
     run.add_argument("--duration", type=float, metavar="S", help="stop after S simulated seconds")
     run.add_argument("--seed", type=int)
     run.add_argument("--preflight", type=float, metavar="S", help="simulated seconds until the vehicles are armable")
@@ -57,6 +59,8 @@ def scenario_from_args(args):
         if not 0.01 <= args.speedup <= 1000.0:
             raise ConfigError(f"--speedup = {args.speedup:g} is out of range (allowed 0.01 .. 1000)")
         pace = replace(pace, speedup=args.speedup, mode="lockstep" if args.lockstep else "speedup")
+    if args.lockstep_idle is not None:
+        pace = replace(pace, lockstep_idle=args.lockstep_idle)
     if args.realtime:
         pace = replace(pace, mode="realtime")
     elif args.lockstep:

@@ -1,7 +1,8 @@
 """Scenario files (`configs/scenarios/*.toml`): what the physics process runs.
 
     [sim]       rate_hz, autopilot_rate_hz, seed, duration_s, preflight_s
-    [pace]      mode = "realtime" | "speedup" | "lockstep" | "unpaced", speedup, lockstep_timeout_s
+    [pace]      mode = "realtime" | "speedup" | "lockstep" | "unpaced", speedup,
+                lockstep_timeout_s, lockstep_idle = "wait" | "run"
     [home]      lat_deg, lon_deg, alt_m             (the scenario's NED origin)
     [network]   bind_host, remote_host, onboard_bind_base, onboard_remote_base,
                 gcs_bind_base, gcs_remote_port
@@ -53,6 +54,7 @@ class PaceSettings:
     mode: str = "realtime"
     speedup: float = 1.0
     lockstep_timeout_s: float = 0.5  # wall time a lockstep companion may take to answer
+    lockstep_idle: str = "wait"  # no companion in lockstep: "wait" (time frozen) or "run" (at `speedup`)
 
     @property
     def wall_factor(self) -> float | None:
@@ -163,11 +165,12 @@ def _parse_sim(t: dict, where: str) -> SimSettings:
 
 
 def _parse_pace(t: dict, where: str) -> PaceSettings:
-    v.reject_unknown(t, {"mode", "speedup", "lockstep_timeout_s"}, where)
+    v.reject_unknown(t, {"mode", "speedup", "lockstep_timeout_s", "lockstep_idle"}, where)
     return PaceSettings(
         mode=v.text(t, "mode", where, PACE_MODES, default="realtime"),
         speedup=v.number(t, "speedup", where, 0.01, 1000.0, default=1.0),
         lockstep_timeout_s=v.number(t, "lockstep_timeout_s", where, 0.001, 60.0, "s", default=0.5),
+        lockstep_idle=v.text(t, "lockstep_idle", where, ("wait", "run"), default="wait"),
     )
 
 

@@ -316,6 +316,20 @@ class VehicleEndpoint:
             for lk in self.links:
                 lk.send(mavlink.MAVLink_statustext_message(severity, chunk, text_id, seq))
 
+    def send_beacon(self) -> None:
+        """HEARTBEAT on both links plus stamped ATTITUDE and LOCAL_POSITION_NED on the onboard link.
+
+        Sent while lockstep waits for a companion, so that one can join by
+        answering the stamp; simulated time does not move meanwhile.
+        """
+        snapshot = self._snapshot_fn()
+        for lk in self.links:
+            lk.send(streams.heartbeat(snapshot))
+        self.onboard.send(streams.attitude(snapshot))
+        self.onboard.send(streams.local_position_ned(snapshot))
+        self.onboard.last_stamp_ms = snapshot.time_boot_ms
+        self._flush()
+
     def send_periodic(self, t_us: int) -> None:
         """Send what is due this period, the autopilot's STATUSTEXTs, and flush both links."""
         snapshot = None
@@ -329,6 +343,10 @@ class VehicleEndpoint:
                 lk.send(streams.STREAMS[mid](snapshot))
                 if mid in streams.STAMPED:
                     lk.last_stamp_ms = snapshot.time_boot_ms
+        self._flush()
+
+    def _flush(self) -> None:
+        """Send the autopilot's queued STATUSTEXTs, then everything queued on both links."""
         for severity, text in self.ap.messages:
             self._statustext(severity, text)
         self.ap.messages.clear()

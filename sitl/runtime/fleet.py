@@ -118,10 +118,10 @@ class Fleet:
         for ep in self.endpoints:
             ep.send_periodic(t)
 
-    def announce(self, severity: int, text: str) -> None:
-        """A STATUSTEXT from every vehicle (runtime events such as lockstep changes)."""
-        for ap in self.autopilots:
-            ap.messages.append((severity, text))
+    def beacon(self) -> None:
+        """Repeat the current stamped telemetry without advancing time (lockstep, waiting to be joined)."""
+        for ep in self.endpoints:
+            ep.send_beacon()
 
     def close(self) -> None:
         self.selector.close()

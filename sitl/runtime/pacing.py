@@ -10,8 +10,11 @@ period starts only when every lockstep companion has answered the newest
 stamped telemetry it was sent: a SET_ATTITUDE_TARGET or
 SET_POSITION_TARGET_LOCAL_NED whose time_boot_ms equals that telemetry's
 time_boot_ms. A companion joins by sending such a setpoint and leaves when it
-misses `lockstep_timeout_s` of wall time (announced by STATUSTEXT). With no
-companion in lockstep, time advances at the speed-up pace (1.0: real time).
+misses `lockstep_timeout_s` of wall time (announced by STATUSTEXT). While no
+companion is in lockstep, `lockstep_idle` decides: "wait" freezes simulated
+time and repeats the current stamped telemetry every `BEACON_PERIOD_S` so that
+a companion can join (runs are then deterministic from t = 0); "run" advances
+at the `speedup` pace.
 
 Unpaced: as fast as the machine can, handling traffic between periods.
 """
@@ -27,6 +30,7 @@ from sitl.runtime.fleet import Fleet
 from sitl.scenario import PaceSettings
 
 MAX_LAG_S = 0.25
+BEACON_PERIOD_S = 0.1
 
 
 def run(
@@ -38,15 +42,26 @@ def run(
 ) -> None:
     """Step the fleet until duration_s of simulated time (0: forever) or should_stop()."""
     tick_s = fleet.sim.tick_us * 1e-6
-    factor = pace.wall_factor if pace.mode != "lockstep" else pace.speedup
+    lockstep = pace.mode == "lockstep"
+    factor = pace.speedup if lockstep else pace.wall_factor
     end_us = int(duration_s * 1e6) if duration_s > 0 else None
     wall0, sim0 = clock(), fleet.t_us
+    next_beacon = wall0
     while not should_stop() and (end_us is None or fleet.t_us < end_us):
-        fleet.step()
-        if pace.mode == "lockstep" and _lockstep_peers(fleet):
+        if lockstep and _lockstep_peers(fleet):
+            fleet.step()
             _wait_for_lockstep(fleet, pace.lockstep_timeout_s, clock, should_stop)
             wall0, sim0 = clock(), fleet.t_us
             continue
+        if lockstep and pace.lockstep_idle == "wait":
+            now = clock()
+            if now >= next_beacon:
+                fleet.beacon()
+                next_beacon = now + BEACON_PERIOD_S
+            fleet.poll(max(0.0, min(next_beacon - now, tick_s)))
+            wall0, sim0 = clock(), fleet.t_us
+            continue
+        fleet.step()
         if factor is None:
             continue
         deadline = wall0 + (fleet.t_us - sim0) * 1e-6 / factor
