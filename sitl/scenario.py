@@ -201,6 +201,8 @@ def _parse_vehicle(t, where: str, base_dir: Path) -> VehicleEntry:
     v.reject_unknown(t, {"model", "start_ned_m", "yaw_deg", "params"}, where)
     name = v.text(t, "model", where, default=DEFAULT_MODEL)
     path = (base_dir / name) if name.endswith(".toml") else _model_path(name, base_dir)
+    if not path.exists():
+        raise v.ConfigError(f"{where}: model = {name!r}: no such vehicle file {path}")
     start = v.vector(t, "start_ned_m", where, 3, -1e5, 1e5, "m", default=(0.0, 0.0, 0.0))
     if start[2] != 0.0:
         raise v.ConfigError(f"{where}: start_ned_m[2] = {start[2]:g}: vehicles start on the ground (z = 0)")

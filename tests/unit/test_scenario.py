@@ -1,0 +1,72 @@
+"""Scenario files validate on load; the CLI refuses a bad one before opening any port."""
+
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from sitl.scenario import default_scenario, grid_positions, load_scenario
+from sitl.validate import ConfigError
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def write(tmp_path, body: str) -> Path:
+    (tmp_path / "scenarios").mkdir(exist_ok=True)
+    p = tmp_path / "scenarios" / "s.toml"
+    p.write_text(textwrap.dedent(body))
+    return p
+
+
+def test_shipped_scenarios_load(configs_dir):
+    for path in sorted((configs_dir / "scenarios").glob("*.toml")):
+        s = load_scenario(path)
+        assert s.vehicles
+
+
+def test_two_vehicle_scenario(configs_dir):
+    s = load_scenario(configs_dir / "scenarios" / "two_vehicles.toml")
+    assert [v.start_ned_m for v in s.vehicles] == [(0.0, 0.0, 0.0), (0.0, 3.0, 0.0)]
+    assert s.params == {"MIS_TAKEOFF_ALT": 2.5}
+    assert s.sim.physics_steps_per_tick == 4
+
+
+@pytest.mark.parametrize(
+    "body, needle",
+    [
+        ("[sim]\nrate_hz = 7\n[[vehicles]]\n", "[sim]: rate_hz = 7 must be an integer in 100 .. 10000"),
+        ("[sim]\nrate_hz = 1000\nautopilot_rate_hz = 300\n[[vehicles]]\n", "multiple of autopilot_rate_hz = 300"),
+        ("[pace]\nmode = \"fast\"\n[[vehicles]]\n", "mode = 'fast' must be one of realtime, speedup, lockstep, unpaced"),
+        ("[pace]\nspeedup = 0\n[[vehicles]]\n", "speedup = 0 is out of range (allowed 0.01 .. 1000)"),
+        ("[home]\nlat_deg = 95\n[[vehicles]]\n", "lat_deg = 95 is out of range (allowed -89 .. 89 deg)"),
+        ("[network]\ngcs_remote_port = 70000\n[[vehicles]]\n", "gcs_remote_port = 70000 must be an integer in 1 .. 65535"),
+        ("[params]\nCOM_OF_LOSS_T = 99\n[[vehicles]]\n", "COM_OF_LOSS_T=99 outside 0..60"),
+        ("[params]\nNOT_A_PARAM = 1\n[[vehicles]]\n", "unknown parameter NOT_A_PARAM"),
+        ("[[vehicles]]\nmodel = \"nope\"\n", "no such vehicle file"),
+        ("[[vehicles]]\nstart_ned_m = [0, 0, -3]\n", "vehicles start on the ground"),
+        ("[[vehicles]]\ncolor = 1\n", "unknown field(s) color"),
+        ("[simulation]\n[[vehicles]]\n", "unknown field(s) simulation"),
+        ("name = \"x\"\n", "[[vehicles]] must list 1 .. 250 vehicles"),
+    ],
+)
+def test_bad_scenarios_name_the_field(tmp_path, body, needle):
+    with pytest.raises(ConfigError) as err:
+        load_scenario(write(tmp_path, body))
+    assert needle in str(err.value)
+    assert str(tmp_path) in str(err.value)
+
+
+def test_cli_refuses_a_bad_file_and_starts_nothing(tmp_path):
+    path = write(tmp_path, "[sim]\nduration_s = -1\n[[vehicles]]\n")
+    out = subprocess.run([sys.executable, "-m", "sitl", "run", str(path)], capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert out.returncode == 2
+    assert "duration_s = -1 is out of range (allowed 0 .. 1e+07 s)" in out.stderr
+    assert "sitl: running" not in out.stdout
+
+
+def test_grid_and_vehicle_count():
+    assert grid_positions(4) == [(0.0, 0.0, 0.0), (0.0, 2.0, 0.0), (2.0, 0.0, 0.0), (2.0, 2.0, 0.0)]
+    s = default_scenario(1).with_vehicle_count(10)
+    assert len(s.vehicles) == 10 and len({v.start_ned_m for v in s.vehicles}) == 10
