@@ -33,8 +33,14 @@ class AirframeModel:
     thrust_max_n: float  # VEH_THR_MAX
 
 
-def allocate(thrust: float, torque_frd: Vec3, m: AirframeModel) -> tuple[float, float, float, float]:
-    """Rotor speed commands [rad/s] for normalised thrust (0..1) and torques [N m]."""
+@dataclass(frozen=True)
+class Allocation:
+    w_cmd: tuple[float, float, float, float]  # rotor speed commands [rad/s]
+    limited: tuple[bool, bool, bool]  # roll, pitch, yaw torque could not be delivered in full
+
+
+def allocate(thrust: float, torque_frd: Vec3, m: AirframeModel) -> Allocation:
+    """Rotor speed commands for normalised thrust (0..1) and torques [N m]."""
     lo, hi = m.w_min * m.w_min, m.w_max * m.w_max
     c = thrust * m.thrust_max_n / (4.0 * m.b)  # a_i for zero torque
     rx = torque_frd[0] / (2.0 * m.d * m.b)
@@ -61,4 +67,5 @@ def allocate(thrust: float, torque_frd: Vec3, m: AirframeModel) -> tuple[float, 
         elif y < 0.0:
             s_y = min(s_y, (lo - a) / y)
     s_y = max(0.0, s_y)
-    return tuple(math.sqrt(min(hi, max(lo, c + d[i] + s_y * yw[i]))) for i in range(4))
+    w = tuple(math.sqrt(min(hi, max(lo, c + d[i] + s_y * yw[i]))) for i in range(4))
+    return Allocation(w, (s_rp < 1.0, s_rp < 1.0, s_y < 1.0))

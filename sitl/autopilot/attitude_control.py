@@ -77,7 +77,12 @@ class RateController:
         self._rate_lp: list[float] | None = None
         self._rate_lp_prev: list[float] | None = None
 
-    def update(self, rate: Vec3, rate_sp: Vec3, g: RateGains, dt: float, integrate: bool) -> Vec3:
+    def update(
+        self, rate: Vec3, rate_sp: Vec3, g: RateGains, dt: float, integrate: bool,
+        limited: tuple[bool, bool, bool] = (False, False, False),
+    ) -> Vec3:
+        """limited: axes the allocation could not deliver last time; their integrators
+        do not grow further in the saturated direction (anti-windup)."""
         # low-passed measured rate for the D term (first order, cutoff MC_DTERM_CUTOFF)
         if self._rate_lp is None:
             self._rate_lp = list(rate)
@@ -89,8 +94,9 @@ class RateController:
             self._rate_lp[i] += alpha * (rate[i] - self._rate_lp[i])
             rate_dot = (self._rate_lp[i] - self._rate_lp_prev[i]) / dt
             err = rate_sp[i] - rate[i]
-            out.append(g.p[i] * err + self.integral[i] - g.d[i] * rate_dot)
-            if integrate:
+            u = g.p[i] * err + self.integral[i] - g.d[i] * rate_dot
+            out.append(u)
+            if integrate and not (limited[i] and err * u > 0.0):
                 lim = g.int_lim
                 self.integral[i] = max(-lim, min(lim, self.integral[i] + g.i[i] * err * dt))
         return (out[0], out[1], out[2])

@@ -106,6 +106,7 @@ class Autopilot:
         self.position_target: PositionSetpoint | None = None
         self._pos_ctrl = PositionController()
         self._rate_ctrl = RateController()
+        self._limited = (False, False, False)  # allocation saturation of the last tick, per axis
         self._params_version = -1
         self._est: Estimate | None = None
         self._hold: PositionSetpoint | None = None  # target of the current automatic mode
@@ -299,13 +300,17 @@ class Autopilot:
             self._pos_ctrl.reset()
             self._rate_ctrl.reset()
             self.attitude_target = AttitudeTarget(est.q, (0.0, 0.0, 0.0), 0.0)
-            return allocate(0.0, (0.0, 0.0, 0.0), self._airframe)
+            return allocate(0.0, (0.0, 0.0, 0.0), self._airframe).w_cmd
 
         rates_sp, thrust, q_sp = self._inner_setpoint(est)
-        alpha = self._rate_ctrl.update(est.rates_frd_rad_s, rates_sp, self._rate_g, self.dt, integrate=not landed)
+        alpha = self._rate_ctrl.update(
+            est.rates_frd_rad_s, rates_sp, self._rate_g, self.dt, integrate=not landed, limited=self._limited
+        )
         torque = torque_from_acceleration(alpha, est.rates_frd_rad_s, self._rate_g.inertia)
         self.attitude_target = AttitudeTarget(q_sp, rates_sp, thrust)
-        return allocate(thrust, torque, self._airframe)
+        out = allocate(thrust, torque, self._airframe)
+        self._limited = out.limited
+        return out.w_cmd
 
     def _inner_setpoint(self, est: Estimate) -> tuple[Vec3, float, Quat]:
         """(body rate setpoint, thrust, attitude setpoint) for the current mode."""

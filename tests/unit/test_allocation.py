@@ -29,7 +29,9 @@ def vehicle(configs_dir):
 )
 def test_unsaturated_allocation_reproduces_the_wrench(vehicle, thrust, tx, ty, tz):
     model, airframe, p = vehicle
-    w = np.array(allocate(thrust, (tx, ty, tz), airframe))
+    out = allocate(thrust, (tx, ty, tz), airframe)
+    assert out.limited == (False, False, False)
+    w = np.array(out.w_cmd)
     assert np.all(w > model.rotor_speed_min_rad_s) and np.all(w < model.rotor_speed_max_rad_s)
     T, *tau = quad.rotor_wrench(w, p)
     assert T == pytest.approx(thrust * model.max_thrust_n, rel=1e-9)
@@ -40,7 +42,7 @@ def test_unsaturated_allocation_reproduces_the_wrench(vehicle, thrust, tx, ty, t
 @given(thrust=st.floats(0.0, 1.0), tz=st.floats(-1.0, 1.0))
 def test_yaw_never_raises_collective_thrust(vehicle, thrust, tz):
     model, airframe, p = vehicle
-    w = np.array(allocate(thrust, (0.0, 0.0, tz), airframe))
+    w = np.array(allocate(thrust, (0.0, 0.0, tz), airframe).w_cmd)
     T = quad.rotor_wrench(w, p)[0]
     floor = 4 * model.thrust_coef_n_s2 * model.rotor_speed_min_rad_s**2
     assert T <= max(thrust * model.max_thrust_n, floor) + 1e-9
@@ -48,8 +50,19 @@ def test_yaw_never_raises_collective_thrust(vehicle, thrust, tz):
 
 def test_roll_kept_at_zero_thrust_by_raising_collective(vehicle):
     model, airframe, p = vehicle
-    w = np.array(allocate(0.0, (0.3, 0.0, 0.05), airframe))
+    out = allocate(0.0, (0.3, 0.0, 0.05), airframe)
+    assert out.limited == (False, False, False)  # the raised collective left room for this yaw
+    w = np.array(out.w_cmd)
     T, tx, ty, tz = quad.rotor_wrench(w, p)
     assert tx == pytest.approx(0.3, rel=1e-6)
     assert ty == pytest.approx(0.0, abs=1e-9)
+    assert tz == pytest.approx(0.05, rel=1e-6)
     assert np.all(w >= model.rotor_speed_min_rad_s - 1e-9)
+
+
+def test_saturation_is_reported_for_the_axes_cut(vehicle):
+    model, airframe, p = vehicle
+    out = allocate(0.5, (0.0, 0.0, 5.0), airframe)  # far more yaw than the rotors can give
+    assert out.limited == (False, False, True)
+    out = allocate(0.5, (50.0, 0.0, 0.0), airframe)  # far more roll than the rotors can give
+    assert out.limited == (True, True, False)

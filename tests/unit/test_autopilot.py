@@ -192,3 +192,24 @@ def test_return_to_launch_comes_home_and_lands(model):
     assert h.ap.return_to_launch().result == ACCEPTED
     assert h.run(40.0, until=lambda: not h.ap.armed)
     assert abs(h.pos[0]) < 0.3 and abs(h.pos[1]) < 0.3 and h.pos[2] == 0.0
+
+
+def test_offboard_body_rates_and_thrust(model):
+    h = Harness(model)
+    h.fly_to_hover()
+    sp = OffboardAttitude(None, (0.0, 0.0, 1.0), model.hover_thrust)  # attitude ignored: rate control
+    h.run(0.1, setpoint=sp)
+    assert h.ap.set_mode(modes.OFFBOARD).result == ACCEPTED
+    h.run(2.0, setpoint=sp)
+    assert h.sim.X[0, 12] == pytest.approx(1.0, abs=0.05)
+    assert abs(h.sim.X[0, 10]) < 0.05 and abs(h.sim.X[0, 11]) < 0.05
+
+
+def test_offboard_velocity_setpoint_is_followed(model):
+    h = Harness(model)
+    h.fly_to_hover()
+    sp = OffboardPosition(None, (1.0, -0.5, -0.3), None, 0.0, None)
+    h.run(0.1, setpoint=sp)
+    assert h.ap.set_mode(modes.OFFBOARD).result == ACCEPTED
+    h.run(6.0, setpoint=sp)
+    assert h.sim.X[0, 3:6] == pytest.approx([1.0, -0.5, -0.3], abs=0.05)

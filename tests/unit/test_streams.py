@@ -1,0 +1,78 @@
+"""Telemetry encoders: what goes on the wire decodes to what the vehicle is doing."""
+
+import struct
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+from pymavlink.generator.mavcrc import x25crc
+
+from sitl.autopilot import modes
+from sitl.mavlink import streams
+from sitl.mavlink.rates import DEFAULT_RATES_HZ, LinkKind, StreamSchedule
+
+
+def parse(frame: bytes):
+    m = mavlink.MAVLink(None).parse_buffer(frame)
+    assert m and len(m) == 1
+    return m[0]
+
+
+def pack(msg) -> bytes:
+    return msg.pack(mavlink.MAVLink(None, srcSystem=3, srcComponent=1))
+
+
+def test_protocol_version_frame_is_valid_mavlink2():
+    frame = pack(streams.protocol_version())
+    assert frame[0] == 0xFD
+    length = frame[1]
+    msg_id = frame[7] | frame[8] << 8 | frame[9] << 16
+    assert msg_id == 300 and frame[5] == 3 and frame[6] == 1
+    payload = frame[10 : 10 + length] + bytes(22 - length)  # MAVLink 2 trims trailing zeros
+    assert struct.unpack("<HHH", payload[:6]) == (200, 100, 200)
+    # CRC over header+payload plus the CRC extra of the PROTOCOL_VERSION definition
+    crc = x25crc(frame[1 : 10 + length])
+    crc.accumulate(bytes([217]))
+    assert struct.unpack("<H", frame[10 + length : 12 + length])[0] == crc.crc
+
+
+def test_heartbeat_names_px4_modes_for_pymavlink():
+    from pymavlink import mavutil
+
+    for mode, name in [(modes.OFFBOARD, "OFFBOARD"), (modes.AUTO_LOITER, "LOITER"), (modes.AUTO_LAND, "LAND"),
+                       (modes.POSCTL, "POSCTL"), (modes.AUTO_TAKEOFF, "TAKEOFF"), (modes.AUTO_RTL, "RTL")]:
+        bm = modes.base_mode(mode, armed=True)
+        assert mavutil.interpret_px4_mode(bm, mode.custom_mode) == name
+        assert bm & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    assert modes.OFFBOARD.custom_mode == 6 << 16
+    assert modes.AUTO_LAND.custom_mode == (6 << 24) | (4 << 16)
+    bm = modes.base_mode(modes.OFFBOARD, armed=False)
+    for flag in ("CUSTOM_MODE_ENABLED", "AUTO_ENABLED", "GUIDED_ENABLED", "STABILIZE_ENABLED"):
+        assert bm & getattr(mavlink, f"MAV_MODE_FLAG_{flag}")
+    assert not bm & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+
+
+@pytest.mark.parametrize("kind", list(LinkKind))
+def test_default_rates_over_ten_seconds(kind):
+    sched = StreamSchedule(kind)
+    counts = {}
+    for t_us in range(0, 10_000_000, 4000):  # 250 Hz control ticks
+        for mid in sched.due(t_us):
+            counts[mid] = counts.get(mid, 0) + 1
+    for mid, hz in DEFAULT_RATES_HZ[kind].items():
+        expected = min(hz, 250.0) * 10
+        assert counts[mid] == pytest.approx(expected, abs=max(2, 0.05 * expected)), mavlink.mavlink_map[mid].msgname
+
+
+def test_set_message_interval_semantics():
+    sched = StreamSchedule(LinkKind.ONBOARD)
+    att = mavlink.MAVLINK_MSG_ID_ATTITUDE
+    sched.set_interval(att, -1, 0)
+    assert att not in sched.interval_us
+    sched.set_interval(att, 0, 0)  # back to the default 100 Hz
+    assert sched.interval_us[att] == 10_000
+    sched.set_interval(mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, 4000, 0)  # 250 Hz
+    n = sum(mavlink.MAVLINK_MSG_ID_HIGHRES_IMU in sched.due(t) for t in range(0, 1_000_000, 4000))
+    assert n == 250
+    sched.set_interval(mavlink.MAVLINK_MSG_ID_VFR_HUD, -1, 0)
+    sched.set_interval(mavlink.MAVLINK_MSG_ID_VFR_HUD, 0, 0)
+    assert sched.interval_us[mavlink.MAVLINK_MSG_ID_VFR_HUD] == 100_000
