@@ -117,6 +117,7 @@ class Autopilot:
         self._armed_at_us = 0
         self._offboard_sp: OffboardAttitude | OffboardPosition | None = None
         self._offboard_thrust = 0.0
+        self._yaw_hold: float | None = None  # heading held while offboard setpoints ignore yaw
         self._last_sp_us: int | None = None  # arrival time of the last valid setpoint
         self._rebuild_gains()
 
@@ -241,6 +242,7 @@ class Autopilot:
                 self._start_takeoff(None)
         elif mode == modes.OFFBOARD:
             self._pos_ctrl.reset()
+            self._yaw_hold = None
         else:
             self._hold_here()
         if mode == modes.AUTO_RTL and self._hold is not None:
@@ -328,7 +330,14 @@ class Autopilot:
 
     def _position_setpoint(self, est: Estimate, sp: OffboardPosition | None) -> PositionSetpoint:
         if isinstance(sp, OffboardPosition):
-            yaw = sp.yaw_rad if sp.yaw_rad is not None else (self._hold.yaw if self._hold else yaw_of(est.q))
+            # yaw ignored: follow the yaw rate if given, else hold the heading it had (as PX4)
+            if sp.yaw_rad is not None or sp.yawspeed_rad_s is not None:
+                self._yaw_hold = None
+                yaw = sp.yaw_rad if sp.yaw_rad is not None else yaw_of(est.q)
+            else:
+                if self._yaw_hold is None:
+                    self._yaw_hold = yaw_of(est.q)
+                yaw = self._yaw_hold
             return PositionSetpoint(
                 sp.position_ned_m, sp.velocity_ned_m_s, sp.acceleration_ned_m_s2, yaw, sp.yawspeed_rad_s or 0.0
             )

@@ -170,3 +170,40 @@ def test_two_vehicles_two_mavsdk_and_a_ground_station(sitl, clients):
         assert all(m.base_mode & 128 for m in heartbeats)  # MAV_MODE_FLAG_SAFETY_ARMED
     finally:
         gcs.close()
+
+
+def test_offboard_position_velocity_and_rate_apis(sitl, clients):
+    from mavsdk.plugins.offboard import AttitudeRate, PositionNedYaw, VelocityBodyYawspeed, VelocityNedYaw
+
+    sim = sitl()
+    c = clients(sim.ports.onboard_remote)
+    tel = c.telemetry
+    take_off(c, 2.5)
+    off = Offboard(c.system)
+
+    # position: MAVSDK's set_position_ned (SET_POSITION_TARGET_LOCAL_NED, position + yaw)
+    off.set_position_ned(PositionNedYaw(3.0, -2.0, -4.0, 90.0))
+    off.start()
+
+    def near(n, e, d):
+        p = tel.position_velocity_ned().position
+        return abs(p.north_m - n) < 0.1 and abs(p.east_m - e) < 0.1 and abs(p.down_m - d) < 0.1
+
+    assert wait_until(lambda: near(3.0, -2.0, -4.0), 15.0)
+    assert wait_until(lambda: abs(tel.heading().heading_deg - 90.0) < 2.0, 5.0)
+
+    # velocity in NED
+    off.set_velocity_ned(VelocityNedYaw(0.0, 1.0, 0.0, 90.0))
+    assert wait_until(lambda: abs(tel.position_velocity_ned().velocity.east_m_s - 1.0) < 0.05, 8.0)
+
+    # velocity in the body frame (MAV_FRAME_BODY_NED): forward while facing east is east
+    off.set_velocity_body(VelocityBodyYawspeed(0.8, 0.0, 0.0, 0.0))
+    assert wait_until(lambda: abs(tel.position_velocity_ned().velocity.east_m_s - 0.8) < 0.05
+                      and abs(tel.position_velocity_ned().velocity.north_m_s) < 0.05, 8.0)
+
+    # body rates + thrust (SET_ATTITUDE_TARGET with the attitude ignored)
+    hover = c.param.get_param_float("MPC_THR_HOVER")
+    off.set_attitude_rate(AttitudeRate(0.0, 0.0, 30.0, hover))
+    assert wait_until(lambda: abs(math.degrees(tel.attitude_angular_velocity_body().yaw_rad_s) - 30.0) < 3.0, 5.0)
+    off.stop()
+    assert wait_until(lambda: tel.flight_mode() == FlightMode.HOLD, 3.0)
