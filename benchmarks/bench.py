@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import os
-import socket
 import statistics
 import sys
 import time
@@ -21,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gcs.ports import free_port_block
 from sitl.dynamics import quadrotor as quad
 from sitl.runtime.fleet import Fleet
 from sitl.scenario import NetworkSettings, default_scenario
@@ -28,24 +28,6 @@ from sitl.vehicle_model import load_vehicle_model
 
 RESULTS = Path(__file__).resolve().parent / "results.json"
 REPEATS = 3
-
-
-def _free_base(n: int) -> int:
-    while True:
-        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        s.bind(("127.0.0.1", 0))
-        base = s.getsockname()[1]
-        s.close()
-        try:
-            socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
-            for i, t in enumerate(socks):
-                t.bind(("127.0.0.1", base + i))
-            return base
-        except OSError:
-            continue
-        finally:
-            for t in socks:
-                t.close()
 
 
 def physics_case(n: int, sim_s: float = 10.0) -> dict:
@@ -70,8 +52,8 @@ def physics_case(n: int, sim_s: float = 10.0) -> dict:
 def full_case(n: int, sim_s: float = 20.0) -> dict:
     walls, sent = [], 0
     for _ in range(REPEATS):
-        net = NetworkSettings(onboard_bind_base=_free_base(n), onboard_remote_base=_free_base(n),
-                              gcs_bind_base=_free_base(n), gcs_remote_port=_free_base(1))
+        net = NetworkSettings(onboard_bind_base=free_port_block(n), onboard_remote_base=free_port_block(n),
+                              gcs_bind_base=free_port_block(n), gcs_remote_port=free_port_block(1))
         fleet = Fleet(replace(default_scenario(n), network=net))
         try:
             while fleet.t_us < 1_100_000:  # past preflight

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -21,6 +20,8 @@ from pathlib import Path
 from mavsdk import ComponentType, Configuration, Mavsdk
 from mavsdk.plugins.action import Action
 from mavsdk.plugins.telemetry import Telemetry
+
+from gcs.ports import sitl_port_bases
 
 HOVER_S = 3.0
 
@@ -35,27 +36,6 @@ class FlightLog:
 
     def note(self, t0: float, text: str) -> None:
         self.events.append((round(time.monotonic() - t0, 2), text))
-
-
-def _free_ports(n: int) -> int:
-    """A base port with n consecutive free UDP ports on loopback."""
-    while True:
-        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        s.bind(("127.0.0.1", 0))
-        base = s.getsockname()[1]
-        s.close()
-        socks = []
-        try:
-            for p in range(base, base + n):
-                t = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(t)
-                t.bind(("127.0.0.1", p))
-            return base
-        except OSError:
-            continue
-        finally:
-            for t in socks:
-                t.close()
 
 
 def _wait(predicate, timeout_s: float) -> bool:
@@ -107,8 +87,7 @@ def fly_one(port: int, log: FlightLog, t0: float) -> None:
 
 
 def run_demo(n_vehicles: int, report_dir: Path, speedup: float = 1.0) -> int:
-    onboard_bind, onboard_remote, gcs_bind = _free_ports(n_vehicles), _free_ports(n_vehicles), _free_ports(n_vehicles)
-    gcs_remote = _free_ports(1)
+    onboard_bind, onboard_remote, gcs_bind, gcs_remote = sitl_port_bases(n_vehicles)
     report_dir.mkdir(parents=True, exist_ok=True)
     sitl_log = report_dir / "sitl.log"
     cmd = [

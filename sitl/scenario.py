@@ -16,7 +16,6 @@ allowed range, and nothing starts.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -117,15 +116,7 @@ def default_scenario(n_vehicles: int = 1, configs_dir: Path = CONFIGS_DIR) -> Sc
 
 
 def load_scenario(path: Path) -> Scenario:
-    where = str(path)
-    try:
-        with open(path, "rb") as f:
-            table = tomllib.load(f)
-    except FileNotFoundError:
-        raise v.ConfigError(f"{path}: no such scenario file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise v.ConfigError(f"{path}: not valid TOML: {exc}") from None
-    return parse_scenario(table, where, path.parent)
+    return parse_scenario(v.load_toml(path, "scenario"), str(path), path.parent)
 
 
 def parse_scenario(table: dict, where: str, base_dir: Path) -> Scenario:

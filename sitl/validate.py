@@ -9,6 +9,8 @@ path) so that an error names the bad field and the allowed range, e.g.::
 from __future__ import annotations
 
 import math
+import tomllib
+from pathlib import Path
 from typing import Any
 
 _MISSING = object()
@@ -16,6 +18,17 @@ _MISSING = object()
 
 class ConfigError(ValueError):
     """A configuration file is invalid; the message names the field."""
+
+
+def load_toml(path: Path, what: str) -> dict[str, Any]:
+    """Read a TOML file; a missing or unparsable file is a ConfigError naming it."""
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such {what} file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
 
 
 def reject_unknown(table: dict[str, Any], allowed: set[str], where: str) -> None:

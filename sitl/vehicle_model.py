@@ -9,7 +9,6 @@ from above, 2 and 4 clockwise. See `sitl.dynamics.quadrotor` for the mixer.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -107,11 +106,4 @@ def parse_vehicle_model(table: dict, where: str) -> VehicleModel:
 
 def load_vehicle_model(path: Path) -> VehicleModel:
     """Read and validate `configs/vehicles/NAME.toml`."""
-    try:
-        with open(path, "rb") as f:
-            table = tomllib.load(f)
-    except FileNotFoundError:
-        raise v.ConfigError(f"{path}: no such vehicle file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise v.ConfigError(f"{path}: not valid TOML: {exc}") from None
-    return parse_vehicle_model(table, str(path))
+    return parse_vehicle_model(v.load_toml(path, "vehicle"), str(path))

@@ -18,7 +18,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from sitl.runtime.fleet import Fleet
 from sitl.scenario import NetworkSettings, default_scenario
-from tests.ports import free_port_block
+from gcs.ports import free_port_block
 
 ADDR = ("127.0.0.1", 40000)
 INF, NAN = float("inf"), float("nan")

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.ports import free_port_block
+from gcs.ports import sitl_port_bases
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -25,13 +25,7 @@ class SitlPorts:
 
     @classmethod
     def allocate(cls, n: int) -> "SitlPorts":
-        used: set[int] = set()
-        blocks = []
-        for size in (n, n, n, 1):
-            base = free_port_block(size, used)
-            used |= set(range(base, base + size))
-            blocks.append(base)
-        return cls(*blocks)
+        return cls(*sitl_port_bases(n))
 
     def args(self) -> list[str]:
         return [

@@ -1,7 +1,6 @@
 """Invariants of the quadrotor truth dynamics (sitl.dynamics.quadrotor)."""
 
 import dataclasses
-import math
 
 import numpy as np
 import pytest

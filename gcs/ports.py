@@ -1,4 +1,4 @@
-"""Free loopback UDP ports for tests."""
+"""Free loopback UDP ports, for starting SITL processes beside whatever else runs here."""
 
 from __future__ import annotations
 
@@ -27,3 +27,13 @@ def free_port_block(n: int, avoid: frozenset[int] | set[int] = frozenset()) -> i
             for s in socks:
                 s.close()
     raise RuntimeError("no free UDP port block")
+
+
+def sitl_port_bases(n: int) -> tuple[int, int, int, int]:
+    """Free, disjoint (onboard bind, onboard remote, GCS bind) blocks of n ports and one GCS remote port."""
+    used: set[int] = set()
+    bases = []
+    for size in (n, n, n, 1):
+        bases.append(free_port_block(size, used))
+        used |= set(range(bases[-1], bases[-1] + size))
+    return bases[0], bases[1], bases[2], bases[3]
