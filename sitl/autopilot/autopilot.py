@@ -1,6 +1,6 @@
 """One vehicle's autopilot: commander (arming, modes, failsafes) and the control cascade.
 
-Behaves as PX4 does towards MAVLink clients (see `docs/autopilot.md`):
+Behaves as PX4 does towards MAVLink clients (README, "What each vehicle does"):
 
 * Arming is refused (TEMPORARILY_REJECTED plus a STATUSTEXT reason) until the
   estimator is ready, in AUTO.LAND/AUTO.RTL, and in OFFBOARD without a setpoint
