@@ -32,7 +32,6 @@ class MavlinkUdp:
         self.mav.robust_parsing = True
         self.malformed = 0
         self._pending: list[mavlink.MAVLink_message] = []  # polled but not yet handed out
-        self.senders: dict[int, Address] = {}  # system id -> address it was last heard from
 
     @property
     def port(self) -> int:
@@ -58,7 +57,6 @@ class MavlinkUdp:
                 if isinstance(m, (mavlink.MAVLink_bad_data, mavlink.MAVLink_unknown)):
                     self.malformed += 1
                     continue
-                self.senders[m.get_srcSystem()] = addr
                 if self.peer is None:
                     self.peer = addr
                 out.append(m)

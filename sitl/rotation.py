@@ -130,11 +130,3 @@ def q_from_rotation_matrix(x_axis: Vec3, y_axis: Vec3, z_axis: Vec3) -> Quat:
 
 def cross(a: Vec3, b: Vec3) -> Vec3:
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def norm(v) -> float:
-    return math.sqrt(sum(c * c for c in v))
-
-
-def wrap_pi(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi

@@ -114,7 +114,6 @@ class Autopilot:
         self._rtl_land = False  # AUTO.RTL has arrived above home and descends
         self._in_air_since_arming = False
         self._landed_since_us: int | None = None
-        self._armed_at_us = 0
         self._offboard_sp: OffboardAttitude | OffboardPosition | None = None
         self._offboard_thrust = 0.0
         self._yaw_hold: float | None = None  # heading held while offboard setpoints ignore yaw
@@ -168,7 +167,6 @@ class Autopilot:
             self._say(SEV_CRITICAL, f"Arming denied: {reason}")
             return CommandOutcome(TEMPORARILY_REJECTED, reason)
         self.armed = True
-        self._armed_at_us = self.t_us
         self._in_air_since_arming = not self.land.landed
         self._landed_since_us = None
         self._pos_ctrl.reset()

@@ -48,10 +48,6 @@ class FlightMode:
     def custom_mode(self) -> int:
         return (self.sub << 24) | (int(self.main) << 16)
 
-    @property
-    def is_auto(self) -> bool:
-        return self.main == MainMode.AUTO
-
 
 POSCTL = FlightMode(MainMode.POSCTL)
 ALTCTL = FlightMode(MainMode.ALTCTL)

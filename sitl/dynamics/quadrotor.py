@@ -149,14 +149,6 @@ def derivative_into(x, w_cmd, p, f_ext_ned, tau_ext_frd, dx):
 
 
 @njit(cache=True)
-def derivative(x, w_cmd, p, f_ext_ned, tau_ext_frd):
-    """x' for one vehicle, as a new array."""
-    dx = np.empty(STATE_SIZE)
-    derivative_into(x, w_cmd, p, f_ext_ned, tau_ext_frd, dx)
-    return dx
-
-
-@njit(cache=True)
 def rotor_wrench(w, p):
     """Collective thrust T [N] and FRD torques [N m] of rotor speeds w (paper 003 eq. 5-6)."""
     b, k, d = p[P_B], p[P_K], p[P_D]
