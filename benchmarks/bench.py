@@ -15,15 +15,14 @@ import os
 import statistics
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from gcs.ports import free_port_block
+from gcs.ports import sitl_port_bases
 from sitl.dynamics import quadrotor as quad
 from sitl.runtime.fleet import Fleet
-from sitl.scenario import NetworkSettings, default_scenario
+from sitl.scenario import default_scenario
 from sitl.vehicle_model import load_vehicle_model
 
 RESULTS = Path(__file__).resolve().parent / "results.json"
@@ -52,9 +51,7 @@ def physics_case(n: int, sim_s: float = 10.0) -> dict:
 def full_case(n: int, sim_s: float = 20.0) -> dict:
     walls, sent = [], 0
     for _ in range(REPEATS):
-        net = NetworkSettings(onboard_bind_base=free_port_block(n), onboard_remote_base=free_port_block(n),
-                              gcs_bind_base=free_port_block(n), gcs_remote_port=free_port_block(1))
-        fleet = Fleet(replace(default_scenario(n), network=net))
+        fleet = Fleet(default_scenario(n).on_ports(*sitl_port_bases(n)))
         try:
             while fleet.t_us < 1_100_000:  # past preflight
                 fleet.step()

@@ -87,13 +87,14 @@ def fly_one(port: int, log: FlightLog, t0: float) -> None:
 
 
 def run_demo(n_vehicles: int, report_dir: Path, speedup: float = 1.0) -> int:
-    onboard_bind, onboard_remote, gcs_bind, gcs_remote = sitl_port_bases(n_vehicles)
+    onboard_bind, onboard_remote, gcs_bind, gcs_remote, mocap_bind, mocap_remote = sitl_port_bases(n_vehicles)
     report_dir.mkdir(parents=True, exist_ok=True)
     sitl_log = report_dir / "sitl.log"
     cmd = [
         sys.executable, "-m", "sitl", "run", "--vehicles", str(n_vehicles), "--speedup", f"{speedup:g}",
         "--onboard-bind-base", str(onboard_bind), "--onboard-remote-base", str(onboard_remote),
         "--gcs-bind-base", str(gcs_bind), "--gcs-remote-port", str(gcs_remote),
+        "--mocap-bind-port", str(mocap_bind), "--mocap-remote-port", str(mocap_remote),
     ]
     print(f"gcs demo: starting {' '.join(cmd[1:])}", flush=True)
     with open(sitl_log, "w") as out:

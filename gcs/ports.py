@@ -29,11 +29,12 @@ def free_port_block(n: int, avoid: frozenset[int] | set[int] = frozenset()) -> i
     raise RuntimeError("no free UDP port block")
 
 
-def sitl_port_bases(n: int) -> tuple[int, int, int, int]:
-    """Free, disjoint (onboard bind, onboard remote, GCS bind) blocks of n ports and one GCS remote port."""
+def sitl_port_bases(n: int) -> tuple[int, int, int, int, int, int]:
+    """Free, disjoint ports for a SITL of n vehicles: (onboard bind base, onboard remote base,
+    GCS bind base, GCS remote port, mocap bind port, mocap remote port)."""
     used: set[int] = set()
     bases = []
-    for size in (n, n, n, 1):
+    for size in (n, n, n, 1, 1, 1):
         bases.append(free_port_block(size, used))
         used |= set(range(bases[-1], bases[-1] + size))
-    return bases[0], bases[1], bases[2], bases[3]
+    return tuple(bases)

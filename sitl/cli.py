@@ -45,6 +45,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--onboard-remote-base", type=int, metavar="PORT", help="... and sends to PORT+i (14540)")
     run.add_argument("--gcs-bind-base", type=int, metavar="PORT", help="GCS link of vehicle i binds PORT+i (18570)")
     run.add_argument("--gcs-remote-port", type=int, metavar="PORT", help="every GCS link sends to PORT (14550)")
+    run.add_argument("--mocap-bind-port", type=int, metavar="PORT", help="motion capture binds PORT (14610)")
+    run.add_argument("--mocap-remote-port", type=int, metavar="PORT", help="... and sends to PORT (14620)")
+    run.add_argument("--no-mocap", action="store_true", help="no motion-capture stream")
+    run.add_argument("--truth-log", type=Path, metavar="CSV", help="write true states here (for evaluation only)")
+    run.add_argument("--truth-log-rate", type=float, default=50.0, metavar="HZ")
     return parser
 
 
@@ -79,14 +84,23 @@ def scenario_from_args(args):
         value = getattr(args, field)
         if value is not None:
             net = replace(net, **{field: value})
-    return replace(scenario, pace=pace, sim=sim, network=net)
+    mocap = scenario.mocap
+    if args.mocap_bind_port is not None:
+        mocap = replace(mocap, bind_port=args.mocap_bind_port)
+    if args.mocap_remote_port is not None:
+        mocap = replace(mocap, remote_port=args.mocap_remote_port)
+    if args.no_mocap:
+        mocap = replace(mocap, enabled=False)
+    return replace(scenario, pace=pace, sim=sim, network=net, mocap=mocap)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         scenario = scenario_from_args(args)
-        fleet = Fleet(scenario)
+        if not 1.0 <= args.truth_log_rate <= 1000.0:
+            raise ConfigError(f"--truth-log-rate = {args.truth_log_rate:g} is out of range (allowed 1 .. 1000 Hz)")
+        fleet = Fleet(scenario, args.truth_log, args.truth_log_rate)
     except ConfigError as exc:
         print(f"sitl: configuration error: {exc}", file=sys.stderr)
         return 2
@@ -112,6 +126,10 @@ def main(argv: list[str] | None = None) -> int:
             f"gcs {net.bind_host}:{net.gcs_bind_base + i} -> {net.gcs_remote_port}",
             flush=True,
         )
+    if scenario.mocap.enabled:
+        m = scenario.mocap
+        print(f"sitl: mocap {net.bind_host}:{m.bind_port} -> {m.remote_port}, {m.rate_hz:g} Hz, "
+              f"{m.position_noise_m * 1000:g} mm, latency {m.latency_s * 1000:g} ms", flush=True)
     print("sitl: running", flush=True)
     wall0 = time.perf_counter()
     try:

@@ -6,6 +6,10 @@
     [home]      lat_deg, lon_deg, alt_m             (the scenario's NED origin)
     [network]   bind_host, remote_host, onboard_bind_base, onboard_remote_base,
                 gcs_bind_base, gcs_remote_port
+    [sensors.imu]       accel/gyro noise density, bias random walk, initial bias
+    [sensors.estimate]  the autopilot estimate's error sigmas and correlation times
+    [mocap]     enabled, rate_hz, position_noise_m, attitude_noise_deg, latency_s,
+                bind_port, remote_port
     [params]    parameter overrides for every vehicle, e.g. COM_OF_LOSS_T = 0.5
     [[vehicles]] model, start_ned_m, yaw_deg, [vehicles.params]
 
@@ -22,6 +26,10 @@ from pathlib import Path
 from sitl import validate as v
 from sitl.autopilot.params import Parameters, default_specs
 from sitl.geo import GeoReference
+from sitl.runtime.simulation import SensorSettings
+from sitl.sensors.estimate_error import EstimateErrors
+from sitl.sensors.imu import ImuNoise
+from sitl.sensors.mocap import MocapSettings
 from sitl.vehicle_model import VehicleModel, load_vehicle_model
 
 #: The project's configuration directory (used when a scenario names a model).
@@ -90,6 +98,15 @@ class Scenario:
     network: NetworkSettings
     vehicles: tuple[VehicleEntry, ...]
     params: dict[str, float] = field(default_factory=dict)
+    sensors: SensorSettings = field(default_factory=SensorSettings)
+    mocap: MocapSettings = field(default_factory=MocapSettings)
+
+    def on_ports(self, onboard_bind: int, onboard_remote: int, gcs_bind: int, gcs_remote: int,
+                 mocap_bind: int, mocap_remote: int) -> "Scenario":
+        """The same scenario on other loopback ports (tests and benchmarks pick free ones)."""
+        net = replace(self.network, onboard_bind_base=onboard_bind, onboard_remote_base=onboard_remote,
+                      gcs_bind_base=gcs_bind, gcs_remote_port=gcs_remote)
+        return replace(self, network=net, mocap=replace(self.mocap, bind_port=mocap_bind, remote_port=mocap_remote))
 
     def with_vehicle_count(self, n: int) -> "Scenario":
         """The same scenario with n copies of its first vehicle model on a grid."""
@@ -120,7 +137,10 @@ def load_scenario(path: Path) -> Scenario:
 
 
 def parse_scenario(table: dict, where: str, base_dir: Path) -> Scenario:
-    v.reject_unknown(table, {"name", "description", "sim", "pace", "home", "network", "params", "vehicles"}, where)
+    v.reject_unknown(
+        table, {"name", "description", "sim", "pace", "home", "network", "sensors", "mocap", "params", "vehicles",
+                "companion"}, where,
+    )
     sim = _parse_sim(v.subtable(table, "sim", where), f"{where} [sim]")
     pace = _parse_pace(v.subtable(table, "pace", where), f"{where} [pace]")
     home = _parse_home(v.subtable(table, "home", where), f"{where} [home]")
@@ -135,6 +155,8 @@ def parse_scenario(table: dict, where: str, base_dir: Path) -> Scenario:
     return Scenario(
         name=v.text(table, "name", where, default=Path(where).stem),
         sim=sim, pace=pace, home=home, network=network, vehicles=vehicles, params=params,
+        sensors=_parse_sensors(v.subtable(table, "sensors", where), f"{where} [sensors]"),
+        mocap=_parse_mocap(v.subtable(table, "mocap", where), f"{where} [mocap]"),
     )
 
 
@@ -186,6 +208,58 @@ def _parse_network(t: dict, where: str) -> NetworkSettings:
     )
 
 
+def _parse_sensors(t: dict, where: str) -> SensorSettings:
+    v.reject_unknown(t, {"imu", "estimate"}, where)
+    imu_t, est_t = v.subtable(t, "imu", where), v.subtable(t, "estimate", where)
+    w_imu, w_est = f"{where[:-1]}.imu]", f"{where[:-1]}.estimate]"
+    d = ImuNoise()
+    imu_fields = {
+        "accel_noise_density": "m/s^2/sqrt(Hz)", "accel_bias_random_walk": "m/s^3/sqrt(Hz)",
+        "accel_bias_initial": "m/s^2", "gyro_noise_density": "rad/s/sqrt(Hz)",
+        "gyro_bias_random_walk": "rad/s^2/sqrt(Hz)", "gyro_bias_initial": "rad/s",
+    }
+    v.reject_unknown(imu_t, set(imu_fields), w_imu)
+    imu = ImuNoise(**{k: v.number(imu_t, k, w_imu, 0.0, 1.0, unit, default=getattr(d, k)) for k, unit in imu_fields.items()})
+    e = EstimateErrors()
+    est_fields = {
+        "position_sigma_m": (0.0, 10.0, "m"), "position_tau_s": (0.01, 1e4, "s"),
+        "velocity_sigma_m_s": (0.0, 10.0, "m/s"), "velocity_tau_s": (0.01, 1e4, "s"),
+        "tilt_sigma_deg": (0.0, 10.0, "deg"), "yaw_sigma_deg": (0.0, 30.0, "deg"),
+        "attitude_tau_s": (0.01, 1e4, "s"), "gyro_bias_residual_rad_s": (0.0, 0.1, "rad/s"),
+        "gyro_bias_tau_s": (0.01, 1e4, "s"),
+    }
+    v.reject_unknown(est_t, set(est_fields), w_est)
+    vals = {}
+    for k, (lo, hi, unit) in est_fields.items():
+        name = k.replace("_deg", "_rad")
+        default = getattr(e, name)
+        if unit == "deg":
+            vals[name] = math.radians(v.number(est_t, k, w_est, lo, hi, unit, default=math.degrees(default)))
+        else:
+            vals[name] = v.number(est_t, k, w_est, lo, hi, unit, default=default)
+    return SensorSettings(imu, EstimateErrors(**vals))
+
+
+def _parse_mocap(t: dict, where: str) -> MocapSettings:
+    d = MocapSettings()
+    v.reject_unknown(t, {"enabled", "rate_hz", "position_noise_m", "attitude_noise_deg", "latency_s",
+                         "bind_port", "remote_port"}, where)
+    enabled = t.get("enabled", d.enabled)
+    if not isinstance(enabled, bool):
+        raise v.ConfigError(f"{where}: enabled = {enabled!r} must be true or false")
+    return MocapSettings(
+        enabled=enabled,
+        rate_hz=v.number(t, "rate_hz", where, 1.0, 1000.0, "Hz", default=d.rate_hz),
+        position_noise_m=v.number(t, "position_noise_m", where, 0.0, 1.0, "m", default=d.position_noise_m),
+        attitude_noise_rad=math.radians(
+            v.number(t, "attitude_noise_deg", where, 0.0, 10.0, "deg", default=math.degrees(d.attitude_noise_rad))
+        ),
+        latency_s=v.number(t, "latency_s", where, 0.0, 1.0, "s", default=d.latency_s),
+        bind_port=v.integer(t, "bind_port", where, 1, 65535, default=d.bind_port),
+        remote_port=v.integer(t, "remote_port", where, 1, 65535, default=d.remote_port),
+    )
+
+
 def _parse_vehicle(t, where: str, base_dir: Path) -> VehicleEntry:
     if not isinstance(t, dict):
         raise v.ConfigError(f"{where}: must be a table")
@@ -231,6 +305,8 @@ def check_ports(s: Scenario) -> None:
     """Every bound port of every vehicle must be valid and distinct."""
     n, net = len(s.vehicles), s.network
     ports = [net.onboard_bind_base + i for i in range(n)] + [net.gcs_bind_base + i for i in range(n)]
+    if s.mocap.enabled:
+        ports.append(s.mocap.bind_port)
     if max(ports) > 65535 or len(set(ports)) != len(ports):
         raise v.ConfigError(
             f"{s.name}: with {n} vehicles the bound ports {min(ports)} .. {max(ports)} overlap or exceed 65535"

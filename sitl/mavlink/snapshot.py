@@ -15,6 +15,7 @@ from sitl.autopilot.modes import FlightMode
 from sitl.autopilot.position_control import PositionSetpoint
 from sitl.dynamics.battery import BatteryState
 from sitl.rotation import Vec3
+from sitl.sensors.imu import ImuSample
 
 
 @dataclass(frozen=True)
@@ -48,7 +49,7 @@ class VehicleSnapshot:
     lon_deg: float
     alt_amsl_m: float
     home: Home
-    specific_force_frd_m_s2: Vec3
+    imu: ImuSample  # the latest sample, noisy (HIGHRES_IMU)
     mag_frd_gauss: Vec3
     pressure_hpa: float
     temperature_c: float

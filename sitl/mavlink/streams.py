@@ -100,11 +100,11 @@ def attitude_quaternion(s: VehicleSnapshot) -> mavlink.MAVLink_message:
 
 
 def highres_imu(s: VehicleSnapshot) -> mavlink.MAVLink_message:
-    ax, ay, az = s.specific_force_frd_m_s2
-    gx, gy, gz = s.est.rates_frd_rad_s
+    ax, ay, az = s.imu.accel_frd_m_s2
+    gx, gy, gz = s.imu.gyro_frd_rad_s
     mx, my, mz = s.mag_frd_gauss
     return mavlink.MAVLink_highres_imu_message(
-        s.t_us, ax, ay, az, gx, gy, gz, mx, my, mz,
+        s.imu.t_us, ax, ay, az, gx, gy, gz, mx, my, mz,
         s.pressure_hpa, 0.0, s.alt_amsl_m, s.temperature_c,
         0x1BFF,  # acc, gyro, mag, abs pressure, pressure alt, temperature updated
         0,

@@ -4,7 +4,10 @@
 
 1. give the autopilots the current time and handle every datagram waiting,
 2. run the autopilots and the physics (`Simulation.step`),
-3. send what is due, stamped with the new simulated time.
+3. send the motion-capture poses that are due, then each vehicle's telemetry,
+   stamped with the new simulated time (mocap first, so that a lockstep
+   companion has both when it answers the vehicle's period),
+4. append to the truth log if one is kept.
 
 Pacing (wall clock, lockstep) is in `sitl.runtime.pacing`; this module only
 offers `poll(timeout)` to wait for traffic.
@@ -12,8 +15,13 @@ offers `poll(timeout)` to wait for traffic.
 
 from __future__ import annotations
 
+import csv
 import math
 import selectors
+from pathlib import Path
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
 
 from sitl import environment
 from sitl.autopilot.autopilot import Autopilot
@@ -24,10 +32,14 @@ from sitl.mavlink.snapshot import Home, VehicleSnapshot
 from sitl.rotation import q_rotate_inv, q_to_euler
 from sitl.runtime.simulation import Simulation, VehicleSetup
 from sitl.scenario import Scenario, check_ports
+from sitl.sensors.mocap import BodyId, Mocap, MocapPose
+
+TRUTH_LOG_FIELDS = ("t_s", "sysid", "x_ned_m", "y_ned_m", "z_ned_m", "vx_ned_m_s", "vy_ned_m_s", "vz_ned_m_s",
+                    "qw", "qx", "qy", "qz")
 
 
 class Fleet:
-    def __init__(self, scenario: Scenario):
+    def __init__(self, scenario: Scenario, truth_log: Path | None = None, truth_log_rate_hz: float = 50.0):
         check_ports(scenario)
         self.scenario = scenario
         sim_cfg, net = scenario.sim, scenario.network
@@ -40,7 +52,13 @@ class Fleet:
                 params.set(name, value)  # validated when the scenario was loaded
             self.autopilots.append(Autopilot(params, dt_s, sim_cfg.preflight_s))
             setups.append(VehicleSetup(ve.model, ve.start_ned_m, math.radians(ve.yaw_deg)))
-        self.sim = Simulation(setups, self.autopilots, sim_cfg.physics_dt_us, sim_cfg.physics_steps_per_tick)
+        self.sim = Simulation(setups, self.autopilots, sim_cfg.physics_dt_us, sim_cfg.physics_steps_per_tick,
+                              scenario.sensors, sim_cfg.seed)
+        mocap_seed = np.random.SeedSequence([sim_cfg.seed, 0x6D6F636170])  # "mocap": apart from the vehicles'
+        self.mocap = Mocap(scenario.mocap, np.random.default_rng(mocap_seed)) if scenario.mocap.enabled else None
+        self._mocap_mav = mavlink.MAVLink(None)
+        self._mocap_seq: dict[BodyId, int] = {}
+        self.mocap_link: UdpLink | None = None
         self.homes = [
             Home(*scenario.home.to_global(ve.start_ned_m[0], ve.start_ned_m[1]), scenario.home.alt_amsl_m)
             for ve in scenario.vehicles
@@ -48,7 +66,10 @@ class Fleet:
         self.selector = selectors.DefaultSelector()
         self.endpoints: list[VehicleEndpoint] = []
         lockstep = scenario.pace.mode == "lockstep"
+        self._truth_file = None
         try:
+            if self.mocap is not None:
+                self.mocap_link = UdpLink((net.bind_host, scenario.mocap.bind_port), (net.remote_host, scenario.mocap.remote_port))
             for i, ap in enumerate(self.autopilots):
                 onboard = UdpLink((net.bind_host, net.onboard_bind_base + i), (net.remote_host, net.onboard_remote_base + i))
                 gcs = UdpLink((net.bind_host, net.gcs_bind_base + i), (net.remote_host, net.gcs_remote_port))
@@ -61,6 +82,11 @@ class Fleet:
         except OSError:
             self.close()
             raise
+        if truth_log is not None:
+            self._truth_file = open(truth_log, "w", newline="")
+            self._truth = csv.writer(self._truth_file)
+            self._truth.writerow(TRUTH_LOG_FIELDS)
+            self._truth_period_us = int(round(1e6 / truth_log_rate_hz))
 
     @property
     def t_us(self) -> int:
@@ -68,12 +94,13 @@ class Fleet:
 
     def snapshot(self, i: int) -> VehicleSnapshot:
         """Vehicle i as its telemetry reports it (local frame at its start point)."""
-        est = self.sim.estimate(i)
+        est = self.sim.estimates[i]
         ap = self.autopilots[i]
-        x = self.sim.X[i]
-        north, east, down = float(x[0]), float(x[1]), float(x[2])
-        lat, lon = self.scenario.home.to_global(north, east)
+        ox, oy, _ = self.sim.origins[i]
+        north, east, down = est.position_ned_m
+        lat, lon = self.scenario.home.to_global(north + ox, east + oy)
         alt = self.scenario.home.alt_amsl_m - down
+        imu = self.sim.imu_samples[i]
         ve = self.scenario.vehicles[i]
         return VehicleSnapshot(
             t_us=self.sim.t_us,
@@ -83,7 +110,7 @@ class Fleet:
             lon_deg=lon,
             alt_amsl_m=alt,
             home=self.homes[i],
-            specific_force_frd_m_s2=self.sim.specific_force_frd[i],
+            imu=imu,
             mag_frd_gauss=q_rotate_inv(est.q, environment.MAG_FIELD_NED_GAUSS),
             pressure_hpa=environment.pressure_pa(alt) / 100.0,
             temperature_c=environment.temperature_c(alt),
@@ -115,8 +142,39 @@ class Fleet:
         self.poll(0.0)
         self.sim.step()
         t = self.sim.t_us
+        if self.mocap is not None:
+            self._send_mocap(self.mocap.update(t, self._tracked_bodies()))
         for ep in self.endpoints:
             ep.send_periodic(t)
+        if self._truth_file is not None and t % self._truth_period_us == 0:
+            self._log_truth(t)
+
+    def _tracked_bodies(self):
+        X = self.sim.X
+        return [(BodyId(i + 1), tuple(X[i, 0:3].tolist()), tuple(X[i, 6:10].tolist())) for i in range(len(X))]
+
+    def _send_mocap(self, poses: list[MocapPose]) -> None:
+        """One ATT_POS_MOCAP per pose, from the body's system id and component (docs/mocap.md)."""
+        if not poses:
+            return
+        var_p = self.scenario.mocap.position_noise_m ** 2
+        var_a = self.scenario.mocap.attitude_noise_rad ** 2
+        cov = [0.0] * 21
+        for k, var in zip((0, 6, 11, 15, 18, 20), (var_p, var_p, var_p, var_a, var_a, var_a)):
+            cov[k] = var  # diagonal of the upper-triangular 6x6 (x, y, z, roll, pitch, yaw)
+        mav = self._mocap_mav
+        for pose in poses:
+            mav.srcSystem, mav.srcComponent = pose.body.sys_id, pose.body.comp_id
+            mav.seq = self._mocap_seq.get(pose.body, 0)
+            x, y, z = pose.position_ned_m
+            msg = mavlink.MAVLink_att_pos_mocap_message(pose.capture_us, pose.q, x, y, z, cov)
+            self.mocap_link.queue(msg.pack(mav))
+            self._mocap_seq[pose.body] = (mav.seq + 1) % 256
+        self.mocap_link.flush()
+
+    def _log_truth(self, t_us: int) -> None:
+        for i, x in enumerate(self.sim.X.tolist()):
+            self._truth.writerow([f"{t_us * 1e-6:.6f}", i + 1, *(repr(v) for v in x[0:10])])
 
     def beacon(self) -> None:
         """Repeat the current stamped telemetry without advancing time (lockstep, waiting to be joined)."""
@@ -129,4 +187,10 @@ class Fleet:
             for link in ep.links:
                 link.udp.close()
         self.endpoints = []
+        if self.mocap_link is not None:
+            self.mocap_link.close()
+            self.mocap_link = None
+        if self._truth_file is not None:
+            self._truth_file.close()
+            self._truth_file = None
 

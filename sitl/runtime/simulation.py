@@ -1,14 +1,17 @@
-"""The simulation loop without I/O: N vehicles' physics and their autopilots.
+"""The simulation loop without I/O: N vehicles' physics, sensors and autopilots.
 
 One `step()` is one control period: every autopilot reads its estimate and
-commands its rotors, then the physics advances `physics_steps_per_tick` RK4
-steps. Time is kept in integer microseconds so that it never drifts. Socket and
-clock handling live in `sitl.runtime.fleet`; this part is deterministic.
+commands its rotors, the physics advances `physics_steps_per_tick` RK4 steps,
+then each vehicle's IMU is sampled and its autopilot estimate formed from the
+new truth. Time is kept in integer microseconds so that it never drifts.
+Randomness comes only from generators spawned from the scenario seed, one per
+vehicle and sensor, so a run is the same for the same seed. Sockets and clocks
+live in `sitl.runtime.fleet`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -17,6 +20,8 @@ from sitl.autopilot.inputs import Estimate
 from sitl.dynamics import quadrotor as quad
 from sitl.dynamics.battery import CELL_FULL_V, BatteryState, battery_step
 from sitl.rotation import q_rotate_inv
+from sitl.sensors.estimate_error import EstimateErrorProcess, EstimateErrors
+from sitl.sensors.imu import Imu, ImuNoise, ImuSample
 from sitl.vehicle_model import GRAVITY_M_S2, VehicleModel
 
 
@@ -27,6 +32,21 @@ class VehicleSetup:
     yaw_rad: float = 0.0
 
 
+@dataclass(frozen=True)
+class SensorSettings:
+    imu: ImuNoise = field(default_factory=ImuNoise)
+    estimate: EstimateErrors = field(default_factory=EstimateErrors)
+
+
+#: Noise-free IMU and an estimate equal to truth (for tests of the control laws alone).
+PERFECT_SENSORS = SensorSettings(
+    ImuNoise(accel_noise_density=0.0, accel_bias_random_walk=0.0, accel_bias_initial=0.0,
+             gyro_noise_density=0.0, gyro_bias_random_walk=0.0, gyro_bias_initial=0.0),
+    EstimateErrors(position_sigma_m=0.0, velocity_sigma_m_s=0.0, tilt_sigma_rad=0.0, yaw_sigma_rad=0.0,
+                   gyro_bias_residual_rad_s=0.0),
+)
+
+
 class Simulation:
     def __init__(
         self,
@@ -34,6 +54,8 @@ class Simulation:
         autopilots: list[Autopilot],
         physics_dt_us: int,
         physics_steps_per_tick: int,
+        sensors: SensorSettings = SensorSettings(),
+        seed: int = 0,
     ):
         n = len(vehicles)
         self.vehicles = vehicles
@@ -48,23 +70,28 @@ class Simulation:
         self.F_ext = np.zeros((n, 3))
         self.Tau_ext = np.zeros((n, 3))
         self.origins = [(v.start_ned_m[0], v.start_ned_m[1], 0.0) for v in vehicles]
-        # specific force over the last period, body FRD [m/s^2] (what an IMU integrates)
-        self.specific_force_frd = [(0.0, 0.0, -GRAVITY_M_S2)] * n
+        # one generator per vehicle and sensor, independent of the vehicle count before it
+        streams = [s.spawn(2) for s in np.random.SeedSequence(seed).spawn(n)]
+        self.imus = [Imu(sensors.imu, np.random.default_rng(s[0])) for s in streams]
+        self.estimate_errors = [EstimateErrorProcess(sensors.estimate, np.random.default_rng(s[1])) for s in streams]
+        rest = (0.0, 0.0, -GRAVITY_M_S2)
+        self.specific_force_frd = [rest] * n  # truth over the last period, body FRD [m/s^2]
+        self.imu_samples: list[ImuSample] = [ImuSample(0, rest, (0.0, 0.0, 0.0)) for _ in vehicles]
+        self.estimates: list[Estimate] = [self._estimate(i, (0.0, 0.0, 0.0)) for i in range(n)]
+        self.batteries = [BatteryState(voltage_v=v.model.battery_cells * CELL_FULL_V) for v in vehicles]
         # compile (or load from cache) the physics kernel now, not in the first period
         quad.step_fleet(self.X.copy(), self.W_cmd, self.P, self.F_ext, self.Tau_ext, 1e-3, 0)
-        self.batteries = [BatteryState(voltage_v=v.model.battery_cells * CELL_FULL_V) for v in vehicles]
 
-    def estimate(self, i: int) -> Estimate:
-        """Vehicle i's estimate in its own local frame (origin at its start point)."""
+    def truth(self, i: int) -> Estimate:
+        """Vehicle i's true state in its own local frame (origin at its start point)."""
         x = self.X[i].tolist()
         ox, oy, oz = self.origins[i]
-        return Estimate(
-            t_us=self.t_us,
-            position_ned_m=(x[0] - ox, x[1] - oy, x[2] - oz),
-            velocity_ned_m_s=(x[3], x[4], x[5]),
-            q=(x[6], x[7], x[8], x[9]),
-            rates_frd_rad_s=(x[10], x[11], x[12]),
-        )
+        return Estimate(self.t_us, (x[0] - ox, x[1] - oy, x[2] - oz), (x[3], x[4], x[5]),
+                        (x[6], x[7], x[8], x[9]), (x[10], x[11], x[12]))
+
+    def _estimate(self, i: int, gyro_unbiased) -> Estimate:
+        t = self.truth(i)
+        return self.estimate_errors[i].apply(self.t_us, t.position_ned_m, t.velocity_ned_m_s, t.q, gyro_unbiased)
 
     def sync_clocks(self) -> None:
         """Give every autopilot the current time, before inputs for this period are applied."""
@@ -74,18 +101,25 @@ class Simulation:
     def step(self) -> None:
         """Advance one control period."""
         for i, ap in enumerate(self.autopilots):
-            self.W_cmd[i] = ap.tick(self.estimate(i))
+            self.W_cmd[i] = ap.tick(self.estimates[i])
         v_before = self.X[:, 3:6].copy()
         quad.step_fleet(self.X, self.W_cmd, self.P, self.F_ext, self.Tau_ext, self.dt_us * 1e-6, self.steps)
         self.t_us += self.tick_us
-        accel = (self.X[:, 3:6] - v_before) / (self.tick_us * 1e-6)
         dt_s = self.tick_us * 1e-6
+        accel = (self.X[:, 3:6] - v_before) / dt_s
         for i, v in enumerate(self.vehicles):
             a = accel[i]
-            q = tuple(self.X[i, 6:10])
-            self.specific_force_frd[i] = q_rotate_inv(q, (a[0], a[1], a[2] - GRAVITY_M_S2))
+            x = self.X[i]
+            q = (x[6], x[7], x[8], x[9])
+            f = q_rotate_inv(q, (a[0], a[1], a[2] - GRAVITY_M_S2))
+            self.specific_force_frd[i] = f
+            imu = self.imu_samples[i] = self.imus[i].sample(self.t_us, f, (x[10], x[11], x[12]), dt_s)
+            b = self.imus[i].last_gyro_bias
+            self.estimate_errors[i].step(dt_s)
+            g = imu.gyro_frd_rad_s
+            self.estimates[i] = self._estimate(i, (g[0] - b[0], g[1] - b[1], g[2] - b[2]))
             m = v.model
             self.batteries[i] = battery_step(
-                self.batteries[i], self.X[i, 13:17].tolist(), m.hover_rotor_speed_rad_s,
+                self.batteries[i], x[13:17].tolist(), m.hover_rotor_speed_rad_s,
                 m.hover_current_a, m.battery_cells, m.battery_capacity_mah, dt_s,
             )

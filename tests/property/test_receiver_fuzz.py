@@ -17,8 +17,8 @@ from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
 from sitl.runtime.fleet import Fleet
-from sitl.scenario import NetworkSettings, default_scenario
-from gcs.ports import free_port_block
+from gcs.ports import sitl_port_bases
+from sitl.scenario import default_scenario
 
 ADDR = ("127.0.0.1", 40000)
 INF, NAN = float("inf"), float("nan")
@@ -27,14 +27,7 @@ BAD_FLOATS = st.sampled_from([NAN, INF, -INF, 1e30, -1e30])
 
 @pytest.fixture(scope="module")
 def fleet():
-    n = 1
-    net = NetworkSettings(
-        onboard_bind_base=free_port_block(n), onboard_remote_base=free_port_block(n),
-        gcs_bind_base=free_port_block(n), gcs_remote_port=free_port_block(1),
-    )
-    from dataclasses import replace
-
-    f = Fleet(replace(default_scenario(n), network=net))
+    f = Fleet(default_scenario(1).on_ports(*sitl_port_bases(1)))
     for _ in range(300):  # past preflight: the vehicle would arm if asked properly
         f.step()
     yield f

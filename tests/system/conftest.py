@@ -22,6 +22,8 @@ class SitlPorts:
     onboard_remote: int  # ... and sends to onboard_remote + i (where MAVSDK listens)
     gcs_bind: int
     gcs_remote: int  # every GCS link sends here (where the ground station listens)
+    mocap_bind: int
+    mocap_remote: int  # where the motion-capture stream goes
 
     @classmethod
     def allocate(cls, n: int) -> "SitlPorts":
@@ -33,6 +35,8 @@ class SitlPorts:
             "--onboard-remote-base", str(self.onboard_remote),
             "--gcs-bind-base", str(self.gcs_bind),
             "--gcs-remote-port", str(self.gcs_remote),
+            "--mocap-bind-port", str(self.mocap_bind),
+            "--mocap-remote-port", str(self.mocap_remote),
         ]
 
 
@@ -56,6 +60,7 @@ class SitlProcess:
         return self.log_path.read_text()
 
     def stop(self) -> int:
+        """SIGTERM, wait; returns the exit code (idempotent)."""
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGTERM)
             try:

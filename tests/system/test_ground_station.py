@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import os
 import struct
 import subprocess
@@ -129,8 +130,9 @@ def test_connect_handshake_as_qgroundcontrol_does(sitl, gcs_for):
     assert ack.result == mavlink.MAV_RESULT_DENIED
 
 
-def test_garbage_on_the_wire_is_counted_and_harmless(sitl, gcs_for):
-    sim = sitl()
+def test_garbage_on_the_wire_is_counted_and_harmless(sitl, gcs_for, tmp_path):
+    truth = tmp_path / "truth.csv"
+    sim = sitl("--truth-log", str(truth))
     gcs = gcs_for(sim)
     rng = __import__("random").Random(7)
     for _ in range(200):
@@ -145,8 +147,11 @@ def test_garbage_on_the_wire_is_counted_and_harmless(sitl, gcs_for):
     assert status.errors_comm >= 3 and status.errors_count1 >= 1 and status.errors_count2 >= 1
     beat = gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT", 2.0)
     assert not beat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-    pos = gcs.wait_for(lambda m: m.get_type() == "LOCAL_POSITION_NED", 2.0)
-    assert (pos.x, pos.y, pos.z) == (0.0, 0.0, 0.0)
+    assert sim.stop() == 0
+    # the truth (not the noisy estimate): the vehicle never moved
+    rows = list(csv.DictReader(truth.open()))
+    assert len(rows) > 50
+    assert all(float(r[k]) == 0.0 for r in rows for k in ("x_ned_m", "y_ned_m", "z_ned_m", "vz_ned_m_s"))
 
 
 def test_mavproxy_headless_reports_the_mode(sitl, tmp_path):

@@ -9,20 +9,20 @@ from sitl.autopilot.autopilot import ACCEPTED, DENIED, TEMPORARILY_REJECTED, Aut
 from sitl.autopilot.inputs import OffboardAttitude, OffboardPosition
 from sitl.autopilot.params import Parameters, default_specs
 from sitl.rotation import q_from_euler, q_to_euler
-from sitl.runtime.simulation import Simulation, VehicleSetup
+from sitl.runtime.simulation import PERFECT_SENSORS, SensorSettings, Simulation, VehicleSetup
 from sitl.vehicle_model import GRAVITY_M_S2, load_vehicle_model
 
 TICK_S = 0.004
 
 
 class Harness:
-    def __init__(self, model, preflight_s=0.5, **params):
+    def __init__(self, model, preflight_s=0.5, sensors=PERFECT_SENSORS, **params):
         self.model = model
         table = Parameters(default_specs(model, 1))
         for name, value in params.items():
             assert table.set(name, value) is None
         self.ap = Autopilot(table, TICK_S, preflight_s)
-        self.sim = Simulation([VehicleSetup(model, (0.0, 0.0, 0.0))], [self.ap], 1000, 4)
+        self.sim = Simulation([VehicleSetup(model, (0.0, 0.0, 0.0))], [self.ap], 1000, 4, sensors, seed=3)
 
     @property
     def t(self):
@@ -213,3 +213,13 @@ def test_offboard_velocity_setpoint_is_followed(model):
     assert h.ap.set_mode(modes.OFFBOARD).result == ACCEPTED
     h.run(6.0, setpoint=sp)
     assert h.sim.X[0, 3:6] == pytest.approx([1.0, -0.5, -0.3], abs=0.05)
+
+
+def test_hover_with_realistic_sensor_errors(model):
+    """With the default IMU noise and estimate errors the vehicle still hovers near its target."""
+    h = Harness(model, sensors=SensorSettings())
+    h.fly_to_hover()
+    alt = h.ap.params["MIS_TAKEOFF_ALT"]
+    for _ in range(10):
+        h.run(0.5)
+        assert abs(h.pos[2] + alt) < 0.15 and abs(h.pos[0]) < 0.15 and abs(h.pos[1]) < 0.15

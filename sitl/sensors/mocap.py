@@ -1,0 +1,84 @@
+"""Motion-capture emulation: the pose of every tracked body, noisy, at a rate, with latency.
+
+As a lab's mocap system (Vicon, OptiTrack; paper 003 uses a Kinect at 50 Hz,
+0.5 cm) it captures every body at `rate_hz`, adds white noise (position, and a
+small random rotation for attitude) and delivers each capture `latency_s`
+later, stamped with its capture time. Poses are in the scenario's world frame
+(NED, origin at the scenario home on the ground) and body FRD.
+
+On the wire (docs/mocap.md): one ATT_POS_MOCAP per body and capture, sent from
+the mocap link, with source system id = the body's owner (vehicle i: i + 1) and
+source component id = MAV_COMP_ID_USER1 (25) + part (0: the body itself; arm
+links and other parts later), so that one MAVLink stream identifies every body.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from sitl.rotation import Quat, Vec3, q_mul, q_normalize
+
+COMPONENT_BASE = 25  # MAV_COMP_ID_USER1
+
+
+@dataclass(frozen=True)
+class MocapSettings:
+    enabled: bool = True
+    rate_hz: float = 100.0
+    position_noise_m: float = 0.001
+    attitude_noise_rad: float = math.radians(0.1)
+    latency_s: float = 0.01
+    bind_port: int = 14610
+    remote_port: int = 14620
+
+
+@dataclass(frozen=True)
+class BodyId:
+    sys_id: int
+    part: int = 0
+
+    @property
+    def comp_id(self) -> int:
+        return COMPONENT_BASE + self.part
+
+
+@dataclass(frozen=True)
+class MocapPose:
+    capture_us: int
+    body: BodyId
+    position_ned_m: Vec3
+    q: Quat  # body FRD -> world NED
+
+
+class Mocap:
+    def __init__(self, cfg: MocapSettings, rng: np.random.Generator):
+        self.cfg = cfg
+        self.rng = rng
+        self.period_us = int(round(1e6 / cfg.rate_hz))
+        self.latency_us = int(round(cfg.latency_s * 1e6))
+        self._next_capture_us = 0
+        self._in_flight: deque[tuple[int, list[MocapPose]]] = deque()
+
+    def update(self, t_us: int, bodies: list[tuple[BodyId, Vec3, Quat]]) -> list[MocapPose]:
+        """Capture if due; return the captures whose latency has elapsed by t_us."""
+        if t_us >= self._next_capture_us:
+            self._next_capture_us += self.period_us
+            if self._next_capture_us <= t_us:
+                self._next_capture_us = t_us + self.period_us
+            self._in_flight.append((t_us + self.latency_us, [self._noisy(t_us, *b) for b in bodies]))
+        out: list[MocapPose] = []
+        while self._in_flight and self._in_flight[0][0] <= t_us:
+            out += self._in_flight.popleft()[1]
+        return out
+
+    def _noisy(self, t_us: int, body: BodyId, p: Vec3, q: Quat) -> MocapPose:
+        z = self.rng.standard_normal(6)
+        sp, sa = self.cfg.position_noise_m, self.cfg.attitude_noise_rad
+        dq = q_normalize((1.0, 0.5 * sa * z[3], 0.5 * sa * z[4], 0.5 * sa * z[5]))
+        return MocapPose(
+            t_us, body, (p[0] + sp * z[0], p[1] + sp * z[1], p[2] + sp * z[2]), q_normalize(q_mul(q, dq))
+        )
