@@ -1,0 +1,140 @@
+"""MAVLink message -> topic (z-up frames), or a rejection. One function per message.
+
+Every numeric field the topic carries is checked finite (and in range where a
+range is meaningful); a message that fails is rejected with a reason, never
+passed on.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from flightstack.link import frames
+from flightstack.topics import (
+    AutopilotPosition,
+    CommandAck,
+    ImuSample,
+    LandedState,
+    ParamValue,
+    PoseMeasurement,
+    StatusText,
+    Topic,
+    VehicleStatus,
+)
+
+MOCAP_COMPONENT_BASE = 25  # MAV_COMP_ID_USER1: part 0 of a body (docs/mocap.md)
+MAX_ACCEL_M_S2 = 2000.0
+MAX_RATE_RAD_S = 100.0
+MAX_POSITION_M = 1.0e5
+
+
+@dataclass(frozen=True)
+class Rejected:
+    reason: str
+
+
+def _finite(*values) -> bool:
+    return all(math.isfinite(v) for v in values)
+
+
+def heartbeat(m) -> Topic | Rejected:
+    if m.get_srcComponent() != mavlink.MAV_COMP_ID_AUTOPILOT1:
+        return Rejected("heartbeat not from an autopilot")
+    custom = m.custom_mode
+    return VehicleStatus(
+        armed=bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED),
+        main_mode=(custom >> 16) & 0xFF,
+        sub_mode=(custom >> 24) & 0xFF,
+        system_status=m.system_status,
+    )
+
+
+def highres_imu(m) -> Topic | Rejected:
+    acc = (m.xacc, m.yacc, m.zacc)
+    gyr = (m.xgyro, m.ygyro, m.zgyro)
+    if not _finite(*acc, *gyr) or max(map(abs, acc)) > MAX_ACCEL_M_S2 or max(map(abs, gyr)) > MAX_RATE_RAD_S:
+        return Rejected("IMU values not finite or out of range")
+    return ImuSample(m.time_usec * 1e-6, frames.frd_to_flu(acc), frames.frd_to_flu(gyr))
+
+
+def att_pos_mocap(m) -> Topic | Rejected:
+    p = (m.x, m.y, m.z)
+    if not _finite(*p, *m.q) or max(map(abs, p)) > MAX_POSITION_M:
+        return Rejected("mocap pose not finite or out of range")
+    n = math.sqrt(sum(c * c for c in m.q))
+    if abs(n - 1.0) > 0.05:
+        return Rejected(f"mocap quaternion norm {n:.3g}")
+    part = m.get_srcComponent() - MOCAP_COMPONENT_BASE
+    if part < 0:
+        return Rejected(f"mocap frame from component {m.get_srcComponent()}")
+    cov = m.covariance
+    pos_var = att_var = None
+    if _finite(cov[0]) and cov[0] > 0.0:
+        pos_var = (cov[0] + cov[6] + cov[11]) / 3.0
+        att_var = (cov[15] + cov[18] + cov[20]) / 3.0
+    return PoseMeasurement(
+        t_s=m.time_usec * 1e-6,
+        sys_id=m.get_srcSystem(),
+        part=part,
+        position_enu_m=frames.ned_to_enu(p),
+        q_enu_flu=frames.q_ned_frd_to_enu_flu(np.asarray(m.q) / n),
+        position_var_m2=pos_var,
+        attitude_var_rad2=att_var,
+    )
+
+
+def extended_sys_state(m) -> Topic | Rejected:
+    return LandedState(m.landed_state)
+
+
+def command_ack(m) -> Topic | Rejected:
+    return CommandAck(m.command, m.result)
+
+
+def param_value(m) -> Topic | Rejected:
+    name = m.param_id if isinstance(m.param_id, str) else m.param_id.decode("ascii", "replace")
+    name = name.split("\x00", 1)[0]
+    value = m.param_value
+    if m.param_type == mavlink.MAV_PARAM_TYPE_INT32:  # PX4: integers bytewise in the float field
+        value = struct.unpack("<i", struct.pack("<f", value))[0]
+    elif not _finite(value):
+        return Rejected(f"parameter {name} not finite")
+    return ParamValue(name, float(value))
+
+
+def statustext(m) -> Topic | Rejected:
+    text = m.text if isinstance(m.text, str) else m.text.decode("utf-8", "replace")
+    return StatusText(m.severity, text.split("\x00", 1)[0])
+
+
+def local_position_ned(m) -> Topic | Rejected:
+    p, v = (m.x, m.y, m.z), (m.vx, m.vy, m.vz)
+    if not _finite(*p, *v):
+        return Rejected("local position not finite")
+    return AutopilotPosition(m.time_boot_ms * 1e-3, frames.ned_to_enu(p), frames.ned_to_enu(v))
+
+
+DECODERS = {
+    mavlink.MAVLINK_MSG_ID_HEARTBEAT: heartbeat,
+    mavlink.MAVLINK_MSG_ID_HIGHRES_IMU: highres_imu,
+    mavlink.MAVLINK_MSG_ID_ATT_POS_MOCAP: att_pos_mocap,
+    mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: extended_sys_state,
+    mavlink.MAVLINK_MSG_ID_COMMAND_ACK: command_ack,
+    mavlink.MAVLINK_MSG_ID_PARAM_VALUE: param_value,
+    mavlink.MAVLINK_MSG_ID_STATUSTEXT: statustext,
+    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: local_position_ned,
+}
+
+
+def stamp_ms(m) -> int | None:
+    """The simulated/vehicle time a telemetry message is stamped with, in ms (None if unstamped)."""
+    t = getattr(m, "time_boot_ms", None)
+    if t is not None:
+        return t
+    t = getattr(m, "time_usec", None)
+    return None if t is None else t // 1000

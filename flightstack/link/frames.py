@@ -1,0 +1,73 @@
+"""NED/FRD (MAVLink, PX4) <-> ENU/FLU (the papers' z-up frames): the only place they meet.
+
+The companion works in a z-up world frame as the papers do. We take ENU
+(x east, y north, z up) for the world and FLU (x forward, y left, z up) for the
+body, as MAVROS does. Conversions:
+
+    p_enu = (p_ned.y, p_ned.x, -p_ned.z)          (the same for velocities)
+    v_flu = (v_frd.x, -v_frd.y, -v_frd.z)         (body vectors: accelerations, rates)
+    R_enu_flu = R_enu_ned R_ned_frd R_frd_flu,  R_enu_ned = [[0,1,0],[1,0,0],[0,0,-1]],
+                                                 R_frd_flu = diag(1, -1, -1)
+
+Both R_enu_ned and R_frd_flu are rotations by pi (about (1,1,0)/sqrt2 and about
+x), so the attitude conversion is a quaternion product on each side.
+Quaternions are (w, x, y, z) numpy arrays rotating body vectors into the world.
+A heading (yaw) of 0 in NED (nose north) is pi/2 in ENU.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+_S = math.sqrt(0.5)
+Q_ENU_NED = np.array([0.0, _S, _S, 0.0])  # rotation taking NED coordinates to ENU
+Q_FRD_FLU = np.array([0.0, 1.0, 0.0, 0.0])  # rotation taking FLU coordinates to FRD
+
+
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array([
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    ])
+
+
+def quat_conj(q: np.ndarray) -> np.ndarray:
+    return np.array([q[0], -q[1], -q[2], -q[3]])
+
+
+def ned_to_enu(v) -> np.ndarray:
+    return np.array([v[1], v[0], -v[2]], dtype=float)
+
+
+def enu_to_ned(v) -> np.ndarray:
+    return np.array([v[1], v[0], -v[2]], dtype=float)
+
+
+def frd_to_flu(v) -> np.ndarray:
+    return np.array([v[0], -v[1], -v[2]], dtype=float)
+
+
+flu_to_frd = frd_to_flu  # the same sign flip both ways
+
+
+def q_ned_frd_to_enu_flu(q_ned_frd) -> np.ndarray:
+    q = quat_mul(quat_mul(Q_ENU_NED, np.asarray(q_ned_frd, dtype=float)), Q_FRD_FLU)
+    return q if q[0] >= 0.0 else -q
+
+
+def q_enu_flu_to_ned_frd(q_enu_flu) -> np.ndarray:
+    q = quat_mul(quat_mul(quat_conj(Q_ENU_NED), np.asarray(q_enu_flu, dtype=float)), quat_conj(Q_FRD_FLU))
+    return q if q[0] >= 0.0 else -q
+
+
+def yaw_ned_to_enu(yaw_ned: float) -> float:
+    return math.atan2(math.cos(yaw_ned), math.sin(yaw_ned))  # pi/2 - yaw, wrapped
+
+
+yaw_enu_to_ned = yaw_ned_to_enu  # the map psi -> pi/2 - psi is its own inverse

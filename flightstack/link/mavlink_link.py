@@ -1,0 +1,139 @@
+"""Sockets and codec of the companion: one UDP endpoint per vehicle plus the mocap stream.
+
+Connections are given as `udpin://HOST:PORT` (bind there and answer whoever
+sends: a PX4's API link, or the SITL) or `udpout://HOST:PORT` (send there
+first). `poll(timeout)` drains every socket and returns what arrived as
+`Received` items, in arrival order per socket, with the topic already decoded
+and converted; nothing that arrives is dropped without being counted in
+`counters` (by endpoint and reason).
+"""
+
+from __future__ import annotations
+
+import select
+import socket
+from collections import Counter
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from flightstack.link import decode
+from flightstack.topics import Topic
+
+Address = tuple[str, int]
+
+
+def parse_url(url: str) -> tuple[str, Address]:
+    """'udpin://127.0.0.1:14540' -> ('udpin', ('127.0.0.1', 14540))."""
+    scheme, sep, rest = url.partition("://")
+    host, _, port = rest.rpartition(":")
+    if not sep or scheme not in ("udpin", "udpout") or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"connection {url!r} must look like udpin://HOST:PORT or udpout://HOST:PORT")
+    return scheme, (host, int(port))
+
+
+@dataclass(frozen=True)
+class Received:
+    endpoint: int  # index of the endpoint it came in on
+    src_system: int
+    src_component: int
+    topic: Topic
+    stamp_ms: int | None  # telemetry time stamp (lockstep), when the message has one
+
+
+class Endpoint:
+    def __init__(self, name: str, url: str):
+        self.name = name
+        scheme, addr = parse_url(url)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
+        if scheme == "udpin":
+            self.sock.bind(addr)
+            self.peer: Address | None = None
+        else:
+            self.sock.bind(("0.0.0.0" if addr[0] not in ("127.0.0.1", "localhost") else "127.0.0.1", 0))
+            self.peer = addr
+        self.sock.setblocking(False)
+        self.parser = mavlink.MAVLink(None)
+        self.parser.robust_parsing = True
+        self.newest_stamp_ms = -1  # newest stamped telemetry from this endpoint
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+class MavlinkLink:
+    def __init__(self, urls: list[str], names: list[str], sys_id: int, comp_id: int):
+        self.endpoints = [Endpoint(n, u) for n, u in zip(names, urls, strict=True)]
+        self.mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=comp_id)
+        self.counters: Counter[str] = Counter()
+        self._fds = {e.sock.fileno(): i for i, e in enumerate(self.endpoints)}
+
+    def send(self, endpoint: int, msg: mavlink.MAVLink_message) -> bool:
+        """Send to the endpoint's peer; False (counted) if no peer is known yet or the send failed."""
+        ep = self.endpoints[endpoint]
+        if ep.peer is None:
+            self.counters[f"{ep.name}: not sent, no peer yet"] += 1
+            return False
+        data = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256
+        try:
+            ep.sock.sendto(data, ep.peer)
+        except OSError:
+            self.counters[f"{ep.name}: send error"] += 1
+            return False
+        return True
+
+    def poll(self, timeout_s: float) -> list[Received]:
+        """Everything that has arrived (waiting up to timeout_s for the first datagram)."""
+        socks = [e.sock for e in self.endpoints]
+        ready, _, _ = select.select(socks, [], [], max(0.0, timeout_s))
+        out: list[Received] = []
+        while ready:
+            for s in ready:
+                i = self._fds[s.fileno()]
+                while True:
+                    try:
+                        data, addr = s.recvfrom(65535)
+                    except (BlockingIOError, InterruptedError):
+                        break
+                    except OSError:
+                        self.counters[f"{self.endpoints[i].name}: receive error"] += 1
+                        break
+                    self._datagram(i, data, addr, out)
+            ready, _, _ = select.select(socks, [], [], 0.0)
+        return out
+
+    def _datagram(self, i: int, data: bytes, addr: Address, out: list[Received]) -> None:
+        ep = self.endpoints[i]
+        p = ep.parser
+        p.buf, p.buf_index, p.expected_length, p.have_prefix_error = bytearray(), 0, mavlink.HEADER_LEN_V1 + 2, False
+        try:
+            msgs = p.parse_buffer(data) or []
+        except Exception:  # noqa: BLE001 - anything the codec raises is a malformed datagram
+            self.counters[f"{ep.name}: malformed"] += 1
+            return
+        if p.buf_len() > 0:
+            self.counters[f"{ep.name}: malformed"] += 1
+        for m in msgs:
+            if isinstance(m, (mavlink.MAVLink_bad_data, mavlink.MAVLink_unknown)):
+                self.counters[f"{ep.name}: malformed"] += 1
+                continue
+            if ep.peer is None:
+                ep.peer = addr
+            decoder = decode.DECODERS.get(m.get_msgId())
+            stamp = decode.stamp_ms(m)
+            if stamp is not None and stamp > ep.newest_stamp_ms and m.get_msgId() != mavlink.MAVLINK_MSG_ID_ATT_POS_MOCAP:
+                ep.newest_stamp_ms = stamp
+            if decoder is None:
+                self.counters[f"{ep.name}: ignored {m.get_type()}"] += 1
+                continue
+            topic = decoder(m)
+            if isinstance(topic, decode.Rejected):
+                self.counters[f"{ep.name}: rejected {m.get_type()} ({topic.reason})"] += 1
+                continue
+            out.append(Received(i, m.get_srcSystem(), m.get_srcComponent(), topic, stamp))
+
+    def close(self) -> None:
+        for e in self.endpoints:
+            e.close()

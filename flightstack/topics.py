@@ -1,0 +1,90 @@
+"""Typed topics of the companion, in the papers' z-up frames.
+
+World frame ENU (x east, y north, z up; origin: the motion-capture origin),
+body frame FLU (x forward, y left, z up). Times `t_s` are the vehicles' clock
+in seconds (in the SITL: simulated time, common to all vehicles and the mocap).
+Arrays are numpy float arrays; treat them as read-only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ImuSample:
+    """HIGHRES_IMU: specific force and body rates, FLU."""
+
+    t_s: float
+    accel_flu_m_s2: np.ndarray
+    gyro_flu_rad_s: np.ndarray
+
+
+@dataclass(frozen=True)
+class PoseMeasurement:
+    """ATT_POS_MOCAP: a tracked body's pose in the world frame, at its capture time."""
+
+    t_s: float
+    sys_id: int  # the body's owner (vehicle sysid, or the payload's)
+    part: int  # 0: the body itself; 1..: its parts (arm links)
+    position_enu_m: np.ndarray
+    q_enu_flu: np.ndarray
+    position_var_m2: float | None  # from the message's covariance, when it has one
+    attitude_var_rad2: float | None
+
+
+@dataclass(frozen=True)
+class VehicleStatus:
+    """HEARTBEAT: arming, PX4 mode, system status."""
+
+    armed: bool
+    main_mode: int
+    sub_mode: int
+    system_status: int
+
+
+@dataclass(frozen=True)
+class LandedState:
+    """EXTENDED_SYS_STATE.landed_state (MAV_LANDED_STATE)."""
+
+    state: int
+
+
+@dataclass(frozen=True)
+class CommandAck:
+    command: int
+    result: int
+
+
+@dataclass(frozen=True)
+class ParamValue:
+    name: str
+    value: float
+
+
+@dataclass(frozen=True)
+class StatusText:
+    severity: int
+    text: str
+
+
+@dataclass(frozen=True)
+class AutopilotPosition:
+    """LOCAL_POSITION_NED: the autopilot's own estimate, in its local frame (converted to ENU)."""
+
+    t_s: float
+    position_enu_m: np.ndarray
+    velocity_enu_m_s: np.ndarray
+
+
+@dataclass(frozen=True)
+class AttitudeThrust:
+    """The setpoint the controllers produce: attitude (FLU -> ENU) and normalised collective thrust."""
+
+    q_enu_flu: np.ndarray
+    thrust: float  # 0..1 of the vehicle's VEH_THR_MAX
+
+
+Topic = ImuSample | PoseMeasurement | VehicleStatus | LandedState | CommandAck | ParamValue | StatusText | AutopilotPosition
