@@ -1,0 +1,61 @@
+"""Position PID with gravity feed-forward, through paper 000 eq. 20 to attitude and thrust.
+
+    e = r_d - r,  e_v = r_d' - r'
+    a = r_d'' + K_p e + K_d e_v + K_i int(e)             (anti-windup: integrate only within
+                                                          `integral_zone_m` of the reference, clamped)
+    u = m (a + g e3)                                      (paper 000 eq. 2 without the tether term)
+    (q_d, f_d) = eq. 20 (u, psi_d),  thrust = f_d / VEH_THR_MAX
+
+The gravity feed-forward m g makes hover thrust equal the weight without the
+integrator; the integral absorbs model errors and (later) cable tensions.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from flightstack.control.base import GRAVITY_M_S2, Reference, VehicleParameters
+from flightstack.control.thrust_vector import attitude_thrust, limit_tilt
+from flightstack.estimation.eskf import StateEstimate
+from flightstack.topics import AttitudeThrust
+
+E3 = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass(frozen=True)
+class PidGains:
+    kp: tuple[float, float, float] = (4.0, 4.0, 6.0)  # 1/s^2
+    kd: tuple[float, float, float] = (3.0, 3.0, 4.0)  # 1/s
+    ki: tuple[float, float, float] = (0.5, 0.5, 1.0)  # 1/s^3
+    integral_limit_m_s2: float = 3.0
+    integral_zone_m: float = 0.3
+    tilt_max_deg: float = 35.0
+
+
+class PositionPid:
+    def __init__(self, gains: PidGains, vehicle: VehicleParameters):
+        self.g = gains
+        self.vehicle = vehicle
+        self._kp, self._kd, self._ki = (np.array(k) for k in (gains.kp, gains.kd, gains.ki))
+        self.reset()
+
+    def reset(self) -> None:
+        self._integral = np.zeros(3)
+        self._t_prev: float | None = None
+
+    def update(self, t_s: float, estimate: StateEstimate, reference: Reference) -> AttitudeThrust:
+        dt = 0.0 if self._t_prev is None else max(0.0, t_s - self._t_prev)
+        self._t_prev = t_s
+        e = reference.position_enu_m - estimate.position_enu_m
+        e_v = reference.velocity_enu_m_s - estimate.velocity_enu_m_s
+        lim = self.g.integral_limit_m_s2
+        near = np.abs(e) < self.g.integral_zone_m
+        self._integral = np.clip(self._integral + near * self._ki * e * dt, -lim, lim)
+        a = reference.acceleration_enu_m_s2 + self._kp * e + self._kd * e_v + self._integral
+        m = self.vehicle.mass_kg
+        u = m * (a + GRAVITY_M_S2 * E3)
+        u = limit_tilt(u, math.radians(self.g.tilt_max_deg), 0.2 * m * GRAVITY_M_S2)
+        return attitude_thrust(u, reference.yaw_rad, self.vehicle)

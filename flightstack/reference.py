@@ -1,0 +1,56 @@
+"""Reference trajectories: rest-to-rest minimum-jerk segments through waypoints, and formations.
+
+Between consecutive waypoints p_k -> p_k+1 over T_k, the quintic
+s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 (tau = t / T_k) minimises the integral of
+the squared jerk with zero velocity and acceleration at both ends (Flash and
+Hogan, 1985). Paper 000's minimum-snap payload planning comes later
+(issue 5); this is the companion's first mission.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from flightstack.control.base import Reference
+
+
+def min_jerk(p0: np.ndarray, p1: np.ndarray, T: float, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    tau = min(max(t / T, 0.0), 1.0)
+    s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+    ds = 30.0 * tau**2 * (1.0 - tau) ** 2 / T
+    dds = 60.0 * tau * (1.0 - 3.0 * tau + 2.0 * tau * tau) / (T * T)
+    d = p1 - p0
+    return p0 + s * d, ds * d, dds * d
+
+
+@dataclass(frozen=True)
+class WaypointTrajectory:
+    """Waypoints (K x 3, ENU) reached at times (K,), starting at times[0], stopping at each."""
+
+    waypoints: np.ndarray
+    times: np.ndarray
+    yaw_rad: float
+
+    @property
+    def end_s(self) -> float:
+        return float(self.times[-1])
+
+    def at(self, t: float, offset: np.ndarray | None = None) -> Reference:
+        k = int(np.searchsorted(self.times, t, side="right")) - 1
+        k = min(max(k, 0), len(self.times) - 2)
+        p, v, a = min_jerk(self.waypoints[k], self.waypoints[k + 1], self.times[k + 1] - self.times[k], t - self.times[k])
+        if offset is not None:
+            p = p + offset
+        return Reference(p, v, a, self.yaw_rad)
+
+
+def square(start_enu: np.ndarray, altitude_m: float, side_m: float, segment_s: float, t0: float,
+           laps: int, yaw_rad: float) -> WaypointTrajectory:
+    """Climb/settle to `altitude_m` above the start, then `laps` times round a square (east, north, west, south)."""
+    c = np.array([start_enu[0], start_enu[1], altitude_m])
+    corners = [c + [side_m, 0.0, 0.0], c + [side_m, side_m, 0.0], c + [0.0, side_m, 0.0], c]
+    points = [np.asarray(start_enu, float), c] + corners * laps
+    times = t0 + segment_s * np.arange(len(points))
+    return WaypointTrajectory(np.array(points), times, yaw_rad)

@@ -1,0 +1,71 @@
+"""One conformance test for every companion controller (uniform interface, basic physics)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from flightstack.control.base import GRAVITY_M_S2, Reference, VehicleParameters
+from flightstack.control.position_pid import PidGains, PositionPid
+from flightstack.control.thrust_vector import attitude_thrust
+from flightstack.estimation.eskf import StateEstimate, rotation
+
+VEHICLE = VehicleParameters(mass_kg=1.0, thrust_max_n=18.0, hover_thrust=9.80665 / 18.0)
+CONTROLLERS = {"position_pid": lambda: PositionPid(PidGains(), VEHICLE)}
+
+
+def estimate(t, p, v, q=(1.0, 0.0, 0.0, 0.0)):
+    z = np.zeros(3)
+    return StateEstimate(t, np.asarray(p, float), np.asarray(v, float), np.asarray(q, float), z, z, z, np.eye(15))
+
+
+def hold(p, yaw=0.3):
+    return Reference(np.asarray(p, float), np.zeros(3), np.zeros(3), yaw)
+
+
+@pytest.fixture(params=sorted(CONTROLLERS))
+def controller(request):
+    return CONTROLLERS[request.param]()
+
+
+def test_at_the_reference_thrust_is_weight_and_attitude_level(controller):
+    sp = controller.update(0.0, estimate(0.0, [1, 2, 3], [0, 0, 0]), hold([1, 2, 3], yaw=0.3))
+    assert sp.thrust * VEHICLE.thrust_max_n == pytest.approx(VEHICLE.mass_kg * GRAVITY_M_S2)
+    R = rotation(sp.q_enu_flu)
+    assert R[:, 2] == pytest.approx([0, 0, 1])
+    assert math.atan2(R[1, 0], R[0, 0]) == pytest.approx(0.3)
+
+
+def test_converges_on_the_nominal_double_integrator(controller):
+    """Ideal attitude tracking: m r'' = f R e3 - m g e3."""
+    dt, p, v = 0.004, np.array([0.0, 0.0, 1.0]), np.zeros(3)
+    target = np.array([2.0, -1.0, 2.5])
+    for k in range(int(8.0 / dt)):
+        sp = controller.update(k * dt, estimate(k * dt, p, v), hold(target))
+        f = sp.thrust * VEHICLE.thrust_max_n
+        a = f * rotation(sp.q_enu_flu)[:, 2] / VEHICLE.mass_kg - [0.0, 0.0, GRAVITY_M_S2]
+        v = v + a * dt
+        p = p + v * dt
+    assert p == pytest.approx(target, abs=0.02)
+    assert np.linalg.norm(v) < 0.02
+
+
+def test_reset_forgets_the_past(controller):
+    fresh = controller.update(0.0, estimate(0.0, [0, 0, 1], [0, 0, 0]), hold([1, 0, 1]))
+    for k in range(100):
+        controller.update(k * 0.004, estimate(k * 0.004, [0, 0, 1], [0, 0, 0]), hold([1, 0, 1]))
+    controller.reset()
+    again = controller.update(0.0, estimate(0.0, [0, 0, 1], [0, 0, 0]), hold([1, 0, 1]))
+    assert again.thrust == pytest.approx(fresh.thrust) and again.q_enu_flu == pytest.approx(fresh.q_enu_flu)
+
+
+def test_eq20_reproduces_the_force_vector():
+    """f_d R(phi_d, theta_d, psi_d) e3 = u for any u with u_z > 0 (paper 000 eq. 20)."""
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        u = rng.uniform([-5, -5, 1], [5, 5, 20])
+        psi = rng.uniform(-math.pi, math.pi)
+        sp = attitude_thrust(u, psi, VEHICLE)
+        R = rotation(sp.q_enu_flu)
+        assert sp.thrust * VEHICLE.thrust_max_n * R[:, 2] == pytest.approx(u, rel=1e-9, abs=1e-9)
+        assert math.atan2(R[1, 0], R[0, 0]) == pytest.approx(psi)
