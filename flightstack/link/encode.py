@@ -24,6 +24,18 @@ def attitude_target(stamp_ms: int, target: int, sp: AttitudeThrust) -> mavlink.M
     )
 
 
+#: SET_POSITION_TARGET_LOCAL_NED type_mask: position only (velocity, acceleration, yaw, yaw rate ignored)
+POSITION_ONLY = 0b0000_1101_1111_1000
+
+
+def position_hold(stamp_ms: int, target: int, position_enu_local_m) -> mavlink.MAVLink_message:
+    """Hold a point of the autopilot's own local frame (a safe setpoint while no estimate exists)."""
+    x, y, z = (float(c) for c in frames.enu_to_ned(position_enu_local_m))
+    return mavlink.MAVLink_set_position_target_local_ned_message(
+        stamp_ms, target, AUTOPILOT, mavlink.MAV_FRAME_LOCAL_NED, POSITION_ONLY, x, y, z, 0, 0, 0, 0, 0, 0, 0, 0
+    )
+
+
 def command(target: int, command_id: int, *params: float, confirmation: int = 0) -> mavlink.MAVLink_message:
     p = list(params) + [NAN] * (7 - len(params))
     return mavlink.MAVLink_command_long_message(target, AUTOPILOT, command_id, confirmation, *p)

@@ -1,0 +1,5 @@
+import sys
+
+from flightstack.cli import main
+
+sys.exit(main())

@@ -1,0 +1,319 @@
+"""One vehicle as the companion sees it: its topics, estimator, controller and flight script.
+
+The flight is a script (a generator) that the node advances once per received
+telemetry period; every wait in it is measured on the vehicle's own clock (the
+stamps of its telemetry), so the same telemetry gives the same decisions, in
+real time as in lockstep. The script: wait for the heartbeat, set the streams
+the companion needs, read VEH_MASS, VEH_THR_MAX, MPC_THR_HOVER, set
+MIS_TAKEOFF_ALT, arm, take off, stream setpoints, switch to OFFBOARD, fly the
+mission (set by the node), land, wait for the disarm. A vehicle found already
+flying (a restarted companion) is taken over: held where it is, then flown on.
+Refused commands are reported with their MAV_RESULT; TEMPORARILY_REJECTED is
+retried, DENIED (or too many timeouts) fails the vehicle, and the others fly on.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+from typing import Callable, Iterator
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from flightstack.config import CompanionConfig
+from flightstack.control.base import Reference, VehicleParameters
+from flightstack.control.position_pid import PositionPid
+from flightstack.estimation.eskf import Eskf, StateEstimate, rotation
+from flightstack.link import encode
+from flightstack.topics import (
+    AttitudeThrust,
+    AutopilotPosition,
+    CommandAck,
+    ImuSample,
+    LandedState,
+    ParamValue,
+    PoseMeasurement,
+    StatusText,
+    VehicleStatus,
+)
+
+PX4_OFFBOARD, PX4_AUTO, PX4_AUTO_LOITER = 6, 4, 3
+LEVEL = np.array([1.0, 0.0, 0.0, 0.0])
+RESULT_NAMES = {v: k for k, v in vars(mavlink).items() if k.startswith("MAV_RESULT_") and isinstance(v, int)}
+#: Streams the companion sets on its link (message id, interval in us; -1 stops one it does not use).
+STREAMS = (
+    (mavlink.MAVLINK_MSG_ID_ATTITUDE, -1),
+    (mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, -1),
+    (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, -1),
+    (mavlink.MAVLINK_MSG_ID_ODOMETRY, -1),
+    (mavlink.MAVLINK_MSG_ID_VFR_HUD, -1),
+    (mavlink.MAVLINK_MSG_ID_ALTITUDE, -1),
+    (mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET, -1),
+    (mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, -1),
+    (mavlink.MAVLINK_MSG_ID_TIMESYNC, -1),
+    (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 200_000),
+)
+PARAMS = ("VEH_MASS", "VEH_THR_MAX", "MPC_THR_HOVER")
+
+
+class Phase(Enum):
+    CONNECT = "connect"
+    CONFIGURE = "configure"
+    TAKEOFF = "takeoff"
+    OFFBOARD = "offboard"
+    READY = "ready"  # in OFFBOARD, holding, waiting for the fleet
+    MISSION = "mission"
+    LAND = "land"
+    DONE = "done"
+    FAILED = "failed"
+
+
+class VehicleFailed(Exception):
+    pass
+
+
+@dataclass
+class Mission:
+    """What the node hands every ready vehicle: a reference function of time and when it ends."""
+
+    reference: Callable[[float], Reference]
+    end_s: float
+
+
+class Agent:
+    def __init__(self, index: int, cfg: CompanionConfig, send: Callable[[object], bool], log: Callable[[str], None]):
+        self.index = index
+        self.cfg = cfg
+        self._send = send
+        self._log = log
+        self.sys_id: int | None = None
+        self.status: VehicleStatus | None = None
+        self.landed_state: int | None = None
+        self.autopilot_position: AutopilotPosition | None = None
+        self.params: dict[str, float] = {}
+        self.estimator = Eskf(cfg.estimator)
+        self.controller: PositionPid | None = None
+        self.phase = Phase.CONNECT
+        self.now = -1.0  # this vehicle's clock: its newest telemetry stamp [s]
+        self.answered_ms = -1
+        self.last_heartbeat_s = 0.0
+        self.mission: Mission | None = None
+        self.hold: Reference | None = None  # the reference while not flying the mission
+        self.active = False  # the controller drives the vehicle (setpoints matter)
+        self.setpoint = AttitudeThrust(LEVEL, 0.0)
+        self._next_control_s = 0.0
+        self._next_heartbeat_s = 0.0
+        self._acks: list[CommandAck] = []
+        self._heard = False  # a heartbeat arrived since the last advance()
+        self._script = self._fly()
+        self.failure = ""
+
+    # ----------------------------------------------------------------- inputs
+    def on_topic(self, topic) -> None:
+        if isinstance(topic, ImuSample):
+            self.estimator.predict(topic)
+        elif isinstance(topic, VehicleStatus):
+            self.status = topic
+            self._heard = True
+        elif isinstance(topic, LandedState):
+            self.landed_state = topic.state
+        elif isinstance(topic, CommandAck):
+            self._acks.append(topic)
+        elif isinstance(topic, ParamValue):
+            self.params[topic.name] = topic.value
+        elif isinstance(topic, AutopilotPosition):
+            self.autopilot_position = topic
+        elif isinstance(topic, StatusText):
+            self._log(f"says: {topic.text}")
+
+    def on_pose(self, pose: PoseMeasurement) -> None:
+        self.estimator.update(pose)
+
+    # ----------------------------------------------------------------- stepping
+    @property
+    def finished(self) -> bool:
+        return self.phase in (Phase.DONE, Phase.FAILED)
+
+    def advance(self, now_s: float) -> None:
+        """Run the flight script up to its next wait; check the link."""
+        self.now = now_s
+        if self._heard:
+            self.last_heartbeat_s, self._heard = now_s, False
+        if self.finished:
+            return
+        if self.sys_id is not None and now_s - self.last_heartbeat_s > self.cfg.link_timeout_s:
+            self._fail(f"link lost: no heartbeat for {now_s - self.last_heartbeat_s:.1f} s")
+            return
+        if now_s >= self._next_heartbeat_s:
+            self._send(encode.heartbeat())
+            self._next_heartbeat_s = now_s + 1.0
+        try:
+            next(self._script)
+        except StopIteration:
+            pass
+        except VehicleFailed as exc:
+            self._fail(str(exc))
+
+    def answer(self, stamp_ms: int) -> None:
+        """Send the current setpoint stamped with the newest telemetry time (the lockstep answer)."""
+        if stamp_ms <= self.answered_ms or self.sys_id is None or self.phase == Phase.FAILED:
+            return
+        self.answered_ms = stamp_ms
+        msg = self._setpoint_message(stamp_ms)
+        if msg is not None:
+            self._send(msg)
+
+    def _setpoint_message(self, stamp_ms: int):
+        in_offboard = self.status is not None and self.status.main_mode == PX4_OFFBOARD
+        if self.active and self.estimator.initialised:
+            if self.now >= self._next_control_s:
+                self._next_control_s = self.now + 1.0 / self.cfg.control_rate_hz - 1e-9
+                self.setpoint = self.controller.update(self.now, self.estimator.estimate(), self.reference())
+            return encode.attitude_target(stamp_ms, self.sys_id, self.setpoint)
+        if in_offboard and self.autopilot_position is not None:
+            # flying in OFFBOARD without an estimate yet (a restarted companion): hold where the autopilot is
+            return encode.position_hold(stamp_ms, self.sys_id, self.autopilot_position.position_enu_m)
+        if in_offboard:
+            return None  # nothing safe to say: let the autopilot's offboard-loss failsafe act
+        return encode.attitude_target(stamp_ms, self.sys_id, AttitudeThrust(LEVEL, 0.0))  # ignored outside OFFBOARD
+
+    def reference(self) -> Reference:
+        if self.phase == Phase.MISSION and self.mission is not None:
+            return self.mission.reference(self.now)
+        return self.hold
+
+    def estimate(self) -> StateEstimate | None:
+        return self.estimator.estimate() if self.estimator.initialised else None
+
+    def _fail(self, why: str) -> None:
+        self.phase = Phase.FAILED
+        self.failure = why
+        self.active = False
+        self._log(f"FAILED: {why}")
+
+    # ---------------------------------------------------------------- script
+    def _fly(self) -> Iterator[None]:
+        cfg = self.cfg
+        self.phase = Phase.CONNECT
+        yield from self._wait(lambda: self.status is not None, 60.0, "a heartbeat")
+        self._log(f"connected, system status {self.status.system_status}, "
+                  f"{'armed' if self.status.armed else 'disarmed'}")
+        self.phase = Phase.CONFIGURE
+        for msg_id, interval in STREAMS:
+            yield from self._command(lambda c, m=msg_id, i=interval: encode.message_interval(self.sys_id, m, i, c),
+                                     mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, f"interval of {msg_id}")
+        imu_us = 1e6 / cfg.imu_rate_hz
+        yield from self._command(lambda c: encode.message_interval(self.sys_id, mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, imu_us, c),
+                                 mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, "IMU rate")
+        for name in PARAMS:
+            yield from self._read_param(name)
+        self.controller = PositionPid(cfg.controller, VehicleParameters(
+            self.params["VEH_MASS"], self.params["VEH_THR_MAX"], self.params["MPC_THR_HOVER"]))
+        self._log(f"mass {self.params['VEH_MASS']:g} kg, thrust scale {self.params['VEH_THR_MAX']:g} N, "
+                  f"hover thrust {self.params['MPC_THR_HOVER']:.3f}")
+        yield from self._wait(lambda: self.estimator.initialised, 10.0, "motion capture")
+        airborne = self.status.armed and self.landed_state not in (None, mavlink.MAV_LANDED_STATE_ON_GROUND)
+        if airborne:
+            self._log("already flying: taking over")
+        else:
+            yield from self._set_param("MIS_TAKEOFF_ALT", cfg.takeoff_alt_m)
+            yield from self._command(lambda c: encode.arm(self.sys_id, c), mavlink.MAV_CMD_COMPONENT_ARM_DISARM, "arm",
+                                     patience_s=15.0)
+            self.phase = Phase.TAKEOFF
+            yield from self._command(lambda c: encode.takeoff(self.sys_id, c), mavlink.MAV_CMD_NAV_TAKEOFF, "takeoff")
+            yield from self._wait(lambda: self.landed_state == mavlink.MAV_LANDED_STATE_IN_AIR
+                                  and self.status.main_mode == PX4_AUTO and self.status.sub_mode == PX4_AUTO_LOITER,
+                                  30.0, "the takeoff altitude")
+        self.phase = Phase.OFFBOARD
+        est = self.estimator.estimate()
+        self.hold = Reference(est.position_enu_m, np.zeros(3), np.zeros(3), heading(est.q_enu_flu))
+        self.controller.reset()
+        self.active = True
+        yield from self._sleep(0.3)  # setpoints stream before the switch, as PX4 requires
+        yield from self._command(lambda c: encode.set_px4_mode(self.sys_id, PX4_OFFBOARD, 0, c),
+                                 mavlink.MAV_CMD_DO_SET_MODE, "offboard")
+        yield from self._wait(lambda: self.status.main_mode == PX4_OFFBOARD, 3.0, "OFFBOARD in the heartbeat")
+        self.phase = Phase.READY
+        self._log("in OFFBOARD, holding")
+        yield from self._wait(lambda: self.mission is not None, 1e9, "the mission")
+        self.phase = Phase.MISSION
+        yield from self._wait(lambda: self.now >= self.mission.end_s, 1e9, "the end of the mission")
+        est = self.estimator.estimate()
+        self.hold = Reference(self.mission.reference(self.now).position_enu_m, np.zeros(3), np.zeros(3),
+                              heading(est.q_enu_flu))
+        self.phase = Phase.LAND
+        yield from self._command(lambda c: encode.land(self.sys_id, c), mavlink.MAV_CMD_NAV_LAND, "land")
+        self.active = False
+        yield from self._wait(lambda: not self.status.armed, 60.0, "landing and disarming")
+        self.phase = Phase.DONE
+        self._log("landed and disarmed")
+
+    def _sleep(self, seconds: float) -> Iterator[None]:
+        end = self.now + seconds
+        while self.now < end:
+            yield
+
+    def _wait(self, condition: Callable[[], bool], timeout_s: float, what: str) -> Iterator[None]:
+        end = self.now + timeout_s
+        while not condition():
+            if self.now > end:
+                raise VehicleFailed(f"timed out waiting for {what}")
+            yield
+
+    def _command(self, make: Callable[[int], object], command_id: int, what: str, patience_s: float = 0.0) -> Iterator[None]:
+        """Send a command until it is ACCEPTED: resend on timeout (command_retries times), retry
+        TEMPORARILY_REJECTED for patience_s, fail on anything else."""
+        cfg = self.cfg
+        give_up = self.now + patience_s
+        while True:
+            for attempt in range(cfg.command_retries + 1):
+                self._acks.clear()
+                self._send(make(attempt))
+                deadline = self.now + cfg.command_timeout_s
+                while self.now < deadline and not any(a.command == command_id for a in self._acks):
+                    yield
+                ack = next((a for a in self._acks if a.command == command_id), None)
+                if ack is not None:
+                    break
+            else:
+                raise VehicleFailed(f"{what}: no COMMAND_ACK after {cfg.command_retries + 1} tries")
+            if ack.result == mavlink.MAV_RESULT_ACCEPTED:
+                return
+            name = RESULT_NAMES.get(ack.result, str(ack.result))
+            if ack.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED and self.now < give_up:
+                self._log(f"{what}: {name}, retrying")
+                yield from self._sleep(0.5)
+                continue
+            raise VehicleFailed(f"{what}: refused with {name}")
+
+    def _read_param(self, name: str) -> Iterator[None]:
+        for _ in range(self.cfg.command_retries + 1):
+            self.params.pop(name, None)
+            self._send(encode.param_read(self.sys_id, name))
+            deadline = self.now + self.cfg.command_timeout_s
+            while self.now < deadline and name not in self.params:
+                yield
+            if name in self.params:
+                return
+        raise VehicleFailed(f"parameter {name}: no answer")
+
+    def _set_param(self, name: str, value: float) -> Iterator[None]:
+        for _ in range(self.cfg.command_retries + 1):
+            self.params.pop(name, None)
+            self._send(encode.param_set_float(self.sys_id, name, value))
+            deadline = self.now + self.cfg.command_timeout_s
+            while self.now < deadline and name not in self.params:
+                yield
+            if name in self.params:
+                if not math.isclose(self.params[name], value, rel_tol=1e-6):
+                    raise VehicleFailed(f"parameter {name}: set to {value:g} refused, it is {self.params[name]:g}")
+                return
+        raise VehicleFailed(f"parameter {name}: no answer")
+
+
+def heading(q_enu_flu: np.ndarray) -> float:
+    """ENU yaw of an attitude (0 east, pi/2 north)."""
+    R = rotation(q_enu_flu)
+    return math.atan2(R[1, 0], R[0, 0])

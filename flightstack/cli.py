@@ -1,0 +1,60 @@
+"""`flightstack run CONFIG.toml`: the companion computer flying the scenario's vehicles.
+
+    flightstack run configs/scenarios/formation3.toml
+    flightstack run x.toml --connect udpin://0.0.0.0:14540 --mocap udpin://0.0.0.0:14620
+    flightstack run x.toml --log runs/x/companion.csv
+
+Exit code 0 when every vehicle landed, 1 when one failed, 2 on a bad
+configuration or when stopped (Ctrl-C / SIGTERM) before the end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from pathlib import Path
+
+from flightstack import config
+from flightstack.node import Companion
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="flightstack", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="fly a scenario")
+    run.add_argument("config", type=Path)
+    run.add_argument("--connect", action="append", metavar="URL", help="one per vehicle, in order (default: PX4 ports)")
+    run.add_argument("--mocap", metavar="URL", help="motion-capture stream (default udpin://127.0.0.1:14620)")
+    run.add_argument("--log", type=Path, metavar="CSV", help="estimates and references, for the report")
+    run.add_argument("--timeout", type=float, default=1e9, metavar="S", help="give up after S wall seconds")
+    args = parser.parse_args(argv)
+    try:
+        cfg = config.load(args.config, args.connect, args.mocap)
+        companion = Companion(cfg, args.log)
+    except (config.ConfigError, ValueError) as exc:
+        print(f"flightstack: configuration error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"flightstack: cannot open the links: {exc}", file=sys.stderr)
+        return 2
+    stop = {"flag": False}
+    signal.signal(signal.SIGTERM, lambda s, f: stop.update(flag=True))
+    signal.signal(signal.SIGINT, lambda s, f: stop.update(flag=True))
+    print(f"flightstack: {cfg.name}: {cfg.n_vehicles} vehicle(s) on {', '.join(cfg.connections)}"
+          f"{', mocap ' + cfg.mocap if cfg.mocap else ''}", flush=True)
+    try:
+        code = companion.run(lambda: stop["flag"], args.timeout)
+    finally:
+        for name, count in sorted(companion.link.counters.items()):
+            if "ignored" not in name:
+                print(f"flightstack: {name}: {count}", flush=True)
+        for a in companion.agents:
+            print(f"flightstack: vehicle {a.index} sysid {a.sys_id}: {a.phase.value}"
+                  f"{' (' + a.failure + ')' if a.failure else ''}", flush=True)
+        companion.close()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,146 @@
+"""The companion's main loop: link in, agents step, setpoints out, the fleet mission, the log.
+
+Each pass: drain every socket; route each topic to its vehicle's agent (mocap
+poses by the body's system id); advance every agent's script on its own clock;
+answer every vehicle whose telemetry advanced with its current setpoint,
+stamped with that telemetry's time (in lockstep this is the answer the SITL
+waits for; in real time it is the setpoint stream). When every vehicle still
+flying is holding in OFFBOARD, the node starts the mission for all of them at
+once. It ends when every vehicle has landed or failed.
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from flightstack.agent import Agent, Mission, Phase
+from flightstack.config import CompanionConfig
+from flightstack.link.mavlink_link import MavlinkLink
+from flightstack.reference import square
+from flightstack.topics import PoseMeasurement, VehicleStatus
+
+MISSION_LEAD_S = 0.5
+LOG_FIELDS = ("t_s", "sysid", "phase", "est_x_m", "est_y_m", "est_z_m", "est_vx_m_s", "est_vy_m_s", "est_vz_m_s",
+              "ref_x_m", "ref_y_m", "ref_z_m", "var_x_m2", "var_y_m2", "var_z_m2", "thrust")
+
+
+class Companion:
+    def __init__(self, cfg: CompanionConfig, log_path: Path | None = None, log_rate_hz: float = 50.0,
+                 say: Callable[[str], None] = print):
+        self.cfg = cfg
+        self.say = say
+        names = [f"vehicle {i}" for i in range(cfg.n_vehicles)]
+        urls = list(cfg.connections)
+        if cfg.mocap:
+            names.append("mocap")
+            urls.append(cfg.mocap)
+        self.link = MavlinkLink(urls, names, cfg.sys_id, cfg.comp_id)
+        self.mocap_endpoint = cfg.n_vehicles if cfg.mocap else None
+        self.agents = [
+            Agent(i, cfg, lambda msg, i=i: self.link.send(i, msg), lambda text, i=i: self._say_vehicle(i, text))
+            for i in range(cfg.n_vehicles)
+        ]
+        self.mission_started = False
+        self._log_file = open(log_path, "w", newline="") if log_path else None
+        if self._log_file:
+            self._log = csv.writer(self._log_file)
+            self._log.writerow(LOG_FIELDS)
+            self._log_period_ms = int(round(1000.0 / log_rate_hz))
+        self._logged_ms = [-1] * cfg.n_vehicles
+
+    def _say_vehicle(self, i: int, text: str) -> None:
+        a = self.agents[i]
+        who = f"sysid {a.sys_id}" if a.sys_id is not None else f"vehicle {i}"
+        self.say(f"flightstack: {who} t={max(a.now, 0.0):.3f}: {text}")
+
+    @property
+    def finished(self) -> bool:
+        return all(a.finished for a in self.agents)
+
+    def run(self, should_stop: Callable[[], bool] = lambda: False, timeout_s: float = 1e9) -> int:
+        """Fly until every vehicle is done (0) or any failed (1), or stopped (2)."""
+        end = time.monotonic() + timeout_s
+        while not self.finished:
+            if should_stop() or time.monotonic() > end:
+                return 2
+            self.step(0.05)
+        return 0 if all(a.phase == Phase.DONE for a in self.agents) else 1
+
+    def step(self, timeout_s: float) -> None:
+        received = self.link.poll(timeout_s)
+        for r in received:
+            if r.endpoint == self.mocap_endpoint:
+                if isinstance(r.topic, PoseMeasurement) and r.topic.part == 0:
+                    agent = next((a for a in self.agents if a.sys_id == r.topic.sys_id), None)
+                    if agent is not None:
+                        agent.on_pose(r.topic)
+                continue
+            agent = self.agents[r.endpoint]
+            if isinstance(r.topic, VehicleStatus) and agent.sys_id is None:
+                agent.sys_id = r.src_system
+            if agent.sys_id is not None and r.src_system == agent.sys_id:
+                agent.on_topic(r.topic)
+        for i, agent in enumerate(self.agents):
+            stamp = self.link.endpoints[i].newest_stamp_ms
+            if stamp < 0:
+                continue
+            agent.advance(stamp * 1e-3)
+        self._start_mission_when_ready()
+        for i, agent in enumerate(self.agents):
+            stamp = self.link.endpoints[i].newest_stamp_ms
+            if stamp > agent.answered_ms:
+                agent.answer(stamp)
+                self._write_log(agent, stamp)
+
+    def _start_mission_when_ready(self) -> None:
+        if self.mission_started:
+            return
+        flying = [a for a in self.agents if a.phase != Phase.FAILED]
+        if not flying or not all(a.phase == Phase.READY for a in flying):
+            return
+        m = self.cfg.mission
+        starts = np.array([a.hold.position_enu_m for a in flying])
+        centre = starts.mean(axis=0)
+        t0 = max(a.now for a in flying) + MISSION_LEAD_S
+        traj = square(centre, m.altitude_m, m.side_m, m.segment_s, t0, m.laps, 0.0)
+        for a in flying:
+            offset = a.hold.position_enu_m - centre
+            offset[2] = 0.0
+            yaw = a.hold.yaw_rad
+
+            def reference(t, traj=traj, offset=offset, yaw=yaw):
+                r = traj.at(t, offset)
+                return type(r)(r.position_enu_m, r.velocity_enu_m_s, r.acceleration_enu_m_s2, yaw)
+
+            a.mission = Mission(reference, traj.end_s + m.hold_s)
+        self.mission_started = True
+        self.say(f"flightstack: mission started for {len(flying)} vehicle(s) at t={t0:.3f}, "
+                 f"ends at t={traj.end_s + m.hold_s:.3f}")
+
+    def _write_log(self, agent: Agent, stamp_ms: int) -> None:
+        if self._log_file is None or agent.sys_id is None:
+            return
+        if stamp_ms - self._logged_ms[agent.index] < self._log_period_ms:
+            return
+        est = agent.estimate()
+        ref = agent.reference() if agent.hold is not None else None
+        if est is None:
+            return
+        self._logged_ms[agent.index] = stamp_ms
+        p, v = est.position_enu_m, est.velocity_enu_m_s
+        r = ref.position_enu_m if ref is not None else (float("nan"),) * 3
+        var = np.diag(est.P)[0:3]
+        self._log.writerow([f"{stamp_ms * 1e-3:.3f}", agent.sys_id, agent.phase.value,
+                            *(f"{x:.6f}" for x in (*p, *v, *r)), *(f"{x:.3e}" for x in var),
+                            f"{agent.setpoint.thrust:.5f}"])
+
+    def close(self) -> None:
+        self.link.close()
+        if self._log_file:
+            self._log_file.close()
+            self._log_file = None
