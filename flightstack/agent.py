@@ -107,6 +107,8 @@ class Agent:
         self._next_heartbeat_s = 0.0
         self._acks: list[CommandAck] = []
         self._heard = False  # a heartbeat arrived since the last advance()
+        self._text_chunks: dict[int, str] = {}
+        self._estimate: tuple[float | None, StateEstimate] | None = None  # STATUSTEXT chunks by id, until the last one
         self._script = self._fly()
         self.failure = ""
 
@@ -126,7 +128,11 @@ class Agent:
         elif isinstance(topic, AutopilotPosition):
             self.autopilot_position = topic
         elif isinstance(topic, StatusText):
-            self._log(f"says: {topic.text}")
+            text = self._text_chunks.pop(topic.chunk_id, "") + topic.text if topic.chunk_id else topic.text
+            if topic.is_last_chunk:
+                self._log(f"says: {text}")
+            else:
+                self._text_chunks[topic.chunk_id] = text
 
     def on_pose(self, pose: PoseMeasurement) -> None:
         self.estimator.update(pose)
@@ -170,7 +176,7 @@ class Agent:
         if self.active and self.estimator.initialised:
             if self.now >= self._next_control_s:
                 self._next_control_s = self.now + 1.0 / self.cfg.control_rate_hz - 1e-9
-                self.setpoint = self.controller.update(self.now, self.estimator.estimate(), self.reference())
+                self.setpoint = self.controller.update(self.now, self.estimate(), self.reference())
             return encode.attitude_target(stamp_ms, self.sys_id, self.setpoint)
         if in_offboard and self.autopilot_position is not None:
             # flying in OFFBOARD without an estimate yet (a restarted companion): hold where the autopilot is
@@ -185,7 +191,13 @@ class Agent:
         return self.hold
 
     def estimate(self) -> StateEstimate | None:
-        return self.estimator.estimate() if self.estimator.initialised else None
+        """The estimator's output at the newest IMU sample (computed once per sample)."""
+        if not self.estimator.initialised:
+            return None
+        t = self.estimator.last_imu_t_s
+        if self._estimate is None or self._estimate[0] != t:
+            self._estimate = (t, self.estimator.estimate())
+        return self._estimate[1]
 
     def _fail(self, why: str) -> None:
         self.phase = Phase.FAILED
@@ -227,7 +239,7 @@ class Agent:
                                   and self.status.main_mode == PX4_AUTO and self.status.sub_mode == PX4_AUTO_LOITER,
                                   30.0, "the takeoff altitude")
         self.phase = Phase.OFFBOARD
-        est = self.estimator.estimate()
+        est = self.estimate()
         self.hold = Reference(est.position_enu_m, np.zeros(3), np.zeros(3), heading(est.q_enu_flu))
         self.controller.reset()
         self.active = True
@@ -240,7 +252,7 @@ class Agent:
         yield from self._wait(lambda: self.mission is not None, 1e9, "the mission")
         self.phase = Phase.MISSION
         yield from self._wait(lambda: self.now >= self.mission.end_s, 1e9, "the end of the mission")
-        est = self.estimator.estimate()
+        est = self.estimate()
         self.hold = Reference(self.mission.reference(self.now).position_enu_m, np.zeros(3), np.zeros(3),
                               heading(est.q_enu_flu))
         self.phase = Phase.LAND

@@ -66,8 +66,16 @@ class ParamValue:
 
 @dataclass(frozen=True)
 class StatusText:
+    """STATUSTEXT; a long text comes in 50-byte chunks sharing a non-zero `chunk_id`."""
+
     severity: int
     text: str
+    chunk_id: int = 0
+    chunk_seq: int = 0
+
+    @property
+    def is_last_chunk(self) -> bool:
+        return self.chunk_id == 0 or len(self.text) < 50
 
 
 @dataclass(frozen=True)

@@ -13,12 +13,17 @@ for the error-state Kalman filter" (2017), sec. 5 and 7:
     Q: accelerometer and gyro noise densities and bias random walks, times dt
 
 Motion capture measures p and q: residual [p_m - p, Log(q^-1 (x) q_m)], H
-picks dp and dtheta. Mocap poses arrive late (their stamp is the capture
-time): the filter keeps the last `HISTORY_S` of states and IMU samples, rolls
-back to the capture time, updates, and re-propagates, so the latency costs no
-accuracy. filterpy's `KalmanFilter` does the covariance algebra (predict with
-F, Q; update with H, R) on the error state, which is reset to zero after every
-injection into the nominal state.
+picks dp and dtheta. filterpy's `KalmanFilter` does the covariance algebra
+(predict with F, Q; update with H, R) on the error state, which is reset to
+zero after every injection into the nominal state.
+
+Mocap poses arrive late (stamped with their capture time). As PX4's EKF2 does,
+the filter runs on a delayed time horizon, `delay_s` behind the newest IMU
+sample: IMU samples wait in a buffer until the filter reaches them, so a pose
+captured up to `delay_s` ago is fused exactly at its capture time, with no
+re-propagation. The output for the controllers (`estimate()`) is the filter
+state carried forward to the newest IMU sample through the buffered samples
+(nominal state only, as PX4's output predictor).
 """
 
 from __future__ import annotations
@@ -34,7 +39,6 @@ from flightstack.link.frames import quat_conj, quat_mul
 from flightstack.topics import ImuSample, PoseMeasurement
 
 GRAVITY_ENU = np.array([0.0, 0.0, -9.80665])
-HISTORY_S = 0.25
 I3 = np.eye(3)
 
 
@@ -60,6 +64,59 @@ class StateEstimate:
     accel_bias_flu: np.ndarray
     gyro_bias_flu: np.ndarray
     P: np.ndarray  # 15x15 error-state covariance [dp, dv, dtheta, db_a, db_g]
+
+
+def _output_predictor(x: "_Nominal", samples) -> "_Nominal":
+    """The nominal kinematics of `_propagate` through `samples`, in plain floats (3-vectors in
+    numpy cost more in call overhead than in arithmetic)."""
+    px, py, pz = x.p.tolist()
+    vx, vy, vz = x.v.tolist()
+    qw, qx, qy, qz = x.q.tolist()
+    bax, bay, baz = x.ba.tolist()
+    bgx, bgy, bgz = x.bg.tolist()
+    g = GRAVITY_ENU[2]
+    t = x.t_s
+    for imu in samples:
+        dt = imu.t_s - t
+        t = imu.t_s
+        fx, fy, fz = imu.accel_flu_m_s2.tolist()
+        fx, fy, fz = fx - bax, fy - bay, fz - baz
+        wx, wy, wz = imu.gyro_flu_rad_s.tolist()
+        wx, wy, wz = (wx - bgx) * dt, (wy - bgy) * dt, (wz - bgz) * dt
+        ax = (1 - 2 * (qy * qy + qz * qz)) * fx + 2 * (qx * qy - qw * qz) * fy + 2 * (qx * qz + qw * qy) * fz
+        ay = 2 * (qx * qy + qw * qz) * fx + (1 - 2 * (qx * qx + qz * qz)) * fy + 2 * (qy * qz - qw * qx) * fz
+        az = 2 * (qx * qz - qw * qy) * fx + 2 * (qy * qz + qw * qx) * fy + (1 - 2 * (qx * qx + qy * qy)) * fz + g
+        px, py, pz = px + vx * dt + 0.5 * ax * dt * dt, py + vy * dt + 0.5 * ay * dt * dt, pz + vz * dt + 0.5 * az * dt * dt
+        vx, vy, vz = vx + ax * dt, vy + ay * dt, vz + az * dt
+        a = math.sqrt(wx * wx + wy * wy + wz * wz)
+        if a < 1e-12:
+            dw, s_ = 1.0, 0.5
+        else:
+            dw, s_ = math.cos(0.5 * a), math.sin(0.5 * a) / a
+        dx_, dy_, dz_ = s_ * wx, s_ * wy, s_ * wz
+        qw, qx, qy, qz = (
+            qw * dw - qx * dx_ - qy * dy_ - qz * dz_,
+            qw * dx_ + qx * dw + qy * dz_ - qz * dy_,
+            qw * dy_ - qx * dz_ + qy * dw + qz * dx_,
+            qw * dz_ + qx * dy_ - qy * dx_ + qz * dw,
+        )
+        n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        qw, qx, qy, qz = qw / n, qx / n, qy / n, qz / n
+    return _Nominal(t, np.array([px, py, pz]), np.array([vx, vy, vz]), np.array([qw, qx, qy, qz]), x.ba, x.bg)
+
+
+def _rotation_of_vector(x: float, y: float, z: float) -> np.ndarray:
+    """R(Exp(theta)) for a rotation vector theta = (x, y, z) (Rodrigues)."""
+    a2 = x * x + y * y + z * z
+    if a2 < 1e-16:
+        return np.array([[1.0, -z, y], [z, 1.0, -x], [-y, x, 1.0]])
+    a = math.sqrt(a2)
+    s, c = math.sin(a) / a, (1.0 - math.cos(a)) / a2
+    return np.array([
+        [1.0 - c * (y * y + z * z), -s * z + c * x * y, s * y + c * x * z],
+        [s * z + c * x * y, 1.0 - c * (x * x + z * z), -s * x + c * y * z],
+        [-s * y + c * x * z, s * x + c * y * z, 1.0 - c * (x * x + y * y)],
+    ])
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -112,20 +169,27 @@ class _Nominal:
 class Eskf:
     """predict(imu) at the IMU rate; update(pose) when a mocap pose of this body arrives."""
 
-    def __init__(self, noise: EskfNoise = EskfNoise()):
+    def __init__(self, noise: EskfNoise = EskfNoise(), delay_s: float = 0.012):
         self.noise = noise
+        self.delay_s = delay_s
         self.kf = KalmanFilter(dim_x=15, dim_z=6)
-        self.x: _Nominal | None = None  # None until the first pose initialises the filter
-        self._history: deque[tuple[_Nominal, np.ndarray, ImuSample]] = deque()  # state and P before each IMU step
+        self.x: _Nominal | None = None  # the filter state, at the delayed horizon; None until a pose
+        self._buffer: deque[ImuSample] = deque()  # IMU samples newer than the filter state
         self._last_imu: ImuSample | None = None
         self._H = np.zeros((6, 15))
         self._H[0:3, 0:3] = I3
         self._H[3:6, 6:9] = I3
+        self._F = np.eye(15)
+        self._Q_dt: float | None = None
         self.nis: list[float] = []  # normalised innovation squared of every update (6 dof)
 
     @property
     def initialised(self) -> bool:
         return self.x is not None
+
+    @property
+    def last_imu_t_s(self) -> float | None:
+        return self._last_imu.t_s if self._last_imu is not None else None
 
     def initialise(self, pose: PoseMeasurement) -> None:
         n = self.noise
@@ -137,46 +201,59 @@ class Eskf:
             np.full(3, sp**2), np.full(3, 0.1**2), np.full(3, sa**2),
             np.full(3, n.accel_bias_initial**2), np.full(3, n.gyro_bias_initial**2),
         ]))
-        self._history.clear()
+        while self._buffer and self._buffer[0].t_s <= pose.t_s:
+            self._buffer.popleft()
 
     # ------------------------------------------------------------------ predict
     def predict(self, imu: ImuSample) -> None:
-        """Propagate to the IMU sample's time with the sample (specific force and rates over the last period)."""
-        if self.x is None:
-            self._last_imu = imu
+        """Take an IMU sample (specific force and rates over the period ending at imu.t_s)."""
+        if self._last_imu is not None and imu.t_s <= self._last_imu.t_s:
             return
-        dt = imu.t_s - self.x.t_s
-        if dt <= 0.0:
-            return
-        self._history.append((self.x.copy(), self.kf.P.copy(), imu))
-        while self._history and imu.t_s - self._history[0][0].t_s > HISTORY_S:
-            self._history.popleft()
-        self._propagate(imu, dt)
         self._last_imu = imu
+        self._buffer.append(imu)
+        self._advance_to(imu.t_s - self.delay_s)
 
-    def _propagate(self, imu: ImuSample, dt: float) -> None:
-        x, n = self.x, self.noise
-        f = imu.accel_flu_m_s2 - x.ba
-        w = imu.gyro_flu_rad_s - x.bg
-        R = rotation(x.q)
-        a = R @ f + GRAVITY_ENU
-        x.p = x.p + x.v * dt + 0.5 * a * dt * dt
-        x.v = x.v + a * dt
-        x.q = quat_mul(x.q, quat_exp(w * dt))
-        x.q /= math.sqrt(float(x.q @ x.q))
-        x.t_s = imu.t_s
-        F = np.eye(15)
-        F[0:3, 3:6] = I3 * dt
-        F[3:6, 6:9] = -R @ skew(f) * dt
-        F[3:6, 9:12] = -R * dt
-        F[6:9, 6:9] = rotation(quat_exp(w * dt)).T
-        F[6:9, 12:15] = -I3 * dt
-        q = np.concatenate([
-            np.zeros(3), np.full(3, n.accel_noise_density**2 * dt), np.full(3, n.gyro_noise_density**2 * dt),
-            np.full(3, n.accel_bias_random_walk**2 * dt), np.full(3, n.gyro_bias_random_walk**2 * dt),
-        ])
+    def _advance_to(self, t_s: float) -> None:
+        """Propagate the filter (state and covariance) through the buffered samples up to t_s."""
+        if self.x is None:
+            while len(self._buffer) > 1 and self._buffer[0].t_s <= t_s:
+                self._buffer.popleft()
+            return
+        while self._buffer and self._buffer[0].t_s <= t_s + 1e-9:
+            imu = self._buffer.popleft()
+            dt = imu.t_s - self.x.t_s
+            if dt > 0.0:
+                self._propagate(self.x, imu, dt)
+
+    def _propagate(self, x: "_Nominal", imu: ImuSample, dt: float) -> None:
+        """One prediction step of the filter: nominal state and error covariance (F, Q above)."""
+        qw, qx, qy, qz = x.q.tolist()
+        fx, fy, fz = (imu.accel_flu_m_s2 - x.ba).tolist()
+        wx, wy, wz = ((imu.gyro_flu_rad_s - x.bg) * dt).tolist()
+        R = (
+            (1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy)),
+            (2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx)),
+            (2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)),
+        )
+        nxt = _output_predictor(x, (imu,))
+        x.t_s, x.p, x.v, x.q = nxt.t_s, nxt.p, nxt.v, nxt.q
+        F = self._F
+        if self._Q_dt != dt:
+            n = self.noise
+            self._Q_dt = dt
+            F[0:3, 3:6] = I3 * dt
+            F[6:9, 12:15] = -I3 * dt
+            self.kf.Q = np.diag(np.concatenate([
+                np.zeros(3), np.full(3, n.accel_noise_density**2 * dt), np.full(3, n.gyro_noise_density**2 * dt),
+                np.full(3, n.accel_bias_random_walk**2 * dt), np.full(3, n.gyro_bias_random_walk**2 * dt),
+            ]))
+        # -R [f]x dt, row by row: (R [f]x)_ij = sum_k R_ik [f]x_kj
+        F[3:6, 6:9] = [
+            [-dt * (r[1] * fz - r[2] * fy), -dt * (r[2] * fx - r[0] * fz), -dt * (r[0] * fy - r[1] * fx)] for r in R
+        ]
+        F[3:6, 9:12] = [[-dt * c for c in r] for r in R]
+        F[6:9, 6:9] = _rotation_of_vector(wx, wy, wz).T  # Exp(w dt)^T
         self.kf.F = F
-        self.kf.Q = np.diag(q)
         self.kf.predict()
 
     # ------------------------------------------------------------------- update
@@ -185,21 +262,8 @@ class Eskf:
         if self.x is None:
             self.initialise(pose)
             return None
-        replay: list[ImuSample] = []
-        # roll back to the last state at or before the capture time, then replay the IMU after it
-        while self.x.t_s > pose.t_s and self._history:
-            state, P, imu = self._history.pop()
-            replay.append(imu)
-            self.x, self.kf.P = state, P
-        if self.x.t_s > pose.t_s:
-            for imu in reversed(replay):  # older than the history: nothing sound to do with it
-                self.predict(imu)
-            return None
-        replay.reverse()
-        nis = self._correct(pose)
-        for imu in replay:
-            self.predict(imu)
-        return nis
+        self._advance_to(pose.t_s)  # a pose fresher than the horizon: bring the filter up to it
+        return self._correct(pose)
 
     def _correct(self, pose: PoseMeasurement) -> float:
         x = self.x
@@ -230,8 +294,18 @@ class Eskf:
         return sp, sa
 
     # ------------------------------------------------------------------- output
+    def filter_state(self) -> StateEstimate:
+        """The filter itself, at its delayed horizon, with its covariance (for consistency checks)."""
+        return self._output(self.x)
+
     def estimate(self) -> StateEstimate:
-        x = self.x
+        """The state at the newest IMU sample: the filter carried forward through the buffered samples."""
+        if self._buffer:
+            return self._output(_output_predictor(self.x, self._buffer))
+        return self._output(self.x)
+
+    def _output(self, x: "_Nominal") -> StateEstimate:
         gyro = self._last_imu.gyro_flu_rad_s if self._last_imu is not None else np.zeros(3)
-        return StateEstimate(x.t_s, x.p.copy(), x.v.copy(), x.q.copy(), gyro - x.bg, x.ba.copy(), x.bg.copy(),
-                             self.kf.P.copy())
+        return StateEstimate(x.t_s, x.p, x.v, x.q, gyro - x.bg, x.ba, x.bg, self.kf.P.copy())
+
+

@@ -109,7 +109,7 @@ def param_value(m) -> Topic | Rejected:
 
 def statustext(m) -> Topic | Rejected:
     text = m.text if isinstance(m.text, str) else m.text.decode("utf-8", "replace")
-    return StatusText(m.severity, text.split("\x00", 1)[0])
+    return StatusText(m.severity, text.split("\x00", 1)[0], m.id, m.chunk_seq)
 
 
 def local_position_ned(m) -> Topic | Rejected:

@@ -1,20 +1,23 @@
 """What one vehicle looks like at one instant: the input of every telemetry encoder.
 
 Built once per control period per vehicle when some stream is due; encoders
-read it and never touch the simulation. Frames: local NED (origin at the
-vehicle's start point, like PX4's EKF origin), body FRD.
+read it and never touch the simulation. Derived values (Euler angles,
+latitude/longitude, magnetometer, pressure, ...) are computed on first use, so
+a period that only sends HIGHRES_IMU pays for nothing else. Frames: local NED
+(origin at the vehicle's start point, like PX4's EKF origin), body FRD.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
-from sitl.autopilot.autopilot import AttitudeTarget
+from sitl import environment
+from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.inputs import Estimate
-from sitl.autopilot.modes import FlightMode
-from sitl.autopilot.position_control import PositionSetpoint
 from sitl.dynamics.battery import BatteryState
-from sitl.rotation import Vec3
+from sitl.geo import GeoReference
+from sitl.rotation import Vec3, q_rotate_inv, q_to_euler
 from sitl.sensors.imu import ImuSample
 
 
@@ -40,35 +43,83 @@ class Home:
     local_ned_m: Vec3 = (0.0, 0.0, 0.0)
 
 
-@dataclass(frozen=True)
 class VehicleSnapshot:
-    t_us: int
-    est: Estimate
-    euler_rad: Vec3  # roll, pitch, yaw
-    lat_deg: float
-    lon_deg: float
-    alt_amsl_m: float
-    home: Home
-    imu: ImuSample  # the latest sample, noisy (HIGHRES_IMU)
-    mag_frd_gauss: Vec3
-    pressure_hpa: float
-    temperature_c: float
-    armed: bool
-    ready: bool
-    mode: FlightMode
-    system_status: int
-    landed_state: int
-    attitude_target: AttitudeTarget
-    position_target: PositionSetpoint | None
-    battery: BatteryState
-    battery_cells: int
-    battery_capacity_mah: float
-    errors: LinkErrors
+    def __init__(
+        self,
+        t_us: int,
+        est: Estimate,
+        imu: ImuSample,
+        autopilot: Autopilot,
+        battery: BatteryState,
+        battery_cells: int,
+        battery_capacity_mah: float,
+        home: Home,
+        geo: GeoReference,
+        origin_ned_m: Vec3,
+        errors: LinkErrors,
+    ):
+        self.t_us = t_us
+        self.est = est
+        self.imu = imu  # the latest sample, noisy (HIGHRES_IMU)
+        self.battery = battery
+        self.battery_cells = battery_cells
+        self.battery_capacity_mah = battery_capacity_mah
+        self.home = home
+        self.errors = errors
+        self._geo = geo
+        self._origin = origin_ned_m
+        self.armed = autopilot.armed
+        self.ready = autopilot.ready
+        self.mode = autopilot.mode
+        self.attitude_target = autopilot.attitude_target
+        self.position_target = autopilot.position_target
+        self._ap = autopilot
 
     @property
     def time_boot_ms(self) -> int:
         return self.t_us // 1000
 
+    @cached_property
+    def system_status(self) -> int:
+        return self._ap.system_status
+
+    @cached_property
+    def landed_state(self) -> int:
+        return self._ap.landed_state
+
+    @cached_property
+    def euler_rad(self) -> Vec3:
+        return q_to_euler(self.est.q)  # roll, pitch, yaw
+
+    @cached_property
+    def _lat_lon(self) -> tuple[float, float]:
+        n, e, _ = self.est.position_ned_m
+        return self._geo.to_global(n + self._origin[0], e + self._origin[1])
+
+    @property
+    def lat_deg(self) -> float:
+        return self._lat_lon[0]
+
+    @property
+    def lon_deg(self) -> float:
+        return self._lat_lon[1]
+
+    @cached_property
+    def alt_amsl_m(self) -> float:
+        return self._geo.alt_amsl_m - self.est.position_ned_m[2]
+
     @property
     def relative_alt_m(self) -> float:
         return self.alt_amsl_m - self.home.alt_amsl_m
+
+    @cached_property
+    def mag_frd_gauss(self) -> Vec3:
+        return q_rotate_inv(self.est.q, environment.MAG_FIELD_NED_GAUSS)
+
+    @cached_property
+    def pressure_hpa(self) -> float:
+        return environment.pressure_pa(self.alt_amsl_m) / 100.0
+
+    @cached_property
+    def temperature_c(self) -> float:
+        return environment.temperature_c(self.alt_amsl_m)

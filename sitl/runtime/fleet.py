@@ -23,13 +23,11 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from sitl import environment
 from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.params import Parameters, default_specs
 from sitl.mavlink.endpoint import VehicleEndpoint
 from sitl.mavlink.link import UdpLink
 from sitl.mavlink.snapshot import Home, VehicleSnapshot
-from sitl.rotation import q_rotate_inv, q_to_euler
 from sitl.runtime.simulation import Simulation, VehicleSetup
 from sitl.scenario import Scenario, check_ports
 from sitl.sensors.mocap import BodyId, Mocap, MocapPose
@@ -93,38 +91,12 @@ class Fleet:
         return self.sim.t_us
 
     def snapshot(self, i: int) -> VehicleSnapshot:
-        """Vehicle i as its telemetry reports it (local frame at its start point)."""
-        est = self.sim.estimates[i]
-        ap = self.autopilots[i]
-        ox, oy, _ = self.sim.origins[i]
-        north, east, down = est.position_ned_m
-        lat, lon = self.scenario.home.to_global(north + ox, east + oy)
-        alt = self.scenario.home.alt_amsl_m - down
-        imu = self.sim.imu_samples[i]
-        ve = self.scenario.vehicles[i]
+        """Vehicle i as its telemetry reports it (the autopilot's estimate, local frame at its start point)."""
+        model = self.scenario.vehicles[i].model
         return VehicleSnapshot(
-            t_us=self.sim.t_us,
-            est=est,
-            euler_rad=q_to_euler(est.q),
-            lat_deg=lat,
-            lon_deg=lon,
-            alt_amsl_m=alt,
-            home=self.homes[i],
-            imu=imu,
-            mag_frd_gauss=q_rotate_inv(est.q, environment.MAG_FIELD_NED_GAUSS),
-            pressure_hpa=environment.pressure_pa(alt) / 100.0,
-            temperature_c=environment.temperature_c(alt),
-            armed=ap.armed,
-            ready=ap.ready,
-            mode=ap.mode,
-            system_status=ap.system_status,
-            landed_state=ap.landed_state,
-            attitude_target=ap.attitude_target,
-            position_target=ap.position_target,
-            battery=self.sim.batteries[i],
-            battery_cells=ve.model.battery_cells,
-            battery_capacity_mah=ve.model.battery_capacity_mah,
-            errors=self.endpoints[i].link_errors(),
+            self.sim.t_us, self.sim.estimates[i], self.sim.imu_samples[i], self.autopilots[i],
+            self.sim.batteries[i], model.battery_cells, model.battery_capacity_mah, self.homes[i],
+            self.scenario.home, self.sim.origins[i], self.endpoints[i].link_errors(),
         )
 
     def poll(self, timeout_s: float) -> int:

@@ -1,5 +1,8 @@
 """The companion's error-state Kalman filter is consistent: NEES and NIS inside their chi-square bounds.
 
+NEES is taken at the filter's delayed horizon (where its covariance is), the
+accuracy of the output at the newest IMU sample.
+
 Truth is integrated with the filter's own discrete kinematics from a smooth
 input (specific force and body rates); the IMU is that input plus white noise
 and random-walk biases with the densities the filter assumes; mocap poses come
@@ -9,7 +12,6 @@ at 100 Hz with noise and 10 ms latency. Monte Carlo over seeded runs.
 import math
 
 import numpy as np
-import pytest
 from scipy.stats import chi2
 
 from flightstack.estimation.eskf import GRAVITY_ENU, Eskf, EskfNoise, quat_exp, quat_log, rotation
@@ -27,9 +29,10 @@ def run(seed: int, seconds: float, noise: EskfNoise):
     p, v, q = np.array([0.0, 0.0, 1.0]), np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0])
     ba = rng.standard_normal(3) * noise.accel_bias_initial
     bg = rng.standard_normal(3) * noise.gyro_bias_initial
-    f = Eskf(noise)
+    f = Eskf(noise, delay_s=LATENCY_STEPS * DT)
     pending = []
     nees = []
+    truth = {}
     for k in range(1, n + 1):
         t = k * DT
         # true input: a figure of eight with some rotation
@@ -49,6 +52,7 @@ def run(seed: int, seconds: float, noise: EskfNoise):
         )
         ba = ba + rng.standard_normal(3) * noise.accel_bias_random_walk * math.sqrt(DT)
         bg = bg + rng.standard_normal(3) * noise.gyro_bias_random_walk * math.sqrt(DT)
+        truth[k] = (p.copy(), v.copy(), q.copy(), ba.copy(), bg.copy())
         f.predict(imu)
         if k % MOCAP_EVERY == 0:
             dq = quat_exp(rng.standard_normal(3) * noise.mocap_attitude_rad)
@@ -58,11 +62,14 @@ def run(seed: int, seconds: float, noise: EskfNoise):
         while pending and pending[0][0] <= k:
             f.update(pending.pop(0)[1])
         if f.initialised and t > 1.0:
-            est = f.estimate()
-            e = np.concatenate([p - est.position_enu_m, v - est.velocity_enu_m_s,
-                                quat_log(quat_mul(quat_conj(est.q_enu_flu), q)),
-                                ba - est.accel_bias_flu, bg - est.gyro_bias_flu])
-            nees.append((e @ np.linalg.solve(est.P, e), e[0:3]))
+            fs = f.filter_state()
+            tp, tv, tq, tba, tbg = truth[round(fs.t_s / DT)]
+            e = np.concatenate([tp - fs.position_enu_m, tv - fs.velocity_enu_m_s,
+                                quat_log(quat_mul(quat_conj(fs.q_enu_flu), tq)),
+                                tba - fs.accel_bias_flu, tbg - fs.gyro_bias_flu])
+            out = f.estimate()
+            assert out.t_s == t
+            nees.append((e @ np.linalg.solve(fs.P, e), p - out.position_enu_m))
     return nees, f.nis
 
 
@@ -83,7 +90,7 @@ def test_nees_and_nis_inside_chi_square_bounds():
 
 
 def test_delayed_poses_are_fused_at_their_capture_time():
-    """The same poses delivered late or on time give the same estimate (rollback and replay)."""
+    """The same poses delivered late (within the horizon) or on time give the same accuracy."""
     noise = EskfNoise()
     global LATENCY_STEPS
     saved = LATENCY_STEPS
