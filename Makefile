@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml Makefile
 	touch $@
 
 demo: $(STAMP)
-	$(VENV)/bin/gcs demo --vehicles 2 --report runs/demo
+	$(VENV)/bin/gcs run configs/scenarios/formation3.toml --out runs/demo --lockstep
 
 test: $(STAMP)
 	$(PY) -m pytest

@@ -26,7 +26,7 @@ from flightstack.topics import PoseMeasurement, VehicleStatus
 
 MISSION_LEAD_S = 0.5
 LOG_FIELDS = ("t_s", "sysid", "phase", "est_x_m", "est_y_m", "est_z_m", "est_vx_m_s", "est_vy_m_s", "est_vz_m_s",
-              "ref_x_m", "ref_y_m", "ref_z_m", "var_x_m2", "var_y_m2", "var_z_m2", "thrust")
+              "ref_x_m", "ref_y_m", "ref_z_m", "var_x_m2", "var_y_m2", "var_z_m2", "thrust", "nis")
 
 
 class Companion:
@@ -52,6 +52,7 @@ class Companion:
             self._log.writerow(LOG_FIELDS)
             self._log_period_ms = int(round(1000.0 / log_rate_hz))
         self._logged_ms = [-1] * cfg.n_vehicles
+        self._logged_nis = [0] * cfg.n_vehicles  # NIS values already averaged into the log
 
     def _say_vehicle(self, i: int, text: str) -> None:
         a = self.agents[i]
@@ -135,9 +136,11 @@ class Companion:
         p, v = est.position_enu_m, est.velocity_enu_m_s
         r = ref.position_enu_m if ref is not None else (float("nan"),) * 3
         var = np.diag(est.P)[0:3]
+        nis = agent.estimator.nis[self._logged_nis[agent.index]:]
+        self._logged_nis[agent.index] = len(agent.estimator.nis)
         self._log.writerow([f"{stamp_ms * 1e-3:.3f}", agent.sys_id, agent.phase.value,
                             *(f"{x:.6f}" for x in (*p, *v, *r)), *(f"{x:.3e}" for x in var),
-                            f"{agent.setpoint.thrust:.5f}"])
+                            f"{agent.setpoint.thrust:.5f}", f"{np.mean(nis):.4f}" if nis else "nan"])
 
     def close(self) -> None:
         self.link.close()

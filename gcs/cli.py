@@ -1,5 +1,8 @@
 """`gcs`: the operator's tooling.
 
+    gcs run CONFIG.toml --out DIR [--lockstep | --realtime]
+        SITL + companion on a scenario; DIR gets flight.tlog, truth.csv,
+        companion.csv, summary.json and plots
     gcs demo [--vehicles N] [--speedup K] [--report DIR]
         start the SITL and fly every vehicle with a scripted MAVSDK session
 """
@@ -14,11 +17,27 @@ from pathlib import Path
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="gcs", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="SITL + companion on a scenario, with logs, summary and plots")
+    run.add_argument("config", type=Path)
+    run.add_argument("--out", type=Path, required=True)
+    pace = run.add_mutually_exclusive_group()
+    pace.add_argument("--lockstep", dest="pace", action="store_const", const="lockstep")
+    pace.add_argument("--realtime", dest="pace", action="store_const", const="realtime")
+    run.add_argument("--timeout", type=float, default=600.0, metavar="S", help="wall seconds before giving up")
     demo = sub.add_parser("demo", help="SITL + scripted MAVSDK flight of every vehicle")
     demo.add_argument("--vehicles", type=int, default=2)
     demo.add_argument("--speedup", type=float, default=1.0)
     demo.add_argument("--report", type=Path, default=Path("runs/demo"))
     args = parser.parse_args(argv)
+    if args.command == "run":
+        import json
+
+        from gcs.runner import run_scenario
+
+        result = run_scenario(args.config, args.out, args.pace or "lockstep", args.timeout)
+        print(json.dumps(result.summary, indent=2))
+        print(f"gcs run: report in {args.out}")
+        return 0 if result.companion_exit_code == 0 and result.sitl_exit_code == 0 else 1
     if args.command == "demo":
         from gcs.demo import run_demo
 

@@ -1,0 +1,116 @@
+"""`gcs run CONFIG.toml --out DIR`: one scenario end to end, SITL and companion as real processes.
+
+1. pick free loopback ports; start `python -m sitl run CONFIG` (lockstep or real
+   time, truth log to DIR/truth.csv) and wait until it runs;
+2. record the GCS-port traffic to DIR/flight.tlog;
+3. start `python -m flightstack run CONFIG` on the SITL's ports, log to
+   DIR/companion.csv, and wait for it to finish the scenario;
+4. stop the SITL, write DIR/summary.json and the plots.
+
+The three packages meet only through MAVLink and these files: nothing here
+imports `sitl` or `flightstack`.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+import subprocess
+import sys
+import time
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from gcs.ports import sitl_port_bases
+from gcs.report import load_tracks, plot, vehicle_metrics
+from gcs.tlog import TlogRecorder
+
+STARTUP_TIMEOUT_S = 60.0
+
+
+@dataclass(frozen=True)
+class RunResult:
+    summary: dict
+    out_dir: Path
+    sitl_exit_code: int
+    companion_exit_code: int
+
+
+def _stop(proc: subprocess.Popen, timeout_s: float = 10.0) -> int:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
+
+
+def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s: float = 600.0,
+                 say=print) -> RunResult:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with open(config, "rb") as f:
+        doc = tomllib.load(f)
+    n = len(doc.get("vehicles", []))
+    onboard_bind, onboard_remote, gcs_bind, gcs_remote, mocap_bind, mocap_remote = sitl_port_bases(n)
+    sitl_cmd = [
+        sys.executable, "-m", "sitl", "run", str(config), f"--{pace}",
+        "--truth-log", str(out_dir / "truth.csv"),
+        "--onboard-bind-base", str(onboard_bind), "--onboard-remote-base", str(onboard_remote),
+        "--gcs-bind-base", str(gcs_bind), "--gcs-remote-port", str(gcs_remote),
+        "--mocap-bind-port", str(mocap_bind), "--mocap-remote-port", str(mocap_remote),
+    ]
+    companion_cmd = [
+        sys.executable, "-m", "flightstack", "run", str(config), "--log", str(out_dir / "companion.csv"),
+        "--mocap", f"udpin://127.0.0.1:{mocap_remote}", "--timeout", str(timeout_s),
+        *[a for i in range(n) for a in ("--connect", f"udpin://127.0.0.1:{onboard_remote + i}")],
+    ]
+    recorder = TlogRecorder(gcs_remote, stamp="sim" if pace == "lockstep" else "wall").start()
+    sitl_log = open(out_dir / "sitl.log", "w")
+    companion_log = open(out_dir / "companion.log", "w")
+    sitl = subprocess.Popen(sitl_cmd, stdout=sitl_log, stderr=subprocess.STDOUT)
+    companion = None
+    try:
+        deadline = time.monotonic() + STARTUP_TIMEOUT_S
+        while "sitl: running" not in (out_dir / "sitl.log").read_text():
+            if sitl.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(f"sitl did not start:\n{(out_dir / 'sitl.log').read_text()}")
+            time.sleep(0.05)
+        say(f"gcs run: {config.name}: sitl started ({pace}), starting the companion")
+        wall0 = time.monotonic()
+        companion = subprocess.Popen(companion_cmd, stdout=companion_log, stderr=subprocess.STDOUT)
+        try:
+            companion_code = companion.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            companion_code = _stop(companion)
+        wall = time.monotonic() - wall0
+    finally:
+        if companion is not None:
+            _stop(companion)
+        sitl_code = _stop(sitl)
+        sitl_log.close()
+        companion_log.close()
+        frames = recorder.stop(out_dir / "flight.tlog")
+    sitl_text = (out_dir / "sitl.log").read_text()
+    match = re.search(r"sitl: stopped at t = ([0-9.]+) s simulated", sitl_text)
+    sim_s = float(match.group(1)) if match else float("nan")
+    tracks = load_tracks(out_dir / "truth.csv", out_dir / "companion.csv")
+    summary = {
+        "scenario": str(doc.get("name", config.stem)),
+        "seed": int(doc.get("sim", {}).get("seed", 0)),
+        "pace": pace,
+        "sim_time_s": sim_s,
+        "wall_time_s": round(wall, 3),
+        "real_time_factor": round(sim_s / wall, 3) if wall > 0 else None,
+        "companion_exit_code": companion_code,
+        "sitl_exit_code": sitl_code,
+        "tlog_frames": frames,
+        "vehicles": [vehicle_metrics(t) for t in tracks],
+    }
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    plot(tracks, out_dir)
+    return RunResult(summary, out_dir, sitl_code, companion_code)
+

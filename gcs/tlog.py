@@ -1,0 +1,81 @@
+"""Recording the GCS-port traffic as a MAVLink telemetry log (.tlog).
+
+A .tlog is a sequence of records: an 8-byte big-endian timestamp in
+microseconds followed by one raw MAVLink frame (what MAVProxy and QGC write,
+and what pymavlink's `mavlogdump.py` reads). The recorder binds the port the
+vehicles' GCS links send to and keeps every frame. With `stamp = "sim"`
+(lockstep runs) each frame is stamped with its vehicle's newest simulated time
+and the records are ordered by (time, system id, arrival) before writing, so
+that the same run gives the same file; with `stamp = "wall"` it is the usual
+Unix time of arrival.
+"""
+
+from __future__ import annotations
+
+import select
+import socket
+import struct
+import threading
+import time
+from pathlib import Path
+
+from pymavlink.dialects.v20 import common as mavlink
+
+
+class TlogRecorder:
+    def __init__(self, port: int, stamp: str = "wall", host: str = "127.0.0.1"):
+        if stamp not in ("wall", "sim"):
+            raise ValueError("stamp must be 'wall' or 'sim'")
+        self.stamp = stamp
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
+        self.sock.bind((host, port))
+        self._parser = mavlink.MAVLink(None)
+        self._parser.robust_parsing = True
+        self._records: list[tuple[int, int, int, bytes]] = []  # (time us, sysid, arrival, frame)
+        self._sim_us: dict[int, int] = {}
+        self.malformed = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="tlog", daemon=True)
+
+    def start(self) -> "TlogRecorder":
+        self._thread.start()
+        return self
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            ready, _, _ = select.select([self.sock], [], [], 0.1)
+            while ready:
+                data, _ = self.sock.recvfrom(65535)
+                self._record(data)
+                ready, _, _ = select.select([self.sock], [], [], 0.0)
+
+    def _record(self, data: bytes) -> None:
+        p = self._parser
+        p.buf, p.buf_index, p.expected_length = bytearray(), 0, mavlink.HEADER_LEN_V1 + 2
+        for m in p.parse_buffer(data) or []:
+            if isinstance(m, (mavlink.MAVLink_bad_data, mavlink.MAVLink_unknown)):
+                self.malformed += 1
+                continue
+            sysid = m.get_srcSystem()
+            if self.stamp == "sim":
+                t_ms = getattr(m, "time_boot_ms", None)
+                t_us = getattr(m, "time_usec", None) if t_ms is None else t_ms * 1000
+                if t_us is not None:
+                    self._sim_us[sysid] = max(self._sim_us.get(sysid, 0), t_us)
+                t = self._sim_us.get(sysid, 0)
+            else:
+                t = int(time.time() * 1e6)
+            self._records.append((t, sysid, len(self._records), bytes(m.get_msgbuf())))
+
+    def stop(self, path: Path) -> int:
+        """Stop recording and write the .tlog; returns the number of frames."""
+        self._stop.set()
+        self._thread.join(5.0)
+        self.sock.close()
+        records = sorted(self._records) if self.stamp == "sim" else self._records
+        with open(path, "wb") as f:
+            for t, _, _, frame in records:
+                f.write(struct.pack(">Q", t))
+                f.write(frame)
+        return len(records)
