@@ -6,8 +6,10 @@ and what pymavlink's `mavlogdump.py` reads). The recorder binds the port the
 vehicles' GCS links send to and keeps every frame. With `stamp = "sim"`
 (lockstep runs) each frame is stamped with its vehicle's newest simulated time
 and the records are ordered by (time, system id, arrival) before writing, so
-that the same run gives the same file; with `stamp = "wall"` it is the usual
-Unix time of arrival.
+that the same run gives the same file; a frame repeating one already recorded
+at the same simulated time (the heartbeats a lockstep SITL repeats while it
+waits for its companion) is kept once. With `stamp = "wall"` it is the usual
+Unix time of arrival and every frame is kept.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ class TlogRecorder:
         self._parser.robust_parsing = True
         self._records: list[tuple[int, int, int, bytes]] = []  # (time us, sysid, arrival, frame)
         self._sim_us: dict[int, int] = {}
+        self._seen: set[tuple] = set()  # (time, sysid, compid, msgid, payload) in sim mode
         self.malformed = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="tlog", daemon=True)
@@ -64,6 +67,10 @@ class TlogRecorder:
                 if t_us is not None:
                     self._sim_us[sysid] = max(self._sim_us.get(sysid, 0), t_us)
                 t = self._sim_us.get(sysid, 0)
+                key = (t, sysid, m.get_srcComponent(), m.get_msgId(), bytes(m.get_payload()))
+                if key in self._seen:
+                    continue
+                self._seen.add(key)
             else:
                 t = int(time.time() * 1e6)
             self._records.append((t, sysid, len(self._records), bytes(m.get_msgbuf())))

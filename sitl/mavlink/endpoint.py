@@ -90,6 +90,7 @@ class VehicleEndpoint:
         self.errors = Counter()  # by Rejection value, plus "malformed"
         self.ignored = Counter()  # valid messages this autopilot does not act on, by name
         self._text_id = 0
+        self._beacon_mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=inbound.AUTOPILOT_COMPONENT)
 
     # ----------------------------------------------------------------- inbound
     def link_errors(self) -> LinkErrors:
@@ -323,8 +324,12 @@ class VehicleEndpoint:
         answering the stamp; simulated time does not move meanwhile.
         """
         snapshot = self._snapshot_fn()
-        for lk in self.links:
-            lk.send(streams.heartbeat(snapshot))
+        self.onboard.send(streams.heartbeat(snapshot))
+        # on the GCS link from a sequence counter of its own, so that the regular stream (and a
+        # lockstep run's .tlog) is the same however long the wait lasted
+        gcs = self.links[1]
+        gcs.udp.queue(streams.heartbeat(snapshot).pack(self._beacon_mav))
+        self._beacon_mav.seq = (self._beacon_mav.seq + 1) % 256
         self.onboard.send(streams.attitude(snapshot))
         self.onboard.send(streams.local_position_ned(snapshot))
         self.onboard.last_stamp_ms = snapshot.time_boot_ms
@@ -343,6 +348,11 @@ class VehicleEndpoint:
                 lk.send(streams.STREAMS[mid](snapshot))
                 if mid in streams.STAMPED:
                     lk.last_stamp_ms = snapshot.time_boot_ms
+        if self.lockstep:
+            # every period ends with a stamp on the onboard link, so every period is answered
+            # (and waited for) whatever streams the companion has chosen
+            self.onboard.send(streams.system_time(t_us))
+            self.onboard.last_stamp_ms = t_us // 1000
         self._flush()
 
     def _flush(self) -> None:

@@ -218,6 +218,11 @@ def timesync_request(s: VehicleSnapshot) -> mavlink.MAVLink_message:
     return mavlink.MAVLink_timesync_message(0, s.t_us * 1000)
 
 
+def system_time(t_us: int) -> mavlink.MAVLink_message:
+    """SYSTEM_TIME: no wall clock here (time_unix_usec 0, as PX4 without GPS time), time_boot_ms simulated."""
+    return mavlink.MAVLink_system_time_message(0, t_us // 1000)
+
+
 def autopilot_version(sys_id: int) -> mavlink.MAVLink_message:
     return mavlink.MAVLink_autopilot_version_message(
         CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0,

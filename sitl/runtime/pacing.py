@@ -5,16 +5,18 @@ waiting, incoming datagrams are handled as they arrive. If the process falls
 more than `MAX_LAG_S` behind, the schedule restarts from now instead of
 bursting to catch up.
 
-Lockstep (README, "Lockstep"): after a period's telemetry is sent, the next
-period starts only when every lockstep companion has answered the newest
-stamped telemetry it was sent: a SET_ATTITUDE_TARGET or
+Lockstep (README, "Lockstep"): every period's telemetry on the onboard link
+ends with SYSTEM_TIME stamped with the period's time; the next period starts
+only when every lockstep companion has answered the newest stamped telemetry
+it was sent: a SET_ATTITUDE_TARGET or
 SET_POSITION_TARGET_LOCAL_NED whose time_boot_ms equals that telemetry's
 time_boot_ms. A companion joins by sending such a setpoint and leaves when it
-misses `lockstep_timeout_s` of wall time (announced by STATUSTEXT). While no
-companion is in lockstep, `lockstep_idle` decides: "wait" freezes simulated
-time and repeats the current stamped telemetry every `BEACON_PERIOD_S` so that
-a companion can join (runs are then deterministic from t = 0); "run" advances
-at the `speedup` pace.
+misses `lockstep_timeout_s` of wall time (announced by STATUSTEXT). While not
+every vehicle has a lockstep companion, `lockstep_idle` decides: "wait"
+freezes simulated time and repeats the current stamped telemetry every
+`BEACON_PERIOD_S` so that companions can join (runs are then deterministic
+from t = 0); "run" advances at the `speedup` pace, waiting for those that
+have joined.
 
 Unpaced: as fast as the machine can, handling traffic between periods.
 """
@@ -48,7 +50,8 @@ def run(
     wall0, sim0 = clock(), fleet.t_us
     next_beacon = wall0
     while not should_stop() and (end_us is None or fleet.t_us < end_us):
-        if lockstep and _lockstep_peers(fleet):
+        joined = [bool(ep.lockstep_peers) for ep in fleet.endpoints] if lockstep else []
+        if lockstep and (all(joined) if pace.lockstep_idle == "wait" else any(joined)):
             fleet.step()
             _wait_for_lockstep(fleet, pace.lockstep_timeout_s, clock, should_stop)
             wall0, sim0 = clock(), fleet.t_us
@@ -72,10 +75,6 @@ def run(
         while now < deadline and not should_stop():
             fleet.poll(min(deadline - now, tick_s))
             now = clock()
-
-
-def _lockstep_peers(fleet: Fleet) -> bool:
-    return any(ep.lockstep_peers for ep in fleet.endpoints)
 
 
 def _wait_for_lockstep(fleet: Fleet, timeout_s: float, clock, should_stop) -> None:
