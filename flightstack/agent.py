@@ -142,15 +142,19 @@ class Agent:
     def finished(self) -> bool:
         return self.phase in (Phase.DONE, Phase.FAILED)
 
-    def advance(self, now_s: float) -> None:
-        """Run the flight script up to its next wait; check the link."""
+    def advance(self, now_s: float, fleet_now_s: float) -> None:
+        """Run the flight script up to its next wait; check the link.
+
+        now_s is this vehicle's clock (its newest stamp), fleet_now_s the newest time any
+        vehicle reports: a vehicle whose link dropped stops its own clock, not the fleet's.
+        """
         self.now = now_s
         if self._heard:
-            self.last_heartbeat_s, self._heard = now_s, False
+            self.last_heartbeat_s, self._heard = fleet_now_s, False
         if self.finished:
             return
-        if self.sys_id is not None and now_s - self.last_heartbeat_s > self.cfg.link_timeout_s:
-            self._fail(f"link lost: no heartbeat for {now_s - self.last_heartbeat_s:.1f} s")
+        if self.sys_id is not None and fleet_now_s - self.last_heartbeat_s > self.cfg.link_timeout_s:
+            self._fail(f"link lost: no heartbeat for {fleet_now_s - self.last_heartbeat_s:.1f} s")
             return
         if now_s >= self._next_heartbeat_s:
             self._send(encode.heartbeat())

@@ -86,11 +86,12 @@ class Companion:
                 agent.sys_id = r.src_system
             if agent.sys_id is not None and r.src_system == agent.sys_id:
                 agent.on_topic(r.topic)
+        fleet_now = max(e.newest_stamp_ms for e in self.link.endpoints[: len(self.agents)]) * 1e-3
         for i, agent in enumerate(self.agents):
             stamp = self.link.endpoints[i].newest_stamp_ms
             if stamp < 0:
                 continue
-            agent.advance(stamp * 1e-3)
+            agent.advance(stamp * 1e-3, fleet_now)
         self._start_mission_when_ready()
         for i, agent in enumerate(self.agents):
             stamp = self.link.endpoints[i].newest_stamp_ms

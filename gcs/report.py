@@ -19,6 +19,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import chi2
+
+CHI2_3_95 = tuple(chi2.ppf([0.025, 0.975], 3))
 
 
 @dataclass(frozen=True)
@@ -84,14 +87,17 @@ def vehicle_metrics(track: VehicleTrack) -> dict:
     track_err = track.truth_enu[m] - track.reference_enu[m]
     est_err = track.truth_enu - track.estimate_enu
     dist = np.sqrt(np.sum(track_err * track_err, axis=1))
-    # position NEES of the estimate against truth (3 dof): inside chi-square bounds if consistent
+    # position NEES of the estimate against truth (3 dof): for a consistent filter ~95 % of the
+    # samples fall inside the two-sided 95 % interval of chi-square(3)
     nees = np.sum(est_err * est_err / track.position_var_m2, axis=1)
+    lo, hi = CHI2_3_95
     return {
         "sysid": track.sysid,
         "pos_rms_error_m": round(_rms(track_err), 6),
         "pos_max_error_m": round(float(dist.max()) if len(dist) else float("nan"), 6),
         "est_pos_rms_error_m": round(_rms(est_err), 6),
         "est_pos_nees_mean": round(float(np.mean(nees)), 4),
+        "est_pos_nees_in_95": round(float(np.mean((nees > lo) & (nees < hi))), 4),
         "est_nis_mean": round(float(np.nanmean(track.nis)), 4),
         "mission_samples": int(m.sum()),
     }

@@ -128,5 +128,15 @@ def q_from_rotation_matrix(x_axis: Vec3, y_axis: Vec3, z_axis: Vec3) -> Quat:
     return q_canonical(q_normalize(q))
 
 
+def q_log(q: Quat) -> Vec3:
+    """Rotation vector (axis times angle, shortest way) of a unit quaternion."""
+    w, x, y, z = q_canonical(q)
+    n = math.sqrt(x * x + y * y + z * z)
+    if n < 1e-12:
+        return (2.0 * x, 2.0 * y, 2.0 * z)
+    k = 2.0 * math.atan2(n, w) / n
+    return (k * x, k * y, k * z)
+
+
 def cross(a: Vec3, b: Vec3) -> Vec3:
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])

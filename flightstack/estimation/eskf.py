@@ -7,7 +7,8 @@ attitude error a small rotation in the body frame (q_true = q (x) Exp(dtheta)),
 the multiplicative ("error-state") treatment of J. Sola, "Quaternion kinematics
 for the error-state Kalman filter" (2017), sec. 5 and 7:
 
-    p <- p + v dt + 1/2 a dt^2,  v <- v + a dt,  a = R(q)(f - b_a) + g
+    p <- p + v dt + 1/2 a dt^2,  v <- v + a dt,  a = R(q_mid)(f - b_a) + g,
+    q_mid = q (x) Exp((w - b_g) dt / 2)  (the IMU's mean specific force, at mid-step)
     q <- q (x) Exp((w - b_g) dt)
     F: dp' = dv;  dv' = -R [f - b_a]x dtheta - R db_a;  dtheta' = -[w - b_g]x dtheta - db_g
     Q: accelerometer and gyro noise densities and bias random walks, times dt
@@ -83,9 +84,12 @@ def _output_predictor(x: "_Nominal", samples) -> "_Nominal":
         fx, fy, fz = fx - bax, fy - bay, fz - baz
         wx, wy, wz = imu.gyro_flu_rad_s.tolist()
         wx, wy, wz = (wx - bgx) * dt, (wy - bgy) * dt, (wz - bgz) * dt
-        ax = (1 - 2 * (qy * qy + qz * qz)) * fx + 2 * (qx * qy - qw * qz) * fy + 2 * (qx * qz + qw * qy) * fz
-        ay = 2 * (qx * qy + qw * qz) * fx + (1 - 2 * (qx * qx + qz * qz)) * fy + 2 * (qy * qz - qw * qx) * fz
-        az = 2 * (qx * qz - qw * qy) * fx + 2 * (qy * qz + qw * qx) * fy + (1 - 2 * (qx * qx + qy * qy)) * fz + g
+        # specific force rotated with the mid-step attitude q (x) Exp(w dt / 2) (second order)
+        mw, mx, my, mz = qw - 0.25 * (qx * wx + qy * wy + qz * wz), qx + 0.25 * (qw * wx + qy * wz - qz * wy), \
+            qy + 0.25 * (qw * wy - qx * wz + qz * wx), qz + 0.25 * (qw * wz + qx * wy - qy * wx)
+        ax = (1 - 2 * (my * my + mz * mz)) * fx + 2 * (mx * my - mw * mz) * fy + 2 * (mx * mz + mw * my) * fz
+        ay = 2 * (mx * my + mw * mz) * fx + (1 - 2 * (mx * mx + mz * mz)) * fy + 2 * (my * mz - mw * mx) * fz
+        az = 2 * (mx * mz - mw * my) * fx + 2 * (my * mz + mw * mx) * fy + (1 - 2 * (mx * mx + my * my)) * fz + g
         px, py, pz = px + vx * dt + 0.5 * ax * dt * dt, py + vy * dt + 0.5 * ay * dt * dt, pz + vz * dt + 0.5 * az * dt * dt
         vx, vy, vz = vx + ax * dt, vy + ay * dt, vz + az * dt
         a = math.sqrt(wx * wx + wy * wy + wz * wz)

@@ -3,7 +3,9 @@
 One `step()` is one control period: every autopilot reads its estimate and
 commands its rotors, the physics advances `physics_steps_per_tick` RK4 steps,
 then each vehicle's IMU is sampled and its autopilot estimate formed from the
-new truth. Time is kept in integer microseconds so that it never drifts.
+new truth. The IMU sees what a delta-velocity / delta-angle IMU integrates over
+the period: the mean rate Log(q0^-1 q1) / T and the mean specific force
+(v1 - v0) / T - g expressed at the mid-period attitude. Time is kept in integer microseconds so that it never drifts.
 Randomness comes only from generators spawned from the scenario seed, one per
 vehicle and sensor, so a run is the same for the same seed. Sockets and clocks
 live in `sitl.runtime.fleet`.
@@ -19,7 +21,7 @@ from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.inputs import Estimate
 from sitl.dynamics import quadrotor as quad
 from sitl.dynamics.battery import CELL_FULL_V, BatteryState, battery_step
-from sitl.rotation import q_rotate_inv
+from sitl.rotation import q_conj, q_log, q_mul, q_normalize, q_rotate_inv
 from sitl.sensors.estimate_error import EstimateErrorProcess, EstimateErrors
 from sitl.sensors.imu import Imu, ImuNoise, ImuSample
 from sitl.vehicle_model import GRAVITY_M_S2, VehicleModel
@@ -103,6 +105,7 @@ class Simulation:
         for i, ap in enumerate(self.autopilots):
             self.W_cmd[i] = ap.tick(self.estimates[i])
         v_before = self.X[:, 3:6].copy()
+        q_before = self.X[:, 6:10].tolist()
         quad.step_fleet(self.X, self.W_cmd, self.P, self.F_ext, self.Tau_ext, self.dt_us * 1e-6, self.steps)
         self.t_us += self.tick_us
         dt_s = self.tick_us * 1e-6
@@ -110,10 +113,13 @@ class Simulation:
         for i, v in enumerate(self.vehicles):
             a = accel[i]
             x = self.X[i]
-            q = (x[6], x[7], x[8], x[9])
-            f = q_rotate_inv(q, (a[0], a[1], a[2] - GRAVITY_M_S2))
+            q0, q1 = tuple(q_before[i]), (x[6], x[7], x[8], x[9])
+            q_mid = q_normalize(tuple(c0 + c1 for c0, c1 in zip(q0, q1)))
+            f = q_rotate_inv(q_mid, (a[0], a[1], a[2] - GRAVITY_M_S2))
             self.specific_force_frd[i] = f
-            imu = self.imu_samples[i] = self.imus[i].sample(self.t_us, f, (x[10], x[11], x[12]), dt_s)
+            rotation = q_log(q_mul(q_conj(q0), q1))
+            rates = (rotation[0] / dt_s, rotation[1] / dt_s, rotation[2] / dt_s)
+            imu = self.imu_samples[i] = self.imus[i].sample(self.t_us, f, rates, dt_s)
             b = self.imus[i].last_gyro_bias
             self.estimate_errors[i].step(dt_s)
             g = imu.gyro_frd_rad_s

@@ -38,7 +38,7 @@ def run(seed: int, seconds: float, noise: EskfNoise):
         # true input: a figure of eight with some rotation
         a_world = np.array([-2.0 * math.sin(t), -1.6 * math.sin(2 * t), 0.3 * math.cos(0.5 * t)])
         w = np.array([0.4 * math.sin(1.3 * t), 0.3 * math.cos(0.9 * t), 0.2])
-        R = rotation(q)
+        R = rotation(quat_mul(q, quat_exp(0.5 * w * DT)))  # the mid-step attitude, as the filter (and an IMU)
         f_true = R.T @ (a_world - GRAVITY_ENU)
         # truth, with the filter's own discrete model
         p = p + v * DT + 0.5 * a_world * DT * DT
