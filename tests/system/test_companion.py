@@ -3,7 +3,6 @@ a killed and restarted companion, and a vehicle whose link drops."""
 
 from __future__ import annotations
 
-import json
 import re
 import select
 import signal
