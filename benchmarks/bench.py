@@ -1,25 +1,35 @@
 """`make bench`: speed of the SITL, printed as a table and written to benchmarks/results.json.
 
 Cases:
-  sitl_physics_n{1,3,10}  the truth dynamics alone: one compiled RK4 call per 1 kHz step
-  sitl_full_n{1,3,10}     the whole SITL unpaced: physics, autopilots (armed, flying a
-                          takeoff and hover), every default telemetry stream of both links
-                          encoded and sent over UDP (nobody listening), inbound polled
-Real-time factor = simulated seconds / wall seconds, on one core (median of repeats).
+  sitl_physics_n{1,3,10}     the truth dynamics alone: one compiled RK4 call per 1 kHz step
+  sitl_full_n{1,3,10}        the whole SITL unpaced: physics, autopilots (armed, flying a
+                             takeoff and hover), every default telemetry stream of both links
+                             encoded and sent over UDP (nobody listening), inbound polled
+  loop_lockstep_n{1,3,10}    SITL + companion processes over UDP in lockstep (`gcs run`):
+                             IMU at 250 Hz, estimator on, control at 250 Hz, the whole flight
+                             (takeoff, a 3 m formation square, landing)
+  loop_realtime_latency_n10  the same in real time, 10 vehicles: telemetry-to-setpoint
+                             latency (the SITL times each stamp until its answer arrives)
+Real-time factor = simulated seconds / wall seconds. The sitl_* cases run pinned to
+one core (median of repeats); the loop cases use both cores, one run each.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
+import re
 import statistics
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 from gcs.ports import sitl_port_bases
+from gcs.runner import run_scenario
 from sitl.dynamics import quadrotor as quad
 from sitl.runtime.fleet import Fleet
 from sitl.scenario import default_scenario
@@ -73,13 +83,62 @@ def full_case(n: int, sim_s: float = 20.0) -> dict:
             "real_time_factor": round(sim_s / wall, 1), "datagrams_per_sim_s": round(sent / sim_s)}
 
 
+def loop_scenario(n: int, directory: Path, pace: str) -> Path:
+    """n paper-000 vehicles on a 3 m grid flying a 3 m square (companion defaults otherwise)."""
+    cols = math.ceil(math.sqrt(n))
+    vehicles = "".join(
+        f"[[vehicles]]\nmodel = \"paper000_quad\"\nstart_ned_m = [{3.0 * (i // cols)}, {3.0 * (i % cols)}, 0.0]\n\n"
+        for i in range(n)
+    )
+    path = directory / f"loop_n{n}_{pace}.toml"
+    path.write_text(
+        f"name = \"loop_n{n}\"\n[sim]\nseed = 1\n[pace]\nmode = \"{pace}\"\nlockstep_timeout_s = 10.0\n"
+        "[params]\nMIS_TAKEOFF_ALT = 2.0\n"
+        "[companion]\ntakeoff_alt_m = 2.0\n[companion.mission]\nside_m = 3.0\naltitude_m = 2.5\n"
+        "segment_s = 3.0\nlaps = 1\nhold_s = 1.0\n\n" + vehicles
+    )
+    return path
+
+
+def loop_lockstep_case(n: int, directory: Path) -> dict:
+    result = run_scenario(loop_scenario(n, directory, "lockstep"), directory / f"lockstep_n{n}", "lockstep",
+                          timeout_s=1200, say=lambda *_: None)
+    s = result.summary
+    ok = result.companion_exit_code == 0
+    return {"case": f"loop_lockstep_n{n}", "vehicles": n, "sim_s": s["sim_time_s"], "wall_s": s["wall_time_s"],
+            "real_time_factor": s["real_time_factor"], "completed": ok,
+            "pos_rms_error_m_max": max(v["pos_rms_error_m"] for v in s["vehicles"])}
+
+
+def loop_latency_case(n: int, directory: Path) -> dict:
+    result = run_scenario(loop_scenario(n, directory, "realtime"), directory / f"realtime_n{n}", "realtime",
+                          timeout_s=1200, say=lambda *_: None)
+    text = (directory / f"realtime_n{n}" / "sitl.log").read_text()
+    lat = [(float(a), float(b)) for a, b in re.findall(r"latency p50 ([0-9.]+) ms p99 ([0-9.]+) ms", text)]
+    s = result.summary
+    return {"case": f"loop_realtime_latency_n{n}", "vehicles": n, "sim_s": s["sim_time_s"], "wall_s": s["wall_time_s"],
+            "real_time_factor": s["real_time_factor"], "completed": result.companion_exit_code == 0,
+            "latency_p50_ms": round(statistics.median(p for p, _ in lat), 3),
+            "latency_p99_ms_worst_vehicle": round(max(q for _, q in lat), 3)}
+
+
 def main() -> int:
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})  # one core, as the goals say
+    cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    if cores:
+        os.sched_setaffinity(0, {cores[0]})  # one core, as the goals say
     results = [physics_case(n) for n in (1, 3, 10)] + [full_case(n) for n in (1, 3, 10)]
-    print(f"{'case':<20} {'vehicles':>8} {'sim s':>7} {'wall s':>8} {'x real time':>12}")
+    if cores:
+        os.sched_setaffinity(0, set(cores))  # the loop cases are two processes: let them use both
+    with tempfile.TemporaryDirectory() as tmp:
+        directory = Path(tmp)
+        results += [loop_lockstep_case(n, directory) for n in (1, 3, 10)]
+        results.append(loop_latency_case(10, directory))
+    print(f"{'case':<26} {'vehicles':>8} {'sim s':>8} {'wall s':>8} {'x real time':>12}  other")
     for r in results:
-        print(f"{r['case']:<20} {r['vehicles']:>8} {r['sim_s']:>7g} {r['wall_s']:>8.3f} {r['real_time_factor']:>12.1f}")
+        other = ", ".join(f"{k} {v}" for k, v in r.items()
+                          if k not in ("case", "vehicles", "sim_s", "wall_s", "real_time_factor"))
+        print(f"{r['case']:<26} {r['vehicles']:>8} {r['sim_s']:>8g} {r['wall_s']:>8.3f} "
+              f"{r['real_time_factor']:>12.2f}  {other}")
     RESULTS.write_text(json.dumps(results, indent=2) + "\n")
     print(json.dumps(results))
     return 0

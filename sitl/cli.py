@@ -144,6 +144,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f"sitl: sysid {ep.sys_id}: rejected {e.total} (malformed {e.malformed}, wrong target "
                   f"{e.wrong_target}, invalid {e.invalid_value}, unsupported {e.unsupported}); "
                   f"ignored {dict(ep.ignored)}", flush=True)
+            lat = sorted(ep.answer_latency_s)
+            if lat:
+                p50, p99 = lat[len(lat) // 2], lat[min(len(lat) - 1, int(0.99 * len(lat)))]
+                print(f"sitl: sysid {ep.sys_id}: telemetry-to-setpoint latency p50 {p50 * 1e3:.3f} ms "
+                      f"p99 {p99 * 1e3:.3f} ms over {len(lat)} answers", flush=True)
         fleet.close()
     return 0
 

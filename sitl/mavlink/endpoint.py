@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 import struct
 import sys
+import time
 import traceback
 from collections import Counter
 from typing import Callable
@@ -91,6 +92,9 @@ class VehicleEndpoint:
         self.ignored = Counter()  # valid messages this autopilot does not act on, by name
         self._text_id = 0
         self._beacon_mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=inbound.AUTOPILOT_COMPONENT)
+        # telemetry -> setpoint latency: wall time each stamp left, and the answers' delays
+        self._stamp_sent_s: dict[int, float] = {}
+        self.answer_latency_s: list[float] = []
 
     # ----------------------------------------------------------------- inbound
     def link_errors(self) -> LinkErrors:
@@ -129,18 +133,24 @@ class VehicleEndpoint:
         if isinstance(sp, Rejected):
             return self._reject(sp)
         self.ap.offboard_setpoint(sp)
-        self._lockstep_answer(link, addr, m.time_boot_ms)
+        self._answered(link, addr, m.time_boot_ms)
 
     def _on_set_position_target(self, link, m, addr, t_us):
         sp = inbound.set_position_target_local_ned(m, self.sys_id, self.ap.yaw_rad)
         if isinstance(sp, Rejected):
             return self._reject(sp)
         self.ap.offboard_setpoint(sp)
-        self._lockstep_answer(link, addr, m.time_boot_ms)
+        self._answered(link, addr, m.time_boot_ms)
 
-    def _lockstep_answer(self, link: VehicleLink, addr: Address, time_boot_ms: int) -> None:
-        """A setpoint stamped with the newest telemetry time makes its sender a lockstep peer."""
-        if not self.lockstep or link is not self.onboard:
+    def _answered(self, link: VehicleLink, addr: Address, time_boot_ms: int) -> None:
+        """A setpoint stamped with a telemetry time: measure the answer's latency; in lockstep,
+        one stamped with the newest telemetry time makes its sender a lockstep peer."""
+        if link is not self.onboard:
+            return
+        sent = self._stamp_sent_s.pop(time_boot_ms, None)
+        if sent is not None:
+            self.answer_latency_s.append(time.perf_counter() - sent)
+        if not self.lockstep:
             return
         answered = self.lockstep_peers.get(addr)
         if answered is None:
@@ -354,6 +364,11 @@ class VehicleEndpoint:
             self.onboard.send(streams.system_time(t_us))
             self.onboard.last_stamp_ms = t_us // 1000
         self._flush()
+        stamp = self.onboard.last_stamp_ms
+        if stamp == t_us // 1000:
+            self._stamp_sent_s[stamp] = time.perf_counter()
+            if len(self._stamp_sent_s) > 64:
+                self._stamp_sent_s.pop(next(iter(self._stamp_sent_s)))
 
     def _flush(self) -> None:
         """Send the autopilot's queued STATUSTEXTs, then everything queued on both links."""
