@@ -20,7 +20,6 @@ from enum import Enum
 from typing import Callable, Iterator
 
 import numpy as np
-from pymavlink.dialects.v20 import common as mavlink
 
 from flightstack.config import CompanionConfig
 from flightstack.control.base import Reference, VehicleParameters
@@ -39,22 +38,7 @@ from flightstack.topics import (
     VehicleStatus,
 )
 
-PX4_OFFBOARD, PX4_AUTO, PX4_AUTO_LOITER = 6, 4, 3
 LEVEL = np.array([1.0, 0.0, 0.0, 0.0])
-RESULT_NAMES = {v: k for k, v in vars(mavlink).items() if k.startswith("MAV_RESULT_") and isinstance(v, int)}
-#: Streams the companion sets on its link (message id, interval in us; -1 stops one it does not use).
-STREAMS = (
-    (mavlink.MAVLINK_MSG_ID_ATTITUDE, -1),
-    (mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, -1),
-    (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, -1),
-    (mavlink.MAVLINK_MSG_ID_ODOMETRY, -1),
-    (mavlink.MAVLINK_MSG_ID_VFR_HUD, -1),
-    (mavlink.MAVLINK_MSG_ID_ALTITUDE, -1),
-    (mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET, -1),
-    (mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, -1),
-    (mavlink.MAVLINK_MSG_ID_TIMESYNC, -1),
-    (mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 200_000),
-)
 PARAMS = ("VEH_MASS", "VEH_THR_MAX", "MPC_THR_HOVER")
 
 
@@ -90,7 +74,7 @@ class Agent:
         self._log = log
         self.sys_id: int | None = None
         self.status: VehicleStatus | None = None
-        self.landed_state: int | None = None
+        self.landed: LandedState | None = None
         self.autopilot_position: AutopilotPosition | None = None
         self.params: dict[str, float] = {}
         self.estimator = Eskf(cfg.estimator)
@@ -120,7 +104,7 @@ class Agent:
             self.status = topic
             self._heard = True
         elif isinstance(topic, LandedState):
-            self.landed_state = topic.state
+            self.landed = topic
         elif isinstance(topic, CommandAck):
             self._acks.append(topic)
         elif isinstance(topic, ParamValue):
@@ -176,7 +160,7 @@ class Agent:
             self._send(msg)
 
     def _setpoint_message(self, stamp_ms: int):
-        in_offboard = self.status is not None and self.status.main_mode == PX4_OFFBOARD
+        in_offboard = self.status is not None and self.status.main_mode == encode.PX4_OFFBOARD
         if self.active and self.estimator.initialised:
             if self.now >= self._next_control_s:
                 self._next_control_s = self.now + 1.0 / self.cfg.control_rate_hz - 1e-9
@@ -217,12 +201,8 @@ class Agent:
         self._log(f"connected, system status {self.status.system_status}, "
                   f"{'armed' if self.status.armed else 'disarmed'}")
         self.phase = Phase.CONFIGURE
-        for msg_id, interval in STREAMS:
-            yield from self._command(lambda c, m=msg_id, i=interval: encode.message_interval(self.sys_id, m, i, c),
-                                     mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, f"interval of {msg_id}")
-        imu_us = 1e6 / cfg.imu_rate_hz
-        yield from self._command(lambda c: encode.message_interval(self.sys_id, mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, imu_us, c),
-                                 mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, "IMU rate")
+        for cmd in encode.companion_streams(self.sys_id, cfg.imu_rate_hz):
+            yield from self._command(cmd)
         for name in PARAMS:
             yield from self._read_param(name)
         self.controller = PositionPid(cfg.controller, VehicleParameters(
@@ -230,27 +210,24 @@ class Agent:
         self._log(f"mass {self.params['VEH_MASS']:g} kg, thrust scale {self.params['VEH_THR_MAX']:g} N, "
                   f"hover thrust {self.params['MPC_THR_HOVER']:.3f}")
         yield from self._wait(lambda: self.estimator.initialised, 10.0, "motion capture")
-        airborne = self.status.armed and self.landed_state not in (None, mavlink.MAV_LANDED_STATE_ON_GROUND)
+        airborne = self.status.armed and self.landed is not None and not self.landed.on_ground
         if airborne:
             self._log("already flying: taking over")
         else:
             yield from self._set_param("MIS_TAKEOFF_ALT", cfg.takeoff_alt_m)
-            yield from self._command(lambda c: encode.arm(self.sys_id, c), mavlink.MAV_CMD_COMPONENT_ARM_DISARM, "arm",
-                                     patience_s=15.0)
+            yield from self._command(encode.arm(self.sys_id), patience_s=15.0)
             self.phase = Phase.TAKEOFF
-            yield from self._command(lambda c: encode.takeoff(self.sys_id, c), mavlink.MAV_CMD_NAV_TAKEOFF, "takeoff")
-            yield from self._wait(lambda: self.landed_state == mavlink.MAV_LANDED_STATE_IN_AIR
-                                  and self.status.main_mode == PX4_AUTO and self.status.sub_mode == PX4_AUTO_LOITER,
-                                  30.0, "the takeoff altitude")
+            yield from self._command(encode.takeoff(self.sys_id))
+            yield from self._wait(lambda: self.landed.in_air and self.status.main_mode == encode.PX4_AUTO
+                                  and self.status.sub_mode == encode.PX4_AUTO_LOITER, 30.0, "the takeoff altitude")
         self.phase = Phase.OFFBOARD
         est = self.estimate()
         self.hold = Reference(est.position_enu_m, np.zeros(3), np.zeros(3), heading(est.q_enu_flu))
         self.controller.reset()
         self.active = True
         yield from self._sleep(0.3)  # setpoints stream before the switch, as PX4 requires
-        yield from self._command(lambda c: encode.set_px4_mode(self.sys_id, PX4_OFFBOARD, 0, c),
-                                 mavlink.MAV_CMD_DO_SET_MODE, "offboard")
-        yield from self._wait(lambda: self.status.main_mode == PX4_OFFBOARD, 3.0, "OFFBOARD in the heartbeat")
+        yield from self._command(encode.offboard(self.sys_id))
+        yield from self._wait(lambda: self.status.main_mode == encode.PX4_OFFBOARD, 3.0, "OFFBOARD in the heartbeat")
         self.phase = Phase.READY
         self._log("in OFFBOARD, holding")
         yield from self._wait(lambda: self.mission is not None, 1e9, "the mission")
@@ -260,7 +237,7 @@ class Agent:
         self.hold = Reference(self.mission.reference(self.now).position_enu_m, np.zeros(3), np.zeros(3),
                               heading(est.q_enu_flu))
         self.phase = Phase.LAND
-        yield from self._command(lambda c: encode.land(self.sys_id, c), mavlink.MAV_CMD_NAV_LAND, "land")
+        yield from self._command(encode.land(self.sys_id))
         self.active = False
         yield from self._wait(lambda: not self.status.armed, 60.0, "landing and disarming")
         self.phase = Phase.DONE
@@ -278,7 +255,7 @@ class Agent:
                 raise VehicleFailed(f"timed out waiting for {what}")
             yield
 
-    def _command(self, make: Callable[[int], object], command_id: int, what: str, patience_s: float = 0.0) -> Iterator[None]:
+    def _command(self, cmd: encode.Command, patience_s: float = 0.0) -> Iterator[None]:
         """Send a command until it is ACCEPTED: resend on timeout (command_retries times), retry
         TEMPORARILY_REJECTED for patience_s, fail on anything else."""
         cfg = self.cfg
@@ -286,23 +263,22 @@ class Agent:
         while True:
             for attempt in range(cfg.command_retries + 1):
                 self._acks.clear()
-                self._send(make(attempt))
+                self._send(cmd.build(attempt))
                 deadline = self.now + cfg.command_timeout_s
-                while self.now < deadline and not any(a.command == command_id for a in self._acks):
+                while self.now < deadline and not any(a.command == cmd.command_id for a in self._acks):
                     yield
-                ack = next((a for a in self._acks if a.command == command_id), None)
+                ack = next((a for a in self._acks if a.command == cmd.command_id), None)
                 if ack is not None:
                     break
             else:
-                raise VehicleFailed(f"{what}: no COMMAND_ACK after {cfg.command_retries + 1} tries")
-            if ack.result == mavlink.MAV_RESULT_ACCEPTED:
+                raise VehicleFailed(f"{cmd.what}: no COMMAND_ACK after {cfg.command_retries + 1} tries")
+            if ack.accepted:
                 return
-            name = RESULT_NAMES.get(ack.result, str(ack.result))
-            if ack.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED and self.now < give_up:
-                self._log(f"{what}: {name}, retrying")
+            if ack.temporarily_rejected and self.now < give_up:
+                self._log(f"{cmd.what}: {ack.result_name}, retrying")
                 yield from self._sleep(0.5)
                 continue
-            raise VehicleFailed(f"{what}: refused with {name}")
+            raise VehicleFailed(f"{cmd.what}: refused with {ack.result_name}")
 
     def _read_param(self, name: str) -> Iterator[None]:
         for _ in range(self.cfg.command_retries + 1):

@@ -47,15 +47,18 @@ class VehicleStatus:
 
 @dataclass(frozen=True)
 class LandedState:
-    """EXTENDED_SYS_STATE.landed_state (MAV_LANDED_STATE)."""
+    """EXTENDED_SYS_STATE.landed_state."""
 
-    state: int
+    on_ground: bool
+    in_air: bool  # flying, neither taking off nor landing
 
 
 @dataclass(frozen=True)
 class CommandAck:
     command: int
-    result: int
+    accepted: bool
+    temporarily_rejected: bool
+    result_name: str  # MAV_RESULT_..., for the log
 
 
 @dataclass(frozen=True)

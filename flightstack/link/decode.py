@@ -88,12 +88,17 @@ def att_pos_mocap(m) -> Topic | Rejected:
     )
 
 
+RESULT_NAMES = {v: k for k, v in vars(mavlink).items() if k.startswith("MAV_RESULT_") and isinstance(v, int)}
+
+
 def extended_sys_state(m) -> Topic | Rejected:
-    return LandedState(m.landed_state)
+    return LandedState(m.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND,
+                       m.landed_state == mavlink.MAV_LANDED_STATE_IN_AIR)
 
 
 def command_ack(m) -> Topic | Rejected:
-    return CommandAck(m.command, m.result)
+    return CommandAck(m.command, m.result == mavlink.MAV_RESULT_ACCEPTED,
+                      m.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED, RESULT_NAMES.get(m.result, str(m.result)))
 
 
 def param_value(m) -> Topic | Rejected:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import struct
+from dataclasses import dataclass
+from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -36,32 +38,62 @@ def position_hold(stamp_ms: int, target: int, position_enu_local_m) -> mavlink.M
     )
 
 
-def command(target: int, command_id: int, *params: float, confirmation: int = 0) -> mavlink.MAVLink_message:
+@dataclass(frozen=True)
+class Command:
+    """A COMMAND_LONG to send until acknowledged; `build(confirmation)` makes each attempt."""
+
+    command_id: int
+    what: str
+    build: Callable[[int], mavlink.MAVLink_message]
+
+
+def command(target: int, command_id: int, what: str, *params: float) -> Command:
     p = list(params) + [NAN] * (7 - len(params))
-    return mavlink.MAVLink_command_long_message(target, AUTOPILOT, command_id, confirmation, *p)
+    return Command(command_id, what, lambda c: mavlink.MAVLink_command_long_message(target, AUTOPILOT, command_id, c, *p))
 
 
-def arm(target: int, confirmation: int = 0):
-    return command(target, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, 0.0, confirmation=confirmation)
+def arm(target: int) -> Command:
+    return command(target, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, "arm", 1.0, 0.0)
 
 
-def takeoff(target: int, confirmation: int = 0):
+def takeoff(target: int) -> Command:
     """NAV_TAKEOFF to MIS_TAKEOFF_ALT (altitude NaN, as MAVSDK)."""
-    return command(target, mavlink.MAV_CMD_NAV_TAKEOFF, confirmation=confirmation)
+    return command(target, mavlink.MAV_CMD_NAV_TAKEOFF, "takeoff")
 
 
-def land(target: int, confirmation: int = 0):
-    return command(target, mavlink.MAV_CMD_NAV_LAND, confirmation=confirmation)
+def land(target: int) -> Command:
+    return command(target, mavlink.MAV_CMD_NAV_LAND, "land")
 
 
-def set_px4_mode(target: int, main_mode: int, sub_mode: int = 0, confirmation: int = 0):
-    return command(target, mavlink.MAV_CMD_DO_SET_MODE, float(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED),
-                   float(main_mode), float(sub_mode), confirmation=confirmation)
+PX4_OFFBOARD = 6  # PX4 main mode (custom_mode bits 16-23)
+PX4_AUTO, PX4_AUTO_LOITER = 4, 3
 
 
-def message_interval(target: int, msg_id: int, interval_us: float, confirmation: int = 0):
-    return command(target, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), float(interval_us),
-                   confirmation=confirmation)
+def offboard(target: int) -> Command:
+    return command(target, mavlink.MAV_CMD_DO_SET_MODE, "offboard",
+                   float(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(PX4_OFFBOARD), 0.0)
+
+
+def message_interval(target: int, msg_id: int, interval_us: float, what: str) -> Command:
+    return command(target, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, what, float(msg_id), float(interval_us))
+
+
+#: What the companion turns off (it fuses IMU and mocap itself) and keeps at a low rate.
+_STREAMS_OFF = (
+    mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_ODOMETRY, mavlink.MAVLINK_MSG_ID_VFR_HUD,
+    mavlink.MAVLINK_MSG_ID_ALTITUDE, mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET,
+    mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, mavlink.MAVLINK_MSG_ID_TIMESYNC,
+)
+
+
+def companion_streams(target: int, imu_rate_hz: float) -> list[Command]:
+    """SET_MESSAGE_INTERVALs for the streams the companion needs: HIGHRES_IMU at imu_rate_hz,
+    LOCAL_POSITION_NED at 5 Hz (a fallback hold point), the others off."""
+    cmds = [message_interval(target, mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, 1e6 / imu_rate_hz, "IMU rate")]
+    cmds.append(message_interval(target, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 200_000, "local position rate"))
+    cmds += [message_interval(target, m, -1, f"stop {mavlink.mavlink_map[m].msgname}") for m in _STREAMS_OFF]
+    return cmds
 
 
 def param_read(target: int, name: str):
