@@ -73,6 +73,7 @@ class Companion:
         return 0 if all(a.phase == Phase.DONE for a in self.agents) else 1
 
     def step(self, timeout_s: float) -> None:
+        """One pass: route what arrived, then advance and answer each vehicle whose telemetry advanced."""
         received = self.link.poll(timeout_s)
         for r in received:
             if r.endpoint == self.mocap_endpoint:
@@ -86,15 +87,13 @@ class Companion:
                 agent.sys_id = r.src_system
             if agent.sys_id is not None and r.src_system == agent.sys_id:
                 agent.on_topic(r.topic)
-        fleet_now = max(e.newest_stamp_ms for e in self.link.endpoints[: len(self.agents)]) * 1e-3
-        for i, agent in enumerate(self.agents):
-            stamp = self.link.endpoints[i].newest_stamp_ms
-            if stamp < 0:
-                continue
-            agent.advance(stamp * 1e-3, fleet_now)
+        stamps = [e.newest_stamp_ms for e in self.link.endpoints[: len(self.agents)]]
+        fleet_now = max(stamps) * 1e-3
+        for agent, stamp in zip(self.agents, stamps):
+            if stamp >= 0:
+                agent.advance(stamp * 1e-3, fleet_now)
         self._start_mission_when_ready()
-        for i, agent in enumerate(self.agents):
-            stamp = self.link.endpoints[i].newest_stamp_ms
+        for agent, stamp in zip(self.agents, stamps):
             if stamp > agent.answered_ms:
                 agent.answer(stamp)
                 self._write_log(agent, stamp)

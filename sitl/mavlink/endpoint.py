@@ -358,8 +358,8 @@ class VehicleEndpoint:
                 lk.send(streams.STREAMS[mid](snapshot))
                 if mid in streams.STAMPED:
                     lk.last_stamp_ms = snapshot.time_boot_ms
-        if self.lockstep:
-            # every period ends with a stamp on the onboard link, so every period is answered
+        if self.lockstep and self.onboard.last_stamp_ms != t_us // 1000:
+            # every period carries a stamp on the onboard link, so every period is answered
             # (and waited for) whatever streams the companion has chosen
             self.onboard.send(streams.system_time(t_us))
             self.onboard.last_stamp_ms = t_us // 1000

@@ -6,7 +6,7 @@ more than `MAX_LAG_S` behind, the schedule restarts from now instead of
 bursting to catch up.
 
 Lockstep (README, "Lockstep"): every period's telemetry on the onboard link
-ends with SYSTEM_TIME stamped with the period's time; the next period starts
+carries a stamp (SYSTEM_TIME when no stamped stream is due); the next period starts
 only when every lockstep companion has answered the newest stamped telemetry
 it was sent: a SET_ATTITUDE_TARGET or
 SET_POSITION_TARGET_LOCAL_NED whose time_boot_ms equals that telemetry's
