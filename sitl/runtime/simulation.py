@@ -5,7 +5,9 @@ commands its rotors, the physics advances `physics_steps_per_tick` RK4 steps,
 then each vehicle's IMU is sampled and its autopilot estimate formed from the
 new truth. The IMU sees what a delta-velocity / delta-angle IMU integrates over
 the period: the mean rate Log(q0^-1 q1) / T and the mean specific force
-(v1 - v0) / T - g expressed at the mid-period attitude. Time is kept in integer microseconds so that it never drifts.
+(v1 - v0) / T - g expressed at the mid-period attitude. With a payload the
+vehicles and the payload are one coupled system (`sitl.dynamics.cables`). Time is
+kept in integer microseconds so that it never drifts.
 Randomness comes only from generators spawned from the scenario seed, one per
 vehicle and sensor, so a run is the same for the same seed. Sockets and clocks
 live in `sitl.runtime.fleet`.
@@ -19,6 +21,7 @@ import numpy as np
 
 from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.inputs import Estimate
+from sitl.dynamics import cables
 from sitl.dynamics import quadrotor as quad
 from sitl.dynamics.battery import CELL_FULL_V, BatteryState, battery_step
 from sitl.rotation import q_conj, q_log, q_mul, q_normalize, q_rotate_inv
@@ -32,6 +35,25 @@ class VehicleSetup:
     model: VehicleModel
     start_ned_m: tuple[float, float, float]  # world NED, on the ground (z = 0)
     yaw_rad: float = 0.0
+
+
+@dataclass(frozen=True)
+class CableSetup:
+    vehicle: int  # index of the vehicle it hangs from
+    length_m: float
+    attach_offset_frd_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # from the vehicle's CoM
+
+
+@dataclass(frozen=True)
+class PayloadSetup:
+    """A point-mass payload on cables (paper 000 §3.1); it starts at rest."""
+
+    mass_kg: float
+    start_ned_m: tuple[float, float, float]  # world NED; z = 0 rests on the ground
+    cables: tuple[CableSetup, ...]
+    drag_n_s_m: float = 0.0
+    baumgarte_alpha: float = 10.0  # [1/s], paper 000 eq. 26 (not given in the paper)
+    baumgarte_beta: float = 10.0  # [1/s]
 
 
 @dataclass(frozen=True)
@@ -58,6 +80,7 @@ class Simulation:
         physics_steps_per_tick: int,
         sensors: SensorSettings = SensorSettings(),
         seed: int = 0,
+        payload: PayloadSetup | None = None,
     ):
         n = len(vehicles)
         self.vehicles = vehicles
@@ -81,8 +104,36 @@ class Simulation:
         self.imu_samples: list[ImuSample] = [ImuSample(0, rest, (0.0, 0.0, 0.0)) for _ in vehicles]
         self.estimates: list[Estimate] = [self._estimate(i, (0.0, 0.0, 0.0)) for i in range(n)]
         self.batteries = [BatteryState(voltage_v=v.model.battery_cells * CELL_FULL_V) for v in vehicles]
+        self.payload = payload
+        if payload is not None:
+            self._init_payload(payload)
         # compile (or load from cache) the physics kernel now, not in the first period
         quad.step_fleet(self.X.copy(), self.W_cmd, self.P, self.F_ext, self.Tau_ext, 1e-3, 0)
+        if payload is not None:
+            self._step_physics(0)
+
+    def _init_payload(self, p: PayloadSetup) -> None:
+        self.Xp = np.zeros(cables.PAYLOAD_STATE_SIZE)
+        self.Xp[0:3] = p.start_ned_m
+        self.Pp = cables.pack_payload_params(p.mass_kg, p.drag_n_s_m, 0.0, GRAVITY_M_S2,
+                                             p.baumgarte_alpha, p.baumgarte_beta)
+        self.cable_vehicle = np.array([c.vehicle for c in p.cables], dtype=np.int64)
+        self.cable_length = np.array([c.length_m for c in p.cables])
+        self.cable_offset = np.array([c.attach_offset_frd_m for c in p.cables], dtype=float).reshape(-1, 3)
+        d = [np.linalg.norm(self.X[c.vehicle, 0:3] + quad.rotation_matrix(self.X[c.vehicle, 6:10]) @ np.asarray(c.attach_offset_frd_m)
+                            - self.Xp[0:3]) for c in p.cables]
+        self.cable_taut = np.array([di >= c.length_m - 1e-9 for di, c in zip(d, p.cables)], dtype=np.bool_)
+        self.payload_on_ground = np.array([self.Xp[2] >= 0.0])
+        self.tensions = np.zeros(len(p.cables) + 1)  # per cable [N], then the ground's normal force
+
+    def _step_physics(self, n_steps: int) -> None:
+        dt = self.dt_us * 1e-6
+        if self.payload is None:
+            quad.step_fleet(self.X, self.W_cmd, self.P, self.F_ext, self.Tau_ext, dt, n_steps)
+            return
+        cables.step_coupled(self.X, self.W_cmd, self.P, self.Xp, self.Pp, self.cable_vehicle, self.cable_length,
+                            self.cable_offset, self.cable_taut, self.payload_on_ground, self.F_ext, dt, n_steps,
+                            self.tensions)
 
     def truth(self, i: int) -> Estimate:
         """Vehicle i's true state in its own local frame (origin at its start point)."""
@@ -106,7 +157,7 @@ class Simulation:
             self.W_cmd[i] = ap.tick(self.estimates[i])
         v_before = self.X[:, 3:6].copy()
         q_before = self.X[:, 6:10].tolist()
-        quad.step_fleet(self.X, self.W_cmd, self.P, self.F_ext, self.Tau_ext, self.dt_us * 1e-6, self.steps)
+        self._step_physics(self.steps)
         self.t_us += self.tick_us
         dt_s = self.tick_us * 1e-6
         accel = (self.X[:, 3:6] - v_before) / dt_s
