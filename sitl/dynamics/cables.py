@@ -63,7 +63,7 @@ PAYLOAD_STATE_SIZE = 6
 PP_MASS, PP_DRAG, PP_GROUND_Z, PP_G, PP_FRICTION, PP_ALPHA, PP_BETA = 0, 1, 2, 3, 4, 5, 6
 PAYLOAD_PARAM_SIZE = 7
 SLACK_GAP_M = 1e-3  # a taut cable shorter than L by more than this is slack
-MAX_CONSTRAINTS = 64
+ZERO3 = np.zeros(3)
 
 
 def pack_payload_params(mass_kg: float, drag_n_s_m: float, ground_z_m: float, gravity_m_s2: float,
@@ -79,167 +79,265 @@ def pack_payload_params(mass_kg: float, drag_n_s_m: float, ground_z_m: float, gr
     return p
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _attach(x, o):
-    """Attach point a = r + R o, its velocity a' = v + R (w x o), and R (w x (w x o)), R o."""
+    """For vehicle state x and body offset o: attach point a = r + R o, its velocity
+    a' = v + R (w x o), the term R (w x (w x o)), and R (row-major, 9 scalars)."""
     qw, qx, qy, qz = x[6], x[7], x[8], x[9]
-    R = np.empty((3, 3))
-    R[0, 0] = 1.0 - 2.0 * (qy * qy + qz * qz)
-    R[0, 1] = 2.0 * (qx * qy - qw * qz)
-    R[0, 2] = 2.0 * (qx * qz + qw * qy)
-    R[1, 0] = 2.0 * (qx * qy + qw * qz)
-    R[1, 1] = 1.0 - 2.0 * (qx * qx + qz * qz)
-    R[1, 2] = 2.0 * (qy * qz - qw * qx)
-    R[2, 0] = 2.0 * (qx * qz - qw * qy)
-    R[2, 1] = 2.0 * (qy * qz + qw * qx)
-    R[2, 2] = 1.0 - 2.0 * (qx * qx + qy * qy)
+    r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+    r01 = 2.0 * (qx * qy - qw * qz)
+    r02 = 2.0 * (qx * qz + qw * qy)
+    r10 = 2.0 * (qx * qy + qw * qz)
+    r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
+    r12 = 2.0 * (qy * qz - qw * qx)
+    r20 = 2.0 * (qx * qz - qw * qy)
+    r21 = 2.0 * (qy * qz + qw * qx)
+    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    ox, oy, oz = o[0], o[1], o[2]
     wx, wy, wz = x[10], x[11], x[12]
-    wo = np.array([wy * o[2] - wz * o[1], wz * o[0] - wx * o[2], wx * o[1] - wy * o[0]])
-    wwo = np.array([wy * wo[2] - wz * wo[1], wz * wo[0] - wx * wo[2], wx * wo[1] - wy * wo[0]])
-    a = x[0:3] + R @ o
-    da = x[3:6] + R @ wo
-    return a, da, R @ wwo, R
+    wox, woy, woz = wy * oz - wz * oy, wz * ox - wx * oz, wx * oy - wy * ox
+    wwx, wwy, wwz = wy * woz - wz * woy, wz * wox - wx * woz, wx * woy - wy * wox
+    ax = x[0] + r00 * ox + r01 * oy + r02 * oz
+    ay = x[1] + r10 * ox + r11 * oy + r12 * oz
+    az = x[2] + r20 * ox + r21 * oy + r22 * oz
+    dax = x[3] + r00 * wox + r01 * woy + r02 * woz
+    day = x[4] + r10 * wox + r11 * woy + r12 * woz
+    daz = x[5] + r20 * wox + r21 * woy + r22 * woz
+    cx = r00 * wwx + r01 * wwy + r02 * wwz
+    cy = r10 * wwx + r11 * wwy + r12 * wwz
+    cz = r20 * wwx + r21 * wwy + r22 * wwz
+    return (ax, ay, az), (dax, day, daz), (cx, cy, cz), (r00, r01, r02, r10, r11, r12, r20, r21, r22)
 
 
-@njit(cache=True)
-def _rows(X, P, Xp, Pp, cv, cl, co, use, n_rows):
-    """For the constraints in `use` (cable indices, -1 = ground): per row the vehicle index,
-    the world-frame d (cable) and body lever, g, g' and c. Returns arrays of length n_rows."""
-    veh = np.full(n_rows, -1)
-    D = np.zeros((n_rows, 3))  # d_k (world)
-    Lb = np.zeros((n_rows, 3))  # 2 [o]x^T R^T d, the rotational Jacobian (body), per unit mu
-    g = np.zeros(n_rows)
-    dg = np.zeros(n_rows)
-    c = np.zeros(n_rows)
+@njit(cache=True, error_model="numpy")
+def _rows(X, Xp, Pp, cv, cl, co, use, n_rows, veh, D, Lb, g, dg, c):
+    """Fill, for the constraints in `use` (cable indices, -1 = ground), the vehicle index,
+    the world-frame d (cables), the body-frame rotational Jacobian per unit multiplier,
+    and g, g', c of the module docstring."""
     for r in range(n_rows):
         k = use[r]
         if k < 0:  # ground: g = z_ground - z_p
+            veh[r] = -1
             g[r] = Pp[PP_GROUND_Z] - Xp[2]
             dg[r] = -Xp[5]
+            c[r] = 0.0
             continue
         i = cv[k]
         a, da, rwwo, R = _attach(X[i], co[k])
-        d = a - Xp[0:3]
-        dd = da - Xp[3:6]
+        dx, dy, dz = a[0] - Xp[0], a[1] - Xp[1], a[2] - Xp[2]
+        ddx, ddy, ddz = da[0] - Xp[3], da[1] - Xp[4], da[2] - Xp[5]
         veh[r] = i
-        D[r] = d
-        g[r] = cl[k] * cl[k] - (d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
-        dg[r] = -2.0 * (d[0] * dd[0] + d[1] * dd[1] + d[2] * dd[2])
-        c[r] = -2.0 * (dd[0] * dd[0] + dd[1] * dd[1] + dd[2] * dd[2]) - 2.0 * (d @ rwwo)
-        # J_k on w_i: 2 d^T R [o]x  ->  as a body vector: 2 [o]x^T R^T d = -2 o x (R^T d)
-        bd = R.T @ d
+        D[r, 0], D[r, 1], D[r, 2] = dx, dy, dz
+        g[r] = cl[k] * cl[k] - (dx * dx + dy * dy + dz * dz)
+        dg[r] = -2.0 * (dx * ddx + dy * ddy + dz * ddz)
+        c[r] = -2.0 * (ddx * ddx + ddy * ddy + ddz * ddz) - 2.0 * (dx * rwwo[0] + dy * rwwo[1] + dz * rwwo[2])
+        # J_k on w_i: 2 d^T R [o]x, as a body vector 2 [o]x^T R^T d = -2 o x (R^T d)
+        bx = R[0] * dx + R[3] * dy + R[6] * dz
+        by = R[1] * dx + R[4] * dy + R[7] * dz
+        bz = R[2] * dx + R[5] * dy + R[8] * dz
         o = co[k]
-        Lb[r, 0] = -2.0 * (o[1] * bd[2] - o[2] * bd[1])
-        Lb[r, 1] = -2.0 * (o[2] * bd[0] - o[0] * bd[2])
-        Lb[r, 2] = -2.0 * (o[0] * bd[1] - o[1] * bd[0])
-    return veh, D, Lb, g, dg, c
+        Lb[r, 0] = -2.0 * (o[1] * bz - o[2] * by)
+        Lb[r, 1] = -2.0 * (o[2] * bx - o[0] * bz)
+        Lb[r, 2] = -2.0 * (o[0] * by - o[1] * bx)
 
 
-@njit(cache=True)
-def _apply(P, Pp, veh, D, Lb, mu, n_rows, n_veh, dv, dw, dvp):
-    """Accumulate M^-1 J^T mu into vehicle (dv world, dw body) and payload (dvp) accelerations."""
+@njit(cache=True, error_model="numpy")
+def _delivery_matrix(P, Pp, veh, D, Lb, n_rows, K):
+    """K = J M^-1 J^T for the rows."""
+    mp = Pp[PP_MASS]
+    for a in range(n_rows):
+        for b in range(a, n_rows):
+            ia, ib = veh[a], veh[b]
+            if ia < 0 and ib < 0:
+                s = 1.0 / mp
+            elif ia < 0:
+                s = -2.0 * D[b, 2] / mp  # payload block: J_p = +2 d (cable) or (0, 0, -1) (ground)
+            elif ib < 0:
+                s = -2.0 * D[a, 2] / mp
+            else:
+                dd = D[a, 0] * D[b, 0] + D[a, 1] * D[b, 1] + D[a, 2] * D[b, 2]
+                s = 4.0 * dd / mp
+                if ia == ib:
+                    s += 4.0 * dd / P[ia, quad.P_MASS]
+                    s += (Lb[a, 0] * Lb[b, 0] / P[ia, quad.P_IXX] + Lb[a, 1] * Lb[b, 1] / P[ia, quad.P_IYY]
+                          + Lb[a, 2] * Lb[b, 2] / P[ia, quad.P_IZZ])
+            K[a, b] = s
+            K[b, a] = s
+
+
+@njit(cache=True, error_model="numpy")
+def _J_times(veh, D, Lb, n_rows, dX, dXp, out):
+    """out = J u' for the rows, u' read from the derivative arrays."""
+    for r in range(n_rows):
+        i = veh[r]
+        if i < 0:
+            out[r] = -dXp[5]
+            continue
+        out[r] = (-2.0 * (D[r, 0] * dX[i, 3] + D[r, 1] * dX[i, 4] + D[r, 2] * dX[i, 5])
+                  + Lb[r, 0] * dX[i, 10] + Lb[r, 1] * dX[i, 11] + Lb[r, 2] * dX[i, 12]
+                  + 2.0 * (D[r, 0] * dXp[3] + D[r, 1] * dXp[4] + D[r, 2] * dXp[5]))
+
+
+@njit(cache=True, error_model="numpy")
+def _apply(P, Pp, veh, D, Lb, mu, n_rows, X_vel, Xp_vel, w_off, v_off):
+    """Add M^-1 J^T mu to the vehicles' velocity-like entries (linear at v_off, body rate at
+    w_off of each row of X_vel) and to the payload's (Xp_vel[3:6])."""
     mp = Pp[PP_MASS]
     for r in range(n_rows):
         i = veh[r]
         m = mu[r]
         if i < 0:
-            dvp[2] -= m / mp  # ground pushes up (NED -z)
+            Xp_vel[5] -= m / mp  # ground pushes up (NED -z)
             continue
-        d = D[r]
-        inv_m = 1.0 / P[i, quad.P_MASS]
+        inv_m = m / P[i, quad.P_MASS]
         for j in range(3):
-            dv[i, j] += -2.0 * d[j] * m * inv_m
-            dvp[j] += 2.0 * d[j] * m / mp
-        dw[i, 0] += Lb[r, 0] * m / P[i, quad.P_IXX]
-        dw[i, 1] += Lb[r, 1] * m / P[i, quad.P_IYY]
-        dw[i, 2] += Lb[r, 2] * m / P[i, quad.P_IZZ]
+            X_vel[i, v_off + j] -= 2.0 * D[r, j] * inv_m
+            Xp_vel[3 + j] += 2.0 * D[r, j] * m / mp
+        X_vel[i, w_off] += Lb[r, 0] * m / P[i, quad.P_IXX]
+        X_vel[i, w_off + 1] += Lb[r, 1] * m / P[i, quad.P_IYY]
+        X_vel[i, w_off + 2] += Lb[r, 2] * m / P[i, quad.P_IZZ]
 
 
-@njit(cache=True)
-def _delivery_matrix(P, Pp, veh, D, Lb, n_rows):
-    """K = J M^-1 J^T for the rows."""
-    K = np.zeros((n_rows, n_rows))
-    mp = Pp[PP_MASS]
-    for a in range(n_rows):
-        for b in range(a, n_rows):
-            ia, ib = veh[a], veh[b]
-            s = 0.0
-            # payload block: J_p = +2 d (cable) or (0, 0, -1) (ground)
-            if ia < 0 and ib < 0:
-                s += 1.0 / mp
-            elif ia < 0:
-                s += -2.0 * D[b, 2] / mp
-            elif ib < 0:
-                s += -2.0 * D[a, 2] / mp
+@njit(cache=True, error_model="numpy")
+def _cholesky_solve(K, rhs, idx, m, Lw, out):
+    """Solve K[idx, idx] x = rhs[idx] (symmetric positive definite) by Cholesky; x into out[:m]."""
+    for a in range(m):
+        for b in range(a + 1):
+            s = K[idx[a], idx[b]]
+            for k in range(b):
+                s -= Lw[a, k] * Lw[b, k]
+            if a == b:
+                Lw[a, a] = math.sqrt(max(s, 1e-300))
             else:
-                s += 4.0 * (D[a, 0] * D[b, 0] + D[a, 1] * D[b, 1] + D[a, 2] * D[b, 2]) / mp
-                if ia == ib:
-                    s += 4.0 * (D[a, 0] * D[b, 0] + D[a, 1] * D[b, 1] + D[a, 2] * D[b, 2]) / P[ia, quad.P_MASS]
-                    s += (Lb[a, 0] * Lb[b, 0] / P[ia, quad.P_IXX] + Lb[a, 1] * Lb[b, 1] / P[ia, quad.P_IYY]
-                          + Lb[a, 2] * Lb[b, 2] / P[ia, quad.P_IZZ])
-            K[a, b] = s
-            K[b, a] = s
-    return K
+                Lw[a, b] = s / Lw[b, b]
+    for a in range(m):  # forward
+        s = rhs[idx[a]]
+        for k in range(a):
+            s -= Lw[a, k] * out[k]
+        out[a] = s / Lw[a, a]
+    for a in range(m - 1, -1, -1):  # backward
+        s = out[a]
+        for k in range(a + 1, m):
+            s -= Lw[k, a] * out[k]
+        out[a] = s / Lw[a, a]
 
 
-@njit(cache=True)
-def _J_times(veh, D, Lb, n_rows, dv, dw, dvp):
-    """J u' for the rows, with u' = (dv, dw, dvp)."""
-    out = np.zeros(n_rows)
-    for r in range(n_rows):
-        i = veh[r]
-        if i < 0:
-            out[r] = -dvp[2]
-            continue
-        d = D[r]
-        out[r] = (-2.0 * (d[0] * dv[i, 0] + d[1] * dv[i, 1] + d[2] * dv[i, 2])
-                  + Lb[r, 0] * dw[i, 0] + Lb[r, 1] * dw[i, 1] + Lb[r, 2] * dw[i, 2]
-                  + 2.0 * (d[0] * dvp[0] + d[1] * dvp[1] + d[2] * dvp[2]))
-    return out
-
-
-@njit(cache=True)
-def _solve_nonnegative(K, rhs, n):
+@njit(cache=True, error_model="numpy")
+def _solve_nonnegative(K, rhs, n, mu, idx, Lw, sol):
     """mu >= 0 with K mu = rhs on the rows kept: drop the most negative, solve again."""
-    keep = np.ones(n, dtype=np.bool_)
-    mu = np.zeros(n)
-    for _ in range(n + 1):
-        idx = np.nonzero(keep)[0]
-        m = idx.shape[0]
-        if m == 0:
-            return mu
-        Ks = np.empty((m, m))
-        rs = np.empty(m)
-        for a in range(m):
-            rs[a] = rhs[idx[a]]
-            for b in range(m):
-                Ks[a, b] = K[idx[a], idx[b]]
-        sol = np.linalg.solve(Ks, rs)
+    m = n
+    for a in range(n):
+        idx[a] = a
+    for a in range(n):
+        mu[a] = 0.0
+    while m > 0:
+        _cholesky_solve(K, rhs, idx, m, Lw, sol)
         worst, worst_val = -1, 0.0
         for a in range(m):
             if sol[a] < worst_val:
-                worst_val, worst = sol[a], idx[a]
+                worst_val, worst = sol[a], a
         if worst < 0:
-            mu[:] = 0.0
             for a in range(m):
                 mu[idx[a]] = sol[a]
-            return mu
+            return
+        for a in range(worst, m - 1):
+            idx[a] = idx[a + 1]
+        m -= 1
+
+
+@njit(cache=True, error_model="numpy")
+def _solve_nonnegative_star(P, Pp, veh, D, Lb, rhs, n, mu, keep, lam, y):
+    """The same as `_solve_nonnegative` when every row is a cable on its own vehicle (no ground):
+    then K = Lambda + (4/m_p) D D^T (each vehicle's own term on the diagonal, the payload
+    coupling of rank 3), solved by the Woodbury identity in O(n) instead of O(n^3)."""
+    mp = Pp[PP_MASS]
+    for r in range(n):
+        i = veh[r]
+        dd = D[r, 0] * D[r, 0] + D[r, 1] * D[r, 1] + D[r, 2] * D[r, 2]
+        lam[r] = (4.0 * dd / P[i, quad.P_MASS] + Lb[r, 0] * Lb[r, 0] / P[i, quad.P_IXX]
+                  + Lb[r, 1] * Lb[r, 1] / P[i, quad.P_IYY] + Lb[r, 2] * Lb[r, 2] / P[i, quad.P_IZZ])
+        keep[r] = True
+    for _ in range(n + 1):
+        # S = I + (4/m_p) D^T Lambda^-1 D,  t = (4/m_p) D^T Lambda^-1 r
+        s00 = s01 = s02 = s11 = s12 = s22 = 0.0
+        t0 = t1 = t2 = 0.0
+        for r in range(n):
+            if not keep[r]:
+                continue
+            y[r] = rhs[r] / lam[r]
+            a0, a1, a2 = D[r, 0], D[r, 1], D[r, 2]
+            w = 4.0 / (mp * lam[r])
+            s00 += w * a0 * a0
+            s01 += w * a0 * a1
+            s02 += w * a0 * a2
+            s11 += w * a1 * a1
+            s12 += w * a1 * a2
+            s22 += w * a2 * a2
+            t0 += 4.0 / mp * a0 * y[r]
+            t1 += 4.0 / mp * a1 * y[r]
+            t2 += 4.0 / mp * a2 * y[r]
+        s00 += 1.0
+        s11 += 1.0
+        s22 += 1.0
+        # z = S^-1 t (3x3, symmetric positive definite)
+        c00 = s11 * s22 - s12 * s12
+        c01 = s02 * s12 - s01 * s22
+        c02 = s01 * s12 - s02 * s11
+        det = s00 * c00 + s01 * c01 + s02 * c02
+        c11 = s00 * s22 - s02 * s02
+        c12 = s01 * s02 - s00 * s12
+        c22 = s00 * s11 - s01 * s01
+        z0 = (c00 * t0 + c01 * t1 + c02 * t2) / det
+        z1 = (c01 * t0 + c11 * t1 + c12 * t2) / det
+        z2 = (c02 * t0 + c12 * t1 + c22 * t2) / det
+        worst, worst_val = -1, 0.0
+        for r in range(n):
+            if keep[r]:
+                mu[r] = y[r] - (D[r, 0] * z0 + D[r, 1] * z1 + D[r, 2] * z2) / lam[r]
+                if mu[r] < worst_val:
+                    worst_val, worst = mu[r], r
+            else:
+                mu[r] = 0.0
+        if worst < 0:
+            return
         keep[worst] = False
-    return mu
 
 
-@njit(cache=True)
-def coupled_derivative(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground, F_ext, dX, dXp, mu_out):
+@njit(cache=True, error_model="numpy")
+def workspace(rows):
+    """Work arrays for `rows` constraints: use, veh, D, Lb, g, g', c, K, rhs, mu, idx, L, sol, keep, lam."""
+    return (np.empty(rows, dtype=np.int64), np.empty(rows, dtype=np.int64), np.zeros((rows, 3)), np.zeros((rows, 3)),
+            np.empty(rows), np.empty(rows), np.empty(rows), np.empty((rows, rows)), np.empty(rows), np.empty(rows),
+            np.empty(rows, dtype=np.int64), np.zeros((rows, rows)), np.empty(rows), np.empty(rows, dtype=np.bool_),
+            np.empty(rows))
+
+
+@njit(cache=True, error_model="numpy")
+def _active(taut, on_ground, use):
+    n_rows = 0
+    for k in range(taut.shape[0]):
+        if taut[k]:
+            use[n_rows] = k
+            n_rows += 1
+    if on_ground:
+        use[n_rows] = -1
+        n_rows += 1
+    return n_rows
+
+
+@njit(cache=True, error_model="numpy")
+def coupled_derivative(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground, F_ext, dX, dXp, mu_out, ws, star):
     """x' of vehicles and payload with the constraint forces of the taut cables and the ground.
 
     mu_out[k] receives cable k's multiplier (0 if slack or dropped), mu_out[K] the ground's.
+    ws: the work arrays of `workspace`; star: every cable on a vehicle of its own.
     """
+    use, veh, D, Lb, g, dg, c, K, rhs, mu, idx, Lw, sol, keep, lam = ws
     n = X.shape[0]
-    zero3 = np.zeros(3)
     for i in range(n):
-        quad.derivative_into(X[i], W[i], P[i], F_ext[i], zero3, dX[i])
+        quad.derivative_into(X[i], W[i], P[i], F_ext[i], ZERO3, dX[i])
     mp = Pp[PP_MASS]
-    dXp[0:3] = Xp[3:6]
+    dXp[0], dXp[1], dXp[2] = Xp[3], Xp[4], Xp[5]
     dXp[3] = -Pp[PP_DRAG] * Xp[3] / mp
     dXp[4] = -Pp[PP_DRAG] * Xp[4] / mp
     dXp[5] = -Pp[PP_DRAG] * Xp[5] / mp + Pp[PP_G]
@@ -247,149 +345,141 @@ def coupled_derivative(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground, F_ext, dX, 
         dXp[3] -= Pp[PP_FRICTION] * Xp[3] / mp
         dXp[4] -= Pp[PP_FRICTION] * Xp[4] / mp
     n_cables = cv.shape[0]
-    mu_out[:] = 0.0
-    use = np.empty(n_cables + 1, dtype=np.int64)
-    n_rows = 0
-    for k in range(n_cables):
-        if taut[k]:
-            use[n_rows] = k
-            n_rows += 1
-    if on_ground:
-        use[n_rows] = -1
-        n_rows += 1
+    for k in range(n_cables + 1):
+        mu_out[k] = 0.0
+    n_rows = _active(taut, on_ground, use)
     if n_rows == 0:
         return
-    veh, D, Lb, g, dg, c = _rows(X, P, Xp, Pp, cv, cl, co, use, n_rows)
-    dv = dX[:, 3:6].copy()
-    dw = dX[:, 10:13].copy()
-    dvp = dXp[3:6].copy()
-    K = _delivery_matrix(P, Pp, veh, D, Lb, n_rows)
+    _rows(X, Xp, Pp, cv, cl, co, use, n_rows, veh, D, Lb, g, dg, c)
+    _J_times(veh, D, Lb, n_rows, dX, dXp, rhs)
     alpha, beta = Pp[PP_ALPHA], Pp[PP_BETA]
-    rhs = -c - 2.0 * alpha * dg - beta * beta * g - _J_times(veh, D, Lb, n_rows, dv, dw, dvp)
-    mu = _solve_nonnegative(K, rhs, n_rows)
-    dv2 = np.zeros((n, 3))
-    dw2 = np.zeros((n, 3))
-    dvp2 = np.zeros(3)
-    _apply(P, Pp, veh, D, Lb, mu, n_rows, n, dv2, dw2, dvp2)
-    for i in range(n):
-        for j in range(3):
-            dX[i, 3 + j] += dv2[i, j]
-            dX[i, 10 + j] += dw2[i, j]
-    for j in range(3):
-        dXp[3 + j] += dvp2[j]
+    for r in range(n_rows):
+        rhs[r] = -c[r] - 2.0 * alpha * dg[r] - beta * beta * g[r] - rhs[r]
+    if star and not on_ground:
+        _solve_nonnegative_star(P, Pp, veh, D, Lb, rhs, n_rows, mu, keep, lam, sol)
+    else:
+        _delivery_matrix(P, Pp, veh, D, Lb, n_rows, K)
+        _solve_nonnegative(K, rhs, n_rows, mu, idx, Lw, sol)
+    _apply(P, Pp, veh, D, Lb, mu, n_rows, dX, dXp, 10, 3)
     for r in range(n_rows):
         k = use[r]
         mu_out[n_cables if k < 0 else k] = mu[r]
 
 
-@njit(cache=True)
-def _impact(X, P, Xp, Pp, cv, cl, co, taut, on_ground):
+@njit(cache=True, error_model="numpy")
+def _impact(X, P, Xp, Pp, cv, cl, co, taut, on_ground, ws):
     """Inelastic jerk: impulses >= 0 that stop every constraint at its limit from separating."""
-    n_cables = cv.shape[0]
-    use = np.empty(n_cables + 1, dtype=np.int64)
-    n_rows = 0
-    for k in range(n_cables):
-        if taut[k]:
-            use[n_rows] = k
-            n_rows += 1
-    if on_ground:
-        use[n_rows] = -1
-        n_rows += 1
+    use, veh, D, Lb, g, dg, c, K, rhs, mu, idx, Lw, sol, keep, lam = ws
+    n_rows = _active(taut, on_ground, use)
     if n_rows == 0:
         return
-    veh, D, Lb, g, dg, c = _rows(X, P, Xp, Pp, cv, cl, co, use, n_rows)
-    K = _delivery_matrix(P, Pp, veh, D, Lb, n_rows)
-    # constraints whose g' < 0 are separating past their limit: bring g' to 0
-    rhs = np.zeros(n_rows)
-    for r in range(n_rows):
+    _rows(X, Xp, Pp, cv, cl, co, use, n_rows, veh, D, Lb, g, dg, c)
+    _delivery_matrix(P, Pp, veh, D, Lb, n_rows, K)
+    for r in range(n_rows):  # constraints whose g' < 0 separate past their limit: bring g' to 0
         rhs[r] = -dg[r] if dg[r] < 0.0 else 0.0
-    mu = _solve_nonnegative(K, rhs, n_rows)
-    n = X.shape[0]
-    dv = np.zeros((n, 3))
-    dw = np.zeros((n, 3))
-    dvp = np.zeros(3)
-    _apply(P, Pp, veh, D, Lb, mu, n_rows, n, dv, dw, dvp)
-    for i in range(n):
-        for j in range(3):
-            X[i, 3 + j] += dv[i, j]
-            X[i, 10 + j] += dw[i, j]
-    for j in range(3):
-        Xp[3 + j] += dvp[j]
+    _solve_nonnegative(K, rhs, n_rows, mu, idx, Lw, sol)
+    _apply(P, Pp, veh, D, Lb, mu, n_rows, X, Xp, 10, 3)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _project_onto_length(X, P, Xp, Pp, cv, cl, co, k):
     """A cable that overshot L in the step it tightened is brought back to L by moving the
     vehicle and the payload along it, weighted by mass so that their centre of mass stays."""
     i = cv[k]
     a, da, rwwo, R = _attach(X[i], co[k])
-    d = a - Xp[0:3]
-    n = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    dx, dy, dz = a[0] - Xp[0], a[1] - Xp[1], a[2] - Xp[2]
+    n = math.sqrt(dx * dx + dy * dy + dz * dz)
     over = n - cl[k]
     if over <= 0.0:
         return
     mv, mp = P[i, quad.P_MASS], Pp[PP_MASS]
-    for j in range(3):
-        q = d[j] / n
-        X[i, j] -= q * over * mp / (mv + mp)
-        Xp[j] += q * over * mv / (mv + mp)
+    for j, dj in enumerate((dx, dy, dz)):
+        X[i, j] -= dj / n * over * mp / (mv + mp)
+        Xp[j] += dj / n * over * mv / (mv + mp)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _cable_length(X, Xp, cv, co, k):
     a, da, rwwo, R = _attach(X[cv[k]], co[k])
-    d = a - Xp[0:3]
-    return math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    dx, dy, dz = a[0] - Xp[0], a[1] - Xp[1], a[2] - Xp[2]
+    return math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def step_coupled(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground_arr, F_ext, dt, n_steps, tension_out):
     """Advance vehicles and payload by n_steps RK4 steps of dt, in place, switching cables
     and ground contact between steps (module docstring). tension_out[k]: cable k's tension [N]
     at the end; tension_out[K]: the ground's normal force on the payload."""
     n = X.shape[0]
     n_cables = cv.shape[0]
+    rows = n_cables + 1
+    ws = workspace(rows)
     dX = np.empty((4, n, quad.STATE_SIZE))
     dXp = np.empty((4, PAYLOAD_STATE_SIZE))
-    mu = np.empty(n_cables + 1)
+    mu_all = np.empty(rows)
+    # each cable on a vehicle of its own: the constraint matrix has the cheap "star" structure
+    star = True
+    for k in range(n_cables):
+        for k2 in range(k):
+            if cv[k] == cv[k2]:
+                star = False
     Xs = np.empty_like(X)
     Xps = np.empty(PAYLOAD_STATE_SIZE)
+    # k1 of the first step; afterwards the derivative at the end of a step, evaluated anyway
+    # for the switching rule, is the next step's k1 (unless switching changed the state)
+    coupled_derivative(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground_arr[0], F_ext, dX[0], dXp[0], mu_all,
+                       ws, star)
     for _ in range(n_steps):
         on_ground = on_ground_arr[0]
-        coupled_derivative(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground, F_ext, dX[0], dXp[0], mu)
-        for s, h in ((1, 0.5), (2, 0.5), (3, 1.0)):
-            Xs[:, :] = X + (h * dt) * dX[s - 1]
-            Xps[:] = Xp + (h * dt) * dXp[s - 1]
-            coupled_derivative(Xs, W, P, Xps, Pp, cv, cl, co, taut, on_ground, F_ext, dX[s], dXp[s], mu)
-        X += (dt / 6.0) * (dX[0] + 2.0 * dX[1] + 2.0 * dX[2] + dX[3])
-        Xp += (dt / 6.0) * (dXp[0] + 2.0 * dXp[1] + 2.0 * dXp[2] + dXp[3])
+        for s in range(1, 4):
+            h = dt if s == 3 else 0.5 * dt
+            for i in range(n):
+                for j in range(quad.STATE_SIZE):
+                    Xs[i, j] = X[i, j] + h * dX[s - 1, i, j]
+            for j in range(PAYLOAD_STATE_SIZE):
+                Xps[j] = Xp[j] + h * dXp[s - 1, j]
+            coupled_derivative(Xs, W, P, Xps, Pp, cv, cl, co, taut, on_ground, F_ext, dX[s], dXp[s], mu_all,
+                               ws, star)
         for i in range(n):
-            q = X[i, 6:10]
-            X[i, 6:10] = q / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+            for j in range(quad.STATE_SIZE):
+                X[i, j] += (dt / 6.0) * (dX[0, i, j] + 2.0 * dX[1, i, j] + 2.0 * dX[2, i, j] + dX[3, i, j])
+            nq = math.sqrt(X[i, 6] ** 2 + X[i, 7] ** 2 + X[i, 8] ** 2 + X[i, 9] ** 2)
+            for j in range(6, 10):
+                X[i, j] /= nq
+        for j in range(PAYLOAD_STATE_SIZE):
+            Xp[j] += (dt / 6.0) * (dXp[0, j] + 2.0 * dXp[1, j] + 2.0 * dXp[2, j] + dXp[3, j])
         # switching: the final state's multipliers decide which taut constraints let go
-        coupled_derivative(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground, F_ext, dX[0], dXp[0], mu)
+        coupled_derivative(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground, F_ext, dX[0], dXp[0], mu_all,
+                           ws, star)
+        changed = False
         newly = False
         for k in range(n_cables):
             length = _cable_length(X, Xp, cv, co, k)
             if taut[k]:
-                if mu[k] <= 0.0 or length < cl[k] - SLACK_GAP_M:
+                if mu_all[k] <= 0.0 or length < cl[k] - SLACK_GAP_M:
                     taut[k] = False
+                    changed = True
             elif length >= cl[k]:
                 taut[k] = True
                 newly = True
                 _project_onto_length(X, P, Xp, Pp, cv, cl, co, k)
-        if on_ground and mu[n_cables] <= 0.0 and Xp[2] < Pp[PP_GROUND_Z] + 1e-9:
+        if on_ground and mu_all[n_cables] <= 0.0 and Xp[2] < Pp[PP_GROUND_Z] + 1e-9:
             on_ground_arr[0] = False
+            changed = True
         elif not on_ground and Xp[2] >= Pp[PP_GROUND_Z]:
             on_ground_arr[0] = True
             newly = True
         if newly:
-            _impact(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr[0])
+            _impact(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr[0],
+                    ws)
         if on_ground_arr[0] and Xp[2] > Pp[PP_GROUND_Z]:
             Xp[2] = Pp[PP_GROUND_Z]  # never below the ground
+            changed = True
         for i in range(n):
-            quad._ground_contact(X[i], P[i], F_ext[i])
-    coupled_derivative(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground_arr[0], F_ext, dX[0], dXp[0], mu)
+            changed |= quad._ground_contact(X[i], P[i], F_ext[i])
+        if changed or newly:
+            coupled_derivative(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground_arr[0], F_ext, dX[0], dXp[0], mu_all,
+                               ws, star)
     for k in range(n_cables):
-        tension_out[k] = 2.0 * _cable_length(X, Xp, cv, co, k) * mu[k]
-    tension_out[n_cables] = mu[n_cables]
+        tension_out[k] = 2.0 * _cable_length(X, Xp, cv, co, k) * mu_all[k]
+    tension_out[n_cables] = mu_all[n_cables]

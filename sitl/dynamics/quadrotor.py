@@ -87,7 +87,7 @@ def initial_state(p_ned=(0.0, 0.0, 0.0), yaw_rad: float = 0.0) -> np.ndarray:
     return x
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rotation(w, x, y, z):
     """Entries of R(q), row by row, for q = (w, x, y, z) (no allocation)."""
     return (
@@ -97,13 +97,13 @@ def _rotation(w, x, y, z):
     )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rotation_matrix(q):
     """R(q): body FRD -> NED for q = (w, x, y, z), as a 3x3 array."""
     return np.array(_rotation(q[0], q[1], q[2], q[3])).reshape(3, 3)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def derivative_into(x, w_cmd, p, f_ext_ned, tau_ext_frd, dx):
     """Write x' for one vehicle into dx; see the module docstring for the equations."""
     m = p[P_MASS]
@@ -148,7 +148,7 @@ def derivative_into(x, w_cmd, p, f_ext_ned, tau_ext_frd, dx):
         dx[13 + i] = (w_cmd[i] - x[13 + i]) * inv_tau
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rotor_wrench(w, p):
     """Collective thrust T [N] and FRD torques [N m] of rotor speeds w (paper 003 eq. 5-6)."""
     b, k, d = p[P_B], p[P_K], p[P_D]
@@ -156,12 +156,12 @@ def rotor_wrench(w, p):
     return b * (w1 + w2 + w3 + w4), d * b * (w1 - w3), d * b * (w2 - w4), k * (w1 - w2 + w3 - w4)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _ground_contact(x, p, f_ext_ned):
-    """Inelastic, non-penetrating ground contact applied after a step (in place)."""
+    """Inelastic, non-penetrating ground contact applied after a step (in place); True if it acted."""
     ground_z = p[P_GROUND_Z]
     if x[2] < ground_z:
-        return
+        return False
     x[2] = ground_z
     if x[5] > 0.0:
         x[5] = 0.0
@@ -181,9 +181,10 @@ def _ground_contact(x, p, f_ext_ned):
         x[10] = 0.0
         x[11] = 0.0
         x[12] = 0.0
+    return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rk4_into(x, w_cmd, p, f_ext_ned, tau_ext_frd, dt, contact, scratch):
     """One RK4 step of x in place; scratch is a (5, STATE_SIZE) work array."""
     k1, k2, k3, k4, xs = scratch[0], scratch[1], scratch[2], scratch[3], scratch[4]
@@ -207,7 +208,7 @@ def _rk4_into(x, w_cmd, p, f_ext_ned, tau_ext_frd, dt, contact, scratch):
         _ground_contact(x, p, f_ext_ned)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rk4_step(x, w_cmd, p, f_ext_ned, tau_ext_frd, dt, contact):
     """One RK4 step of `derivative`, quaternion renormalised, then ground contact (new array)."""
     xn = x.copy()
@@ -215,7 +216,7 @@ def rk4_step(x, w_cmd, p, f_ext_ned, tau_ext_frd, dt, contact):
     return xn
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def step_fleet(X, W_cmd, P, F_ext, Tau_ext, dt, n_steps):
     """Advance every vehicle (rows of X) by n_steps RK4 steps of dt, in place.
 
