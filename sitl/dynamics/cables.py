@@ -246,6 +246,18 @@ def _solve_nonnegative(K, rhs, n, mu, idx, Lw, sol):
 
 
 @njit(cache=True, error_model="numpy")
+def _star_well_conditioned(P, Pp, veh, D, n_rows):
+    """Woodbury inverts the vehicles' own terms (~4 L^2 / m_i): fine while they are not tiny
+    next to the payload coupling (~4 L^2 / m_p), i.e. while m_i / m_p stays below ~100; a
+    vehicle far heavier than its payload (a test's "prescribed motion") goes the general way."""
+    mp = Pp[PP_MASS]
+    for r in range(n_rows):
+        if P[veh[r], quad.P_MASS] > 100.0 * mp:
+            return False
+    return True
+
+
+@njit(cache=True, error_model="numpy")
 def _solve_nonnegative_star(P, Pp, veh, D, Lb, rhs, n, mu, keep, lam, y):
     """The same as `_solve_nonnegative` when every row is a cable on its own vehicle (no ground):
     then K = Lambda + (4/m_p) D D^T (each vehicle's own term on the diagonal, the payload
@@ -355,7 +367,7 @@ def coupled_derivative(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground, F_ext, dX, 
     alpha, beta = Pp[PP_ALPHA], Pp[PP_BETA]
     for r in range(n_rows):
         rhs[r] = -c[r] - 2.0 * alpha * dg[r] - beta * beta * g[r] - rhs[r]
-    if star and not on_ground:
+    if star and not on_ground and _star_well_conditioned(P, Pp, veh, D, n_rows):
         _solve_nonnegative_star(P, Pp, veh, D, Lb, rhs, n_rows, mu, keep, lam, sol)
     else:
         _delivery_matrix(P, Pp, veh, D, Lb, n_rows, K)

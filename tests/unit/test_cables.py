@@ -263,3 +263,27 @@ def test_constraint_drift_bounded_with_baumgarte_and_not_without(model):
     without = drift_over_aggressive_flight(model, 0.0)
     assert with_b < 1e-6
     assert without > 10 * with_b
+
+
+@pytest.mark.parametrize("n, vehicle_mass", [(1, 1.0), (3, 1.0), (10, 1.0), (10, 20.0), (4, 0.2)])
+def test_fast_star_solve_agrees_with_the_general_one(n, vehicle_mass):
+    """The O(n) Woodbury solve for one cable per vehicle gives the general Cholesky's multipliers."""
+    rng = np.random.default_rng(n)
+    P = np.zeros((n, quad.PARAM_SIZE))
+    P[:, quad.P_MASS] = vehicle_mass * rng.uniform(0.5, 2.0, n)
+    P[:, quad.P_IXX:quad.P_IZZ + 1] = rng.uniform(0.003, 0.02, (n, 3))
+    Pp = cables.pack_payload_params(0.5, 0.0, 1e6, G, 10.0, 10.0)
+    for _ in range(20):
+        D = np.zeros((n + 1, 3))
+        D[:n] = rng.normal(size=(n, 3))
+        Lb = np.zeros((n + 1, 3))
+        Lb[:n] = rng.normal(size=(n, 3)) * 0.05
+        veh = np.arange(n + 1)
+        rhs = rng.normal(size=n + 1)
+        ws = cables.workspace(n + 1)
+        cables._delivery_matrix(P, Pp, veh, D, Lb, n, ws[7])
+        general, star = np.zeros(n + 1), np.zeros(n + 1)
+        cables._solve_nonnegative(ws[7], rhs, n, general, ws[10], ws[11], ws[12])
+        cables._solve_nonnegative_star(P, Pp, veh, D, Lb, rhs, n, star, ws[13], ws[14], ws[12])
+        assert star[:n] == pytest.approx(general[:n], rel=1e-9, abs=1e-12)
+        assert cables._star_well_conditioned(P, Pp, veh, D, n)
