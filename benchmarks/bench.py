@@ -2,6 +2,9 @@
 
 Cases:
   sitl_physics_n{1,3,10}     the truth dynamics alone: one compiled RK4 call per 1 kHz step
+  sitl_physics_payload_n{1,3,10}  vehicles and a payload on taut cables (paper 000's
+                             geometry), the coupled Udwadia-Kalaba kernel, 1 kHz, called as the
+                             SITL calls it: once per 4 ms control period
   sitl_full_n{1,3,10}        the whole SITL unpaced: physics, autopilots (armed, flying a
                              takeoff and hover), every default telemetry stream of both links
                              encoded and sent over UDP (nobody listening), inbound polled
@@ -56,6 +59,36 @@ def physics_case(n: int, sim_s: float = 10.0) -> dict:
     wall = statistics.median(walls)
     return {"case": f"sitl_physics_n{n}", "vehicles": n, "sim_s": sim_s, "wall_s": round(wall, 4),
             "real_time_factor": round(sim_s / wall, 1), "us_per_step": round(wall / steps * 1e6, 2)}
+
+
+def payload_case(n: int, sim_s: float = 10.0) -> dict:
+    from sitl.dynamics import cables
+
+    model = load_vehicle_model(Path(__file__).resolve().parents[1] / "configs" / "vehicles" / "paper000_quad.toml")
+    L, m_p = 1.5, 0.5
+    horizontal, vertical = L / math.sqrt(3), L * math.sqrt(2 / 3)  # the cable angle of paper 000 §4.1
+    angles = [2 * math.pi * i / n for i in range(n)]
+    X = np.array([quad.initial_state((horizontal * math.cos(a), horizontal * math.sin(a), -10.0)) for a in angles])
+    P = np.tile(quad.pack_params(model, ground_z_m=1e6), (n, 1))
+    w = math.sqrt((model.mass_kg + m_p / n) * 9.80665 / (4 * model.thrust_coef_n_s2))
+    X[:, 13:17] = w
+    W = np.full((n, 4), w)
+    Pp = cables.pack_payload_params(m_p, 0.0, 1e6, 9.80665, 10.0, 10.0)
+    Xp = np.array([0.0, 0.0, -10.0 + vertical, 0.0, 0.0, 0.0])
+    cv, cl, co = np.arange(n), np.full(n, L), np.zeros((n, 3))
+    taut, on_ground, F, T = np.ones(n, dtype=np.bool_), np.array([False]), np.zeros((n, 3)), np.zeros(n + 1)
+    cables.step_coupled(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground, F, 1e-3, 4, T)  # compile / load
+    calls = int(sim_s * 250)
+    walls = []
+    for _ in range(REPEATS):
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            cables.step_coupled(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground, F, 1e-3, 4, T)
+        walls.append(time.perf_counter() - t0)
+    assert taut.all() and T[:n].min() > 0.0, "the cables went slack: not the case measured"
+    wall = statistics.median(walls)
+    return {"case": f"sitl_physics_payload_n{n}", "vehicles": n, "sim_s": sim_s, "wall_s": round(wall, 4),
+            "real_time_factor": round(sim_s / wall, 1), "us_per_step": round(wall / (calls * 4) * 1e6, 2)}
 
 
 def full_case(n: int, sim_s: float = 20.0) -> dict:
@@ -126,7 +159,8 @@ def main() -> int:
     cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
     if cores:
         os.sched_setaffinity(0, {cores[0]})  # one core, as the goals say
-    results = [physics_case(n) for n in (1, 3, 10)] + [full_case(n) for n in (1, 3, 10)]
+    results = [physics_case(n) for n in (1, 3, 10)] + [payload_case(n) for n in (1, 3, 10)]
+    results += [full_case(n) for n in (1, 3, 10)]
     if cores:
         os.sched_setaffinity(0, set(cores))  # the loop cases are two processes: let them use both
     with tempfile.TemporaryDirectory() as tmp:

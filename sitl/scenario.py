@@ -10,6 +10,10 @@
     [sensors.estimate]  the autopilot estimate's error sigmas and correlation times
     [mocap]     enabled, rate_hz, position_noise_m, attitude_noise_deg, latency_s,
                 bind_port, remote_port
+    [payload]   mass_kg, start_ned_m, drag_n_s_m, baumgarte_alpha, baumgarte_beta, sys_id
+    [[cables]]  vehicle (index), length_m, attach_offset_frd_m
+    [sensors.cable]      rate_hz, noise_deg     (cable direction, per cable)
+    [sensors.load_cell]  enabled, rate_hz, noise_n
     [params]    parameter overrides for every vehicle, e.g. COM_OF_LOSS_T = 0.5
     [[vehicles]] model, start_ned_m, yaw_deg, [vehicles.params]
 
@@ -26,7 +30,8 @@ from pathlib import Path
 from sitl import validate as v
 from sitl.autopilot.params import Parameters, default_specs
 from sitl.geo import GeoReference
-from sitl.runtime.simulation import SensorSettings
+from sitl.runtime.simulation import CableSetup, PayloadSetup, SensorSettings
+from sitl.sensors.cable_sensors import CableSensorSettings, LoadCellSettings
 from sitl.sensors.estimate_error import EstimateErrors
 from sitl.sensors.imu import ImuNoise
 from sitl.sensors.mocap import MocapSettings
@@ -100,6 +105,14 @@ class Scenario:
     params: dict[str, float] = field(default_factory=dict)
     sensors: SensorSettings = field(default_factory=SensorSettings)
     mocap: MocapSettings = field(default_factory=MocapSettings)
+    payload: PayloadSetup | None = None
+    payload_sys_id: int = 0  # its MAVLink system id (0: the first after the vehicles)
+    cable_sensor: CableSensorSettings = field(default_factory=CableSensorSettings)
+    load_cell: LoadCellSettings = field(default_factory=LoadCellSettings)
+
+    @property
+    def payload_system(self) -> int:
+        return self.payload_sys_id or len(self.vehicles) + 1
 
     def on_ports(self, onboard_bind: int, onboard_remote: int, gcs_bind: int, gcs_remote: int,
                  mocap_bind: int, mocap_remote: int) -> "Scenario":
@@ -139,7 +152,7 @@ def load_scenario(path: Path) -> Scenario:
 def parse_scenario(table: dict, where: str, base_dir: Path) -> Scenario:
     v.reject_unknown(
         table, {"name", "description", "sim", "pace", "home", "network", "sensors", "mocap", "params", "vehicles",
-                "companion"}, where,
+                "payload", "cables", "companion"}, where,
     )
     sim = _parse_sim(v.subtable(table, "sim", where), f"{where} [sim]")
     pace = _parse_pace(v.subtable(table, "pace", where), f"{where} [pace]")
@@ -152,11 +165,18 @@ def parse_scenario(table: dict, where: str, base_dir: Path) -> Scenario:
     params = _parse_params(v.subtable(table, "params", where), f"{where} [params]", vehicles[0].model)
     for i, ve in enumerate(vehicles):
         _parse_params(ve.params, f"{where} [[vehicles]][{i}].params", ve.model)
+    sensors_t = v.subtable(table, "sensors", where)
+    v.reject_unknown(sensors_t, {"imu", "estimate", "cable", "load_cell"}, f"{where} [sensors]")
+    payload, payload_sys_id = _parse_payload(table, where, vehicles)
     return Scenario(
         name=v.text(table, "name", where, default=Path(where).stem),
         sim=sim, pace=pace, home=home, network=network, vehicles=vehicles, params=params,
-        sensors=_parse_sensors(v.subtable(table, "sensors", where), f"{where} [sensors]"),
+        sensors=_parse_sensors({k: x for k, x in sensors_t.items() if k in ("imu", "estimate")}, f"{where} [sensors]"),
         mocap=_parse_mocap(v.subtable(table, "mocap", where), f"{where} [mocap]"),
+        payload=payload,
+        payload_sys_id=payload_sys_id,
+        cable_sensor=_parse_cable_sensor(v.subtable(sensors_t, "cable", where), f"{where} [sensors.cable]"),
+        load_cell=_parse_load_cell(v.subtable(sensors_t, "load_cell", where), f"{where} [sensors.load_cell]"),
     )
 
 
@@ -209,7 +229,6 @@ def _parse_network(t: dict, where: str) -> NetworkSettings:
 
 
 def _parse_sensors(t: dict, where: str) -> SensorSettings:
-    v.reject_unknown(t, {"imu", "estimate"}, where)
     imu_t, est_t = v.subtable(t, "imu", where), v.subtable(t, "estimate", where)
     w_imu, w_est = f"{where[:-1]}.imu]", f"{where[:-1]}.estimate]"
     d = ImuNoise()
@@ -238,6 +257,70 @@ def _parse_sensors(t: dict, where: str) -> SensorSettings:
         else:
             vals[name] = v.number(est_t, k, w_est, lo, hi, unit, default=default)
     return SensorSettings(imu, EstimateErrors(**vals))
+
+
+def _parse_payload(table: dict, where: str, vehicles) -> tuple[PayloadSetup | None, int]:
+    t = v.subtable(table, "payload", where)
+    entries = table.get("cables", [])
+    if not t:
+        if entries:
+            raise v.ConfigError(f"{where}: [[cables]] given without a [payload]")
+        return None, 0
+    w = f"{where} [payload]"
+    v.reject_unknown(t, {"mass_kg", "start_ned_m", "drag_n_s_m", "baumgarte_alpha", "baumgarte_beta", "sys_id"}, w)
+    start = v.vector(t, "start_ned_m", w, 3, -1e5, 1e5, "m")
+    if start[2] > 0.0:
+        raise v.ConfigError(f"{w}: start_ned_m[2] = {start[2]:g} is below the ground (z down; 0 rests on it)")
+    if not isinstance(entries, list) or not entries:
+        raise v.ConfigError(f"{where}: a [payload] needs at least one [[cables]]")
+    cables = []
+    for k, c in enumerate(entries):
+        wc = f"{where} [[cables]][{k}]"
+        if not isinstance(c, dict):
+            raise v.ConfigError(f"{wc}: must be a table")
+        v.reject_unknown(c, {"vehicle", "length_m", "attach_offset_frd_m"}, wc)
+        cable = CableSetup(
+            vehicle=v.integer(c, "vehicle", wc, 0, len(vehicles) - 1),
+            length_m=v.number(c, "length_m", wc, 0.05, 100.0, "m"),
+            attach_offset_frd_m=v.vector(c, "attach_offset_frd_m", wc, 3, -2.0, 2.0, "m", default=(0.0, 0.0, 0.0)),
+        )
+        anchor = vehicles[cable.vehicle].start_ned_m
+        gap = math.dist(anchor, start)
+        if gap > cable.length_m + 1e-9:
+            raise v.ConfigError(f"{wc}: the payload starts {gap:.3f} m from vehicle {cable.vehicle}, farther than "
+                                f"length_m = {cable.length_m:g}")
+        cables.append(cable)
+    payload = PayloadSetup(
+        mass_kg=v.number(t, "mass_kg", w, 0.001, 1000.0, "kg"),
+        start_ned_m=start,
+        cables=tuple(cables),
+        drag_n_s_m=v.number(t, "drag_n_s_m", w, 0.0, 100.0, "N s/m", default=0.0),
+        baumgarte_alpha=v.number(t, "baumgarte_alpha", w, 0.0, 1000.0, "1/s", default=10.0),
+        baumgarte_beta=v.number(t, "baumgarte_beta", w, 0.0, 1000.0, "1/s", default=10.0),
+    )
+    return payload, v.integer(t, "sys_id", w, 0, 254, default=0)
+
+
+def _parse_cable_sensor(t: dict, where: str) -> CableSensorSettings:
+    v.reject_unknown(t, {"rate_hz", "noise_deg"}, where)
+    d = CableSensorSettings()
+    return CableSensorSettings(
+        rate_hz=v.number(t, "rate_hz", where, 1.0, 1000.0, "Hz", default=d.rate_hz),
+        noise_rad=math.radians(v.number(t, "noise_deg", where, 0.0, 30.0, "deg", default=math.degrees(d.noise_rad))),
+    )
+
+
+def _parse_load_cell(t: dict, where: str) -> LoadCellSettings:
+    v.reject_unknown(t, {"enabled", "rate_hz", "noise_n"}, where)
+    d = LoadCellSettings()
+    enabled = t.get("enabled", d.enabled)
+    if not isinstance(enabled, bool):
+        raise v.ConfigError(f"{where}: enabled = {enabled!r} must be true or false")
+    return LoadCellSettings(
+        enabled=enabled,
+        rate_hz=v.number(t, "rate_hz", where, 1.0, 1000.0, "Hz", default=d.rate_hz),
+        noise_n=v.number(t, "noise_n", where, 0.0, 100.0, "N", default=d.noise_n),
+    )
 
 
 def _parse_mocap(t: dict, where: str) -> MocapSettings:
@@ -305,6 +388,8 @@ def check_ports(s: Scenario) -> None:
     """Every bound port of every vehicle must be valid and distinct."""
     n, net = len(s.vehicles), s.network
     ports = [net.onboard_bind_base + i for i in range(n)] + [net.gcs_bind_base + i for i in range(n)]
+    if s.payload is not None:
+        ports.append(net.gcs_bind_base + n)  # the payload's own MAVLink system
     if s.mocap.enabled:
         ports.append(s.mocap.bind_port)
     if max(ports) > 65535 or len(set(ports)) != len(ports):

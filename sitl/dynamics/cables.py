@@ -32,17 +32,21 @@ vehicle -2 d_k mu_k at the attach point (pulling it towards the payload), on the
 
 Cables only pull (the switching rule). Every cable is taut or slack, a state kept by
 the integrator:
-- a taut cable takes part in the solve; if its multiplier comes out negative (it would
-  push), it is dropped for that evaluation (active-set iteration on the most negative
-  multiplier), and after a step whose final evaluation drops it, it becomes slack; a
-  taut cable shorter than L - `SLACK_GAP_M` also becomes slack;
+- a taut cable takes part in the solve while it is at its length: one that is
+  shortening faster than `GDOT_SEPARATING` or is shorter than L by `G_SEPARATED` is left
+  out (Baumgarte's pull back to L must not act on a cable that is going slack); if its
+  multiplier comes out negative (it would push), it is dropped for that evaluation
+  (active-set iteration on the most negative multiplier); after a step whose final
+  evaluation leaves it out, it becomes slack (and so does a taut cable shorter than
+  L - `SLACK_GAP_M`);
 - a slack cable exerts nothing; when, after a step, its length reaches L while it is
   stretching, it becomes taut through an inelastic jerk: impulses mu_hat >= 0 along the
   cables (and the ground) such that every constraint at its limit stops separating,
   K mu_hat = -g'_minus, u_plus = u_minus + M^-1 J^T mu_hat. The impulses are internal
-  (equal and opposite on vehicle and payload), so total momentum is conserved. The
-  overshoot of that step (at most the closing speed times dt) is removed by moving the
-  two ends along the cable, weighted by mass so that their centre of mass stays put.
+  (equal and opposite on vehicle and payload), so total momentum is conserved. Before
+  it, the overshoot of that step (at most the closing speed times dt) is removed from
+  every active constraint at once by the smallest mass-weighted displacement
+  (J dx = -g, dx = M^-1 J^T lam), which leaves the centre of mass where it was.
 The payload on the ground is the same kind of constraint: it leaves the ground when the
 normal force would pull it down, and touches down with the same inelastic impulse; while
 resting it has viscous ground friction.
@@ -63,6 +67,8 @@ PAYLOAD_STATE_SIZE = 6
 PP_MASS, PP_DRAG, PP_GROUND_Z, PP_G, PP_FRICTION, PP_ALPHA, PP_BETA = 0, 1, 2, 3, 4, 5, 6
 PAYLOAD_PARAM_SIZE = 7
 SLACK_GAP_M = 1e-3  # a taut cable shorter than L by more than this is slack
+GDOT_SEPARATING = 1e-6  # [m/s] a taut constraint separating faster than this exerts nothing
+G_SEPARATED = 1e-6  # [m] ... nor one that is this far inside its limit
 ZERO3 = np.zeros(3)
 
 
@@ -325,6 +331,27 @@ def workspace(rows):
 
 
 @njit(cache=True, error_model="numpy")
+def _drop_separating(use, veh, D, Lb, g, dg, c, n_rows, cl):
+    """Remove the rows of constraints that are coming apart (a taut cable shortening, the
+    payload lifting off): a unilateral constraint holds only at its limit, so Baumgarte's
+    pull back to the limit must not act on one that is leaving it. Returns the rows kept."""
+    kept = 0
+    for r in range(n_rows):
+        scale = 1.0 if use[r] < 0 else 2.0 * cl[use[r]]  # g of a cable is ~2 L times a length
+        if dg[r] > GDOT_SEPARATING * scale or g[r] > G_SEPARATED * scale:
+            continue
+        if kept == r:  # nothing dropped so far: the row is already in place
+            kept += 1
+            continue
+        use[kept], veh[kept], g[kept], dg[kept], c[kept] = use[r], veh[r], g[r], dg[r], c[r]
+        for j in range(3):
+            D[kept, j] = D[r, j]
+            Lb[kept, j] = Lb[r, j]
+        kept += 1
+    return kept
+
+
+@njit(cache=True, error_model="numpy")
 def _active(taut, on_ground, use):
     n_rows = 0
     for k in range(taut.shape[0]):
@@ -363,6 +390,9 @@ def coupled_derivative(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground, F_ext, dX, 
     if n_rows == 0:
         return
     _rows(X, Xp, Pp, cv, cl, co, use, n_rows, veh, D, Lb, g, dg, c)
+    n_rows = _drop_separating(use, veh, D, Lb, g, dg, c, n_rows, cl)
+    if n_rows == 0:
+        return
     _J_times(veh, D, Lb, n_rows, dX, dXp, rhs)
     alpha, beta = Pp[PP_ALPHA], Pp[PP_BETA]
     for r in range(n_rows):
@@ -394,20 +424,41 @@ def _impact(X, P, Xp, Pp, cv, cl, co, taut, on_ground, ws):
 
 
 @njit(cache=True, error_model="numpy")
-def _project_onto_length(X, P, Xp, Pp, cv, cl, co, k):
-    """A cable that overshot L in the step it tightened is brought back to L by moving the
-    vehicle and the payload along it, weighted by mass so that their centre of mass stays."""
-    i = cv[k]
-    a, da, rwwo, R = _attach(X[i], co[k])
-    dx, dy, dz = a[0] - Xp[0], a[1] - Xp[1], a[2] - Xp[2]
-    n = math.sqrt(dx * dx + dy * dy + dz * dz)
-    over = n - cl[k]
-    if over <= 0.0:
+def _project_positions(X, P, Xp, Pp, cv, cl, co, taut, on_ground, ws):
+    """Bring every active constraint back to its limit (g = 0) after a tightening step, by the
+    smallest mass-weighted displacement: dx = M^-1 J^T lam with K lam = -g (Gauss-Newton, twice).
+    The displacements are internal, so the centre of mass does not move."""
+    use, veh, D, Lb, g, dg, c, K, rhs, mu, idx, Lw, sol, keep, lam = ws
+    n_rows = _active(taut, on_ground, use)
+    if n_rows == 0:
         return
-    mv, mp = P[i, quad.P_MASS], Pp[PP_MASS]
-    for j, dj in enumerate((dx, dy, dz)):
-        X[i, j] -= dj / n * over * mp / (mv + mp)
-        Xp[j] += dj / n * over * mv / (mv + mp)
+    for _ in range(2):
+        _rows(X, Xp, Pp, cv, cl, co, use, n_rows, veh, D, Lb, g, dg, c)
+        _delivery_matrix(P, Pp, veh, D, Lb, n_rows, K)
+        for r in range(n_rows):
+            idx[r] = r
+            rhs[r] = -g[r]
+        _cholesky_solve(K, rhs, idx, n_rows, Lw, sol)
+        mp = Pp[PP_MASS]
+        for r in range(n_rows):
+            i, m = veh[r], sol[r]
+            if i < 0:
+                Xp[2] -= m / mp
+                continue
+            for j in range(3):
+                X[i, j] -= 2.0 * D[r, j] * m / P[i, quad.P_MASS]
+                Xp[j] += 2.0 * D[r, j] * m / mp
+            # a small body rotation Lb m / I: q <- q (x) (1, theta / 2), renormalised
+            tx, ty, tz = (0.5 * Lb[r, 0] * m / P[i, quad.P_IXX], 0.5 * Lb[r, 1] * m / P[i, quad.P_IYY],
+                          0.5 * Lb[r, 2] * m / P[i, quad.P_IZZ])
+            qw, qx, qy, qz = X[i, 6], X[i, 7], X[i, 8], X[i, 9]
+            X[i, 6] = qw - qx * tx - qy * ty - qz * tz
+            X[i, 7] = qx + qw * tx + qy * tz - qz * ty
+            X[i, 8] = qy + qw * ty - qx * tz + qz * tx
+            X[i, 9] = qz + qw * tz + qx * ty - qy * tx
+            nq = math.sqrt(X[i, 6] ** 2 + X[i, 7] ** 2 + X[i, 8] ** 2 + X[i, 9] ** 2)
+            for j in range(6, 10):
+                X[i, j] /= nq
 
 
 @njit(cache=True, error_model="numpy")
@@ -474,7 +525,6 @@ def step_coupled(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground_arr, F_ext, dt, n_
             elif length >= cl[k]:
                 taut[k] = True
                 newly = True
-                _project_onto_length(X, P, Xp, Pp, cv, cl, co, k)
         if on_ground and mu_all[n_cables] <= 0.0 and Xp[2] < Pp[PP_GROUND_Z] + 1e-9:
             on_ground_arr[0] = False
             changed = True
@@ -482,8 +532,8 @@ def step_coupled(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground_arr, F_ext, dt, n_
             on_ground_arr[0] = True
             newly = True
         if newly:
-            _impact(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr[0],
-                    ws)
+            _project_positions(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr[0], ws)
+            _impact(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr[0], ws)
         if on_ground_arr[0] and Xp[2] > Pp[PP_GROUND_Z]:
             Xp[2] = Pp[PP_GROUND_Z]  # never below the ground
             changed = True

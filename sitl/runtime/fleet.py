@@ -27,13 +27,14 @@ from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.params import Parameters, default_specs
 from sitl.mavlink.endpoint import VehicleEndpoint
 from sitl.mavlink.link import UdpLink
+from sitl.mavlink.payload_telemetry import PayloadTelemetry
 from sitl.mavlink.snapshot import Home, VehicleSnapshot
 from sitl.runtime.simulation import Simulation, VehicleSetup
 from sitl.scenario import Scenario, check_ports
 from sitl.sensors.mocap import BodyId, Mocap, MocapPose
 
 TRUTH_LOG_FIELDS = ("t_s", "sysid", "x_ned_m", "y_ned_m", "z_ned_m", "vx_ned_m_s", "vy_ned_m_s", "vz_ned_m_s",
-                    "qw", "qx", "qy", "qz")
+                    "qw", "qx", "qy", "qz", "tension_n")
 
 
 class Fleet:
@@ -51,12 +52,13 @@ class Fleet:
             self.autopilots.append(Autopilot(params, dt_s, sim_cfg.preflight_s))
             setups.append(VehicleSetup(ve.model, ve.start_ned_m, math.radians(ve.yaw_deg)))
         self.sim = Simulation(setups, self.autopilots, sim_cfg.physics_dt_us, sim_cfg.physics_steps_per_tick,
-                              scenario.sensors, sim_cfg.seed)
+                              scenario.sensors, sim_cfg.seed, scenario.payload)
         mocap_seed = np.random.SeedSequence([sim_cfg.seed, 0x6D6F636170])  # "mocap": apart from the vehicles'
         self.mocap = Mocap(scenario.mocap, np.random.default_rng(mocap_seed)) if scenario.mocap.enabled else None
         self._mocap_mav = mavlink.MAVLink(None)
         self._mocap_seq: dict[BodyId, int] = {}
         self.mocap_link: UdpLink | None = None
+        self.payload_telemetry: PayloadTelemetry | None = None
         self.homes = [
             Home(*scenario.home.to_global(ve.start_ned_m[0], ve.start_ned_m[1]), scenario.home.alt_amsl_m)
             for ve in scenario.vehicles
@@ -68,6 +70,10 @@ class Fleet:
         try:
             if self.mocap is not None:
                 self.mocap_link = UdpLink((net.bind_host, scenario.mocap.bind_port), (net.remote_host, scenario.mocap.remote_port))
+            if scenario.payload is not None:
+                link = UdpLink((net.bind_host, net.gcs_bind_base + len(scenario.vehicles)), (net.remote_host, net.gcs_remote_port))
+                self.payload_telemetry = PayloadTelemetry(self.sim, scenario.payload_system, link, scenario.home,
+                                                          scenario.cable_sensor, scenario.load_cell, sim_cfg.seed)
             for i, ap in enumerate(self.autopilots):
                 onboard = UdpLink((net.bind_host, net.onboard_bind_base + i), (net.remote_host, net.onboard_remote_base + i))
                 gcs = UdpLink((net.bind_host, net.gcs_bind_base + i), (net.remote_host, net.gcs_remote_port))
@@ -116,6 +122,8 @@ class Fleet:
         t = self.sim.t_us
         if self.mocap is not None:
             self._send_mocap(self.mocap.update(t, self._tracked_bodies()))
+        if self.payload_telemetry is not None:
+            self.payload_telemetry.send(t, self.endpoints)
         for ep in self.endpoints:
             ep.send_periodic(t)
         if self._truth_file is not None and t % self._truth_period_us == 0:
@@ -123,7 +131,10 @@ class Fleet:
 
     def _tracked_bodies(self):
         X = self.sim.X
-        return [(BodyId(i + 1), tuple(X[i, 0:3].tolist()), tuple(X[i, 6:10].tolist())) for i in range(len(X))]
+        bodies = [(BodyId(i + 1), tuple(X[i, 0:3].tolist()), tuple(X[i, 6:10].tolist())) for i in range(len(X))]
+        if self.sim.payload is not None:
+            bodies.append((BodyId(self.scenario.payload_system), tuple(self.sim.Xp[0:3].tolist()), (1.0, 0.0, 0.0, 0.0)))
+        return bodies
 
     def _send_mocap(self, poses: list[MocapPose]) -> None:
         """One ATT_POS_MOCAP per pose, from the body's system id and component (docs/mocap.md)."""
@@ -145,8 +156,18 @@ class Fleet:
         self.mocap_link.flush()
 
     def _log_truth(self, t_us: int) -> None:
-        for i, x in enumerate(self.sim.X.tolist()):
-            self._truth.writerow([f"{t_us * 1e-6:.6f}", i + 1, *(repr(v) for v in x[0:10])])
+        """One row per vehicle (tension: the sum over its cables) and one for the payload (tension:
+        the ground's normal force on it)."""
+        sim, t = self.sim, f"{t_us * 1e-6:.6f}"
+        tension = [0.0] * len(sim.X)
+        if sim.payload is not None:
+            for k, cable in enumerate(sim.payload.cables):
+                tension[cable.vehicle] += float(sim.tensions[k])
+        for i, x in enumerate(sim.X.tolist()):
+            self._truth.writerow([t, i + 1, *(repr(v) for v in x[0:10]), repr(tension[i])])
+        if sim.payload is not None:
+            self._truth.writerow([t, self.scenario.payload_system, *(repr(v) for v in sim.Xp.tolist()),
+                                  "1.0", "0.0", "0.0", "0.0", repr(float(sim.tensions[-1]))])
 
     def beacon(self) -> None:
         """Repeat the current stamped telemetry without advancing time (lockstep, waiting to be joined)."""
@@ -162,6 +183,9 @@ class Fleet:
         if self.mocap_link is not None:
             self.mocap_link.close()
             self.mocap_link = None
+        if self.payload_telemetry is not None:
+            self.payload_telemetry.link.close()
+            self.payload_telemetry = None
         if self._truth_file is not None:
             self._truth_file.close()
             self._truth_file = None
