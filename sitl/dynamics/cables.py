@@ -30,26 +30,31 @@ K mu = b - J a, K = J M^-1 J^T. The constraint force of cable k is J_k^T mu_k: o
 vehicle -2 d_k mu_k at the attach point (pulling it towards the payload), on the payload
 +2 d_k mu_k; its tension is T_k = 2 |d_k| mu_k. The ground's is an upward normal force mu_0.
 
-Cables only pull (the switching rule). Every cable is taut or slack, a state kept by
-the integrator:
-- a taut cable takes part in the solve while it is at its length: one that is
-  shortening faster than `GDOT_SEPARATING` or is shorter than L by `G_SEPARATED` is left
-  out (Baumgarte's pull back to L must not act on a cable that is going slack); if its
-  multiplier comes out negative (it would push), it is dropped for that evaluation
-  (active-set iteration on the most negative multiplier); after a step whose final
-  evaluation leaves it out, it becomes slack (and so does a taut cable shorter than
-  L - `SLACK_GAP_M`);
-- a slack cable exerts nothing; when, after a step, its length reaches L while it is
-  stretching, it becomes taut through an inelastic jerk: impulses mu_hat >= 0 along the
-  cables (and the ground) such that every constraint at its limit stops separating,
-  K mu_hat = -g'_minus, u_plus = u_minus + M^-1 J^T mu_hat. The impulses are internal
-  (equal and opposite on vehicle and payload), so total momentum is conserved. Before
-  it, the overshoot of that step (at most the closing speed times dt) is removed from
-  every active constraint at once by the smallest mass-weighted displacement
-  (J dx = -g, dx = M^-1 J^T lam), which leaves the centre of mass where it was.
-The payload on the ground is the same kind of constraint: it leaves the ground when the
-normal force would pull it down, and touches down with the same inelastic impulse; while
-resting it has viscous ground friction.
+Cables only pull (the switching rule). Every cable is taut or slack, and the payload
+rests on the ground or not; the integrator keeps these flags and revises them after every
+step (`_contacts`):
+- the candidates are the taut cables (unless shorter than L - `SLACK_GAP_M`), the slack
+  cables whose length has reached L, and the ground if the payload rests on it or reached it;
+- over the coming step none of them may end stretching (or sinking): with the free
+  accelerations a, find impulses mu_hat >= 0 with w = g' + dt (J a + c) + K mu_hat >= 0 and
+  mu_hat w = 0, the velocity-level contact problem of time-stepping schemes (Moreau,
+  Stewart-Trinkle). A candidate with mu_hat > 0 is taut (resting), the others are slack.
+  Including the step's force impulse dt (J a + c) matters: a jerk on one cable sets its
+  neighbours apart at speeds of the order of a dt, which the pull of their vehicles undoes
+  within the step; deciding on velocities alone makes rigid cables chatter at the step rate;
+- a constraint that has come into action tightens through an inelastic jerk: first the
+  overshoot of the step (at most the closing speed times dt) is removed from every acting
+  constraint at once by the smallest mass-weighted displacement (J dx = -g,
+  dx = M^-1 J^T lam), which leaves the centre of mass where it was; then the impulses
+  K mu_hat = -g' stop every acting constraint from stretching or separating,
+  u_plus = u_minus + M^-1 J^T mu_hat. They are internal (equal and opposite on vehicle and
+  payload), so total momentum is kept, and being the M-orthogonal projection of the
+  velocities they never add kinetic energy;
+- within the step, the taut cables take part in the solve above; one whose multiplier comes
+  out negative (it would push) is dropped for that step (active-set iteration on the most
+  negative multiplier); the reported tensions, 2 |d_k| mu_k, are never negative.
+The payload on the ground is the same kind of constraint, with viscous ground friction
+while it rests.
 """
 
 from __future__ import annotations
@@ -67,8 +72,7 @@ PAYLOAD_STATE_SIZE = 6
 PP_MASS, PP_DRAG, PP_GROUND_Z, PP_G, PP_FRICTION, PP_ALPHA, PP_BETA = 0, 1, 2, 3, 4, 5, 6
 PAYLOAD_PARAM_SIZE = 7
 SLACK_GAP_M = 1e-3  # a taut cable shorter than L by more than this is slack
-GDOT_SEPARATING = 1e-6  # [m/s] a taut constraint separating faster than this exerts nothing
-G_SEPARATED = 1e-6  # [m] ... nor one that is this far inside its limit
+REDUNDANT_PIVOT = 1e-9  # a Cholesky pivot this small (relative) marks a redundant constraint
 ZERO3 = np.zeros(3)
 
 
@@ -85,7 +89,7 @@ def pack_payload_params(mass_kg: float, drag_n_s_m: float, ground_z_m: float, gr
     return p
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _attach(x, o):
     """For vehicle state x and body offset o: attach point a = r + R o, its velocity
     a' = v + R (w x o), the term R (w x (w x o)), and R (row-major, 9 scalars)."""
@@ -115,7 +119,7 @@ def _attach(x, o):
     return (ax, ay, az), (dax, day, daz), (cx, cy, cz), (r00, r01, r02, r10, r11, r12, r20, r21, r22)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _rows(X, Xp, Pp, cv, cl, co, use, n_rows, veh, D, Lb, g, dg, c):
     """Fill, for the constraints in `use` (cable indices, -1 = ground), the vehicle index,
     the world-frame d (cables), the body-frame rotational Jacobian per unit multiplier,
@@ -147,7 +151,7 @@ def _rows(X, Xp, Pp, cv, cl, co, use, n_rows, veh, D, Lb, g, dg, c):
         Lb[r, 2] = -2.0 * (o[0] * by - o[1] * bx)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _delivery_matrix(P, Pp, veh, D, Lb, n_rows, K):
     """K = J M^-1 J^T for the rows."""
     mp = Pp[PP_MASS]
@@ -171,7 +175,7 @@ def _delivery_matrix(P, Pp, veh, D, Lb, n_rows, K):
             K[b, a] = s
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _J_times(veh, D, Lb, n_rows, dX, dXp, out):
     """out = J u' for the rows, u' read from the derivative arrays."""
     for r in range(n_rows):
@@ -184,7 +188,7 @@ def _J_times(veh, D, Lb, n_rows, dX, dXp, out):
                   + 2.0 * (D[r, 0] * dXp[3] + D[r, 1] * dXp[4] + D[r, 2] * dXp[5]))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _apply(P, Pp, veh, D, Lb, mu, n_rows, X_vel, Xp_vel, w_off, v_off):
     """Add M^-1 J^T mu to the vehicles' velocity-like entries (linear at v_off, body rate at
     w_off of each row of X_vel) and to the payload's (Xp_vel[3:6])."""
@@ -204,16 +208,21 @@ def _apply(P, Pp, veh, D, Lb, mu, n_rows, X_vel, Xp_vel, w_off, v_off):
         X_vel[i, w_off + 2] += Lb[r, 2] * m / P[i, quad.P_IZZ]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _cholesky_solve(K, rhs, idx, m, Lw, out):
-    """Solve K[idx, idx] x = rhs[idx] (symmetric positive definite) by Cholesky; x into out[:m]."""
+    """Solve K[idx, idx] x = rhs[idx] by Cholesky; x into out[:m]. Returns -1, or the position
+    of a row that depends on the rows before it (a redundant constraint, e.g. the ground under
+    a payload that three taut cables already hold): the caller removes it and solves again,
+    which is what the pseudo-inverse of Udwadia-Kalaba does with redundant constraints."""
     for a in range(m):
         for b in range(a + 1):
             s = K[idx[a], idx[b]]
             for k in range(b):
                 s -= Lw[a, k] * Lw[b, k]
             if a == b:
-                Lw[a, a] = math.sqrt(max(s, 1e-300))
+                if s <= REDUNDANT_PIVOT * K[idx[a], idx[a]]:
+                    return a
+                Lw[a, a] = math.sqrt(s)
             else:
                 Lw[a, b] = s / Lw[b, b]
     for a in range(m):  # forward
@@ -226,23 +235,30 @@ def _cholesky_solve(K, rhs, idx, m, Lw, out):
         for k in range(a + 1, m):
             s -= Lw[k, a] * out[k]
         out[a] = s / Lw[a, a]
+    return -1
 
 
-@njit(cache=True, error_model="numpy")
-def _solve_nonnegative(K, rhs, n, mu, idx, Lw, sol):
-    """mu >= 0 with K mu = rhs on the rows kept: drop the most negative, solve again."""
+@njit(cache=True, error_model="numpy", inline="always")
+def _solve_nonnegative(K, rhs, n, mu, idx, Lw, sol, nonnegative):
+    """mu >= 0 with K mu = rhs on the rows kept: drop the most negative, solve again
+    (with nonnegative False: the plain solve of all rows)."""
     m = n
     for a in range(n):
         idx[a] = a
     for a in range(n):
         mu[a] = 0.0
     while m > 0:
-        _cholesky_solve(K, rhs, idx, m, Lw, sol)
+        redundant = _cholesky_solve(K, rhs, idx, m, Lw, sol)
+        if redundant >= 0:
+            for a in range(redundant, m - 1):
+                idx[a] = idx[a + 1]
+            m -= 1
+            continue
         worst, worst_val = -1, 0.0
         for a in range(m):
             if sol[a] < worst_val:
                 worst_val, worst = sol[a], a
-        if worst < 0:
+        if worst < 0 or not nonnegative:
             for a in range(m):
                 mu[idx[a]] = sol[a]
             return
@@ -251,7 +267,7 @@ def _solve_nonnegative(K, rhs, n, mu, idx, Lw, sol):
         m -= 1
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _star_well_conditioned(P, Pp, veh, D, n_rows):
     """Woodbury inverts the vehicles' own terms (~4 L^2 / m_i): fine while they are not tiny
     next to the payload coupling (~4 L^2 / m_p), i.e. while m_i / m_p stays below ~100; a
@@ -263,8 +279,8 @@ def _star_well_conditioned(P, Pp, veh, D, n_rows):
     return True
 
 
-@njit(cache=True, error_model="numpy")
-def _solve_nonnegative_star(P, Pp, veh, D, Lb, rhs, n, mu, keep, lam, y):
+@njit(cache=True, error_model="numpy", inline="always")
+def _solve_nonnegative_star(P, Pp, veh, D, Lb, rhs, n, mu, keep, lam, y, nonnegative):
     """The same as `_solve_nonnegative` when every row is a cable on its own vehicle (no ground):
     then K = Lambda + (4/m_p) D D^T (each vehicle's own term on the diagonal, the payload
     coupling of rank 3), solved by the Woodbury identity in O(n) instead of O(n^3)."""
@@ -316,42 +332,22 @@ def _solve_nonnegative_star(P, Pp, veh, D, Lb, rhs, n, mu, keep, lam, y):
                     worst_val, worst = mu[r], r
             else:
                 mu[r] = 0.0
-        if worst < 0:
+        if worst < 0 or not nonnegative:
             return
         keep[worst] = False
 
 
 @njit(cache=True, error_model="numpy")
 def workspace(rows):
-    """Work arrays for `rows` constraints: use, veh, D, Lb, g, g', c, K, rhs, mu, idx, L, sol, keep, lam."""
+    """Work arrays for `rows` constraints: use, veh, D, Lb, g, g', c, K, rhs, mu, idx, L, sol, keep, lam,
+    and the constraints held within a step with their count."""
     return (np.empty(rows, dtype=np.int64), np.empty(rows, dtype=np.int64), np.zeros((rows, 3)), np.zeros((rows, 3)),
             np.empty(rows), np.empty(rows), np.empty(rows), np.empty((rows, rows)), np.empty(rows), np.empty(rows),
             np.empty(rows, dtype=np.int64), np.zeros((rows, rows)), np.empty(rows), np.empty(rows, dtype=np.bool_),
-            np.empty(rows))
+            np.empty(rows), np.empty(rows, dtype=np.int64), np.zeros(1, dtype=np.int64))
 
 
-@njit(cache=True, error_model="numpy")
-def _drop_separating(use, veh, D, Lb, g, dg, c, n_rows, cl):
-    """Remove the rows of constraints that are coming apart (a taut cable shortening, the
-    payload lifting off): a unilateral constraint holds only at its limit, so Baumgarte's
-    pull back to the limit must not act on one that is leaving it. Returns the rows kept."""
-    kept = 0
-    for r in range(n_rows):
-        scale = 1.0 if use[r] < 0 else 2.0 * cl[use[r]]  # g of a cable is ~2 L times a length
-        if dg[r] > GDOT_SEPARATING * scale or g[r] > G_SEPARATED * scale:
-            continue
-        if kept == r:  # nothing dropped so far: the row is already in place
-            kept += 1
-            continue
-        use[kept], veh[kept], g[kept], dg[kept], c[kept] = use[r], veh[r], g[r], dg[r], c[r]
-        for j in range(3):
-            D[kept, j] = D[r, j]
-            Lb[kept, j] = Lb[r, j]
-        kept += 1
-    return kept
-
-
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _active(taut, on_ground, use):
     n_rows = 0
     for k in range(taut.shape[0]):
@@ -364,16 +360,10 @@ def _active(taut, on_ground, use):
     return n_rows
 
 
-@njit(cache=True, error_model="numpy")
-def coupled_derivative(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground, F_ext, dX, dXp, mu_out, ws, star):
-    """x' of vehicles and payload with the constraint forces of the taut cables and the ground.
-
-    mu_out[k] receives cable k's multiplier (0 if slack or dropped), mu_out[K] the ground's.
-    ws: the work arrays of `workspace`; star: every cable on a vehicle of its own.
-    """
-    use, veh, D, Lb, g, dg, c, K, rhs, mu, idx, Lw, sol, keep, lam = ws
-    n = X.shape[0]
-    for i in range(n):
+@njit(cache=True, error_model="numpy", inline="always")
+def _free_derivative(X, W, P, Xp, Pp, on_ground, F_ext, dX, dXp):
+    """x' of vehicles and payload without the constraint forces: a = M^-1 Q."""
+    for i in range(X.shape[0]):
         quad.derivative_into(X[i], W[i], P[i], F_ext[i], ZERO3, dX[i])
     mp = Pp[PP_MASS]
     dXp[0], dXp[1], dXp[2] = Xp[3], Xp[4], Xp[5]
@@ -383,43 +373,128 @@ def coupled_derivative(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground, F_ext, dX, 
     if on_ground:
         dXp[3] -= Pp[PP_FRICTION] * Xp[3] / mp
         dXp[4] -= Pp[PP_FRICTION] * Xp[4] / mp
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _solve(P, Pp, ws, n_rows, star, nonnegative):
+    """The multipliers mu of the rows in ws for the right-hand side in ws (K mu = rhs, with
+    nonnegative: mu >= 0 by dropping rows), by Woodbury where the structure allows."""
+    use, veh, D, Lb, g, dg, c, K, rhs, mu, idx, Lw, sol, keep, lam, held, n_held = ws
+    ground_row = use[n_rows - 1] < 0  # the ground, when it acts, is the last row
+    if star and not ground_row and _star_well_conditioned(P, Pp, veh, D, n_rows):
+        _solve_nonnegative_star(P, Pp, veh, D, Lb, rhs, n_rows, mu, keep, lam, sol, nonnegative)
+    else:
+        _delivery_matrix(P, Pp, veh, D, Lb, n_rows, K)
+        _solve_nonnegative(K, rhs, n_rows, mu, idx, Lw, sol, nonnegative)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _constrain(X, P, Xp, Pp, cv, cl, co, taut, on_ground, dX, dXp, mu_out, ws, star, decide):
+    """Add the constraint forces of the taut cables and the ground (Udwadia-Kalaba with
+    Baumgarte, module docstring) to the free derivative in dX, dXp.
+
+    mu_out[k] receives cable k's multiplier (0 if slack or dropped), mu_out[K] the ground's.
+    ws: the work arrays of `workspace`; star: every cable on a vehicle of its own.
+    decide: the multipliers must be >= 0 (a row that would push is dropped) and the rows that
+    pull are held in ws; otherwise (the inner RK4 stages) the held rows are solved as
+    equalities, so that within one step the right-hand side is smooth.
+    """
+    use, veh, D, Lb, g, dg, c, K, rhs, mu, idx, Lw, sol, keep, lam, held, n_held = ws
     n_cables = cv.shape[0]
     for k in range(n_cables + 1):
         mu_out[k] = 0.0
-    n_rows = _active(taut, on_ground, use)
-    if n_rows == 0:
-        return
-    _rows(X, Xp, Pp, cv, cl, co, use, n_rows, veh, D, Lb, g, dg, c)
-    n_rows = _drop_separating(use, veh, D, Lb, g, dg, c, n_rows, cl)
-    if n_rows == 0:
-        return
-    _J_times(veh, D, Lb, n_rows, dX, dXp, rhs)
-    alpha, beta = Pp[PP_ALPHA], Pp[PP_BETA]
-    for r in range(n_rows):
-        rhs[r] = -c[r] - 2.0 * alpha * dg[r] - beta * beta * g[r] - rhs[r]
-    if star and not on_ground and _star_well_conditioned(P, Pp, veh, D, n_rows):
-        _solve_nonnegative_star(P, Pp, veh, D, Lb, rhs, n_rows, mu, keep, lam, sol)
+    if decide:
+        n_rows = _active(taut, on_ground, use)
     else:
-        _delivery_matrix(P, Pp, veh, D, Lb, n_rows, K)
-        _solve_nonnegative(K, rhs, n_rows, mu, idx, Lw, sol)
-    _apply(P, Pp, veh, D, Lb, mu, n_rows, dX, dXp, 10, 3)
+        n_rows = n_held[0]
+        for r in range(n_rows):
+            use[r] = held[r]
+    if n_rows > 0:
+        _rows(X, Xp, Pp, cv, cl, co, use, n_rows, veh, D, Lb, g, dg, c)
+        _J_times(veh, D, Lb, n_rows, dX, dXp, rhs)
+        alpha, beta = Pp[PP_ALPHA], Pp[PP_BETA]
+        for r in range(n_rows):
+            rhs[r] = -c[r] - 2.0 * alpha * dg[r] - beta * beta * g[r] - rhs[r]
+        _solve(P, Pp, ws, n_rows, star, decide)
+        _apply(P, Pp, veh, D, Lb, mu, n_rows, dX, dXp, 10, 3)
+    kept = 0
     for r in range(n_rows):
         k = use[r]
         mu_out[n_cables if k < 0 else k] = mu[r]
+        if decide and mu[r] > 0.0:
+            held[kept] = k
+            kept += 1
+    if decide:
+        n_held[0] = kept
 
 
 @njit(cache=True, error_model="numpy")
-def _impact(X, P, Xp, Pp, cv, cl, co, taut, on_ground, ws):
-    """Inelastic jerk: impulses >= 0 that stop every constraint at its limit from separating."""
-    use, veh, D, Lb, g, dg, c, K, rhs, mu, idx, Lw, sol, keep, lam = ws
+def coupled_derivative(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground, F_ext, dX, dXp, mu_out, ws, star, decide):
+    """x' of vehicles and payload with the constraint forces of the taut cables and the ground."""
+    _free_derivative(X, W, P, Xp, Pp, on_ground, F_ext, dX, dXp)
+    _constrain(X, P, Xp, Pp, cv, cl, co, taut, on_ground, dX, dXp, mu_out, ws, star, decide)
+
+
+@njit(cache=True, error_model="numpy")
+def _contacts(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr, dX, dXp, dt, ws, star):
+    """Decide, after a step, which cables are taut and whether the payload rests on the ground.
+
+    The candidates are the taut cables not shorter than L - `SLACK_GAP_M`, the slack ones
+    that have reached L, and the ground if the payload rests on it or has reached it. Over
+    the next step each must end neither stretching nor sinking: with the free accelerations
+    a (dX, dXp), impulses mu >= 0 with w = g' + dt (J a + c) + K mu >= 0 and mu w = 0
+    (the velocity-level contact problem of time-stepping schemes). A candidate with mu > 0
+    acts; the others are slack. Deciding with the step's force impulse, not only the
+    velocities, is what lets a cable that a neighbour's jerk has just set apart at a speed of
+    the order of a dt stay taut, instead of the rigid cables chattering at the step rate.
+    Returns whether a constraint came into action (it needs the jerk)."""
+    use, veh, D, Lb, g, dg, c, K, rhs, mu, idx, Lw, sol, keep, lam, held, n_held = ws
+    n_cables = cv.shape[0]
+    n_rows = 0
+    for k in range(n_cables):
+        length = _cable_length(X, Xp, cv, co, k)
+        if length >= cl[k] or (taut[k] and length >= cl[k] - SLACK_GAP_M):
+            use[n_rows] = k
+            n_rows += 1
+    was_on_ground = on_ground_arr[0]
+    if was_on_ground or Xp[2] >= Pp[PP_GROUND_Z]:
+        use[n_rows] = -1
+        n_rows += 1
+    newly = False
+    if n_rows > 0:
+        _rows(X, Xp, Pp, cv, cl, co, use, n_rows, veh, D, Lb, g, dg, c)
+        _J_times(veh, D, Lb, n_rows, dX, dXp, rhs)
+        for r in range(n_rows):
+            rhs[r] = -(dg[r] + dt * (rhs[r] + c[r]))
+        _solve(P, Pp, ws, n_rows, star, True)
+    for k in range(n_cables):
+        taut_before = taut[k]
+        taut[k] = False
+        for r in range(n_rows):
+            if use[r] == k and mu[r] > 0.0:
+                taut[k] = True
+                newly |= not taut_before
+    on_ground_arr[0] = False
+    if n_rows > 0 and use[n_rows - 1] < 0 and mu[n_rows - 1] > 0.0:
+        on_ground_arr[0] = True
+        newly |= not was_on_ground
+    return newly
+
+
+@njit(cache=True, error_model="numpy")
+def _jerk(X, P, Xp, Pp, cv, cl, co, taut, on_ground, ws):
+    """Inelastic jerk: the impulses along the acting constraints that leave none of them
+    stretching or separating (g' = 0), K mu_hat = -g'. This is the M-orthogonal projection of
+    the velocities onto the constraints: momentum is kept, kinetic energy can only fall."""
+    use, veh, D, Lb, g, dg, c, K, rhs, mu, idx, Lw, sol, keep, lam, held, n_held = ws
     n_rows = _active(taut, on_ground, use)
     if n_rows == 0:
         return
     _rows(X, Xp, Pp, cv, cl, co, use, n_rows, veh, D, Lb, g, dg, c)
     _delivery_matrix(P, Pp, veh, D, Lb, n_rows, K)
-    for r in range(n_rows):  # constraints whose g' < 0 separate past their limit: bring g' to 0
-        rhs[r] = -dg[r] if dg[r] < 0.0 else 0.0
-    _solve_nonnegative(K, rhs, n_rows, mu, idx, Lw, sol)
+    for r in range(n_rows):
+        rhs[r] = -dg[r]
+    _solve_nonnegative(K, rhs, n_rows, mu, idx, Lw, sol, False)
     _apply(P, Pp, veh, D, Lb, mu, n_rows, X, Xp, 10, 3)
 
 
@@ -428,7 +503,7 @@ def _project_positions(X, P, Xp, Pp, cv, cl, co, taut, on_ground, ws):
     """Bring every active constraint back to its limit (g = 0) after a tightening step, by the
     smallest mass-weighted displacement: dx = M^-1 J^T lam with K lam = -g (Gauss-Newton, twice).
     The displacements are internal, so the centre of mass does not move."""
-    use, veh, D, Lb, g, dg, c, K, rhs, mu, idx, Lw, sol, keep, lam = ws
+    use, veh, D, Lb, g, dg, c, K, rhs, mu, idx, Lw, sol, keep, lam, held, n_held = ws
     n_rows = _active(taut, on_ground, use)
     if n_rows == 0:
         return
@@ -438,7 +513,20 @@ def _project_positions(X, P, Xp, Pp, cv, cl, co, taut, on_ground, ws):
         for r in range(n_rows):
             idx[r] = r
             rhs[r] = -g[r]
-        _cholesky_solve(K, rhs, idx, n_rows, Lw, sol)
+        m = n_rows
+        while m > 0:
+            redundant = _cholesky_solve(K, rhs, idx, m, Lw, sol)
+            if redundant < 0:
+                break
+            for a in range(redundant, m - 1):
+                idx[a] = idx[a + 1]
+            m -= 1
+        for r in range(n_rows):
+            mu[r] = 0.0
+        for a in range(m):
+            mu[idx[a]] = sol[a]
+        for r in range(n_rows):
+            sol[r] = mu[r]
         mp = Pp[PP_MASS]
         for r in range(n_rows):
             i, m = veh[r], sol[r]
@@ -461,7 +549,7 @@ def _project_positions(X, P, Xp, Pp, cv, cl, co, taut, on_ground, ws):
                 X[i, j] /= nq
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _cable_length(X, Xp, cv, co, k):
     a, da, rwwo, R = _attach(X[cv[k]], co[k])
     dx, dy, dz = a[0] - Xp[0], a[1] - Xp[1], a[2] - Xp[2]
@@ -488,10 +576,9 @@ def step_coupled(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground_arr, F_ext, dt, n_
                 star = False
     Xs = np.empty_like(X)
     Xps = np.empty(PAYLOAD_STATE_SIZE)
-    # k1 of the first step; afterwards the derivative at the end of a step, evaluated anyway
-    # for the switching rule, is the next step's k1 (unless switching changed the state)
+    # k1 of the first step (afterwards the end of each step gives the next one's)
     coupled_derivative(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground_arr[0], F_ext, dX[0], dXp[0], mu_all,
-                       ws, star)
+                       ws, star, True)
     for _ in range(n_steps):
         on_ground = on_ground_arr[0]
         for s in range(1, 4):
@@ -502,7 +589,7 @@ def step_coupled(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground_arr, F_ext, dt, n_
             for j in range(PAYLOAD_STATE_SIZE):
                 Xps[j] = Xp[j] + h * dXp[s - 1, j]
             coupled_derivative(Xs, W, P, Xps, Pp, cv, cl, co, taut, on_ground, F_ext, dX[s], dXp[s], mu_all,
-                               ws, star)
+                               ws, star, False)
         for i in range(n):
             for j in range(quad.STATE_SIZE):
                 X[i, j] += (dt / 6.0) * (dX[0, i, j] + 2.0 * dX[1, i, j] + 2.0 * dX[2, i, j] + dX[3, i, j])
@@ -511,37 +598,18 @@ def step_coupled(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground_arr, F_ext, dt, n_
                 X[i, j] /= nq
         for j in range(PAYLOAD_STATE_SIZE):
             Xp[j] += (dt / 6.0) * (dXp[0, j] + 2.0 * dXp[1, j] + 2.0 * dXp[2, j] + dXp[3, j])
-        # switching: the final state's multipliers decide which taut constraints let go
-        coupled_derivative(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground, F_ext, dX[0], dXp[0], mu_all,
-                           ws, star)
-        changed = False
-        newly = False
-        for k in range(n_cables):
-            length = _cable_length(X, Xp, cv, co, k)
-            if taut[k]:
-                if mu_all[k] <= 0.0 or length < cl[k] - SLACK_GAP_M:
-                    taut[k] = False
-                    changed = True
-            elif length >= cl[k]:
-                taut[k] = True
-                newly = True
-        if on_ground and mu_all[n_cables] <= 0.0 and Xp[2] < Pp[PP_GROUND_Z] + 1e-9:
-            on_ground_arr[0] = False
-            changed = True
-        elif not on_ground and Xp[2] >= Pp[PP_GROUND_Z]:
-            on_ground_arr[0] = True
-            newly = True
-        if newly:
+        # switching (module docstring): which constraints act over the next step
+        _free_derivative(X, W, P, Xp, Pp, on_ground, F_ext, dX[0], dXp[0])
+        if _contacts(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr, dX[0], dXp[0], dt, ws, star):
             _project_positions(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr[0], ws)
-            _impact(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr[0], ws)
+            _jerk(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr[0], ws)
         if on_ground_arr[0] and Xp[2] > Pp[PP_GROUND_Z]:
             Xp[2] = Pp[PP_GROUND_Z]  # never below the ground
-            changed = True
         for i in range(n):
-            changed |= quad._ground_contact(X[i], P[i], F_ext[i])
-        if changed or newly:
-            coupled_derivative(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground_arr[0], F_ext, dX[0], dXp[0], mu_all,
-                               ws, star)
+            quad._ground_contact(X[i], P[i], F_ext[i])
+        # k1 of the next step, and the multipliers (tensions) at the end of this one
+        coupled_derivative(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground_arr[0], F_ext, dX[0], dXp[0], mu_all,
+                           ws, star, True)
     for k in range(n_cables):
         tension_out[k] = 2.0 * _cable_length(X, Xp, cv, co, k) * mu_all[k]
     tension_out[n_cables] = mu_all[n_cables]

@@ -11,7 +11,8 @@ from sitl.autopilot.inputs import OffboardPosition
 from sitl.autopilot.params import Parameters, default_specs
 from sitl.dynamics import cables
 from sitl.dynamics import quadrotor as quad
-from sitl.runtime.simulation import PERFECT_SENSORS, CableSetup, PayloadSetup, Simulation, VehicleSetup
+from sitl.runtime.simulation import (PERFECT_SENSORS, CableSetup, PayloadSetup, SensorSettings, Simulation,
+                                    VehicleSetup)
 from sitl.vehicle_model import GRAVITY_M_S2, load_vehicle_model
 
 G = GRAVITY_M_S2
@@ -178,7 +179,7 @@ def test_single_cable_agrees_with_paper001_swing_model(model):
     assert np.abs(ours - theirs).max() < 1e-4
 
 
-def hover_formation(model, m_p=0.5, L=1.5, alt=3.0, baumgarte=10.0, seconds=10.0):
+def hover_formation(model, m_p=0.5, L=1.5, alt=3.0, baumgarte=10.0, sensors=PERFECT_SENSORS):
     """tether3's geometry (paper 000 §4.1): three vehicles around the payload, cables at
     sqrt(2/3) from vertical in the initial directions of §4.1, flown by their autopilots."""
     q = [(0.0, 1 / math.sqrt(3), math.sqrt(2 / 3)), (-0.5, -1 / (2 * math.sqrt(3)), math.sqrt(2 / 3)),
@@ -192,7 +193,7 @@ def hover_formation(model, m_p=0.5, L=1.5, alt=3.0, baumgarte=10.0, seconds=10.0
         aps.append(Autopilot(params, 0.004, 0.2))
     payload = PayloadSetup(m_p, (0.0, 0.0, 0.0), tuple(CableSetup(i, L) for i in range(3)),
                            baumgarte_alpha=baumgarte, baumgarte_beta=baumgarte)
-    sim = Simulation(vehicles, aps, 1000, 4, PERFECT_SENSORS, seed=1, payload=payload)
+    sim = Simulation(vehicles, aps, 1000, 4, sensors, seed=1, payload=payload)
     return sim, aps
 
 
@@ -226,6 +227,28 @@ def test_static_equilibrium_tensions_and_hover_thrust(model):
         need = np.linalg.norm(np.array([0.0, 0.0, -model.mass_kg * G]) + sim.tensions[i] * q)  # NED
         assert thrust == pytest.approx(need, rel=0.01)
         assert thrust > model.mass_kg * G + 0.9 * m_p * G / 3
+
+
+def test_noisy_hover_keeps_every_cable_taut_without_chatter(model):
+    """Flown on noisy estimates, the lifted payload hangs on all three cables at every sample:
+    no cable chattering between slack and taut at the step rate (the rigid-cable failure mode
+    that a contact decision on velocities alone shows), tensions changing smoothly."""
+    sim, aps = hover_formation(model, sensors=SensorSettings())
+    run(sim, 0.3)
+    for ap in aps:
+        ap.arm()
+        ap.takeoff(None)
+    run(sim, 6.0)
+    tensions, lift = [], []
+    for _ in range(500):
+        run(sim, 0.004)
+        assert sim.cable_taut.all() and not sim.payload_on_ground[0]
+        d = sim.X[:, 0:3] - sim.Xp[0:3]
+        tensions.append(sim.tensions[:3].copy())
+        lift.append(sim.tensions[:3] @ (-d[:, 2] / np.linalg.norm(d, axis=1)))
+    tensions = np.array(tensions)
+    assert np.abs(np.diff(tensions, axis=0)).max() < 0.05 * tensions.mean()
+    assert np.mean(lift) == pytest.approx(0.5 * G, rel=0.02)  # the cables carry the payload's weight
 
 
 def drift_over_aggressive_flight(model, baumgarte):
@@ -283,7 +306,7 @@ def test_fast_star_solve_agrees_with_the_general_one(n, vehicle_mass):
         ws = cables.workspace(n + 1)
         cables._delivery_matrix(P, Pp, veh, D, Lb, n, ws[7])
         general, star = np.zeros(n + 1), np.zeros(n + 1)
-        cables._solve_nonnegative(ws[7], rhs, n, general, ws[10], ws[11], ws[12])
-        cables._solve_nonnegative_star(P, Pp, veh, D, Lb, rhs, n, star, ws[13], ws[14], ws[12])
+        cables._solve_nonnegative(ws[7], rhs, n, general, ws[10], ws[11], ws[12], True)
+        cables._solve_nonnegative_star(P, Pp, veh, D, Lb, rhs, n, star, ws[13], ws[14], ws[12], True)
         assert star[:n] == pytest.approx(general[:n], rel=1e-9, abs=1e-12)
         assert cables._star_well_conditioned(P, Pp, veh, D, n)
