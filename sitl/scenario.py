@@ -298,7 +298,11 @@ def _parse_payload(table: dict, where: str, vehicles) -> tuple[PayloadSetup | No
         baumgarte_alpha=v.number(t, "baumgarte_alpha", w, 0.0, 1000.0, "1/s", default=10.0),
         baumgarte_beta=v.number(t, "baumgarte_beta", w, 0.0, 1000.0, "1/s", default=10.0),
     )
-    return payload, v.integer(t, "sys_id", w, 0, 254, default=0)
+    sys_id = v.integer(t, "sys_id", w, 0, 254, default=0)
+    if 1 <= sys_id <= len(vehicles):
+        raise v.ConfigError(f"{w}: sys_id = {sys_id} is a vehicle's (they are 1 .. {len(vehicles)}); "
+                            f"0 (the default) gives {len(vehicles) + 1}")
+    return payload, sys_id
 
 
 def _parse_cable_sensor(t: dict, where: str) -> CableSensorSettings:

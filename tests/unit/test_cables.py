@@ -91,6 +91,29 @@ def test_energy_is_conserved_with_taut_cables_and_no_input(model):
     assert np.abs(s.Xp[0:2]).max() > 0.05  # the payload did move
 
 
+def test_two_cables_on_one_vehicle_with_offsets_conserve_energy(model):
+    """A "V" of two cables from attach points 0.3 m fore and 0.1 m aft of one vehicle: the
+    general (not one-cable-per-vehicle) solve, and the cables' torques on the vehicle. The
+    payload hangs forward of the centre of mass and swings sideways, so the cables' pull
+    turns the vehicle: rotational energy is part of the balance."""
+    s = Free(model, [(0.0, 0.0, -5000.0)], (0.25, 0.0, -4999.0), [1.0], 0.3)
+    s.cv, s.co = np.array([0, 0]), np.array([[0.3, 0.0, 0.0], [-0.1, 0.0, 0.0]])
+    s.cl, s.taut, s.T = np.hypot(1.0, s.co[:, 0] - 0.25), np.array([True, True]), np.zeros(3)
+    s.Xp[4] = 0.5  # across the plane of the V: consistent with the constraints (g' = 0)
+    inertia = s.P[0, quad.P_IXX:quad.P_IZZ + 1]
+
+    def energy():
+        return s.energy() + 0.5 * s.X[0, 10:13] @ (inertia * s.X[0, 10:13])
+
+    E0 = energy()
+    for _ in range(50):
+        s.step(100)
+        assert abs(energy() - E0) < 1e-8 * abs(E0)
+        attach = s.X[0, 0:3] + (quad.rotation_matrix(s.X[0, 6:10]) @ s.co.T).T
+        assert np.linalg.norm(attach - s.Xp[0:3], axis=1) == pytest.approx(s.cl, abs=1e-9)
+    assert s.taut.all() and np.abs(s.X[0, 10:13]).max() > 0.05  # the swing turned the vehicle
+
+
 def test_slack_to_taut_conserves_momentum_and_tension_never_pulls_negative(model):
     """No gravity, rotors off: only the cables act, so total momentum must never change."""
     s = Free(model, [(0.0, 0.0, 0.0), (2.0, 0.0, 0.0)], (0.5, 0.0, 0.3), [1.5, 1.6], 0.5, gravity=0.0)

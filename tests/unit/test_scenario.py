@@ -13,6 +13,9 @@ from sitl.validate import ConfigError
 ROOT = Path(__file__).resolve().parents[2]
 
 
+PAYLOAD = "[[vehicles]]\n[payload]\nmass_kg = 0.5\nstart_ned_m = [0, 0, 0]\n"
+
+
 def write(tmp_path, body: str) -> Path:
     (tmp_path / "scenarios").mkdir(exist_ok=True)
     p = tmp_path / "scenarios" / "s.toml"
@@ -49,6 +52,19 @@ def test_two_vehicle_scenario(configs_dir):
         ("[[vehicles]]\ncolor = 1\n", "unknown field(s) color"),
         ("[simulation]\n[[vehicles]]\n", "unknown field(s) simulation"),
         ("name = \"x\"\n", "[[vehicles]] must list 1 .. 250 vehicles"),
+        ("[[vehicles]]\n[[cables]]\nvehicle = 0\nlength_m = 1\n", "[[cables]] given without a [payload]"),
+        ("[[vehicles]]\n[payload]\nmass_kg = 0.5\nstart_ned_m = [0, 0, 0]\n", "a [payload] needs at least one [[cables]]"),
+        (PAYLOAD + "[[cables]]\nvehicle = 1\nlength_m = 1\n", "[[cables]][0]: vehicle = 1 must be an integer in 0 .. 0"),
+        (PAYLOAD + "[[cables]]\nvehicle = 0\nlength_m = 0.01\n", "length_m = 0.01 is out of range (allowed 0.05 .. 100 m)"),
+        (PAYLOAD.replace("[0, 0, 0]", "[3, 0, 0]") + "[[cables]]\nvehicle = 0\nlength_m = 1.5\n",
+         "the payload starts 3.000 m from vehicle 0, farther than length_m = 1.5"),
+        (PAYLOAD.replace("[0, 0, 0]", "[0, 0, 1]") + "[[cables]]\nvehicle = 0\nlength_m = 1.5\n", "is below the ground"),
+        (PAYLOAD + "sys_id = 1\n[[cables]]\nvehicle = 0\nlength_m = 1.5\n", "sys_id = 1 is a vehicle's"),
+        (PAYLOAD + "[[cables]]\nvehicle = 0\nlength_m = 1.5\nstrength_n = 3\n", "unknown field(s) strength_n"),
+        (PAYLOAD + "[[cables]]\nvehicle = 0\nlength_m = 1.5\n[sensors.cable]\nnoise_deg = 90\n",
+         "[sensors.cable]: noise_deg = 90 is out of range (allowed 0 .. 30 deg)"),
+        ("[[vehicles]]\n[sensors.load_cell]\nenabled = 1\n", "enabled = 1 must be true or false"),
+        ("[[vehicles]]\n[sensors.lidar]\n", "unknown field(s) lidar"),
     ],
 )
 def test_bad_scenarios_name_the_field(tmp_path, body, needle):
@@ -64,6 +80,14 @@ def test_cli_refuses_a_bad_file_and_starts_nothing(tmp_path):
     assert out.returncode == 2
     assert "duration_s = -1 is out of range (allowed 0 .. 1e+07 s)" in out.stderr
     assert "sitl: running" not in out.stdout
+
+
+def test_payload_scenario(configs_dir):
+    s = load_scenario(configs_dir / "scenarios" / "payload3_hover.toml")
+    p = s.payload
+    assert p.mass_kg == 0.5 and [c.vehicle for c in p.cables] == [0, 1, 2]
+    assert all(c.length_m == 1.5 and c.attach_offset_frd_m == (0.0, 0.0, 0.0) for c in p.cables)
+    assert s.payload_system == 4 and s.load_cell.enabled and s.cable_sensor.rate_hz == 100.0
 
 
 def test_grid_and_vehicle_count():
