@@ -437,16 +437,9 @@ def coupled_derivative(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground, F_ext, dX, 
 
 @njit(cache=True, error_model="numpy")
 def _contacts(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr, dX, dXp, dt, ws, star):
-    """Decide, after a step, which cables are taut and whether the payload rests on the ground.
-
-    The candidates are the taut cables not shorter than L - `SLACK_GAP_M`, the slack ones
-    that have reached L, and the ground if the payload rests on it or has reached it. Over
-    the next step each must end neither stretching nor sinking: with the free accelerations
-    a (dX, dXp), impulses mu >= 0 with w = g' + dt (J a + c) + K mu >= 0 and mu w = 0
-    (the velocity-level contact problem of time-stepping schemes). A candidate with mu > 0
-    acts; the others are slack. Deciding with the step's force impulse, not only the
-    velocities, is what lets a cable that a neighbour's jerk has just set apart at a speed of
-    the order of a dt stay taut, instead of the rigid cables chattering at the step rate.
+    """Decide, after a step, which cables are taut and whether the payload rests on the
+    ground: the velocity-level contact problem of the module docstring, with the free
+    accelerations a in dX, dXp. A candidate with mu_hat > 0 acts, the others are slack.
     Returns whether a constraint came into action (it needs the jerk)."""
     use, veh, D, Lb, g, dg, c, K, rhs, mu, idx, Lw, sol, keep, lam, held, n_held = ws
     n_cables = cv.shape[0]
@@ -511,25 +504,11 @@ def _project_positions(X, P, Xp, Pp, cv, cl, co, taut, on_ground, ws):
         _rows(X, Xp, Pp, cv, cl, co, use, n_rows, veh, D, Lb, g, dg, c)
         _delivery_matrix(P, Pp, veh, D, Lb, n_rows, K)
         for r in range(n_rows):
-            idx[r] = r
             rhs[r] = -g[r]
-        m = n_rows
-        while m > 0:
-            redundant = _cholesky_solve(K, rhs, idx, m, Lw, sol)
-            if redundant < 0:
-                break
-            for a in range(redundant, m - 1):
-                idx[a] = idx[a + 1]
-            m -= 1
-        for r in range(n_rows):
-            mu[r] = 0.0
-        for a in range(m):
-            mu[idx[a]] = sol[a]
-        for r in range(n_rows):
-            sol[r] = mu[r]
+        _solve_nonnegative(K, rhs, n_rows, mu, idx, Lw, sol, False)  # lam, in mu
         mp = Pp[PP_MASS]
         for r in range(n_rows):
-            i, m = veh[r], sol[r]
+            i, m = veh[r], mu[r]
             if i < 0:
                 Xp[2] -= m / mp
                 continue
