@@ -1,0 +1,1 @@
+"""Planning for cooperative transport (paper 000): wrench space, min-snap, tension distribution."""
