@@ -132,3 +132,69 @@ def test_carriable_mass_falls_with_lower_cables_and_with_acceleration():
     by_acc = [heaviest(60, a) for a in (0.0, 1.0, 2.0, 4.0)]
     assert all(a < b for a, b in zip(by_angle, by_angle[1:]))
     assert all(a > b for a, b in zip(by_acc, by_acc[1:]))
+
+
+def tether3_task(**kw):
+    from flightstack.planning.tension import TensionLimits
+    from flightstack.planning.transport import TransportTask
+
+    return TransportTask(WAYPOINTS, TIMES, 0.5, np.full(3, 1.5), TETHER3_Q, np.ones(3), np.full(3, 18.0),
+                         TensionLimits(0.1, 10.0, math.radians(60.0)), **kw)
+
+
+def test_tension_distribution_supplies_the_payload_wrench_within_bounds_and_angles():
+    from flightstack.planning.tension import payload_wrench
+    from flightstack.planning.transport import plan_transport
+
+    plan = plan_transport(tether3_task())
+    lim = plan.task.limits
+    for t, f in zip(plan.sample_times_s, plan.forces_n):
+        assert f.sum(axis=0) == pytest.approx(payload_wrench(0.5, plan.payload.derivative(t, 2)), abs=1e-6)  # W T = w_p
+        T = np.linalg.norm(f, axis=1)
+        assert np.all(T >= lim.T_min_n - 1e-9) and np.all(T <= lim.T_max_n + 1e-9)
+        q = f / T[:, None]
+        for i in range(3):
+            for j in range(i + 1, 3):
+                assert q[i] @ q[j] <= math.cos(lim.min_angle_rad) + 1e-7
+    # at rest the 2-norm optimum with phi = 60 deg is the paper's initial cone, unrotated
+    assert plan.directions(0.0) == pytest.approx(TETHER3_Q, abs=1e-6)
+    assert plan.tensions_n[0] == pytest.approx([0.5 * G / (3 * math.sqrt(2 / 3))] * 3, rel=1e-6)
+
+
+def test_vehicle_references_keep_cables_apart_and_are_consistent():
+    from flightstack.planning.transport import plan_transport
+
+    plan = plan_transport(tether3_task())
+    h = 1e-4
+    for t in np.linspace(0.01, plan.end_s - 0.01, 157):  # between the 20 Hz samples too
+        r = [plan.vehicle_state(i, t) for i in range(3)]
+        p = plan.payload.derivative(t)
+        q = [(ri[0] - p) / 1.5 for ri in r]
+        for i in range(3):
+            assert np.linalg.norm(q[i]) == pytest.approx(1.0, abs=1e-9)  # on the cable's sphere
+            for j in range(i + 1, 3):
+                assert math.degrees(math.acos(q[i] @ q[j])) >= 60.0 - 0.05
+            # the velocity and acceleration are the derivatives of the position
+            fd_v = (plan.vehicle_state(i, t + h)[0] - plan.vehicle_state(i, t - h)[0]) / (2 * h)
+            fd_a = (plan.vehicle_state(i, t + h)[1] - plan.vehicle_state(i, t - h)[1]) / (2 * h)
+            assert r[i][1] == pytest.approx(fd_v, abs=1e-4)
+            assert r[i][2] == pytest.approx(fd_a, abs=1e-3)
+
+
+def test_tether10_distribution_keeps_ten_cables_phi_apart():
+    from flightstack.planning.tension import TensionDistributor, TensionLimits, payload_wrench
+
+    R, phi = 2.0, math.radians(10.0)
+    L = R * math.sin(math.pi / 10) / math.sin(phi / 2)  # paper 000 §4.2
+    el = math.acos(R / L)
+    Q = np.array([wrench.cable_direction(2 * math.pi * i / 10, el) for i in range(10)])
+    d = TensionDistributor(10, TensionLimits(0.1, 10.0, phi))
+    f = Q * (5.0 * G / 10 / Q[0, 2])
+    for acc in ([0, 0, 0], [1.5, 0, 0], [1.0, -1.0, 0.5], [0, 0, -2.0]):
+        w = payload_wrench(5.0, np.array(acc, float))
+        f = d.solve(w, f)
+        assert f.sum(axis=0) == pytest.approx(w, abs=1e-6)
+        q = f / np.linalg.norm(f, axis=1, keepdims=True)
+        cos = q @ q.T
+        assert cos[np.triu_indices(10, 1)].max() <= math.cos(phi) + 1e-7
+        assert np.linalg.norm(f, axis=1).max() <= 10.0 + 1e-9
