@@ -6,12 +6,14 @@ import numpy as np
 import pytest
 
 from flightstack.control.base import GRAVITY_M_S2, Reference, VehicleParameters
+from flightstack.control.fixed_time_smc import FixedTimeGains, FixedTimeSmc
 from flightstack.control.position_pid import PidGains, PositionPid
 from flightstack.control.thrust_vector import attitude_thrust
 from flightstack.estimation.eskf import StateEstimate, rotation
 
 VEHICLE = VehicleParameters(mass_kg=1.0, thrust_max_n=18.0, hover_thrust=9.80665 / 18.0)
-CONTROLLERS = {"position_pid": lambda: PositionPid(PidGains(), VEHICLE)}
+CONTROLLERS = {"position_pid": lambda: PositionPid(PidGains(), VEHICLE),
+               "fixed_time_smc": lambda: FixedTimeSmc(FixedTimeGains(), VEHICLE)}
 
 
 def estimate(t, p, v, q=(1.0, 0.0, 0.0, 0.0)):

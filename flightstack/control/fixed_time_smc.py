@@ -1,0 +1,119 @@
+"""Fixed-time integral sliding-mode position control (paper 000 §3.2, eq. 28-32).
+
+z-up ENU world, per vehicle, the tensions unknown (the controller never sees them):
+
+    s    = (r' - v_0 - (v_d - v_d0)) - int_0^t u_0                        (eq. 28)
+    u_st = -mu s / |s|^(1/2) - lambda s |s|^(p - 1) - int_0^t eta s / |s|   (eq. 29)
+    u_0  = -k1 (sig^a1(e) + sig^a2(e')) - k2 (sig^b1(e) + sig^b2(e'))     (eq. 30)
+    u    = m (u_st + u_0 + g e3)                                           (eq. 32)
+
+with e = r - r_d, sig^a(x) = |x|^a sign(x) per axis, a2 = 2 a1 / (a1 + 1), b2 = 2 b1 / (b1 + 1),
+0 < a1 < 1 < b1 (eq. 31, ERRATA: "0 <"), v_0, v_d0 the true and desired velocities when
+the controller starts. Then s' = u_st + d - r_d'' with the disturbance d = -T q / m: the
+super-twisting-like u_st reaches s = 0 within the fixed time of eq. 40 whenever eq. 39
+holds (eta > 4 L, mu > sqrt(2 eta), L >= |d' - r_d'''|), after which e'' = u_0, fixed-time
+stable by bi-limit homogeneity (eq. 43-44). There is no feed-forward of r_d'' or of the
+tensions (ERRATA): the integral of eq. 29 absorbs both. u goes to attitude and thrust by
+eq. 20, its tilt limited as the PID's.
+
+Gains: §4.1's, but mu = 3 (ERRATA: §4.1's mu = 1 violates eq. 39, which needs mu > 2 with
+eta = 2; mu = 3 satisfies it and tracks better). Discretised at the control rate, both
+integrals by forward Euler.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from flightstack.control.base import GRAVITY_M_S2, Reference, VehicleParameters
+from flightstack.control.thrust_vector import attitude_thrust, limit_tilt
+from flightstack.estimation.eskf import StateEstimate
+from flightstack.topics import AttitudeThrust
+
+E3 = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass(frozen=True)
+class FixedTimeGains:
+    mu: float = 3.0
+    lam: float = 1.0  # lambda
+    eta: float = 2.0
+    p: float = 1.5
+    k1: float = 2.0
+    k2: float = 1.0
+    alpha1: float = 0.5
+    beta1: float = 1.5
+    tilt_max_deg: float = 35.0
+
+    @property
+    def alpha2(self) -> float:
+        return 2.0 * self.alpha1 / (self.alpha1 + 1.0)
+
+    @property
+    def beta2(self) -> float:
+        return 2.0 * self.beta1 / (self.beta1 + 1.0)
+
+    def meets_eq39(self, L: float) -> bool:
+        """Eq. 39: eta > 4 L and mu > sqrt(2 eta), L bounding |d' - r_d'''|."""
+        return self.eta > 4.0 * L and self.mu > math.sqrt(2.0 * self.eta)
+
+    def reaching_time_bound_s(self, L: float, n: int = 3) -> float:
+        """Eq. 40-42: the time within which s reaches 0, whatever the initial condition."""
+        if not self.meets_eq39(L):
+            return math.inf
+        mu, lam, eta, p = self.mu, self.lam, self.eta, self.p
+        kappa = (n**0.25 * mu / lam) ** (2.0 / (2.0 * p + 1.0))  # eq. 42
+        M_bar, m_bar = eta + L, eta - L  # eq. 41
+        first = 1.0 / (lam * (p - 1.0) * kappa ** (p - 1.0)) + 2.0 * (math.sqrt(n) * kappa) ** 0.5 / mu
+        return first * (1.0 + M_bar / (m_bar * (1.0 - math.sqrt(2.0 * eta) / mu)))
+
+
+def sig(x: np.ndarray, a: float) -> np.ndarray:
+    """|x|^a sign(x), per component."""
+    return np.sign(x) * np.abs(x) ** a
+
+
+class FixedTimeSmc:
+    def __init__(self, gains: FixedTimeGains, vehicle: VehicleParameters):
+        if not 0.0 < gains.alpha1 < 1.0 < gains.beta1 or gains.p <= 1.0:
+            raise ValueError("eq. 31 needs 0 < alpha1 < 1 < beta1, and eq. 29 p > 1")
+        self.g = gains
+        self.vehicle = vehicle
+        self.reset()
+
+    def reset(self) -> None:
+        self._int_u0 = np.zeros(3)
+        self._int_eta = np.zeros(3)
+        self._v0: np.ndarray | None = None
+        self._vd0: np.ndarray | None = None
+        self._t_prev: float | None = None
+        self.s = np.zeros(3)
+
+    def acceleration(self, t_s: float, r: np.ndarray, v: np.ndarray, reference: Reference) -> np.ndarray:
+        """u / m - g e3 of eq. 32: the acceleration the controller asks for (also for tests on
+        the double integrator)."""
+        g = self.g
+        dt = 0.0 if self._t_prev is None else max(0.0, t_s - self._t_prev)
+        self._t_prev = t_s
+        if self._v0 is None:
+            self._v0, self._vd0 = v.copy(), reference.velocity_enu_m_s.copy()
+        e, e_v = r - reference.position_enu_m, v - reference.velocity_enu_m_s
+        u0 = -g.k1 * (sig(e, g.alpha1) + sig(e_v, g.alpha2)) - g.k2 * (sig(e, g.beta1) + sig(e_v, g.beta2))
+        self._int_u0 += u0 * dt  # the integrals run up to this step (forward Euler)
+        s = (v - self._v0 - (reference.velocity_enu_m_s - self._vd0)) - self._int_u0
+        norm = float(np.linalg.norm(s))
+        if norm > 0.0:
+            self._int_eta += g.eta * s / norm * dt
+        u_st = (-g.mu * s / math.sqrt(norm) - g.lam * s * norm ** (g.p - 1.0) if norm > 0.0 else np.zeros(3)) - self._int_eta
+        self.s = s
+        return u_st + u0
+
+    def update(self, t_s: float, estimate: StateEstimate, reference: Reference) -> AttitudeThrust:
+        a = self.acceleration(t_s, estimate.position_enu_m, estimate.velocity_enu_m_s, reference)
+        m = self.vehicle.mass_kg
+        u = m * (a + GRAVITY_M_S2 * E3)  # eq. 32
+        u = limit_tilt(u, math.radians(self.g.tilt_max_deg), 0.2 * m * GRAVITY_M_S2)
+        return attitude_thrust(u, reference.yaw_rad, self.vehicle)
