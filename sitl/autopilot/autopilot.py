@@ -16,7 +16,9 @@ Behaves as PX4 does towards MAVLink clients (README, "What each vehicle does"):
   armed and never took off, after COM_DISARM_PRFLT.
 
 Control cascade as PX4 structures it: position controller (takeoff, hold,
-land, RTL, offboard position/velocity) -> attitude P -> rate PID -> allocation.
+land, RTL, offboard position/velocity) -> attitude P -> rate PID -> allocation; with
+MC_ATT_CTRL = 1 paper 000's fixed-time attitude law replaces attitude P and rate PID
+for every attitude setpoint (a body-rate setpoint still goes to the rate PID).
 Pure: all inputs (time, estimate, commands) are explicit; no clocks, no I/O.
 """
 
@@ -36,11 +38,13 @@ from sitl.autopilot.attitude_control import (
     attitude_rate_setpoint,
     torque_from_acceleration,
 )
+from sitl.autopilot.fixed_time_attitude import FixedTimeAttitude, FixedTimeAttitudeGains
 from sitl.autopilot.inputs import Estimate, OffboardAttitude, OffboardPosition
 from sitl.autopilot.land_detector import LandDetector
 from sitl.autopilot.modes import FlightMode
 from sitl.autopilot.params import Parameters
 from sitl.autopilot.position_control import (
+    GRAVITY_M_S2,
     AttitudeSetpoint,
     PositionController,
     PositionGains,
@@ -106,6 +110,7 @@ class Autopilot:
         self.position_target: PositionSetpoint | None = None
         self._pos_ctrl = PositionController()
         self._rate_ctrl = RateController()
+        self._fxt_ctrl = FixedTimeAttitude()
         self._limited = (False, False, False)  # allocation saturation of the last tick, per axis
         self._params_version = -1
         self._est: Estimate | None = None
@@ -289,28 +294,48 @@ class Autopilot:
         self._auto_disarm(landed)
         self._advance_automatic_modes(est, landed)
         if not self.armed or self.terminated:
-            self._pos_ctrl.reset()
-            self._rate_ctrl.reset()
+            self._reset_loops()
             self.attitude_target = AttitudeTarget(est.q, (0.0, 0.0, 0.0), 0.0)
             return (0.0, 0.0, 0.0, 0.0)
 
         idle = landed and self.mode not in (modes.OFFBOARD, modes.AUTO_TAKEOFF)
         if idle:
             # armed on the ground outside OFFBOARD/TAKEOFF: rotors at idle, loops reset
-            self._pos_ctrl.reset()
-            self._rate_ctrl.reset()
+            self._reset_loops()
             self.attitude_target = AttitudeTarget(est.q, (0.0, 0.0, 0.0), 0.0)
             return allocate(0.0, (0.0, 0.0, 0.0), self._airframe).w_cmd
 
         rates_sp, thrust, q_sp = self._inner_setpoint(est)
-        alpha = self._rate_ctrl.update(
-            est.rates_frd_rad_s, rates_sp, self._rate_g, self.dt, integrate=not landed, limited=self._limited
-        )
+        if self.params["MC_ATT_CTRL"] == 1 and not self._body_rate_setpoint():
+            alpha = self._fxt_ctrl.update(est.q, est.rates_frd_rad_s, q_sp, self._fxt_g, self.dt)
+        else:
+            alpha = self._rate_ctrl.update(
+                est.rates_frd_rad_s, rates_sp, self._rate_g, self.dt, integrate=not landed, limited=self._limited
+            )
         torque = torque_from_acceleration(alpha, est.rates_frd_rad_s, self._rate_g.inertia)
         self.attitude_target = AttitudeTarget(q_sp, rates_sp, thrust)
         out = allocate(thrust, torque, self._airframe)
         self._limited = out.limited
         return out.w_cmd
+
+    def _hover_angular_acceleration(self) -> Vec3:
+        """What the airframe model (VEH_*) can give about each body axis at hover thrust [rad/s^2]:
+        the largest rotor-speed-squared change that keeps every rotor in range."""
+        P = self.params
+        b, k, d = P["VEH_KF"], P["VEH_KM"], P["VEH_ARM_LEN"]
+        hover = P["VEH_MASS"] * GRAVITY_M_S2 / (4.0 * b)
+        room = max(0.0, min(P["VEH_W_MAX"] ** 2 - hover, hover - P["VEH_W_MIN"] ** 2))
+        return (2.0 * d * b * room / P["VEH_IXX"], 2.0 * d * b * room / P["VEH_IYY"], 4.0 * k * room / P["VEH_IZZ"])
+
+    def _reset_loops(self) -> None:
+        self._pos_ctrl.reset()
+        self._rate_ctrl.reset()
+        self._fxt_ctrl.reset()
+
+    def _body_rate_setpoint(self) -> bool:
+        """OFFBOARD with body rates and no attitude: the rate loop flies it whatever MC_ATT_CTRL."""
+        sp = self._offboard_sp
+        return self.mode == modes.OFFBOARD and isinstance(sp, OffboardAttitude) and sp.q is None
 
     def _inner_setpoint(self, est: Estimate) -> tuple[Vec3, float, Quat]:
         """(body rate setpoint, thrust, attitude setpoint) for the current mode."""
@@ -418,6 +443,12 @@ class Autopilot:
             p=(P["MC_ROLL_P"], P["MC_PITCH_P"], P["MC_YAW_P"]),
             yaw_weight=P["MC_YAW_WEIGHT"],
             rate_max=tuple(math.radians(P[n]) for n in ("MC_ROLLRATE_MAX", "MC_PITCHRATE_MAX", "MC_YAWRATE_MAX")),
+        )
+        self._fxt_g = FixedTimeAttitudeGains(
+            kp=P["FXT_ATT_KP"], kd=P["FXT_ATT_KD"], alpha1=P["FXT_ATT_A1"], beta1=P["FXT_ATT_B1"],
+            filter_wn_rad_s=P["FXT_ATT_WN"], filter_zeta=P["FXT_ATT_ZETA"],
+            filter_acc_max=tuple(P["FXT_ATT_ACC"] * a for a in self._hover_angular_acceleration()),
+            filter_rate_max=tuple(math.radians(P[n]) for n in ("MC_ROLLRATE_MAX", "MC_PITCHRATE_MAX", "MC_YAWRATE_MAX")),
         )
         self._rate_g = RateGains(
             p=(P["MC_ROLLRATE_P"], P["MC_PITCHRATE_P"], P["MC_YAWRATE_P"]),

@@ -223,3 +223,39 @@ def test_hover_with_realistic_sensor_errors(model):
     for _ in range(10):
         h.run(0.5)
         assert abs(h.pos[2] + alt) < 0.15 and abs(h.pos[0]) < 0.15 and abs(h.pos[1]) < 0.15
+
+
+def test_fixed_time_attitude_loop_flies_takeoff_and_tracks_offboard_attitude(model):
+    """MC_ATT_CTRL = 1: paper 000's eq. 33-35 (with the command filter) instead of PX4's
+    cascade, for the autopilot's own position modes and for offboard attitude setpoints."""
+    h = Harness(model, MC_ATT_CTRL=1)
+    h.fly_to_hover()
+    assert h.pos[2] == pytest.approx(-2.5, abs=0.1)
+    roll, pitch, _ = q_to_euler(tuple(h.sim.X[0, 6:10]))
+    assert abs(roll) < 0.01 and abs(pitch) < 0.01
+    sp = OffboardAttitude(q_from_euler(math.radians(10.0), math.radians(-5.0), math.radians(20.0)), (None, None, None),
+                          model.hover_thrust / (math.cos(math.radians(10)) * math.cos(math.radians(5))))
+    h.run(0.1, setpoint=sp)
+    assert h.ap.set_mode(modes.OFFBOARD).result == ACCEPTED
+    errors = []
+    for _ in range(int(3.0 / TICK_S)):
+        h.run(TICK_S, setpoint=sp)
+        roll, pitch, yaw = (math.degrees(a) for a in q_to_euler(tuple(h.sim.X[0, 6:10])))
+        errors.append(max(abs(roll - 10.0), abs(pitch + 5.0), abs(yaw - 20.0)))
+    assert max(errors[-250:]) < 0.2  # settled within the last second
+    assert max(errors) < 25.0  # no overshoot beyond the step
+
+
+def test_fixed_time_euler_kinematics_are_consistent():
+    from sitl.autopilot.fixed_time_attitude import body_acceleration, euler_rates
+
+    euler, w = (0.3, -0.2, 1.0), (0.4, -0.7, 0.2)
+    rates = euler_rates(euler, w)
+    # move the Euler angles a short time at constant rates: w = W x' changes as W' x' predicts
+    h = 1e-6
+    e2 = tuple(a + h * r for a, r in zip(euler, rates))
+    phi, theta, _ = e2
+    sp, cp, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+    w2 = (rates[0] - rates[2] * st, rates[1] * cp + rates[2] * sp * ct, -rates[1] * sp + rates[2] * cp * ct)
+    dw = body_acceleration(euler, rates, (0.0, 0.0, 0.0))
+    assert [(b - a) / h for a, b in zip(w, w2)] == pytest.approx(list(dw), rel=1e-4, abs=1e-6)
