@@ -23,7 +23,7 @@ import numpy as np
 
 from flightstack.config import CompanionConfig
 from flightstack.control.base import Reference, VehicleParameters
-from flightstack.control.position_pid import PositionPid
+from flightstack.control import Controller, make_controller
 from flightstack.estimation.eskf import Eskf, StateEstimate, rotation
 from flightstack.link import encode
 from flightstack.topics import (
@@ -78,7 +78,7 @@ class Agent:
         self.autopilot_position: AutopilotPosition | None = None
         self.params: dict[str, float] = {}
         self.estimator = Eskf(cfg.estimator)
-        self.controller: PositionPid | None = None
+        self.controller: Controller | None = None
         self.phase = Phase.CONNECT
         self.now = -1.0  # this vehicle's clock: its newest telemetry stamp [s]
         self.answered_ms = -1
@@ -205,7 +205,7 @@ class Agent:
             yield from self._command(cmd)
         for name in PARAMS:
             yield from self._read_param(name)
-        self.controller = PositionPid(cfg.controller, VehicleParameters(
+        self.controller = make_controller(cfg.controller, VehicleParameters(
             self.params["VEH_MASS"], self.params["VEH_THR_MAX"], self.params["MPC_THR_HOVER"]))
         self._log(f"mass {self.params['VEH_MASS']:g} kg, thrust scale {self.params['VEH_THR_MAX']:g} N, "
                   f"hover thrust {self.params['MPC_THR_HOVER']:.3f}")

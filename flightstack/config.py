@@ -3,10 +3,21 @@
     [companion]             sys_id, control_rate_hz, imu_rate_hz, takeoff_alt_m,
                             command_timeout_s, command_retries, link_timeout_s,
                             connections = ["udpin://127.0.0.1:14540", ...], mocap = "udpin://..."
-    [companion.controller]  kind = "position_pid", kp, kd, ki (3 each), integral_limit_m_s2, tilt_max_deg
+    [companion.controller]  kind = "position_pid": kp, kd, ki (3 each), integral_limit_m_s2,
+                                integral_zone_m, tilt_max_deg
+                            kind = "fixed_time_smc" (paper 000 eq. 28-32): mu, lambda, eta, p,
+                                k1, k2, alpha1, beta1, tilt_max_deg
     [companion.estimator]   IMU noise densities and bias random walks, initial bias sigmas,
                             mocap noise (used when the mocap message gives no covariance)
-    [companion.mission]     kind = "square", side_m, altitude_m, segment_s, laps, hold_s
+    [companion.mission]     kind = "square": side_m, altitude_m, segment_s, laps, hold_s
+                            kind = "transport" (paper 000 §2, z-up ENU): payload_mass_kg,
+                                cable_lengths_m, initial_directions, waypoints_m,
+                                waypoint_times_s, vehicle_mass_kg, thrust_max_n,
+                                tension_min_n, tension_max_n, min_cable_angle_deg,
+                                sample_hz, hold_s, put_down_s
+                                (cable i hangs from vehicle i, in [[vehicles]] order; the
+                                plan is made at start-up, for the vehicle mass and thrust
+                                given, which the vehicles' VEH_MASS, VEH_THR_MAX must match)
 
 The companion reads from the rest of the file only the number of vehicles
 (`[[vehicles]]`) and, for its default connections, the ports of `[network]`
@@ -21,6 +32,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from flightstack.control.fixed_time_smc import FixedTimeGains
 from flightstack.control.position_pid import PidGains
 from flightstack.estimation.eskf import EskfNoise
 
@@ -40,6 +52,26 @@ class MissionConfig:
 
 
 @dataclass(frozen=True)
+class TransportMissionConfig:
+    """Paper 000's cooperative transport (z-up ENU world, the mocap origin)."""
+
+    payload_mass_kg: float
+    cable_lengths_m: tuple[float, ...]
+    initial_directions: tuple[tuple[float, float, float], ...]
+    waypoints_m: tuple[tuple[float, float, float], ...]
+    waypoint_times_s: tuple[float, ...]
+    vehicle_mass_kg: float = 1.0  # what the plan assumes (checked against VEH_MASS at the start)
+    thrust_max_n: float = 18.0  # f_imax of eq. 8 (checked against VEH_THR_MAX)
+    tension_min_n: float = 0.1
+    tension_max_n: float = 10.0
+    min_cable_angle_deg: float = 60.0
+    sample_hz: float = 20.0
+    hold_s: float = 3.0
+    put_down_s: float = 4.0
+    kind: str = "transport"
+
+
+@dataclass(frozen=True)
 class CompanionConfig:
     connections: tuple[str, ...]
     mocap: str | None
@@ -51,9 +83,9 @@ class CompanionConfig:
     command_timeout_s: float = 0.5
     command_retries: int = 3
     link_timeout_s: float = 3.0
-    controller: PidGains = field(default_factory=PidGains)
+    controller: PidGains | FixedTimeGains = field(default_factory=PidGains)
     estimator: EskfNoise = field(default_factory=EskfNoise)
-    mission: MissionConfig = field(default_factory=MissionConfig)
+    mission: MissionConfig | TransportMissionConfig = field(default_factory=MissionConfig)
     name: str = "scenario"
     seed: int = 0
 
@@ -77,7 +109,7 @@ def _int(t: dict, key: str, where: str, lo: int, hi: int, default) -> int:
 
 
 def _vec3(t: dict, key: str, where: str, lo: float, hi: float, default) -> tuple[float, float, float]:
-    value = t.get(key, list(default))
+    value = t.get(key, None if default is None else list(default))
     if not isinstance(value, list) or len(value) != 3:
         raise ConfigError(f"{where}: {key} = {value!r} must be a list of 3 numbers")
     return tuple(_num({key: x}, key, where, lo, hi, None) for x in value)
@@ -142,17 +174,19 @@ def parse(doc: dict, where: str, connections: list[str] | None = None, mocap: st
         link_timeout_s=_num(c, "link_timeout_s", w, 0.1, 60.0, 3.0, "s"),
         controller=_controller(_table(c, "controller", w), f"{where} [companion.controller]"),
         estimator=_estimator(_table(c, "estimator", w), f"{where} [companion.estimator]"),
-        mission=_mission(_table(c, "mission", w), f"{where} [companion.mission]"),
+        mission=_mission(_table(c, "mission", w), f"{where} [companion.mission]", n),
         name=str(doc.get("name", Path(where).stem)),
         seed=int(_table(doc, "sim", where).get("seed", 0)),
     )
 
 
-def _controller(t: dict, where: str) -> PidGains:
-    _known(t, {"kind", "kp", "kd", "ki", "integral_limit_m_s2", "integral_zone_m", "tilt_max_deg"}, where)
+def _controller(t: dict, where: str) -> PidGains | FixedTimeGains:
     kind = t.get("kind", "position_pid")
+    if kind == "fixed_time_smc":
+        return _fixed_time(t, where)
     if kind != "position_pid":
-        raise ConfigError(f"{where}: kind = {kind!r} must be one of position_pid")
+        raise ConfigError(f"{where}: kind = {kind!r} must be one of position_pid, fixed_time_smc")
+    _known(t, {"kind", "kp", "kd", "ki", "integral_limit_m_s2", "integral_zone_m", "tilt_max_deg"}, where)
     d = PidGains()
     return PidGains(
         kp=_vec3(t, "kp", where, 0.0, 100.0, d.kp),
@@ -160,6 +194,22 @@ def _controller(t: dict, where: str) -> PidGains:
         ki=_vec3(t, "ki", where, 0.0, 100.0, d.ki),
         integral_limit_m_s2=_num(t, "integral_limit_m_s2", where, 0.0, 20.0, d.integral_limit_m_s2, "m/s^2"),
         integral_zone_m=_num(t, "integral_zone_m", where, 0.0, 100.0, d.integral_zone_m, "m"),
+        tilt_max_deg=_num(t, "tilt_max_deg", where, 5.0, 80.0, d.tilt_max_deg, "deg"),
+    )
+
+
+def _fixed_time(t: dict, where: str) -> FixedTimeGains:
+    _known(t, {"kind", "mu", "lambda", "eta", "p", "k1", "k2", "alpha1", "beta1", "tilt_max_deg"}, where)
+    d = FixedTimeGains()
+    return FixedTimeGains(
+        mu=_num(t, "mu", where, 0.0, 1000.0, d.mu),
+        lam=_num(t, "lambda", where, 0.0, 1000.0, d.lam),
+        eta=_num(t, "eta", where, 0.0, 1000.0, d.eta),
+        p=_num(t, "p", where, 1.01, 5.0, d.p),
+        k1=_num(t, "k1", where, 0.0, 1000.0, d.k1),
+        k2=_num(t, "k2", where, 0.0, 1000.0, d.k2),
+        alpha1=_num(t, "alpha1", where, 0.01, 0.99, d.alpha1),
+        beta1=_num(t, "beta1", where, 1.01, 5.0, d.beta1),
         tilt_max_deg=_num(t, "tilt_max_deg", where, 5.0, 80.0, d.tilt_max_deg, "deg"),
     )
 
@@ -174,11 +224,13 @@ def _estimator(t: dict, where: str) -> EskfNoise:
     return EskfNoise(**values)
 
 
-def _mission(t: dict, where: str) -> MissionConfig:
-    _known(t, {"kind", "side_m", "altitude_m", "segment_s", "laps", "hold_s"}, where)
+def _mission(t: dict, where: str, n_vehicles: int) -> MissionConfig | TransportMissionConfig:
     kind = t.get("kind", "square")
+    if kind == "transport":
+        return _transport(t, where, n_vehicles)
     if kind != "square":
-        raise ConfigError(f"{where}: kind = {kind!r} must be one of square")
+        raise ConfigError(f"{where}: kind = {kind!r} must be one of square, transport")
+    _known(t, {"kind", "side_m", "altitude_m", "segment_s", "laps", "hold_s"}, where)
     d = MissionConfig()
     return MissionConfig(
         kind=kind,
@@ -187,4 +239,50 @@ def _mission(t: dict, where: str) -> MissionConfig:
         segment_s=_num(t, "segment_s", where, 0.5, 600.0, d.segment_s, "s"),
         laps=_int(t, "laps", where, 0, 100, d.laps),
         hold_s=_num(t, "hold_s", where, 0.0, 600.0, d.hold_s, "s"),
+    )
+
+
+def _list_of_vec3(t: dict, key: str, where: str, count: int | None, lo: float, hi: float) -> tuple:
+    value = t.get(key)
+    if not isinstance(value, list) or (count is not None and len(value) != count) or not value:
+        need = f"{count}" if count is not None else "one or more"
+        raise ConfigError(f"{where}: {key} must list {need} [x, y, z] vectors")
+    return tuple(_vec3({key: v}, key, where, lo, hi, None) for v in value)
+
+
+def _transport(t: dict, where: str, n: int) -> TransportMissionConfig:
+    _known(t, {"kind", "payload_mass_kg", "cable_lengths_m", "initial_directions", "waypoints_m", "waypoint_times_s",
+               "vehicle_mass_kg", "thrust_max_n", "tension_min_n", "tension_max_n", "min_cable_angle_deg", "sample_hz",
+               "hold_s", "put_down_s"}, where)
+    d = TransportMissionConfig(0.0, (), (), (), ())
+    lengths = t.get("cable_lengths_m")
+    if not isinstance(lengths, list) or len(lengths) != n:
+        raise ConfigError(f"{where}: cable_lengths_m must list one length per vehicle ({n})")
+    lengths = tuple(_num({"cable_lengths_m": x}, "cable_lengths_m", where, 0.05, 100.0, None, "m") for x in lengths)
+    directions = _list_of_vec3(t, "initial_directions", where, n, -1.0, 1.0)
+    for q in directions:
+        if abs(math.hypot(*q) - 1.0) > 1e-3 or q[2] <= 0.0:
+            raise ConfigError(f"{where}: initial_directions: {list(q)} must be a unit vector pointing up (z > 0)")
+    waypoints = _list_of_vec3(t, "waypoints_m", where, None, -1e4, 1e4)
+    times = t.get("waypoint_times_s")
+    if not isinstance(times, list) or len(times) != len(waypoints) or len(times) < 2:
+        raise ConfigError(f"{where}: waypoint_times_s must give one time per waypoint (>= 2)")
+    times = tuple(_num({"waypoint_times_s": x}, "waypoint_times_s", where, 0.0, 1e5, None, "s") for x in times)
+    if any(b <= a for a, b in zip(times, times[1:])):
+        raise ConfigError(f"{where}: waypoint_times_s must increase")
+    t_min = _num(t, "tension_min_n", where, 0.0, 1e4, d.tension_min_n, "N")
+    return TransportMissionConfig(
+        payload_mass_kg=_num(t, "payload_mass_kg", where, 0.001, 1000.0, None, "kg"),
+        cable_lengths_m=lengths,
+        initial_directions=directions,
+        waypoints_m=waypoints,
+        waypoint_times_s=times,
+        vehicle_mass_kg=_num(t, "vehicle_mass_kg", where, 0.01, 1000.0, d.vehicle_mass_kg, "kg"),
+        thrust_max_n=_num(t, "thrust_max_n", where, 0.1, 1e5, d.thrust_max_n, "N"),
+        tension_min_n=t_min,
+        tension_max_n=_num(t, "tension_max_n", where, max(t_min, 1e-3), 1e4, d.tension_max_n, "N"),
+        min_cable_angle_deg=_num(t, "min_cable_angle_deg", where, 0.0, 120.0, d.min_cable_angle_deg, "deg"),
+        sample_hz=_num(t, "sample_hz", where, 1.0, 200.0, d.sample_hz, "Hz"),
+        hold_s=_num(t, "hold_s", where, 0.0, 600.0, d.hold_s, "s"),
+        put_down_s=_num(t, "put_down_s", where, 0.5, 600.0, d.put_down_s, "s"),
     )

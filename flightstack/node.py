@@ -21,7 +21,7 @@ import numpy as np
 from flightstack.agent import Agent, Mission, Phase
 from flightstack.config import CompanionConfig
 from flightstack.link.mavlink_link import MavlinkLink
-from flightstack.reference import square
+from flightstack.missions import make_transport_plan, square_references, transport_references
 from flightstack.topics import PoseMeasurement, VehicleStatus
 
 MISSION_LEAD_S = 0.5
@@ -46,6 +46,12 @@ class Companion:
             for i in range(cfg.n_vehicles)
         ]
         self.mission_started = False
+        self.plan = None
+        if cfg.mission.kind == "transport":
+            self.plan = make_transport_plan(cfg.mission)
+            T = self.plan.tensions_n
+            self.say(f"flightstack: transport plan: {self.plan.end_s:.2f} s through {len(cfg.mission.waypoints_m)} "
+                     f"waypoints, planned tensions {T.min():.2f} .. {T.max():.2f} N")
         self._log_file = open(log_path, "w", newline="") if log_path else None
         if self._log_file:
             self._log = csv.writer(self._log_file)
@@ -105,23 +111,23 @@ class Companion:
         if not flying or not all(a.phase == Phase.READY for a in flying):
             return
         m = self.cfg.mission
-        starts = np.array([a.hold.position_enu_m for a in flying])
-        centre = starts.mean(axis=0)
         t0 = max(a.now for a in flying) + MISSION_LEAD_S
-        traj = square(centre, m.altitude_m, m.side_m, m.segment_s, t0, m.laps, 0.0)
-        for a in flying:
-            offset = a.hold.position_enu_m - centre
-            offset[2] = 0.0
-            yaw = a.hold.yaw_rad
-
-            def reference(t, traj=traj, offset=offset, yaw=yaw):
-                r = traj.at(t, offset)
-                return type(r)(r.position_enu_m, r.velocity_enu_m_s, r.acceleration_enu_m_s2, yaw)
-
-            a.mission = Mission(reference, traj.end_s + m.hold_s)
+        holds = [a.hold for a in flying]
+        if self.plan is not None and len(flying) < len(self.agents):
+            self.say("flightstack: a vehicle of the transport failed: the others hold, then land")
+            refs, end = [lambda t, h=h: h for h in holds], t0
+        elif self.plan is not None:
+            for a in flying:
+                for name, planned in (("VEH_MASS", m.vehicle_mass_kg), ("VEH_THR_MAX", m.thrust_max_n)):
+                    if abs(a.params[name] - planned) > 0.05 * planned:
+                        a._log(f"warning: {name} = {a.params[name]:g}, the plan assumed {planned:g}")
+            refs, end = transport_references(self.plan, m, holds, t0)
+        else:
+            refs, end = square_references(m, holds, t0)
+        for a, reference in zip(flying, refs):
+            a.mission = Mission(reference, end)
         self.mission_started = True
-        self.say(f"flightstack: mission started for {len(flying)} vehicle(s) at t={t0:.3f}, "
-                 f"ends at t={traj.end_s + m.hold_s:.3f}")
+        self.say(f"flightstack: mission started for {len(flying)} vehicle(s) at t={t0:.3f}, ends at t={end:.3f}")
 
     def _write_log(self, agent: Agent, stamp_ms: int) -> None:
         if self._log_file is None or agent.sys_id is None:

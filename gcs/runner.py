@@ -97,6 +97,9 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
     sitl_text = (out_dir / "sitl.log").read_text()
     match = re.search(r"sitl: stopped at t = ([0-9.]+) s simulated", sitl_text)
     sim_s = float(match.group(1)) if match else float("nan")
+    if not (out_dir / "companion.csv").exists():
+        raise RuntimeError(f"the companion exited ({companion_code}) before flying:\n"
+                           f"{(out_dir / 'companion.log').read_text()[-3000:]}")
     tracks = load_tracks(out_dir / "truth.csv", out_dir / "companion.csv")
     summary = {
         "scenario": str(doc.get("name", config.stem)),

@@ -1,0 +1,89 @@
+"""The fleet missions the node hands its vehicles once all of them hold in OFFBOARD.
+
+- "square": the formation flies a square (`flightstack.reference.square`), each vehicle
+  keeping its offset from the formation's centre.
+- "transport": paper 000's cooperative transport. The plan (`flightstack.planning.transport`)
+  is made at start-up; at the mission's start t0 every vehicle i follows r_id(t - t0) =
+  r_pd + L_i q_i. As in the paper's §4.1 the plan starts at the first waypoint wherever the
+  lifted payload hangs (its initial error is part of the run). After the plan the formation
+  holds the last waypoint for hold_s, then puts the payload down: the payload's reference
+  descends (minimum jerk, over put_down_s) to PUT_DOWN_BELOW_M under the ground (z = 0 of
+  the mocap frame), so that it rests and the cables go slack before the vehicles land.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from flightstack.config import MissionConfig, TransportMissionConfig
+from flightstack.control.base import Reference
+from flightstack.planning.tension import TensionLimits
+from flightstack.planning.transport import TransportPlan, TransportTask, plan_transport
+from flightstack.reference import min_jerk, square
+
+PUT_DOWN_BELOW_M = 0.3
+
+
+def square_references(m: MissionConfig, holds: list[Reference], t0: float):
+    """Per vehicle a reference function of time, and the mission's end."""
+    starts = np.array([h.position_enu_m for h in holds])
+    centre = starts.mean(axis=0)
+    traj = square(centre, m.altitude_m, m.side_m, m.segment_s, t0, m.laps, 0.0)
+    refs = []
+    for h in holds:
+        offset = h.position_enu_m - centre
+        offset[2] = 0.0
+
+        def reference(t, offset=offset, yaw=h.yaw_rad):
+            r = traj.at(t, offset)
+            return Reference(r.position_enu_m, r.velocity_enu_m_s, r.acceleration_enu_m_s2, yaw)
+
+        refs.append(reference)
+    return refs, traj.end_s + m.hold_s
+
+
+def make_transport_plan(m: TransportMissionConfig) -> TransportPlan:
+    n = len(m.cable_lengths_m)
+    task = TransportTask(
+        waypoints_m=np.array(m.waypoints_m, float),
+        times_s=np.array(m.waypoint_times_s, float) - m.waypoint_times_s[0],
+        payload_mass_kg=m.payload_mass_kg,
+        cable_lengths_m=np.array(m.cable_lengths_m, float),
+        initial_directions=np.array(m.initial_directions, float),
+        vehicle_masses_kg=np.full(n, m.vehicle_mass_kg),
+        thrust_max_n=np.full(n, m.thrust_max_n),
+        limits=TensionLimits(m.tension_min_n, m.tension_max_n, math.radians(m.min_cable_angle_deg)),
+        sample_hz=m.sample_hz,
+    )
+    return plan_transport(task)
+
+
+def transport_payload_reference(plan: TransportPlan, m: TransportMissionConfig, tau: float):
+    """The payload's reference (position, velocity, acceleration) tau after the mission start."""
+    if tau <= plan.end_s:
+        return plan.payload_state(tau)
+    last = plan.payload.derivative(plan.end_s)
+    down = last.copy()
+    down[2] = -PUT_DOWN_BELOW_M
+    return min_jerk(last, down, m.put_down_s, tau - plan.end_s - m.hold_s)
+
+
+def transport_references(plan: TransportPlan, m: TransportMissionConfig, holds: list[Reference], t0: float):
+    q_end = plan.directions(plan.end_s)
+    refs = []
+    for i, h in enumerate(holds):
+        L = plan.task.cable_lengths_m[i]
+
+        def reference(t, i=i, L=L, yaw=h.yaw_rad):
+            tau = t - t0
+            if tau <= plan.end_s:
+                p, v, a = plan.vehicle_state(i, tau)
+            else:
+                p, v, a = transport_payload_reference(plan, m, tau)
+                p = p + L * q_end[i]
+            return Reference(p, v, a, yaw)
+
+        refs.append(reference)
+    return refs, t0 + plan.end_s + m.hold_s + m.put_down_s + 1.0
