@@ -14,7 +14,7 @@
                                 cable_lengths_m, initial_directions, waypoints_m,
                                 waypoint_times_s, vehicle_mass_kg, thrust_max_n,
                                 tension_min_n, tension_max_n, min_cable_angle_deg,
-                                sample_hz, hold_s, put_down_s
+                                sample_hz, approach_s, hold_s, put_down_s
                                 (cable i hangs from vehicle i, in [[vehicles]] order; the
                                 plan is made at start-up, for the vehicle mass and thrust
                                 given, which the vehicles' VEH_MASS, VEH_THR_MAX must match)
@@ -66,6 +66,7 @@ class TransportMissionConfig:
     tension_max_n: float = 10.0
     min_cable_angle_deg: float = 60.0
     sample_hz: float = 20.0
+    approach_s: float = 0.0  # 0: the plan starts at once, wherever the payload hangs (the paper's run)
     hold_s: float = 3.0
     put_down_s: float = 4.0
     kind: str = "transport"
@@ -253,7 +254,7 @@ def _list_of_vec3(t: dict, key: str, where: str, count: int | None, lo: float, h
 def _transport(t: dict, where: str, n: int) -> TransportMissionConfig:
     _known(t, {"kind", "payload_mass_kg", "cable_lengths_m", "initial_directions", "waypoints_m", "waypoint_times_s",
                "vehicle_mass_kg", "thrust_max_n", "tension_min_n", "tension_max_n", "min_cable_angle_deg", "sample_hz",
-               "hold_s", "put_down_s"}, where)
+               "approach_s", "hold_s", "put_down_s"}, where)
     d = TransportMissionConfig(0.0, (), (), (), ())
     lengths = t.get("cable_lengths_m")
     if not isinstance(lengths, list) or len(lengths) != n:
@@ -283,6 +284,7 @@ def _transport(t: dict, where: str, n: int) -> TransportMissionConfig:
         tension_max_n=_num(t, "tension_max_n", where, max(t_min, 1e-3), 1e4, d.tension_max_n, "N"),
         min_cable_angle_deg=_num(t, "min_cable_angle_deg", where, 0.0, 120.0, d.min_cable_angle_deg, "deg"),
         sample_hz=_num(t, "sample_hz", where, 1.0, 200.0, d.sample_hz, "Hz"),
+        approach_s=_num(t, "approach_s", where, 0.0, 600.0, d.approach_s, "s"),
         hold_s=_num(t, "hold_s", where, 0.0, 600.0, d.hold_s, "s"),
         put_down_s=_num(t, "put_down_s", where, 0.5, 600.0, d.put_down_s, "s"),
     )

@@ -3,12 +3,15 @@
 - "square": the formation flies a square (`flightstack.reference.square`), each vehicle
   keeping its offset from the formation's centre.
 - "transport": paper 000's cooperative transport. The plan (`flightstack.planning.transport`)
-  is made at start-up; at the mission's start t0 every vehicle i follows r_id(t - t0) =
-  r_pd + L_i q_i. As in the paper's §4.1 the plan starts at the first waypoint wherever the
-  lifted payload hangs (its initial error is part of the run). After the plan the formation
-  holds the last waypoint for hold_s, then puts the payload down: the payload's reference
-  descends (minimum jerk, over put_down_s) to PUT_DOWN_BELOW_M under the ground (z = 0 of
-  the mocap frame), so that it rests and the cables go slack before the vehicles land.
+  is made at start-up; during it every vehicle i follows r_id = r_pd + L_i q_i. With
+  approach_s = 0 the plan starts at the mission's start wherever the lifted payload hangs,
+  as the paper's §4.1 run does (its initial error is part of the run); with approach_s > 0
+  the payload is first brought from where it hangs (estimated from the vehicles' hold
+  points: the mean of hold_i - L_i q_i0) to the first waypoint by a minimum-jerk move, the
+  cables keeping their initial directions. After the plan the formation holds the last
+  waypoint for hold_s, then puts the payload down: its reference descends (minimum jerk,
+  over put_down_s) to PUT_DOWN_BELOW_M under the ground (z = 0 of the mocap frame), so that
+  it rests and the cables go slack before the vehicles land.
 """
 
 from __future__ import annotations
@@ -60,8 +63,13 @@ def make_transport_plan(m: TransportMissionConfig) -> TransportPlan:
     return plan_transport(task)
 
 
-def transport_payload_reference(plan: TransportPlan, m: TransportMissionConfig, tau: float):
-    """The payload's reference (position, velocity, acceleration) tau after the mission start."""
+def transport_payload_reference(plan: TransportPlan, m: TransportMissionConfig, tau: float,
+                                 start: np.ndarray | None = None):
+    """The payload's reference (position, velocity, acceleration) tau after the mission start
+    (`start`: where it hung then, for the approach)."""
+    if tau < m.approach_s:
+        return min_jerk(start, plan.payload.derivative(0.0), m.approach_s, tau)
+    tau -= m.approach_s
     if tau <= plan.end_s:
         return plan.payload_state(tau)
     last = plan.payload.derivative(plan.end_s)
@@ -70,20 +78,30 @@ def transport_payload_reference(plan: TransportPlan, m: TransportMissionConfig, 
     return min_jerk(last, down, m.put_down_s, tau - plan.end_s - m.hold_s)
 
 
+def payload_start(plan: TransportPlan, holds: list[Reference]) -> np.ndarray:
+    """Where the payload hangs under vehicles holding at `holds`, if its cables are in their
+    initial directions."""
+    q0 = plan.task.initial_directions
+    L = plan.task.cable_lengths_m
+    return np.mean([h.position_enu_m - L[i] * q0[i] for i, h in enumerate(holds)], axis=0)
+
+
 def transport_references(plan: TransportPlan, m: TransportMissionConfig, holds: list[Reference], t0: float):
-    q_end = plan.directions(plan.end_s)
+    start = payload_start(plan, holds)
+    q0, q_end = plan.task.initial_directions, plan.directions(plan.end_s)
     refs = []
     for i, h in enumerate(holds):
         L = plan.task.cable_lengths_m[i]
 
         def reference(t, i=i, L=L, yaw=h.yaw_rad):
             tau = t - t0
-            if tau <= plan.end_s:
-                p, v, a = plan.vehicle_state(i, tau)
+            in_plan = tau - m.approach_s
+            if 0.0 <= in_plan <= plan.end_s:
+                p, v, a = plan.vehicle_state(i, in_plan)
             else:
-                p, v, a = transport_payload_reference(plan, m, tau)
-                p = p + L * q_end[i]
+                p, v, a = transport_payload_reference(plan, m, tau, start)
+                p = p + L * (q0[i] if in_plan < 0.0 else q_end[i])
             return Reference(p, v, a, yaw)
 
         refs.append(reference)
-    return refs, t0 + plan.end_s + m.hold_s + m.put_down_s + 1.0
+    return refs, t0 + m.approach_s + plan.end_s + m.hold_s + m.put_down_s + 1.0, start

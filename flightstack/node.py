@@ -21,12 +21,21 @@ import numpy as np
 from flightstack.agent import Agent, Mission, Phase
 from flightstack.config import CompanionConfig
 from flightstack.link.mavlink_link import MavlinkLink
-from flightstack.missions import make_transport_plan, square_references, transport_references
+from flightstack.missions import (
+    make_transport_plan,
+    square_references,
+    transport_payload_reference,
+    transport_references,
+)
 from flightstack.topics import PoseMeasurement, VehicleStatus
 
 MISSION_LEAD_S = 0.5
+# one row per vehicle and log period; with a transport mission also one for the payload's
+# reference while it is carried (plan and hold; sysid 0, phase "payload", only the ref columns)
 LOG_FIELDS = ("t_s", "sysid", "phase", "est_x_m", "est_y_m", "est_z_m", "est_vx_m_s", "est_vy_m_s", "est_vz_m_s",
-              "ref_x_m", "ref_y_m", "ref_z_m", "var_x_m2", "var_y_m2", "var_z_m2", "thrust", "nis")
+              "ref_x_m", "ref_y_m", "ref_z_m", "var_x_m2", "var_y_m2", "var_z_m2", "thrust", "nis",
+              "sp_qw", "sp_qx", "sp_qy", "sp_qz")
+PAYLOAD_ROW_SYSID = 0
 
 
 class Companion:
@@ -47,6 +56,8 @@ class Companion:
         ]
         self.mission_started = False
         self.plan = None
+        self._mission_t0 = 0.0
+        self._payload_start = None
         if cfg.mission.kind == "transport":
             self.plan = make_transport_plan(cfg.mission)
             T = self.plan.tensions_n
@@ -121,11 +132,12 @@ class Companion:
                 for name, planned in (("VEH_MASS", m.vehicle_mass_kg), ("VEH_THR_MAX", m.thrust_max_n)):
                     if abs(a.params[name] - planned) > 0.05 * planned:
                         a._log(f"warning: {name} = {a.params[name]:g}, the plan assumed {planned:g}")
-            refs, end = transport_references(self.plan, m, holds, t0)
+            refs, end, self._payload_start = transport_references(self.plan, m, holds, t0)
         else:
             refs, end = square_references(m, holds, t0)
         for a, reference in zip(flying, refs):
             a.mission = Mission(reference, end)
+        self._mission_t0 = t0
         self.mission_started = True
         self.say(f"flightstack: mission started for {len(flying)} vehicle(s) at t={t0:.3f}, ends at t={end:.3f}")
 
@@ -146,7 +158,14 @@ class Companion:
         self._logged_nis[agent.index] = len(agent.estimator.nis)
         self._log.writerow([f"{stamp_ms * 1e-3:.3f}", agent.sys_id, agent.phase.value,
                             *(f"{x:.6f}" for x in (*p, *v, *r)), *(f"{x:.3e}" for x in var),
-                            f"{agent.setpoint.thrust:.5f}", f"{np.mean(nis):.4f}" if nis else "nan"])
+                            f"{agent.setpoint.thrust:.5f}", f"{np.mean(nis):.4f}" if nis else "nan",
+                            *(f"{x:.6f}" for x in agent.setpoint.q_enu_flu)])
+        tau = agent.now - self._mission_t0
+        carried_s = self.cfg.mission.approach_s + self.plan.end_s + self.cfg.mission.hold_s if self.plan else 0.0
+        if agent.index == 0 and self.plan is not None and agent.phase == Phase.MISSION and 0.0 <= tau <= carried_s:
+            r = transport_payload_reference(self.plan, self.cfg.mission, tau, self._payload_start)[0]
+            self._log.writerow([f"{stamp_ms * 1e-3:.3f}", PAYLOAD_ROW_SYSID, "payload", *("nan",) * 6,
+                                *(f"{x:.6f}" for x in r), *("nan",) * 9])
 
     def close(self) -> None:
         self.link.close()

@@ -34,6 +34,7 @@ class VehicleTrack:
     reference_enu: np.ndarray
     position_var_m2: np.ndarray  # (n, 3), diagonal of the estimate's covariance
     nis: np.ndarray  # mean NIS of the mocap updates since the previous row (NaN: none)
+    setpoint_q_enu_flu: np.ndarray  # (n, 4) the attitude setpoint sent
 
     @property
     def in_mission(self) -> np.ndarray:
@@ -74,6 +75,7 @@ def load_tracks(truth_path: Path, companion_path: Path) -> list[VehicleTrack]:
             reference_enu=col("ref_x_m", "ref_y_m", "ref_z_m"),
             position_var_m2=col("var_x_m2", "var_y_m2", "var_z_m2"),
             nis=col("nis")[:, 0],
+            setpoint_q_enu_flu=col("sp_qw", "sp_qx", "sp_qy", "sp_qz"),
         ))
     return tracks
 

@@ -26,6 +26,7 @@ from pathlib import Path
 from gcs.ports import sitl_port_bases
 from gcs.report import load_tracks, plot, vehicle_metrics
 from gcs.tlog import TlogRecorder
+from gcs.transport_report import load_payload_reference, load_truth_table, plot_transport, transport_metrics
 
 STARTUP_TIMEOUT_S = 60.0
 
@@ -47,6 +48,20 @@ def _stop(proc: subprocess.Popen, timeout_s: float = 10.0) -> int:
             proc.kill()
             proc.wait()
     return proc.returncode
+
+
+def _transport_report(doc: dict, tracks, out_dir: Path) -> dict:
+    """The payload's part of the summary, and the transport plots (gcs.transport_report)."""
+    n = len(doc["vehicles"])
+    payload_sysid = int(doc["payload"].get("sys_id", 0)) or n + 1
+    carriers = sorted({int(c["vehicle"]) + 1 for c in doc.get("cables", [])})
+    truth = load_truth_table(out_dir / "truth.csv")
+    ref_t, ref = load_payload_reference(out_dir / "companion.csv")
+    metrics = transport_metrics(truth, payload_sysid, carriers, ref_t, ref)
+    in_mission = {tr.sysid: (tr.t_s[tr.in_mission], tr.reference_enu[tr.in_mission]) for tr in tracks}
+    setpoints = {tr.sysid: (tr.t_s, tr.setpoint_q_enu_flu) for tr in tracks}
+    plot_transport(truth, payload_sysid, carriers, ref_t, ref, in_mission, setpoints, out_dir)
+    return metrics
 
 
 def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s: float = 600.0,
@@ -113,6 +128,8 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
         "tlog_frames": frames,
         "vehicles": [vehicle_metrics(t) for t in tracks],
     }
+    if "payload" in doc:
+        summary["payload"] = _transport_report(doc, tracks, out_dir)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     plot(tracks, out_dir)
     return RunResult(summary, out_dir, sitl_code, companion_code)
