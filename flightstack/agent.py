@@ -29,6 +29,7 @@ from flightstack.link import encode
 from flightstack.topics import (
     AttitudeThrust,
     AutopilotPosition,
+    AutopilotThrust,
     CommandAck,
     ImuSample,
     LandedState,
@@ -76,6 +77,7 @@ class Agent:
         self.status: VehicleStatus | None = None
         self.landed: LandedState | None = None
         self.autopilot_position: AutopilotPosition | None = None
+        self.autopilot_thrust: AutopilotThrust | None = None
         self.params: dict[str, float] = {}
         self.estimator = Eskf(cfg.estimator)
         self.controller: Controller | None = None
@@ -111,6 +113,8 @@ class Agent:
             self.params[topic.name] = topic.value
         elif isinstance(topic, AutopilotPosition):
             self.autopilot_position = topic
+        elif isinstance(topic, AutopilotThrust):
+            self.autopilot_thrust = topic
         elif isinstance(topic, StatusText):
             text = self._text_chunks.pop(topic.chunk_id, "") + topic.text if topic.chunk_id else topic.text
             if topic.is_last_chunk:
@@ -223,7 +227,9 @@ class Agent:
         self.phase = Phase.OFFBOARD
         est = self.estimate()
         self.hold = Reference(est.position_enu_m, np.zeros(3), np.zeros(3), heading(est.q_enu_flu))
-        self.controller.reset()
+        # bumpless: the controller starts with the thrust the autopilot flies with (a payload's share)
+        thrust = self.autopilot_thrust
+        self.controller.reset(None if thrust is None else thrust.thrust * self.params["VEH_THR_MAX"])
         self.active = True
         yield from self._sleep(0.3)  # setpoints stream before the switch, as PX4 requires
         yield from self._command(encode.offboard(self.sys_id))

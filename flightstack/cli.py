@@ -3,6 +3,7 @@
     flightstack run configs/scenarios/formation3.toml
     flightstack run x.toml --connect udpin://0.0.0.0:14540 --mocap udpin://0.0.0.0:14620
     flightstack run x.toml --log runs/x/companion.csv
+    flightstack wrench configs/scenarios/tether3.toml --out runs/wrench3
 
 Exit code 0 when every vehicle landed, 1 when one failed, 2 on a bad
 configuration or when stopped (Ctrl-C / SIGTERM) before the end.
@@ -28,7 +29,12 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--mocap", metavar="URL", help="motion-capture stream (default udpin://127.0.0.1:14620)")
     run.add_argument("--log", type=Path, metavar="CSV", help="estimates and references, for the report")
     run.add_argument("--timeout", type=float, default=1e9, metavar="S", help="give up after S wall seconds")
+    analysis = sub.add_parser("wrench", help="tension margin and carriable mass of a transport scenario (paper 000)")
+    analysis.add_argument("config", type=Path)
+    analysis.add_argument("--out", type=Path, metavar="DIR", help="write wrench_*.png and wrench.json there")
     args = parser.parse_args(argv)
+    if args.command == "wrench":
+        return wrench_command(args.config, args.out)
     try:
         cfg = config.load(args.config, args.connect, args.mocap)
         companion = Companion(cfg, args.log)
@@ -54,6 +60,25 @@ def main(argv: list[str] | None = None) -> int:
                   f"{' (' + a.failure + ')' if a.failure else ''}", flush=True)
         companion.close()
     return code
+
+
+def wrench_command(path: Path, out: Path | None) -> int:
+    from flightstack import wrench_report
+
+    try:
+        cfg = config.load(path, None, None)
+    except (config.ConfigError, ValueError) as exc:
+        print(f"flightstack: configuration error: {exc}", file=sys.stderr)
+        return 2
+    if cfg.mission.kind != "transport":
+        print(f"flightstack: {path}: [companion.mission] kind is {cfg.mission.kind!r}, not \"transport\"", file=sys.stderr)
+        return 2
+    analysis = wrench_report.analyse(cfg.mission)
+    wrench_report.print_analysis(cfg.name, analysis)
+    if out is not None:
+        wrench_report.write_outputs(out, cfg.name, analysis)
+        print(f"flightstack: plots in {out}")
+    return 0
 
 
 if __name__ == "__main__":

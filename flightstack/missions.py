@@ -7,8 +7,10 @@
   approach_s = 0 the plan starts at the mission's start wherever the lifted payload hangs,
   as the paper's §4.1 run does (its initial error is part of the run); with approach_s > 0
   the payload is first brought from where it hangs (estimated from the vehicles' hold
-  points: the mean of hold_i - L_i q_i0) to the first waypoint by a minimum-jerk move, the
-  cables keeping their initial directions. After the plan the formation holds the last
+  points: the mean of hold_i - L_i q_i0) to the first waypoint by a minimum-jerk move, while
+  the cables turn from their initial directions to the plan's first (the tension
+  distribution's least-tension formation at hover need not be the initial one: tether10's
+  differs by up to 12 deg, 1.5 m at the vehicles on 7 m cables). After the plan the formation holds the last
   waypoint for hold_s, then puts the payload down: its reference descends (minimum jerk,
   over put_down_s) to PUT_DOWN_BELOW_M under the ground (z = 0 of the mocap frame), so that
   it rests and the cables go slack before the vehicles land.
@@ -86,9 +88,21 @@ def payload_start(plan: TransportPlan, holds: list[Reference]) -> np.ndarray:
     return np.mean([h.position_enu_m - L[i] * q0[i] for i, h in enumerate(holds)], axis=0)
 
 
+def turning_direction(q0: np.ndarray, q1: np.ndarray, T: float, t: float, h: float = 1e-3):
+    """The unit direction from q0 to q1 along the great circle, with a minimum-jerk profile
+    over T: (q, q', q''), the derivatives by central differences (smooth, error O(h^2))."""
+
+    def q(t):
+        c = min_jerk(q0, q1, T, t)[0]
+        return c / np.linalg.norm(c)
+
+    qm, qc, qp = q(t - h), q(t), q(t + h)
+    return qc, (qp - qm) / (2.0 * h), (qp - 2.0 * qc + qm) / (h * h)
+
+
 def transport_references(plan: TransportPlan, m: TransportMissionConfig, holds: list[Reference], t0: float):
     start = payload_start(plan, holds)
-    q0, q_end = plan.task.initial_directions, plan.directions(plan.end_s)
+    q0, q_start, q_end = plan.task.initial_directions, plan.directions(0.0), plan.directions(plan.end_s)
     refs = []
     for i, h in enumerate(holds):
         L = plan.task.cable_lengths_m[i]
@@ -98,6 +112,10 @@ def transport_references(plan: TransportPlan, m: TransportMissionConfig, holds: 
             in_plan = tau - m.approach_s
             if 0.0 <= in_plan <= plan.end_s:
                 p, v, a = plan.vehicle_state(i, in_plan)
+            elif in_plan < 0.0 and m.approach_s > 0.0:
+                p, v, a = transport_payload_reference(plan, m, tau, start)
+                q, dq, ddq = turning_direction(q0[i], q_start[i], m.approach_s, tau)
+                p, v, a = p + L * q, v + L * dq, a + L * ddq
             else:
                 p, v, a = transport_payload_reference(plan, m, tau, start)
                 p = p + L * (q0[i] if in_plan < 0.0 else q_end[i])

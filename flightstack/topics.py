@@ -91,6 +91,13 @@ class AutopilotPosition:
 
 
 @dataclass(frozen=True)
+class AutopilotThrust:
+    """ATTITUDE_TARGET's thrust: the normalised collective thrust the autopilot commands now."""
+
+    thrust: float  # 0..1 of VEH_THR_MAX
+
+
+@dataclass(frozen=True)
 class AttitudeThrust:
     """The setpoint the controllers produce: attitude (FLU -> ENU) and normalised collective thrust."""
 

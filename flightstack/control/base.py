@@ -1,6 +1,6 @@
 """The uniform controller interface and the types it exchanges (ENU world, FLU body).
 
-A controller is `reset()` plus `update(t_s, estimate, reference) -> AttitudeThrust`;
+A controller is `reset(thrust_n)` plus `update(t_s, estimate, reference) -> AttitudeThrust`;
 every controller of the project (PID, fixed-time sliding mode, backstepping, ...)
 implements it, and one conformance test runs them all through the same checks.
 """
@@ -38,6 +38,9 @@ class VehicleParameters:
 
 
 class Controller(Protocol):
-    def reset(self) -> None: ...
+    def reset(self, thrust_n: float | None = None) -> None:
+        """Forget the past. thrust_n: the collective thrust the vehicle flies with at the
+        hand-over (the autopilot's ATTITUDE_TARGET); the integral starts with what carries its
+        difference from the weight (a load on a cable), so the first command matches it."""
 
     def update(self, t_s: float, estimate: StateEstimate, reference: Reference) -> AttitudeThrust: ...

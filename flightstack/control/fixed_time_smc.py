@@ -16,6 +16,15 @@ stable by bi-limit homogeneity (eq. 43-44). There is no feed-forward of r_d'' or
 tensions (ERRATA): the integral of eq. 29 absorbs both. u goes to attitude and thrust by
 eq. 20, its tilt limited as the PID's.
 
+Two things the paper leaves out that a vehicle needs (ERRATA: silent): the eta-integral is
+the controller's estimate of the disturbance, so `reset(thrust_n)` starts it at what the
+vehicle carries at the hand-over (bumpless: -int eta s/|s| = f/m - g), instead of letting a
+vehicle that holds a share of the payload drop until it has integrated it; and it stops
+winding up while the command exceeds VEH_THR_MAX: the vehicle cannot deliver u_0, so the
+integral of eq. 28 would accumulate what it missed and throw the vehicle past the reference
+once out of saturation; instead the sliding mode restarts (s = 0, eta-integral frozen) each
+control step that saturated.
+
 Gains: §4.1's, but mu = 3 (ERRATA: §4.1's mu = 1 violates eq. 39, which needs mu > 2 with
 eta = 2; mu = 3 satisfies it and tracks better). Discretised at the control rate, both
 integrals by forward Euler.
@@ -84,9 +93,12 @@ class FixedTimeSmc:
         self.vehicle = vehicle
         self.reset()
 
-    def reset(self) -> None:
+    def reset(self, thrust_n: float | None = None) -> None:
         self._int_u0 = np.zeros(3)
         self._int_eta = np.zeros(3)
+        if thrust_n is not None:
+            self._int_eta[2] = GRAVITY_M_S2 - thrust_n / self.vehicle.mass_kg
+        self._saturated = False
         self._v0: np.ndarray | None = None
         self._vd0: np.ndarray | None = None
         self._t_prev: float | None = None
@@ -104,6 +116,9 @@ class FixedTimeSmc:
         u0 = -g.k1 * (sig(e, g.alpha1) + sig(e_v, g.alpha2)) - g.k2 * (sig(e, g.beta1) + sig(e_v, g.beta2))
         self._int_u0 += u0 * dt  # the integrals run up to this step (forward Euler)
         s = (v - self._v0 - (reference.velocity_enu_m_s - self._vd0)) - self._int_u0
+        if self._saturated:  # restart the sliding mode where saturation leaves the vehicle: s = 0
+            self._int_u0 += s
+            s = np.zeros(3)
         norm = float(np.linalg.norm(s))
         if norm > 0.0:
             self._int_eta += g.eta * s / norm * dt
@@ -116,4 +131,5 @@ class FixedTimeSmc:
         m = self.vehicle.mass_kg
         u = m * (a + GRAVITY_M_S2 * E3)  # eq. 32
         u = limit_tilt(u, math.radians(self.g.tilt_max_deg), 0.2 * m * GRAVITY_M_S2)
+        self._saturated = float(np.linalg.norm(u)) > self.vehicle.thrust_max_n
         return attitude_thrust(u, reference.yaw_rad, self.vehicle)

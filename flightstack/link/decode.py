@@ -17,6 +17,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from flightstack.link import frames
 from flightstack.topics import (
     AutopilotPosition,
+    AutopilotThrust,
     CommandAck,
     ImuSample,
     LandedState,
@@ -124,6 +125,12 @@ def local_position_ned(m) -> Topic | Rejected:
     return AutopilotPosition(m.time_boot_ms * 1e-3, frames.ned_to_enu(p), frames.ned_to_enu(v))
 
 
+def attitude_target(m) -> Topic | Rejected:
+    if not _finite(m.thrust) or not 0.0 <= m.thrust <= 1.0:
+        return Rejected("attitude target thrust not finite or outside 0..1")
+    return AutopilotThrust(m.thrust)
+
+
 DECODERS = {
     mavlink.MAVLINK_MSG_ID_HEARTBEAT: heartbeat,
     mavlink.MAVLINK_MSG_ID_HIGHRES_IMU: highres_imu,
@@ -133,6 +140,7 @@ DECODERS = {
     mavlink.MAVLINK_MSG_ID_PARAM_VALUE: param_value,
     mavlink.MAVLINK_MSG_ID_STATUSTEXT: statustext,
     mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: local_position_ned,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: attitude_target,
 }
 
 

@@ -82,16 +82,18 @@ def message_interval(target: int, msg_id: int, interval_us: float, what: str) ->
 _STREAMS_OFF = (
     mavlink.MAVLINK_MSG_ID_ATTITUDE, mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
     mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_ODOMETRY, mavlink.MAVLINK_MSG_ID_VFR_HUD,
-    mavlink.MAVLINK_MSG_ID_ALTITUDE, mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET,
+    mavlink.MAVLINK_MSG_ID_ALTITUDE,
     mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED, mavlink.MAVLINK_MSG_ID_TIMESYNC,
 )
 
 
 def companion_streams(target: int, imu_rate_hz: float) -> list[Command]:
     """SET_MESSAGE_INTERVALs for the streams the companion needs: HIGHRES_IMU at imu_rate_hz,
-    LOCAL_POSITION_NED at 5 Hz (a fallback hold point), the others off."""
+    LOCAL_POSITION_NED at 5 Hz (a fallback hold point), ATTITUDE_TARGET at 5 Hz (the thrust to
+    take over with), the others off."""
     cmds = [message_interval(target, mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, 1e6 / imu_rate_hz, "IMU rate")]
     cmds.append(message_interval(target, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 200_000, "local position rate"))
+    cmds.append(message_interval(target, mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET, 200_000, "attitude target rate"))
     cmds += [message_interval(target, m, -1, f"stop {mavlink.mavlink_map[m].msgname}") for m in _STREAMS_OFF]
     return cmds
 

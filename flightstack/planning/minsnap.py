@@ -5,8 +5,12 @@ Piecewise polynomials r_p(t) (eq. 12) through the waypoints r_p0 .. r_pm at t_0 
 minimising the integral of ||d^6 r_p / dt^6||^2 (eq. 13). ERRATA: as printed (only the 1st
 and 2nd derivatives continuous, and zero at every waypoint) the problem is ill-posed and
 stopping at every waypoint makes the cost identically zero. What we solve: degree
-`DEGREE` = 11, derivatives 1 .. 5 continuous at the interior waypoints, zero velocity and
-acceleration at the two ends, every constraint an equality; a QP (eq. 14) solved by OSQP
+`DEGREE` = 11, derivatives 1 .. 5 continuous at the interior waypoints, derivatives 1 .. 3
+zero at the two ends (`REST_DERIVATIVES`; ERRATA's resolution asks for velocity and
+acceleration, we also stop the jerk: the vehicles fly r_id = r_pd + L_i q_i, whose velocity
+holds q_i', which follows the payload's jerk (the cables tilt with its acceleration), so
+with a jerk at the start their references would step from hover to ~L j / g: 0.9 m/s on
+tether10's 7 m cables), every constraint an equality; a QP (eq. 14) solved by OSQP
 with l = u. The three axes share the cost and the constraint matrix and are solved one
 after the other with the same factorisation.
 
@@ -33,6 +37,7 @@ import scipy.sparse as sp
 DEGREE = 11
 CONTINUOUS_DERIVATIVES = 5  # 1 .. 5 continuous at interior waypoints
 MINIMISED_DERIVATIVE = 6
+REST_DERIVATIVES = 3  # 1 .. 3 zero at the start and the end
 
 
 def _derivative_row(r: int, s: float, T: float, n: int = DEGREE) -> np.ndarray:
@@ -107,7 +112,7 @@ def min_snap(waypoints: np.ndarray, times_s: np.ndarray) -> PiecewisePolynomial:
         for r in range(1, CONTINUOUS_DERIVATIVES + 1):
             constraint({j: _derivative_row(r, 1.0, durations[j]), j + 1: -_derivative_row(r, 0.0, durations[j + 1])},
                        lambda a: 0.0)
-    for r in (1, 2):
+    for r in range(1, REST_DERIVATIVES + 1):
         constraint({0: _derivative_row(r, 0.0, durations[0])}, lambda a: 0.0)
         constraint({m - 1: _derivative_row(r, 1.0, durations[-1])}, lambda a: 0.0)
     # variables c = S c~ with H~ = S H S of unit diagonal where H has one: the high-order
@@ -118,7 +123,7 @@ def min_snap(waypoints: np.ndarray, times_s: np.ndarray) -> PiecewisePolynomial:
     solver = osqp.OSQP()
     b0 = np.array([f(0) for f in rhs])
     solver.setup(sp.triu(S @ H @ S, format="csc"), np.zeros(m * n1), sp.csc_matrix(A), b0, b0, verbose=False,
-                 eps_abs=1e-10, eps_rel=1e-10, max_iter=200000, polishing=True, delta=1e-12, polish_refine_iter=50)
+                 eps_abs=1e-7, eps_rel=1e-7, max_iter=200000, polishing=True, delta=1e-12, polish_refine_iter=50)
     coeffs = np.zeros((m, n1, 3))
     for axis in range(3):
         b = np.array([f(axis) for f in rhs])

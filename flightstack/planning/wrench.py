@@ -120,3 +120,12 @@ def tension_margin(Q: np.ndarray, masses_kg, f_max_n, T_min_n, payload_mass_kg: 
     acc_p = np.zeros(3) if payload_acceleration_m_s2 is None else np.asarray(payload_acceleration_m_s2, float)
     space = configuration_space(Q, masses_kg, f_max_n, T_min_n, np.tile(acc_p, (len(Q), 1)), T_cap_n)
     return space.margin(payload_mass_kg * (acc_p + GRAVITY_M_S2 * E3))
+
+
+def heaviest_payload_kg(Q: np.ndarray, masses_kg, f_max_n, T_min_n, acceleration_m_s2: np.ndarray | None = None,
+                        T_cap_n: float = np.inf) -> float:
+    """The heaviest payload the configuration carries while it accelerates as one at r_p''
+    (at rest if None): the upper end of the carriable mass range (figs. 2-3); nan if none."""
+    acc_p = np.zeros(3) if acceleration_m_s2 is None else np.asarray(acceleration_m_s2, float)
+    space = configuration_space(Q, masses_kg, f_max_n, T_min_n, np.tile(acc_p, (len(Q), 1)), T_cap_n)
+    return space.mass_range_kg(acc_p + GRAVITY_M_S2 * E3)[1]

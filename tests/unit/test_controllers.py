@@ -71,3 +71,42 @@ def test_eq20_reproduces_the_force_vector():
         R = rotation(sp.q_enu_flu)
         assert sp.thrust * VEHICLE.thrust_max_n * R[:, 2] == pytest.approx(u, rel=1e-9, abs=1e-9)
         assert math.atan2(R[1, 0], R[0, 0]) == pytest.approx(psi)
+
+
+def fly_with_load(controller, load_n, seconds, p0=(0.0, 0.0, 1.0), target=(0.0, 0.0, 1.0), thrust_cap=1.0):
+    """The double integrator with a constant downward pull (a share of a hanging payload) and
+    the rotors' limit: returns the positions, and the commanded thrusts [N]."""
+    dt, p, v = 0.004, np.array(p0, float), np.zeros(3)
+    ps, fs = [], []
+    for k in range(int(seconds / dt)):
+        sp = controller.update(k * dt, estimate(k * dt, p, v), hold(target))
+        f_cmd = sp.thrust * VEHICLE.thrust_max_n
+        f = min(f_cmd, thrust_cap * VEHICLE.thrust_max_n)
+        a = (f * rotation(sp.q_enu_flu)[:, 2] - [0.0, 0.0, load_n]) / VEHICLE.mass_kg - [0.0, 0.0, GRAVITY_M_S2]
+        v = v + a * dt
+        p = p + v * dt
+        ps.append(p.copy())
+        fs.append(f_cmd)
+    return np.array(ps), np.array(fs)
+
+
+def test_bumpless_hand_over_under_a_load(controller):
+    """Taking over a vehicle that carries 2.5 N of payload: started with the thrust it flies with,
+    the controller holds it within 1 cm; started without, it first drops."""
+    load = 2.5
+    controller.reset(thrust_n=VEHICLE.mass_kg * GRAVITY_M_S2 + load)
+    ps, fs = fly_with_load(controller, load, 3.0)
+    assert fs[0] == pytest.approx(VEHICLE.mass_kg * GRAVITY_M_S2 + load)
+    assert np.abs(ps[:, 2] - 1.0).max() < 0.01
+    controller.reset()
+    ps, _ = fly_with_load(controller, load, 3.0)
+    assert np.abs(ps[:, 2] - 1.0).max() > 0.02
+
+
+def test_no_windup_while_the_rotors_saturate(controller):
+    """A 10 m climb step, the rotors limited to VEH_THR_MAX: it settles without a large overshoot
+    (an integral that ran on while the command was out of reach would throw it far past)."""
+    ps, fs = fly_with_load(controller, 0.0, 12.0, target=(0.0, 0.0, 11.0))
+    assert fs.max() > VEHICLE.thrust_max_n  # the step does saturate
+    assert ps[-1, 2] == pytest.approx(11.0, abs=0.05)
+    assert ps[:, 2].max() < 11.0 + 1.0

@@ -19,8 +19,8 @@ def test_min_snap_meets_every_waypoint_and_continuity_constraint():
     plan = min_snap(WAYPOINTS, TIMES)
     for w, t in zip(WAYPOINTS, TIMES):
         assert plan.derivative(t) == pytest.approx(w, abs=1e-6)
-    for t in (TIMES[0], TIMES[-1]):  # rest at both ends
-        for r in (1, 2):
+    for t in (TIMES[0], TIMES[-1]):  # rest at both ends: velocity to jerk
+        for r in range(1, minsnap.REST_DERIVATIVES + 1):
             assert plan.derivative(t, r) == pytest.approx(np.zeros(3), abs=1e-6)
     for t in TIMES[1:-1]:
         for r in range(1, 6):
@@ -50,7 +50,7 @@ def kkt_min_snap(waypoints, times):
             row[(j + 1) * n1:(j + 2) * n1] = -minsnap._derivative_row(r, 0.0, T[j + 1])
             rows.append(row)
             rhs.append(np.zeros(3))
-    for r in (1, 2):
+    for r in range(1, minsnap.REST_DERIVATIVES + 1):
         for j, s in ((0, 0.0), (m - 1, 1.0)):
             row = np.zeros(m * n1)
             row[j * n1:(j + 1) * n1] = minsnap._derivative_row(r, s, T[j])
@@ -64,18 +64,23 @@ def kkt_min_snap(waypoints, times):
 
 def test_min_snap_agrees_with_the_kkt_solution():
     plan, ref = min_snap(WAYPOINTS, TIMES), kkt_min_snap(WAYPOINTS, TIMES)
-    for t in np.linspace(0.0, 15.0, 61):  # OSQP's tolerance, polished: ~1e-6 m
-        assert plan.derivative(t) == pytest.approx(ref.derivative(t), abs=2e-6)
+    for t in np.linspace(0.0, 15.0, 61):  # OSQP at eps 1e-7 (polish fails on some axes): ~20 um
+        assert plan.derivative(t) == pytest.approx(ref.derivative(t), abs=5e-5)
 
 
-def test_one_segment_is_the_closed_form_quintic():
-    """Rest to rest over one segment: the cost is zero exactly for the quintic
-    10 s^3 - 15 s^4 + 6 s^5 (degree <= 5 has no 6th derivative), the unique such polynomial."""
+def test_one_segment_is_the_closed_form_degree_11_polynomial():
+    """Rest to rest (derivatives 1 .. 3 zero) over one segment: the Euler-Lagrange equation
+    x^(12) = 0 with the natural conditions x^(6) = x^(7) = 0 at both ends (the 4th and 5th
+    derivatives are free there) has a unique solution of degree 11, fixed by those 12
+    conditions; the QP's against a direct solve of them."""
     a, b, T = np.array([1.0, -2.0, 0.5]), np.array([4.0, 3.0, 2.0]), 3.0
     plan = min_snap(np.array([a, b]), np.array([2.0, 2.0 + T]))
+    rows = [minsnap._derivative_row(r, s, 1.0) for s in (0.0, 1.0) for r in (0, 1, 2, 3, 6, 7)]
+    rhs = [[0.0] * 6 + [1.0] + [0.0] * 5][0]
+    shape = np.linalg.solve(np.array(rows), np.array(rhs))  # x(0) = 0, x(1) = 1, the rest 0
     for s in np.linspace(0.0, 1.0, 11):
-        expected = a + (b - a) * (10 * s**3 - 15 * s**4 + 6 * s**5)
-        assert plan.derivative(2.0 + s * T) == pytest.approx(expected, abs=1e-6)
+        expected = a + (b - a) * (shape @ minsnap._derivative_row(0, s, 1.0))
+        assert plan.derivative(2.0 + s * T) == pytest.approx(expected, abs=2e-5)  # OSQP at eps 1e-7
 
 
 def test_stretching_stops_at_the_first_feasible_timing():
@@ -124,9 +129,7 @@ def test_carriable_mass_falls_with_lower_cables_and_with_acceleration():
     reduce the heaviest payload."""
     def heaviest(theta_deg, ax=0.0):
         Q = np.array([wrench.cable_direction(g, math.radians(theta_deg)) for g in (0.0, 2 * math.pi / 3, -2 * math.pi / 3)])
-        acc = np.array([ax, 0.0, 0.0])
-        space = wrench.configuration_space(Q, 1.0, 18.0, 0.1, np.tile(acc, (3, 1)))
-        return space.mass_range_kg(acc + G * wrench.E3)[1]
+        return wrench.heaviest_payload_kg(Q, 1.0, 18.0, 0.1, np.array([ax, 0.0, 0.0]))
 
     by_angle = [heaviest(t) for t in (20, 40, 60, 80)]
     by_acc = [heaviest(60, a) for a in (0.0, 1.0, 2.0, 4.0)]
