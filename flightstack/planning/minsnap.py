@@ -117,13 +117,15 @@ def min_snap(waypoints: np.ndarray, times_s: np.ndarray) -> PiecewisePolynomial:
         constraint({m - 1: _derivative_row(r, 1.0, durations[-1])}, lambda a: 0.0)
     # variables c = S c~ with H~ = S H S of unit diagonal where H has one: the high-order
     # coefficients' cost entries span ~9 decades, which ADMM alone does not converge through
+    # (OSQP's own Ruiz scaling off: on top of this one it stalled short of 1e-10 on some axes)
     h = H.diagonal()
     S = sp.diags(np.where(h > 0.0, 1.0 / np.sqrt(np.where(h > 0.0, h, 1.0)), 1.0))
     A = sp.csc_matrix(np.array(rows)) @ S
     solver = osqp.OSQP()
     b0 = np.array([f(0) for f in rhs])
     solver.setup(sp.triu(S @ H @ S, format="csc"), np.zeros(m * n1), sp.csc_matrix(A), b0, b0, verbose=False,
-                 eps_abs=1e-7, eps_rel=1e-7, max_iter=200000, polishing=True, delta=1e-12, polish_refine_iter=50)
+                 eps_abs=1e-10, eps_rel=1e-10, scaling=0, max_iter=200000, polishing=True, delta=1e-12,
+                 polish_refine_iter=50)
     coeffs = np.zeros((m, n1, 3))
     for axis in range(3):
         b = np.array([f(axis) for f in rhs])

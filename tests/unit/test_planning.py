@@ -64,8 +64,8 @@ def kkt_min_snap(waypoints, times):
 
 def test_min_snap_agrees_with_the_kkt_solution():
     plan, ref = min_snap(WAYPOINTS, TIMES), kkt_min_snap(WAYPOINTS, TIMES)
-    for t in np.linspace(0.0, 15.0, 61):  # OSQP at eps 1e-7 (polish fails on some axes): ~20 um
-        assert plan.derivative(t) == pytest.approx(ref.derivative(t), abs=5e-5)
+    for t in np.linspace(0.0, 15.0, 61):  # OSQP, polished: ~1e-6 m
+        assert plan.derivative(t) == pytest.approx(ref.derivative(t), abs=2e-6)
 
 
 def test_one_segment_is_the_closed_form_degree_11_polynomial():
@@ -80,7 +80,7 @@ def test_one_segment_is_the_closed_form_degree_11_polynomial():
     shape = np.linalg.solve(np.array(rows), np.array(rhs))  # x(0) = 0, x(1) = 1, the rest 0
     for s in np.linspace(0.0, 1.0, 11):
         expected = a + (b - a) * (shape @ minsnap._derivative_row(0, s, 1.0))
-        assert plan.derivative(2.0 + s * T) == pytest.approx(expected, abs=2e-5)  # OSQP at eps 1e-7
+        assert plan.derivative(2.0 + s * T) == pytest.approx(expected, abs=1e-6)
 
 
 def test_stretching_stops_at_the_first_feasible_timing():
