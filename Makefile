@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml Makefile
 	touch $@
 
 demo: $(STAMP)
-	$(VENV)/bin/gcs run configs/scenarios/formation3.toml --out runs/demo --lockstep
+	$(VENV)/bin/gcs run configs/scenarios/tether3.toml --out runs/demo --lockstep
 
 test: $(STAMP)
 	$(PY) -m pytest

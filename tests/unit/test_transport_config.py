@@ -1,0 +1,84 @@
+"""The transport mission and fixed-time controller tables: parsed, validated, analysed."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flightstack import cli, config
+from flightstack.planning import wrench
+
+SCENARIOS = Path(__file__).resolve().parents[2] / "configs" / "scenarios"
+MISSION = """[[vehicles]]
+[[vehicles]]
+[[vehicles]]
+[companion.controller]
+kind = "fixed_time_smc"
+{controller}
+[companion.mission]
+kind = "transport"
+payload_mass_kg = 0.5
+cable_lengths_m = {lengths}
+initial_directions = {directions}
+waypoints_m = [[0.0, 0.0, 1.0], [10.0, 0.0, 1.0]]
+waypoint_times_s = {times}
+"""
+GOOD = dict(controller="", lengths="[1.5, 1.5, 1.5]", times="[0.0, 5.0]",
+            directions="[[0.5774, 0.0, 0.8165], [-0.2887, 0.5, 0.8165], [-0.2887, -0.5, 0.8165]]")
+
+
+def load(tmp_path, **changes):
+    p = tmp_path / "t.toml"
+    p.write_text(MISSION.format(**{**GOOD, **changes}))
+    return config.load(p)
+
+
+def test_the_shipped_transport_scenarios_load():
+    for name, n in (("tether3", 3), ("tether10", 10)):
+        cfg = config.load(SCENARIOS / f"{name}.toml")
+        assert cfg.mission.kind == "transport" and len(cfg.mission.initial_directions) == n
+        assert cfg.controller.mu == 3.0 and cfg.controller.meets_eq39(0.4)
+
+
+@pytest.mark.parametrize("changes, message", [
+    (dict(lengths="[1.5, 1.5]"), r"cable_lengths_m must list one length per vehicle \(3\)"),
+    (dict(lengths="[1.5, 1.5, 0.0]"), r"cable_lengths_m = 0.0 is out of range \(allowed 0.05 .. 100 m\)"),
+    (dict(directions="[[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]]"), r"initial_directions must list 3 \[x, y, z\] vectors"),
+    (dict(directions="[[0.0, 0.0, 1.0], [0.0, 0.5, 0.5], [0.0, 0.0, 1.0]]"), "must be a unit vector pointing up"),
+    (dict(directions="[[0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [0.0, 0.0, 1.0]]"), "must be a unit vector pointing up"),
+    (dict(times="[0.0]"), "waypoint_times_s must give one time per waypoint"),
+    (dict(times="[5.0, 5.0]"), "waypoint_times_s must increase"),
+    (dict(controller="alpha1 = 1.5"), r"alpha1 = 1.5 is out of range \(allowed 0.01 .. 0.99\)"),
+    (dict(controller="gain = 3"), "gain"),
+])
+def test_bad_transport_tables_name_the_field(tmp_path, changes, message):
+    with pytest.raises(config.ConfigError, match=message):
+        load(tmp_path, **changes)
+
+
+def test_a_bad_mission_kind_is_named(tmp_path):
+    p = tmp_path / "t.toml"
+    p.write_text("[[vehicles]]\n[companion.mission]\nkind = \"carry\"\n")
+    with pytest.raises(config.ConfigError, match="kind = 'carry' must be one of square, transport"):
+        config.load(p)
+
+
+def test_wrench_command_prints_and_writes_the_margin(tmp_path, capsys):
+    assert cli.main(["wrench", str(SCENARIOS / "tether3.toml"), "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    summary = json.loads((tmp_path / "wrench.json").read_text())
+    m = config.load(SCENARIOS / "tether3.toml").mission
+    gamma = wrench.tension_margin(np.array(m.initial_directions), 1.0, 18.0, 0.1, 0.5, T_cap_n=10.0)
+    assert summary["margin_n"] == pytest.approx(gamma, abs=1e-6) and gamma > 0.0
+    assert f"{gamma:.3f} N" in out
+    lo, hi = summary["mass_range_kg"]
+    assert lo < 0.5 < hi  # the payload is carriable, as the margin says
+    by_angle = summary["heaviest_by_elevation_kg"]
+    assert all(a < b for a, b in zip(by_angle, by_angle[1:]))  # fig. 2: steeper cables carry more
+    assert (tmp_path / "wrench_elevation.png").stat().st_size > 0 and (tmp_path / "wrench_acceleration.png").exists()
+
+
+def test_wrench_command_refuses_a_scenario_without_transport(capsys):
+    assert cli.main(["wrench", str(SCENARIOS / "formation3.toml")]) == 2
+    assert "not \"transport\"" in capsys.readouterr().err
