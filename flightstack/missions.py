@@ -10,8 +10,8 @@
   points: the mean of hold_i - L_i q_i0) to the first waypoint by a minimum-jerk move, while
   the cables turn from their initial directions to the plan's first (the tension
   distribution's least-tension formation at hover need not be the initial one: tether10's
-  differs by up to 12 deg, 1.5 m at the vehicles on 7 m cables). After the plan the formation holds the last
-  waypoint for hold_s, then puts the payload down: its reference descends (minimum jerk,
+  differs by up to 12 deg, 1.5 m at the vehicles on 7 m cables). After the plan the
+  formation holds the last waypoint for hold_s, then puts the payload down: its reference descends (minimum jerk,
   over put_down_s) to PUT_DOWN_BELOW_M under the ground (z = 0 of the mocap frame), so that
   it rests and the cables go slack before the vehicles land.
 """

@@ -83,9 +83,6 @@ def _wrench_feasible(task: TransportTask):
     return feasible
 
 
-HOVER_ITERATIONS = 50
-
-
 def plan_transport(task: TransportTask) -> TransportPlan:
     payload = minsnap.plan_feasible(task.waypoints_m, task.times_s, _wrench_feasible(task))
     times = np.arange(payload.start_s, payload.end_s + 0.5 / task.sample_hz, 1.0 / task.sample_hz)
@@ -93,10 +90,6 @@ def plan_transport(task: TransportTask) -> TransportPlan:
     w0 = payload_wrench(task.payload_mass_kg, np.zeros(3))
     q0 = np.asarray(task.initial_directions, float)
     f = q0 * (w0[2] / q0[:, 2].sum())  # a first guess: the hover load shared by vertical parts
-    for _ in range(HOVER_ITERATIONS):  # settle the hover formation first, so that the
-        f_prev, f = f, distributor.solve(w0, f)  # samples turn only with the payload's motion
-        if np.abs(f - f_prev).max() < 1e-9:
-            break
     forces = []
     for t in times:
         f = distributor.solve(payload_wrench(task.payload_mass_kg, payload.derivative(t, 2)), f)
