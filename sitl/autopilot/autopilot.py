@@ -17,8 +17,9 @@ Behaves as PX4 does towards MAVLink clients (README, "What each vehicle does"):
 
 Control cascade as PX4 structures it: position controller (takeoff, hold,
 land, RTL, offboard position/velocity) -> attitude P -> rate PID -> allocation; with
-MC_ATT_CTRL = 1 paper 000's fixed-time attitude law replaces attitude P and rate PID
-for every attitude setpoint (a body-rate setpoint still goes to the rate PID).
+MC_ATT_CTRL = 1 paper 000's fixed-time attitude law, with 2 the geometric SO(3) law
+(paper 001's), replaces attitude P and rate PID for every attitude setpoint (a body-rate
+setpoint still goes to the rate PID).
 Pure: all inputs (time, estimate, commands) are explicit; no clocks, no I/O.
 """
 
@@ -39,6 +40,7 @@ from sitl.autopilot.attitude_control import (
     torque_from_acceleration,
 )
 from sitl.autopilot.fixed_time_attitude import FixedTimeAttitude, FixedTimeAttitudeGains
+from sitl.autopilot.geometric_attitude import GeometricAttitudeGains, geometric_attitude
 from sitl.autopilot.inputs import Estimate, OffboardAttitude, OffboardPosition
 from sitl.autopilot.land_detector import LandDetector
 from sitl.autopilot.modes import FlightMode
@@ -306,8 +308,11 @@ class Autopilot:
             return allocate(0.0, (0.0, 0.0, 0.0), self._airframe).w_cmd
 
         rates_sp, thrust, q_sp = self._inner_setpoint(est)
-        if self.params["MC_ATT_CTRL"] == 1 and not self._body_rate_setpoint():
+        law = 0 if self._body_rate_setpoint() else self.params["MC_ATT_CTRL"]
+        if law == 1:
             alpha = self._fxt_ctrl.update(est.q, est.rates_frd_rad_s, q_sp, self._fxt_g, self.dt)
+        elif law == 2:
+            alpha = geometric_attitude(est.q, est.rates_frd_rad_s, q_sp, self._so3_g)
         else:
             alpha = self._rate_ctrl.update(
                 est.rates_frd_rad_s, rates_sp, self._rate_g, self.dt, integrate=not landed, limited=self._limited
@@ -449,6 +454,11 @@ class Autopilot:
             filter_wn_rad_s=P["FXT_ATT_WN"], filter_zeta=P["FXT_ATT_ZETA"],
             filter_acc_max=tuple(P["FXT_ATT_ACC"] * a for a in self._hover_angular_acceleration()),
             filter_rate_max=tuple(math.radians(P[n]) for n in ("MC_ROLLRATE_MAX", "MC_PITCHRATE_MAX", "MC_YAWRATE_MAX")),
+        )
+        self._so3_g = GeometricAttitudeGains(
+            k_R=(P["SO3_KR_X"], P["SO3_KR_Y"], P["SO3_KR_Z"]),
+            k_Omega=(P["SO3_KW_X"], P["SO3_KW_Y"], P["SO3_KW_Z"]),
+            inertia=(P["VEH_IXX"], P["VEH_IYY"], P["VEH_IZZ"]),
         )
         self._rate_g = RateGains(
             p=(P["MC_ROLLRATE_P"], P["MC_PITCHRATE_P"], P["MC_YAWRATE_P"]),

@@ -108,8 +108,9 @@ def default_specs(model: VehicleModel, sys_id: int) -> list[ParamSpec]:
         _f("MC_RR_INT_LIM", 100.0, 0.0, 1000.0, "rad/s^2", "rate integrator limit (each axis)"),
         _f("MC_DTERM_CUTOFF", 30.0, 0.0, 1000.0, "Hz", "rate D-term low-pass (0: off)"),
         # attitude loop choice (a custom-firmware option): 0 PX4's attitude P + rate PID,
-        # 1 paper 000's fixed-time law (eq. 33-35, sitl/autopilot/fixed_time_attitude.py)
-        _i("MC_ATT_CTRL", 0, 0, 1, "0 PX4 cascade, 1 paper 000 fixed-time (eq. 33-35)"),
+        # 1 paper 000's fixed-time law (eq. 33-35, sitl/autopilot/fixed_time_attitude.py),
+        # 2 geometric SO(3) (Lee et al. 2010; paper 001's, sitl/autopilot/geometric_attitude.py)
+        _i("MC_ATT_CTRL", 0, 0, 2, "0 PX4 cascade, 1 paper 000 fixed-time (eq. 33-35), 2 geometric SO(3)"),
         _f("FXT_ATT_KP", 2.0, 0.0, 1000.0, "", "k_p of eq. 33-35 (inertia-normalised)"),
         _f("FXT_ATT_KD", 1.0, 0.0, 1000.0, "", "k_d of eq. 33-35 (inertia-normalised)"),
         _f("FXT_ATT_A1", 0.5, 0.05, 0.95, "", "alpha_1 (0 < a1 < 1; a2 = 2 a1 / (a1 + 1))"),
@@ -117,6 +118,12 @@ def default_specs(model: VehicleModel, sys_id: int) -> list[ParamSpec]:
         _f("FXT_ATT_WN", 30.0, 1.0, 200.0, "rad/s", "command filter natural frequency"),
         _f("FXT_ATT_ZETA", 1.0, 0.3, 2.0, "", "command filter damping"),
         _f("FXT_ATT_ACC", 0.5, 0.05, 1.0, "", "command filter acceleration: share of the airframe's at hover"),
+        _f("SO3_KR_X", 5.0, 0.0, 1000.0, "N m/rad", "geometric attitude K_R, roll (paper 001 §3)"),
+        _f("SO3_KR_Y", 5.0, 0.0, 1000.0, "N m/rad", "geometric attitude K_R, pitch"),
+        _f("SO3_KR_Z", 4.7, 0.0, 1000.0, "N m/rad", "geometric attitude K_R, yaw"),
+        _f("SO3_KW_X", 0.6, 0.0, 100.0, "N m s/rad", "geometric attitude K_Omega, roll"),
+        _f("SO3_KW_Y", 0.6, 0.0, 100.0, "N m s/rad", "geometric attitude K_Omega, pitch"),
+        _f("SO3_KW_Z", 1.0, 0.0, 100.0, "N m s/rad", "geometric attitude K_Omega, yaw"),
         # the autopilot's airframe model
         _f("VEH_MASS", model.mass_kg, 0.01, 1000.0, "kg"),
         _f("VEH_IXX", Ixx, 1e-6, 100.0, "kg m^2"),

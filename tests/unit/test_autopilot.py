@@ -259,3 +259,38 @@ def test_fixed_time_euler_kinematics_are_consistent():
     w2 = (rates[0] - rates[2] * st, rates[1] * cp + rates[2] * sp * ct, -rates[1] * sp + rates[2] * cp * ct)
     dw = body_acceleration(euler, rates, (0.0, 0.0, 0.0))
     assert [(b - a) / h for a, b in zip(w, w2)] == pytest.approx(list(dw), rel=1e-4, abs=1e-6)
+
+
+def test_geometric_attitude_error_is_the_rotation_vector_for_small_errors():
+    from sitl.autopilot.geometric_attitude import attitude_error
+
+    q_d = q_from_euler(0.2, -0.1, 0.7)
+    assert attitude_error(q_d, q_d) == pytest.approx((0.0, 0.0, 0.0), abs=1e-12)
+    small = q_from_euler(0.2 + 1e-4, -0.1, 0.7)  # a roll about the setpoint's body x
+    e = attitude_error(small, q_d)
+    assert e[0] == pytest.approx(1e-4, rel=1e-3) and abs(e[1]) < 1e-7 and abs(e[2]) < 1e-7
+    # |e_R| = sin(angle) for a rotation about one axis: bounded, it does not wrap
+    for angle in (0.5, 1.5, 3.0):
+        e = attitude_error(q_from_euler(0.2, -0.1, 0.7 + angle), q_d)
+        assert math.sqrt(sum(c * c for c in e)) == pytest.approx(math.sin(angle) * 1.0, rel=0.2)
+
+
+@pytest.mark.parametrize("name", ["paper000_quad", "paper001_quad"])
+def test_geometric_attitude_loop_flies_takeoff_and_tracks_offboard_attitude(name, configs_dir):
+    """MC_ATT_CTRL = 2: the geometric SO(3) law with paper 001's K_R, K_Omega flies the
+    autopilot's own modes and tracks an offboard attitude step without overshooting past it."""
+    model = load_vehicle_model(configs_dir / "vehicles" / f"{name}.toml")
+    h = Harness(model, MC_ATT_CTRL=2)
+    h.fly_to_hover()
+    assert h.pos[2] == pytest.approx(-2.5, abs=0.1)
+    sp = OffboardAttitude(q_from_euler(math.radians(10.0), math.radians(-5.0), math.radians(20.0)), (None, None, None),
+                          model.hover_thrust / (math.cos(math.radians(10)) * math.cos(math.radians(5))))
+    h.run(0.1, setpoint=sp)
+    assert h.ap.set_mode(modes.OFFBOARD).result == ACCEPTED
+    errors = []
+    for _ in range(int(2.0 / TICK_S)):
+        h.run(TICK_S, setpoint=sp)
+        roll, pitch, yaw = (math.degrees(a) for a in q_to_euler(tuple(h.sim.X[0, 6:10])))
+        errors.append(max(abs(roll - 10.0), abs(pitch + 5.0), abs(yaw - 20.0)))
+    assert max(errors[-125:]) < 0.2  # settled within the last half second
+    assert max(errors) < 21.0  # the step was 20 deg of yaw: no overshoot past it

@@ -7,13 +7,17 @@ import pytest
 
 from flightstack.control.base import GRAVITY_M_S2, Reference, VehicleParameters
 from flightstack.control.fixed_time_smc import FixedTimeGains, FixedTimeSmc
+from flightstack.control.hierarchical import Hierarchical, HierarchicalGains, SlidingMode, SlidingModeGains
 from flightstack.control.position_pid import PidGains, PositionPid
 from flightstack.control.thrust_vector import attitude_thrust
 from flightstack.estimation.eskf import StateEstimate, rotation
 
 VEHICLE = VehicleParameters(mass_kg=1.0, thrust_max_n=18.0, hover_thrust=9.80665 / 18.0)
 CONTROLLERS = {"position_pid": lambda: PositionPid(PidGains(), VEHICLE),
-               "fixed_time_smc": lambda: FixedTimeSmc(FixedTimeGains(), VEHICLE)}
+               "fixed_time_smc": lambda: FixedTimeSmc(FixedTimeGains(), VEHICLE),
+               "hierarchical": lambda: Hierarchical(HierarchicalGains(), VEHICLE),
+               "sliding_mode": lambda: SlidingMode(SlidingModeGains(), VEHICLE)}
+INTEGRATING = ("position_pid", "fixed_time_smc")  # they learn an unknown load; the others feed it forward
 
 
 def estimate(t, p, v, q=(1.0, 0.0, 0.0, 0.0)):
@@ -30,6 +34,11 @@ def controller(request):
     return CONTROLLERS[request.param]()
 
 
+@pytest.fixture(params=INTEGRATING)
+def integrating_controller(request):
+    return CONTROLLERS[request.param]()
+
+
 def test_at_the_reference_thrust_is_weight_and_attitude_level(controller):
     sp = controller.update(0.0, estimate(0.0, [1, 2, 3], [0, 0, 0]), hold([1, 2, 3], yaw=0.3))
     assert sp.thrust * VEHICLE.thrust_max_n == pytest.approx(VEHICLE.mass_kg * GRAVITY_M_S2)
@@ -42,7 +51,7 @@ def test_converges_on_the_nominal_double_integrator(controller):
     """Ideal attitude tracking: m r'' = f R e3 - m g e3."""
     dt, p, v = 0.004, np.array([0.0, 0.0, 1.0]), np.zeros(3)
     target = np.array([2.0, -1.0, 2.5])
-    for k in range(int(8.0 / dt)):
+    for k in range(int(20.0 / dt)):  # paper 001's K_p = 1 N/m: ~1 rad/s
         sp = controller.update(k * dt, estimate(k * dt, p, v), hold(target))
         f = sp.thrust * VEHICLE.thrust_max_n
         a = f * rotation(sp.q_enu_flu)[:, 2] / VEHICLE.mass_kg - [0.0, 0.0, GRAVITY_M_S2]
@@ -90,10 +99,10 @@ def fly_with_load(controller, load_n, seconds, p0=(0.0, 0.0, 1.0), target=(0.0, 
     return np.array(ps), np.array(fs)
 
 
-def test_bumpless_hand_over_under_a_load(controller):
+def test_bumpless_hand_over_under_a_load(integrating_controller):
     """Taking over a vehicle that carries 2.5 N of payload: started with the thrust it flies with,
     the controller holds it within 1 cm; started without, it first drops."""
-    load = 2.5
+    controller, load = integrating_controller, 2.5
     controller.reset(thrust_n=VEHICLE.mass_kg * GRAVITY_M_S2 + load)
     ps, fs = fly_with_load(controller, load, 3.0)
     assert fs[0] == pytest.approx(VEHICLE.mass_kg * GRAVITY_M_S2 + load)
@@ -103,10 +112,21 @@ def test_bumpless_hand_over_under_a_load(controller):
     assert np.abs(ps[:, 2] - 1.0).max() > 0.02
 
 
-def test_no_windup_while_the_rotors_saturate(controller):
+def test_no_windup_while_the_rotors_saturate(integrating_controller):
     """A 10 m climb step, the rotors limited to VEH_THR_MAX: it settles without a large overshoot
     (an integral that ran on while the command was out of reach would throw it far past)."""
-    ps, fs = fly_with_load(controller, 0.0, 12.0, target=(0.0, 0.0, 11.0))
+    ps, fs = fly_with_load(integrating_controller, 0.0, 12.0, target=(0.0, 0.0, 11.0))
     assert fs.max() > VEHICLE.thrust_max_n  # the step does saturate
     assert ps[-1, 2] == pytest.approx(11.0, abs=0.05)
     assert ps[:, 2].max() < 11.0 + 1.0
+
+
+def test_paper001_loops_feed_forward_the_payload_weight():
+    """Hierarchical and sliding mode hold vehicle and payload: at the reference, thrust =
+    (M + m) g, with the payload's weight pulling on the vehicle: no offset."""
+    for make in (lambda: Hierarchical(HierarchicalGains(payload_mass_kg=0.075), VEHICLE),
+                 lambda: SlidingMode(SlidingModeGains(payload_mass_kg=0.075), VEHICLE)):
+        sp = make().update(0.0, estimate(0.0, [1, 2, 3], [0, 0, 0]), hold([1, 2, 3]))
+        assert sp.thrust * VEHICLE.thrust_max_n == pytest.approx(1.075 * GRAVITY_M_S2)
+        ps, _ = fly_with_load(make(), 0.075 * GRAVITY_M_S2, 5.0)
+        assert np.abs(ps[:, 2] - 1.0).max() < 1e-9

@@ -1,0 +1,90 @@
+"""Paper 001's baselines and the position loop its method runs on (§3).
+
+- `Hierarchical`: the position loop of the paper's ref. [21] (Liang, Fang, Sun et al.,
+  IEEE TIE 2017). Its equations are not among our papers and the search tools did not
+  find them; what is built is the structure its gains imply, as the issue directs: a PD
+  position loop in force units with gravity and reference-acceleration feed-forward
+  (ERRATA: ref. [21] includes (M + m) xi_r''),
+
+      f = -K_p e - K_d e' + (M + m) g e3 + (M + m) xi_r'',   e = xi - xi_r
+
+  (K_p = diag(1.0, 1.0, 1.2) N/m, K_d = diag(2.5, 2.5, 2.8) N s/m), the thrust vector f
+  then flown by the geometric SO(3) attitude loop (K_R, K_Omega) in the autopilot
+  (MC_ATT_CTRL = 2, sitl/autopilot/geometric_attitude.py). Tracking xi_D of the online
+  trajectory correction instead of xi_r is the paper's method (its ablation).
+- `SlidingMode`: f = -K_s s + (M + m) g e3 + (M + m) xi_r'', s = e' + alpha e (ERRATA: s is
+  defined twice; this one), K_s = diag(2, 2, 3) N s/m, alpha = diag(4.5, 4.5, 4.0) 1/s.
+
+M + m is the vehicle's and the payload's mass: the loops feed forward the weight of both.
+f goes to attitude and thrust by paper 000's eq. 20, as the other controllers' does.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from flightstack.control.base import GRAVITY_M_S2, Reference, VehicleParameters
+from flightstack.control.thrust_vector import attitude_thrust, limit_tilt
+from flightstack.estimation.eskf import StateEstimate
+from flightstack.topics import AttitudeThrust
+
+E3 = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass(frozen=True)
+class HierarchicalGains:
+    K_p: tuple[float, float, float] = (1.0, 1.0, 1.2)  # N/m
+    K_d: tuple[float, float, float] = (2.5, 2.5, 2.8)  # N s/m
+    payload_mass_kg: float = 0.0  # m, fed forward with the vehicle's M
+    tilt_max_deg: float = 35.0
+
+
+@dataclass(frozen=True)
+class SlidingModeGains:
+    K_s: tuple[float, float, float] = (2.0, 2.0, 3.0)  # N s/m
+    alpha: tuple[float, float, float] = (4.5, 4.5, 4.0)  # 1/s
+    payload_mass_kg: float = 0.0
+    tilt_max_deg: float = 35.0
+
+
+def _to_setpoint(f: np.ndarray, reference: Reference, vehicle: VehicleParameters, total_mass_kg: float,
+                 tilt_max_deg: float) -> AttitudeThrust:
+    f = limit_tilt(f, math.radians(tilt_max_deg), 0.2 * total_mass_kg * GRAVITY_M_S2)
+    return attitude_thrust(f, reference.yaw_rad, vehicle)
+
+
+class Hierarchical:
+    def __init__(self, gains: HierarchicalGains, vehicle: VehicleParameters):
+        self.g = gains
+        self.vehicle = vehicle
+        self.total_mass_kg = vehicle.mass_kg + gains.payload_mass_kg
+        self._K_p, self._K_d = np.array(gains.K_p), np.array(gains.K_d)
+
+    def reset(self, thrust_n: float | None = None) -> None:
+        """No state: the weight of vehicle and payload is fed forward."""
+
+    def update(self, t_s: float, estimate: StateEstimate, reference: Reference) -> AttitudeThrust:
+        e = estimate.position_enu_m - reference.position_enu_m
+        e_dot = estimate.velocity_enu_m_s - reference.velocity_enu_m_s
+        f = -self._K_p * e - self._K_d * e_dot + self.total_mass_kg * (GRAVITY_M_S2 * E3 + reference.acceleration_enu_m_s2)
+        return _to_setpoint(f, reference, self.vehicle, self.total_mass_kg, self.g.tilt_max_deg)
+
+
+class SlidingMode:
+    def __init__(self, gains: SlidingModeGains, vehicle: VehicleParameters):
+        self.g = gains
+        self.vehicle = vehicle
+        self.total_mass_kg = vehicle.mass_kg + gains.payload_mass_kg
+        self._K_s, self._alpha = np.array(gains.K_s), np.array(gains.alpha)
+
+    def reset(self, thrust_n: float | None = None) -> None:
+        """No state."""
+
+    def update(self, t_s: float, estimate: StateEstimate, reference: Reference) -> AttitudeThrust:
+        e = estimate.position_enu_m - reference.position_enu_m
+        s = estimate.velocity_enu_m_s - reference.velocity_enu_m_s + self._alpha * e
+        f = -self._K_s * s + self.total_mass_kg * (GRAVITY_M_S2 * E3 + reference.acceleration_enu_m_s2)
+        return _to_setpoint(f, reference, self.vehicle, self.total_mass_kg, self.g.tilt_max_deg)
