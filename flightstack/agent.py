@@ -26,10 +26,12 @@ from flightstack.control.base import Reference, VehicleParameters
 from flightstack.control import Controller, make_controller
 from flightstack.estimation.eskf import Eskf, StateEstimate, rotation
 from flightstack.link import encode
+from flightstack.swing_flight import SwingFlight
 from flightstack.topics import (
     AttitudeThrust,
     AutopilotPosition,
     AutopilotThrust,
+    CableDirection,
     CommandAck,
     ImuSample,
     LandedState,
@@ -78,6 +80,8 @@ class Agent:
         self.landed: LandedState | None = None
         self.autopilot_position: AutopilotPosition | None = None
         self.autopilot_thrust: AutopilotThrust | None = None
+        self.swing = SwingFlight(cfg.mission) if cfg.mission.kind == "swing" else None
+        self.tracked: Reference | None = None  # the reference of the last control step
         self.params: dict[str, float] = {}
         self.estimator = Eskf(cfg.estimator)
         self.controller: Controller | None = None
@@ -102,6 +106,11 @@ class Agent:
     def on_topic(self, topic) -> None:
         if isinstance(topic, ImuSample):
             self.estimator.predict(topic)
+            if self.swing is not None and self.estimator.initialised:
+                self.swing.on_imu(topic, self.estimate())
+        elif isinstance(topic, CableDirection):
+            if self.swing is not None and self.estimator.initialised:
+                self.swing.on_cable(topic, self.estimate())
         elif isinstance(topic, VehicleStatus):
             self.status = topic
             self._heard = True
@@ -168,7 +177,11 @@ class Agent:
         if self.active and self.estimator.initialised:
             if self.now >= self._next_control_s:
                 self._next_control_s = self.now + 1.0 / self.cfg.control_rate_hz - 1e-9
-                self.setpoint = self.controller.update(self.now, self.estimate(), self.reference())
+                reference = self.reference()
+                if self.swing is not None and self.phase == Phase.MISSION:
+                    reference = self.swing.corrected(self.now, reference)
+                self.tracked = reference
+                self.setpoint = self.controller.update(self.now, self.estimate(), reference)
             return encode.attitude_target(stamp_ms, self.sys_id, self.setpoint)
         if in_offboard and self.autopilot_position is not None:
             # flying in OFFBOARD without an estimate yet (a restarted companion): hold where the autopilot is
@@ -176,6 +189,12 @@ class Agent:
         if in_offboard:
             return None  # nothing safe to say: let the autopilot's offboard-loss failsafe act
         return encode.attitude_target(stamp_ms, self.sys_id, AttitudeThrust(LEVEL, 0.0))  # ignored outside OFFBOARD
+
+    def tracked_reference(self) -> Reference:
+        """What the controller tracks: paper 001's corrected reference where it acts, else reference()."""
+        if self.swing is not None and self.phase == Phase.MISSION and self.tracked is not None:
+            return self.tracked
+        return self.reference()
 
     def reference(self) -> Reference:
         if self.phase == Phase.MISSION and self.mission is not None:

@@ -3,6 +3,7 @@
     flightstack run configs/scenarios/formation3.toml
     flightstack run x.toml --connect udpin://0.0.0.0:14540 --mocap udpin://0.0.0.0:14620
     flightstack run x.toml --log runs/x/companion.csv
+    flightstack run configs/scenarios/swing1.toml --controller sliding_mode
     flightstack wrench configs/scenarios/tether3.toml --out runs/wrench3
 
 Exit code 0 when every vehicle landed, 1 when one failed, 2 on a bad
@@ -29,6 +30,8 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--mocap", metavar="URL", help="motion-capture stream (default udpin://127.0.0.1:14620)")
     run.add_argument("--log", type=Path, metavar="CSV", help="estimates and references, for the report")
     run.add_argument("--timeout", type=float, default=1e9, metavar="S", help="give up after S wall seconds")
+    run.add_argument("--controller", choices=config.PAPER001_CONTROLLERS,
+                     help="paper 001's comparison: fly a swing scenario with this method")
     analysis = sub.add_parser("wrench", help="tension margin and carriable mass of a transport scenario (paper 000)")
     analysis.add_argument("config", type=Path)
     analysis.add_argument("--out", type=Path, metavar="DIR", help="write wrench_*.png and wrench.json there")
@@ -37,6 +40,8 @@ def main(argv: list[str] | None = None) -> int:
         return wrench_command(args.config, args.out)
     try:
         cfg = config.load(args.config, args.connect, args.mocap)
+        if args.controller:
+            cfg = config.with_controller(cfg, args.controller)
         companion = Companion(cfg, args.log)
     except (config.ConfigError, ValueError) as exc:
         print(f"flightstack: configuration error: {exc}", file=sys.stderr)

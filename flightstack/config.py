@@ -7,6 +7,10 @@
                                 integral_zone_m, tilt_max_deg
                             kind = "fixed_time_smc" (paper 000 eq. 28-32): mu, lambda, eta, p,
                                 k1, k2, alpha1, beta1, tilt_max_deg
+                            kind = "hierarchical" (paper 001 §3, ref. [21]): K_p, K_d (3 each,
+                                N/m, N s/m), tilt_max_deg
+                            kind = "sliding_mode" (paper 001 §3): K_s (N s/m), alpha (1/s),
+                                tilt_max_deg
     [companion.estimator]   IMU noise densities and bias random walks, initial bias sigmas,
                             mocap noise (used when the mocap message gives no covariance)
     [companion.mission]     kind = "square": side_m, altitude_m, segment_s, laps, hold_s
@@ -18,6 +22,16 @@
                                 (cable i hangs from vehicle i, in [[vehicles]] order; the
                                 plan is made at start-up, for the vehicle mass and thrust
                                 given, which the vehicles' VEH_MASS, VEH_THR_MAX must match)
+                            kind = "swing" (paper 001, one vehicle and its payload, z-up ENU):
+                                payload_mass_kg, cable_length_m, start_m, amplitude_m,
+                                rate_per_s2 (xi_r = start + A (1 - exp(-c t^2)) per axis),
+                                duration_s, approach_s, settle_s, correction (true: the
+                                vehicle tracks the corrected xi_D, eq. 4-8), gamma_x,
+                                gamma_theta, cable_noise_deg, payload_sys_id (0: N + 1),
+                                swing_accel_noise_m_s2, swing_noise_rad_s2
+
+`with_controller(cfg, name)` is what `flightstack run --controller NAME` applies: paper
+001's "correction" (hierarchical on xi_D), "hierarchical" or "sliding_mode" on xi_r.
 
 The companion reads from the rest of the file only the number of vehicles
 (`[[vehicles]]`) and, for its default connections, the ports of `[network]`
@@ -29,12 +43,15 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from flightstack.control.fixed_time_smc import FixedTimeGains
+from flightstack.control.hierarchical import HierarchicalGains, SlidingModeGains
+from flightstack.control.trajectory_correction import CorrectionGains
 from flightstack.control.position_pid import PidGains
 from flightstack.estimation.eskf import EskfNoise
+from flightstack.estimation.swing_ekf import SwingNoise
 
 
 class ConfigError(ValueError):
@@ -73,6 +90,30 @@ class TransportMissionConfig:
 
 
 @dataclass(frozen=True)
+class SwingMissionConfig:
+    """Paper 001's transport by one vehicle (z-up ENU, the mocap origin)."""
+
+    payload_mass_kg: float  # m
+    cable_length_m: float  # l
+    start_m: tuple[float, float, float]  # xi_r(0)
+    amplitude_m: tuple[float, float, float]  # xi_r(inf) - xi_r(0)
+    rate_per_s2: tuple[float, float, float]  # c of 1 - exp(-c t^2)
+    duration_s: float = 20.0
+    approach_s: float = 4.0  # from the takeoff hold to the start
+    settle_s: float = 6.0  # at the start, the swing damped by the correction, before t = 0
+    correction: bool = True
+    correction_gains: CorrectionGains = field(default_factory=CorrectionGains)
+    cable_noise_deg: float = 0.5  # the cable-direction sensor's
+    payload_sys_id: int = 0  # 0: N + 1
+    swing_noise: SwingNoise = field(default_factory=SwingNoise)
+    kind: str = "swing"
+
+
+ControllerGains = PidGains | FixedTimeGains | HierarchicalGains | SlidingModeGains
+PAPER001_CONTROLLERS = ("correction", "hierarchical", "sliding_mode")
+
+
+@dataclass(frozen=True)
 class CompanionConfig:
     connections: tuple[str, ...]
     mocap: str | None
@@ -84,9 +125,9 @@ class CompanionConfig:
     command_timeout_s: float = 0.5
     command_retries: int = 3
     link_timeout_s: float = 3.0
-    controller: PidGains | FixedTimeGains = field(default_factory=PidGains)
+    controller: ControllerGains = field(default_factory=PidGains)
     estimator: EskfNoise = field(default_factory=EskfNoise)
-    mission: MissionConfig | TransportMissionConfig = field(default_factory=MissionConfig)
+    mission: MissionConfig | TransportMissionConfig | SwingMissionConfig = field(default_factory=MissionConfig)
     name: str = "scenario"
     seed: int = 0
 
@@ -159,6 +200,7 @@ def parse(doc: dict, where: str, connections: list[str] | None = None, mocap: st
         connections = [f"udpin://{host}:{base + i}" for i in range(n)]
     if not isinstance(connections, list) or len(connections) != n or not all(isinstance(u, str) for u in connections):
         raise ConfigError(f"{w}: connections must list one URL per vehicle ({n})")
+    mission = _mission(_table(c, "mission", w), f"{where} [companion.mission]", n)
     if mocap is None:
         mocap = c.get("mocap")
     if mocap is None and mocap_t.get("enabled", True):
@@ -173,20 +215,34 @@ def parse(doc: dict, where: str, connections: list[str] | None = None, mocap: st
         command_timeout_s=_num(c, "command_timeout_s", w, 0.01, 10.0, 0.5, "s"),
         command_retries=_int(c, "command_retries", w, 0, 20, 3),
         link_timeout_s=_num(c, "link_timeout_s", w, 0.1, 60.0, 3.0, "s"),
-        controller=_controller(_table(c, "controller", w), f"{where} [companion.controller]"),
+        controller=_controller(_table(c, "controller", w), f"{where} [companion.controller]", mission),
         estimator=_estimator(_table(c, "estimator", w), f"{where} [companion.estimator]"),
-        mission=_mission(_table(c, "mission", w), f"{where} [companion.mission]", n),
+        mission=mission,
         name=str(doc.get("name", Path(where).stem)),
         seed=int(_table(doc, "sim", where).get("seed", 0)),
     )
 
 
-def _controller(t: dict, where: str) -> PidGains | FixedTimeGains:
+def _controller(t: dict, where: str, mission) -> ControllerGains:
     kind = t.get("kind", "position_pid")
     if kind == "fixed_time_smc":
         return _fixed_time(t, where)
+    payload_kg = mission.payload_mass_kg if isinstance(mission, SwingMissionConfig) else 0.0
+    if kind == "hierarchical":
+        _known(t, {"kind", "K_p", "K_d", "tilt_max_deg"}, where)
+        d = HierarchicalGains()
+        return HierarchicalGains(K_p=_vec3(t, "K_p", where, 0.0, 1000.0, d.K_p), K_d=_vec3(t, "K_d", where, 0.0, 1000.0, d.K_d),
+                                 payload_mass_kg=payload_kg,
+                                 tilt_max_deg=_num(t, "tilt_max_deg", where, 5.0, 80.0, d.tilt_max_deg, "deg"))
+    if kind == "sliding_mode":
+        _known(t, {"kind", "K_s", "alpha", "tilt_max_deg"}, where)
+        d = SlidingModeGains()
+        return SlidingModeGains(K_s=_vec3(t, "K_s", where, 0.0, 1000.0, d.K_s),
+                                alpha=_vec3(t, "alpha", where, 0.0, 1000.0, d.alpha), payload_mass_kg=payload_kg,
+                                tilt_max_deg=_num(t, "tilt_max_deg", where, 5.0, 80.0, d.tilt_max_deg, "deg"))
     if kind != "position_pid":
-        raise ConfigError(f"{where}: kind = {kind!r} must be one of position_pid, fixed_time_smc")
+        raise ConfigError(f"{where}: kind = {kind!r} must be one of position_pid, fixed_time_smc, hierarchical, "
+                          "sliding_mode")
     _known(t, {"kind", "kp", "kd", "ki", "integral_limit_m_s2", "integral_zone_m", "tilt_max_deg"}, where)
     d = PidGains()
     return PidGains(
@@ -229,8 +285,10 @@ def _mission(t: dict, where: str, n_vehicles: int) -> MissionConfig | TransportM
     kind = t.get("kind", "square")
     if kind == "transport":
         return _transport(t, where, n_vehicles)
+    if kind == "swing":
+        return _swing(t, where, n_vehicles)
     if kind != "square":
-        raise ConfigError(f"{where}: kind = {kind!r} must be one of square, transport")
+        raise ConfigError(f"{where}: kind = {kind!r} must be one of square, transport, swing")
     _known(t, {"kind", "side_m", "altitude_m", "segment_s", "laps", "hold_s"}, where)
     d = MissionConfig()
     return MissionConfig(
@@ -288,3 +346,47 @@ def _transport(t: dict, where: str, n: int) -> TransportMissionConfig:
         hold_s=_num(t, "hold_s", where, 0.0, 600.0, d.hold_s, "s"),
         put_down_s=_num(t, "put_down_s", where, 0.5, 600.0, d.put_down_s, "s"),
     )
+
+
+def _swing(t: dict, where: str, n: int) -> SwingMissionConfig:
+    _known(t, {"kind", "payload_mass_kg", "cable_length_m", "start_m", "amplitude_m", "rate_per_s2", "duration_s",
+               "approach_s", "settle_s", "correction", "gamma_x", "gamma_theta", "cable_noise_deg", "payload_sys_id",
+               "swing_accel_noise_m_s2", "swing_noise_rad_s2"}, where)
+    if n != 1:
+        raise ConfigError(f"{where}: kind = \"swing\" flies one vehicle ([[vehicles]] lists {n})")
+    correction = t.get("correction", True)
+    if not isinstance(correction, bool):
+        raise ConfigError(f"{where}: correction = {correction!r} must be true or false")
+    d = SwingMissionConfig(0.0, 0.0, (0, 0, 0), (0, 0, 0), (0, 0, 0))
+    dg, dn = CorrectionGains(), SwingNoise()
+    return SwingMissionConfig(
+        payload_mass_kg=_num(t, "payload_mass_kg", where, 0.001, 100.0, None, "kg"),
+        cable_length_m=_num(t, "cable_length_m", where, 0.05, 20.0, None, "m"),
+        start_m=_vec3(t, "start_m", where, -1e4, 1e4, None),
+        amplitude_m=_vec3(t, "amplitude_m", where, -1e3, 1e3, None),
+        rate_per_s2=_vec3(t, "rate_per_s2", where, 0.001, 100.0, None),
+        duration_s=_num(t, "duration_s", where, 1.0, 3600.0, d.duration_s, "s"),
+        approach_s=_num(t, "approach_s", where, 0.5, 600.0, d.approach_s, "s"),
+        settle_s=_num(t, "settle_s", where, 0.0, 600.0, d.settle_s, "s"),
+        correction=correction,
+        correction_gains=CorrectionGains(_num(t, "gamma_x", where, 0.01, 100.0, dg.gamma_x),
+                                         _num(t, "gamma_theta", where, 0.0, 100.0, dg.gamma_theta)),
+        cable_noise_deg=_num(t, "cable_noise_deg", where, 0.01, 30.0, d.cable_noise_deg, "deg"),
+        payload_sys_id=_int(t, "payload_sys_id", where, 0, 255, 0) or n + 1,
+        swing_noise=SwingNoise(
+            accel_noise_m_s2=_num(t, "swing_accel_noise_m_s2", where, 0.0, 100.0, dn.accel_noise_m_s2, "m/s^2"),
+            swing_noise_rad_s2=_num(t, "swing_noise_rad_s2", where, 0.0, 100.0, dn.swing_noise_rad_s2, "rad/s^2")),
+    )
+
+
+def with_controller(cfg: CompanionConfig, name: str) -> CompanionConfig:
+    """Paper 001's comparison: the same scenario flown by `name` (PAPER001_CONTROLLERS), the
+    scenario's gains for that kind if it gives them, §3's otherwise."""
+    m = cfg.mission
+    if name not in PAPER001_CONTROLLERS or not isinstance(m, SwingMissionConfig):
+        raise ConfigError(f"--controller {name}: needs a swing mission and one of {', '.join(PAPER001_CONTROLLERS)}")
+    if name == "sliding_mode":
+        gains = cfg.controller if isinstance(cfg.controller, SlidingModeGains) else SlidingModeGains(payload_mass_kg=m.payload_mass_kg)
+    else:
+        gains = cfg.controller if isinstance(cfg.controller, HierarchicalGains) else HierarchicalGains(payload_mass_kg=m.payload_mass_kg)
+    return replace(cfg, controller=gains, mission=replace(m, correction=name == "correction"))

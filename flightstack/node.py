@@ -27,14 +27,18 @@ from flightstack.missions import (
     transport_payload_reference,
     transport_references,
 )
+from flightstack.swing_flight import swing_references, trajectory_start_s
 from flightstack.topics import PoseMeasurement, VehicleStatus
 
 MISSION_LEAD_S = 0.5
 # one row per vehicle and log period; with a transport mission also one for the payload's
 # reference while it is carried (plan and hold; sysid 0, phase "payload", only the ref columns)
+# with a swing mission (paper 001) also the swing estimate and the uncorrected reference xi_r
+# (ref_* is what the controller tracks: xi_D where the correction acts)
 LOG_FIELDS = ("t_s", "sysid", "phase", "est_x_m", "est_y_m", "est_z_m", "est_vx_m_s", "est_vy_m_s", "est_vz_m_s",
               "ref_x_m", "ref_y_m", "ref_z_m", "var_x_m2", "var_y_m2", "var_z_m2", "thrust", "nis",
-              "sp_qw", "sp_qx", "sp_qy", "sp_qz")
+              "sp_qw", "sp_qx", "sp_qy", "sp_qz", "theta_x_rad", "theta_y_rad", "dtheta_x_rad_s", "dtheta_y_rad_s",
+              "var_theta_x_rad2", "var_theta_y_rad2", "cov_theta_xy_rad2", "xr_x_m", "xr_y_m", "xr_z_m")
 PAYLOAD_ROW_SYSID = 0
 
 
@@ -133,6 +137,11 @@ class Companion:
                     if abs(a.params[name] - planned) > 0.05 * planned:
                         a._log(f"warning: {name} = {a.params[name]:g}, the plan assumed {planned:g}")
             refs, end, self._payload_start = transport_references(self.plan, m, holds, t0)
+        elif m.kind == "swing":
+            refs, end = swing_references(m, holds, t0)
+            flying[0].swing.trajectory_t0 = trajectory_start_s(m, t0)
+            self.say(f"flightstack: swing mission: paper's t = 0 at t={flying[0].swing.trajectory_t0:.3f}, "
+                     f"correction {'on' if m.correction else 'off'} after it")
         else:
             refs, end = square_references(m, holds, t0)
         for a, reference in zip(flying, refs):
@@ -147,7 +156,7 @@ class Companion:
         if stamp_ms - self._logged_ms[agent.index] < self._log_period_ms:
             return
         est = agent.estimate()
-        ref = agent.reference() if agent.hold is not None else None
+        ref = agent.tracked_reference() if agent.hold is not None else None
         if est is None:
             return
         self._logged_ms[agent.index] = stamp_ms
@@ -159,13 +168,23 @@ class Companion:
         self._log.writerow([f"{stamp_ms * 1e-3:.3f}", agent.sys_id, agent.phase.value,
                             *(f"{x:.6f}" for x in (*p, *v, *r)), *(f"{x:.3e}" for x in var),
                             f"{agent.setpoint.thrust:.5f}", f"{np.mean(nis):.4f}" if nis else "nan",
-                            *(f"{x:.6f}" for x in agent.setpoint.q_enu_flu)])
+                            *(f"{x:.6f}" for x in agent.setpoint.q_enu_flu), *self._swing_columns(agent)])
         tau = agent.now - self._mission_t0
         carried_s = self.cfg.mission.approach_s + self.plan.end_s + self.cfg.mission.hold_s if self.plan else 0.0
         if agent.index == 0 and self.plan is not None and agent.phase == Phase.MISSION and 0.0 <= tau <= carried_s:
             r = transport_payload_reference(self.plan, self.cfg.mission, tau, self._payload_start)[0]
             self._log.writerow([f"{stamp_ms * 1e-3:.3f}", PAYLOAD_ROW_SYSID, "payload", *("nan",) * 6,
-                                *(f"{x:.6f}" for x in r), *("nan",) * 9])
+                                *(f"{x:.6f}" for x in r), *("nan",) * 19])
+
+    @staticmethod
+    def _swing_columns(agent: Agent) -> list[str]:
+        s = agent.swing
+        if s is None or not s.ekf.initialised:
+            return ["nan"] * 10
+        xr = s.reference_r.position_enu_m if s.reference_r is not None else (float("nan"),) * 3
+        P = s.ekf.P
+        return [f"{x:.6f}" for x in s.ekf.x] + [f"{x:.4e}" for x in (P[0, 0], P[1, 1], P[0, 1])] + \
+            [f"{x:.6f}" for x in xr]
 
     def close(self) -> None:
         self.link.close()

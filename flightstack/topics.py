@@ -91,6 +91,15 @@ class AutopilotPosition:
 
 
 @dataclass(frozen=True)
+class CableDirection:
+    """DEBUG_VECT "CABLE<k>": cable k's unit vector from its attach point to the payload (FLU)."""
+
+    t_s: float
+    cable: int
+    direction_flu: np.ndarray
+
+
+@dataclass(frozen=True)
 class AutopilotThrust:
     """ATTITUDE_TARGET's thrust: the normalised collective thrust the autopilot commands now."""
 

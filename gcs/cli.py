@@ -1,8 +1,11 @@
 """`gcs`: the operator's tooling.
 
     gcs run CONFIG.toml --out DIR [--lockstep | --realtime]
+        [--controller correction|hierarchical|sliding_mode | --compare]
         SITL + companion on a scenario; DIR gets flight.tlog, truth.csv,
-        companion.csv, summary.json and plots
+        companion.csv, summary.json and plots; for paper 001's swing scenarios
+        --controller picks the method, --compare flies all three (DIR/<method>/,
+        DIR/summary.json, DIR/table.md, overlaid plots)
     gcs demo [--vehicles N] [--speedup K] [--report DIR]
         start the SITL and fly every vehicle with a scripted MAVSDK session
 """
@@ -24,6 +27,10 @@ def main(argv: list[str] | None = None) -> int:
     pace.add_argument("--lockstep", dest="pace", action="store_const", const="lockstep")
     pace.add_argument("--realtime", dest="pace", action="store_const", const="realtime")
     run.add_argument("--timeout", type=float, default=600.0, metavar="S", help="wall seconds before giving up")
+    method = run.add_mutually_exclusive_group()
+    method.add_argument("--controller", choices=("correction", "hierarchical", "sliding_mode"),
+                        help="paper 001's method for a swing scenario")
+    method.add_argument("--compare", action="store_true", help="paper 001: fly all three methods and compare")
     demo = sub.add_parser("demo", help="SITL + scripted MAVSDK flight of every vehicle")
     demo.add_argument("--vehicles", type=int, default=2)
     demo.add_argument("--speedup", type=float, default=1.0)
@@ -32,9 +39,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "run":
         import json
 
-        from gcs.runner import run_scenario
+        from gcs.runner import compare_controllers, run_scenario
 
-        result = run_scenario(args.config, args.out, args.pace or "lockstep", args.timeout)
+        if args.compare:
+            summary = compare_controllers(args.config, args.out, args.pace or "lockstep", args.timeout)
+            print(summary["table"])
+            print(f"gcs run: comparison in {args.out}")
+            return 0 if all(c == {"sitl": 0, "companion": 0} for c in summary["exit_codes"].values()) else 1
+        result = run_scenario(args.config, args.out, args.pace or "lockstep", args.timeout, controller=args.controller)
         print(json.dumps(result.summary, indent=2))
         print(f"gcs run: report in {args.out}")
         return 0 if result.companion_exit_code == 0 and result.sitl_exit_code == 0 else 1

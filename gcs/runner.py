@@ -23,6 +23,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+from gcs import swing_report
 from gcs.ports import sitl_port_bases
 from gcs.report import load_tracks, plot, vehicle_metrics
 from gcs.tlog import TlogRecorder
@@ -64,8 +65,34 @@ def _transport_report(doc: dict, tracks, out_dir: Path) -> dict:
     return metrics
 
 
+def compare_controllers(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s: float = 600.0,
+                        say=print) -> dict:
+    """Paper 001's comparison: the swing scenario flown by each method (out_dir/<method>/),
+    then summary.json with every method's figures, table.md (tables 1-3) and the overlaid plots."""
+    results, runs, codes = {}, [], {}
+    with open(config, "rb") as f:
+        doc = tomllib.load(f)
+    mission = swing_report.scenario_mission(doc)
+    if mission is None:
+        raise ValueError(f"{config}: --compare needs [companion.mission] kind = \"swing\"")
+    for name in swing_report.METHODS:
+        result = run_scenario(config, out_dir / name, pace, timeout_s, say, controller=name)
+        results[name] = result.summary["swing"]
+        codes[name] = (result.sitl_exit_code, result.companion_exit_code)
+        runs.append(swing_report.load_run(out_dir / name, mission, swing_report.payload_sysid(doc), name))
+    swing_report.plot(runs, out_dir)
+    text = swing_report.table(results)
+    (out_dir / "table.md").write_text(text + "\n")
+    summary = {"scenario": str(doc.get("name", config.stem)), "pace": pace, "controllers": results,
+               "exit_codes": {k: {"sitl": a, "companion": b} for k, (a, b) in codes.items()}, "table": text}
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
 def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s: float = 600.0,
-                 say=print) -> RunResult:
+                 say=print, controller: str | None = None) -> RunResult:
+    """One flight. controller: paper 001's method for a swing scenario (`flightstack run
+    --controller`); None keeps the scenario's."""
     out_dir.mkdir(parents=True, exist_ok=True)
     with open(config, "rb") as f:
         doc = tomllib.load(f)
@@ -82,6 +109,7 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
         sys.executable, "-m", "flightstack", "run", str(config), "--log", str(out_dir / "companion.csv"),
         "--mocap", f"udpin://127.0.0.1:{mocap_remote}", "--timeout", str(timeout_s),
         *[a for i in range(n) for a in ("--connect", f"udpin://127.0.0.1:{onboard_remote + i}")],
+        *(["--controller", controller] if controller else []),
     ]
     recorder = TlogRecorder(gcs_remote, stamp="sim" if pace == "lockstep" else "wall").start()
     sitl_log = open(out_dir / "sitl.log", "w")
@@ -128,7 +156,14 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
         "tlog_frames": frames,
         "vehicles": [vehicle_metrics(t) for t in tracks],
     }
-    if "payload" in doc:
+    swing_mission = swing_report.scenario_mission(doc)
+    if swing_mission is not None:
+        name = controller or ("correction" if swing_mission.get("correction", True) else
+                              doc.get("companion", {}).get("controller", {}).get("kind", "hierarchical"))
+        run = swing_report.load_run(out_dir, swing_mission, swing_report.payload_sysid(doc), name)
+        summary["swing"] = {"controller": name, **swing_report.metrics(run)}
+        swing_report.plot([run], out_dir)
+    elif "payload" in doc:
         summary["payload"] = _transport_report(doc, tracks, out_dir)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     plot(tracks, out_dir)

@@ -2,11 +2,16 @@
 
 from flightstack.control.base import Controller, VehicleParameters
 from flightstack.control.fixed_time_smc import FixedTimeGains, FixedTimeSmc
+from flightstack.control.hierarchical import Hierarchical, HierarchicalGains, SlidingMode, SlidingModeGains
 from flightstack.control.position_pid import PidGains, PositionPid
 
+KINDS = ((FixedTimeGains, FixedTimeSmc), (HierarchicalGains, Hierarchical), (SlidingModeGains, SlidingMode),
+         (PidGains, PositionPid))
 
-def make_controller(gains: PidGains | FixedTimeGains, vehicle: VehicleParameters) -> Controller:
+
+def make_controller(gains, vehicle: VehicleParameters) -> Controller:
     """The controller a `[companion.controller]` table chose, for one vehicle."""
-    if isinstance(gains, FixedTimeGains):
-        return FixedTimeSmc(gains, vehicle)
-    return PositionPid(gains, vehicle)
+    for gains_type, controller in KINDS:
+        if isinstance(gains, gains_type):
+            return controller(gains, vehicle)
+    raise TypeError(f"no controller for {type(gains).__name__}")

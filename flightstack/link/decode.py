@@ -18,6 +18,7 @@ from flightstack.link import frames
 from flightstack.topics import (
     AutopilotPosition,
     AutopilotThrust,
+    CableDirection,
     CommandAck,
     ImuSample,
     LandedState,
@@ -131,6 +132,17 @@ def attitude_target(m) -> Topic | Rejected:
     return AutopilotThrust(m.thrust)
 
 
+def debug_vect(m) -> Topic | Rejected:
+    name = m.name if isinstance(m.name, str) else m.name.decode("ascii", "replace")
+    name = name.split("\x00", 1)[0]
+    if not name.startswith("CABLE") or not name[5:].isdigit():
+        return Rejected(f"DEBUG_VECT {name!r} is not a cable direction")
+    u = (m.x, m.y, m.z)
+    if not _finite(*u) or abs(math.sqrt(sum(c * c for c in u)) - 1.0) > 0.05:
+        return Rejected("cable direction not finite or not a unit vector")
+    return CableDirection(m.time_usec * 1e-6, int(name[5:]), frames.frd_to_flu(u))
+
+
 DECODERS = {
     mavlink.MAVLINK_MSG_ID_HEARTBEAT: heartbeat,
     mavlink.MAVLINK_MSG_ID_HIGHRES_IMU: highres_imu,
@@ -141,6 +153,7 @@ DECODERS = {
     mavlink.MAVLINK_MSG_ID_STATUSTEXT: statustext,
     mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: local_position_ned,
     mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: attitude_target,
+    mavlink.MAVLINK_MSG_ID_DEBUG_VECT: debug_vect,
 }
 
 

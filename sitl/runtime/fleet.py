@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from sitl.dynamics import quadrotor as quad
 from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.params import Parameters, default_specs
 from sitl.mavlink.endpoint import VehicleEndpoint
@@ -34,7 +35,7 @@ from sitl.scenario import Scenario, check_ports
 from sitl.sensors.mocap import BodyId, Mocap, MocapPose
 
 TRUTH_LOG_FIELDS = ("t_s", "sysid", "x_ned_m", "y_ned_m", "z_ned_m", "vx_ned_m_s", "vy_ned_m_s", "vz_ned_m_s",
-                    "qw", "qx", "qy", "qz", "tension_n")
+                    "qw", "qx", "qy", "qz", "tension_n", "thrust_n", "tau_x_frd_nm", "tau_y_frd_nm", "tau_z_frd_nm")
 
 
 class Fleet:
@@ -156,18 +157,20 @@ class Fleet:
         self.mocap_link.flush()
 
     def _log_truth(self, t_us: int) -> None:
-        """One row per vehicle (tension: the sum over its cables) and one for the payload (tension:
-        the ground's normal force on it)."""
+        """One row per vehicle (tension: the sum over its cables; the rotors' collective thrust
+        and body torques) and one for the payload (tension: the ground's normal force on it)."""
         sim, t = self.sim, f"{t_us * 1e-6:.6f}"
         tension = [0.0] * len(sim.X)
         if sim.payload is not None:
             for k, cable in enumerate(sim.payload.cables):
                 tension[cable.vehicle] += float(sim.tensions[k])
         for i, x in enumerate(sim.X.tolist()):
-            self._truth.writerow([t, i + 1, *(repr(v) for v in x[0:10]), repr(tension[i])])
+            wrench = quad.rotor_wrench(sim.X[i, 13:17], sim.P[i])
+            self._truth.writerow([t, i + 1, *(repr(v) for v in x[0:10]), repr(tension[i]),
+                                  *(repr(float(v)) for v in wrench)])
         if sim.payload is not None:
             self._truth.writerow([t, self.scenario.payload_system, *(repr(v) for v in sim.Xp.tolist()),
-                                  "1.0", "0.0", "0.0", "0.0", repr(float(sim.tensions[-1]))])
+                                  "1.0", "0.0", "0.0", "0.0", repr(float(sim.tensions[-1])), "", "", "", ""])
 
     def beacon(self) -> None:
         """Repeat the current stamped telemetry without advancing time (lockstep, waiting to be joined)."""
