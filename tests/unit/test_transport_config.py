@@ -82,3 +82,52 @@ def test_wrench_command_prints_and_writes_the_margin(tmp_path, capsys):
 def test_wrench_command_refuses_a_scenario_without_transport(capsys):
     assert cli.main(["wrench", str(SCENARIOS / "formation3.toml")]) == 2
     assert "not \"transport\"" in capsys.readouterr().err
+
+
+def test_swing_scenarios_load_and_the_controller_can_be_chosen():
+    from flightstack.control.hierarchical import HierarchicalGains, SlidingModeGains
+
+    for name, m, l in (("swing1", 0.075, 0.535), ("swing2", 0.075, 0.535), ("swing3", 0.060, 0.4)):
+        cfg = config.load(SCENARIOS / f"{name}.toml")
+        assert (cfg.mission.kind, cfg.mission.payload_mass_kg, cfg.mission.cable_length_m) == ("swing", m, l)
+        assert cfg.mission.payload_sys_id == 2 and cfg.mission.correction
+        assert isinstance(cfg.controller, HierarchicalGains) and cfg.controller.payload_mass_kg == m
+        smc = config.with_controller(cfg, "sliding_mode")
+        assert isinstance(smc.controller, SlidingModeGains) and smc.controller.payload_mass_kg == m
+        assert not smc.mission.correction
+        assert not config.with_controller(cfg, "hierarchical").mission.correction
+        assert config.with_controller(cfg, "correction").mission.correction
+    with pytest.raises(config.ConfigError, match="needs a swing mission"):
+        config.with_controller(config.load(SCENARIOS / "tether3.toml"), "correction")
+
+
+SWING = """[[vehicles]]
+{second}
+[companion.mission]
+kind = "swing"
+payload_mass_kg = 0.075
+cable_length_m = 0.535
+start_m = [-0.5, 1.3, 1.0]
+amplitude_m = [0.5, 0.6, 0.3]
+rate_per_s2 = [0.4, 0.4, 0.4]
+{extra}
+"""
+
+
+@pytest.mark.parametrize("second, extra, message", [
+    ("[[vehicles]]", "", r"flies one vehicle \(\[\[vehicles\]\] lists 2\)"),
+    ("", "correction = 1", "correction = 1 must be true or false"),
+    ("", "rate_per_s2 = [0.4, 0.4]", "rate_per_s2"),
+    ("", "gamma_x = 0.0", r"gamma_x = 0.0 is out of range \(allowed 0.01 .. 100\)"),
+    ("", "cable_length_m = 50.0", "cable_length_m = 50.0 is out of range"),
+])
+def test_bad_swing_tables_name_the_field(tmp_path, second, extra, message):
+    p = tmp_path / "s.toml"
+    text = SWING.format(second=second, extra=extra)
+    if "rate_per_s2 = [0.4, 0.4]" in extra:
+        text = text.replace("rate_per_s2 = [0.4, 0.4, 0.4]\n", "")
+    if "cable_length_m = 50.0" in extra:
+        text = text.replace("cable_length_m = 0.535\n", "")
+    p.write_text(text)
+    with pytest.raises(config.ConfigError, match=message):
+        config.load(p)
