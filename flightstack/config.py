@@ -18,7 +18,9 @@
                                 cable_lengths_m, initial_directions, waypoints_m,
                                 waypoint_times_s, vehicle_mass_kg, thrust_max_n,
                                 tension_min_n, tension_max_n, min_cable_angle_deg,
-                                sample_hz, approach_s, hold_s, put_down_s
+                                sample_hz, approach_s, hold_s, put_down_s, damping_gamma_x,
+                                damping_gamma_theta (paper 001's correction on the formation;
+                                0: off, paper 000 as printed), payload_sys_id (0: N + 1)
                                 (cable i hangs from vehicle i, in [[vehicles]] order; the
                                 plan is made at start-up, for the vehicle mass and thrust
                                 given, which the vehicles' VEH_MASS, VEH_THR_MAX must match)
@@ -86,6 +88,10 @@ class TransportMissionConfig:
     approach_s: float = 0.0  # 0: the plan starts at once, wherever the payload hangs (the paper's run)
     hold_s: float = 3.0
     put_down_s: float = 4.0
+    # paper 001's correction on the formation (flightstack/control/formation_damping.py):
+    # gamma_theta = 0 is paper 000 as printed
+    damping: CorrectionGains = field(default_factory=lambda: CorrectionGains(gamma_x=1.0, gamma_theta=0.0))
+    payload_sys_id: int = 0  # the payload's motion-capture body (0: N + 1)
     kind: str = "transport"
 
 
@@ -312,7 +318,8 @@ def _list_of_vec3(t: dict, key: str, where: str, count: int | None, lo: float, h
 def _transport(t: dict, where: str, n: int) -> TransportMissionConfig:
     _known(t, {"kind", "payload_mass_kg", "cable_lengths_m", "initial_directions", "waypoints_m", "waypoint_times_s",
                "vehicle_mass_kg", "thrust_max_n", "tension_min_n", "tension_max_n", "min_cable_angle_deg", "sample_hz",
-               "approach_s", "hold_s", "put_down_s"}, where)
+               "approach_s", "hold_s", "put_down_s", "damping_gamma_x", "damping_gamma_theta", "payload_sys_id"},
+           where)
     d = TransportMissionConfig(0.0, (), (), (), ())
     lengths = t.get("cable_lengths_m")
     if not isinstance(lengths, list) or len(lengths) != n:
@@ -345,6 +352,9 @@ def _transport(t: dict, where: str, n: int) -> TransportMissionConfig:
         approach_s=_num(t, "approach_s", where, 0.0, 600.0, d.approach_s, "s"),
         hold_s=_num(t, "hold_s", where, 0.0, 600.0, d.hold_s, "s"),
         put_down_s=_num(t, "put_down_s", where, 0.5, 600.0, d.put_down_s, "s"),
+        damping=CorrectionGains(_num(t, "damping_gamma_x", where, 0.01, 100.0, d.damping.gamma_x),
+                                _num(t, "damping_gamma_theta", where, 0.0, 100.0, d.damping.gamma_theta)),
+        payload_sys_id=_int(t, "payload_sys_id", where, 0, 255, 0) or n + 1,
     )
 
 

@@ -20,6 +20,7 @@ import numpy as np
 
 from flightstack.agent import Agent, Mission, Phase
 from flightstack.config import CompanionConfig
+from flightstack.control.formation_damping import FormationDamping
 from flightstack.link.mavlink_link import MavlinkLink
 from flightstack.missions import (
     make_transport_plan,
@@ -62,6 +63,11 @@ class Companion:
         self.plan = None
         self._mission_t0 = 0.0
         self._payload_start = None
+        self.damping: FormationDamping | None = None
+        self._base_refs: list | None = None  # the transport references before the damping's shift
+        self.payload_position: np.ndarray | None = None
+        if cfg.mission.kind == "transport" and cfg.mission.damping.gamma_theta > 0.0:
+            self.damping = FormationDamping(cfg.mission.damping, cfg.mission.payload_mass_kg)
         if cfg.mission.kind == "transport":
             self.plan = make_transport_plan(cfg.mission)
             T = self.plan.tensions_n
@@ -102,6 +108,8 @@ class Companion:
                     agent = next((a for a in self.agents if a.sys_id == r.topic.sys_id), None)
                     if agent is not None:
                         agent.on_pose(r.topic)
+                    elif self.damping is not None and r.topic.sys_id == self.cfg.mission.payload_sys_id:
+                        self.payload_position = r.topic.position_enu_m
                 continue
             agent = self.agents[r.endpoint]
             if isinstance(r.topic, VehicleStatus) and agent.sys_id is None:
@@ -114,6 +122,7 @@ class Companion:
             if stamp >= 0:
                 agent.advance(stamp * 1e-3, fleet_now)
         self._start_mission_when_ready()
+        self._update_damping(fleet_now)
         for agent, stamp in zip(self.agents, stamps):
             if stamp > agent.answered_ms:
                 agent.answer(stamp)
@@ -137,6 +146,9 @@ class Companion:
                     if abs(a.params[name] - planned) > 0.05 * planned:
                         a._log(f"warning: {name} = {a.params[name]:g}, the plan assumed {planned:g}")
             refs, end, self._payload_start = transport_references(self.plan, m, holds, t0)
+            if self.damping is not None:
+                self._base_refs = refs
+                refs = [lambda t, base=base: self.damping.shift(base(t)) for base in refs]
         elif m.kind == "swing":
             refs, end = swing_references(m, holds, t0)
             flying[0].swing.trajectory_t0 = trajectory_start_s(m, t0)
@@ -149,6 +161,21 @@ class Companion:
         self._mission_t0 = t0
         self.mission_started = True
         self.say(f"flightstack: mission started for {len(flying)} vehicle(s) at t={t0:.3f}, ends at t={end:.3f}")
+
+    def _update_damping(self, now_s: float) -> None:
+        """Paper 001's correction on the formation, while the payload is carried (plan and hold)."""
+        if self.damping is None or self._base_refs is None:
+            return
+        m = self.cfg.mission
+        tau = now_s - self._mission_t0
+        flying = [(a, ref) for a, ref in zip(self.agents, self._base_refs) if a.phase == Phase.MISSION]
+        carried = 0.0 <= tau <= m.approach_s + self.plan.end_s + m.hold_s
+        if not carried or not flying or self.payload_position is None:
+            self.damping.update(now_s, None, None)
+            return
+        r_pd = transport_payload_reference(self.plan, m, tau, self._payload_start)[0]
+        error = np.mean([a.estimate().position_enu_m - ref(a.now).position_enu_m for a, ref in flying], axis=0)
+        self.damping.update(now_s, self.payload_position, r_pd + error)
 
     def _write_log(self, agent: Agent, stamp_ms: int) -> None:
         if self._log_file is None or agent.sys_id is None:

@@ -14,11 +14,11 @@ from flightstack.estimation.swing_ekf import SwingEkf, SwingNoise
 m, l = 0.075, 0.535  # simulation 1
 
 
-def rk4_swing(theta, dtheta, xi_dd, dt):
+def rk4_swing(theta, dtheta, xi_dd, dt, mass=m, length=l):
     x = np.concatenate([theta, dtheta])
 
     def f(x):
-        return np.concatenate([x[2:], sd.swing_acceleration(x[:2], x[2:], xi_dd, m, l)])
+        return np.concatenate([x[2:], sd.swing_acceleration(x[:2], x[2:], xi_dd, mass, length)])
 
     k1 = f(x)
     k2 = f(x + 0.5 * dt * k1)
@@ -128,3 +128,33 @@ def test_swing_ekf_is_consistent_on_a_simulated_swing():
     lo, hi = chi2.ppf([0.005, 0.995], 4 * k) / k
     assert lo / 1.5 < np.mean(nees) < hi * 1.5, np.mean(nees)
     assert 1.5 < np.mean(nis[100:]) < 2.5  # two informative dimensions
+
+
+def test_formation_damping_takes_the_energy_out_of_a_long_pendulum():
+    """Paper 001's correction on a formation (tether10's 7 m, 5 kg): with the apex following
+    eps exactly, a 0.3 rad swing loses 90 % of its energy within 30 s; without it none. And
+    eps settles at (gamma_theta / gamma_x)^2 h for a constant h."""
+    from flightstack.control.formation_damping import FormationDamping
+
+    mp, L, dt = 5.0, 7.09, 0.004
+    damping = FormationDamping(CorrectionGains(gamma_x=1.0, gamma_theta=0.5), mp)
+    for k in range(5000):
+        damping.update(k * dt, np.array([0.1, 0.0, 0.0]), np.zeros(3))
+    assert damping.eps == pytest.approx([0.25 * mp * 0.1, 0.0, 0.0], rel=1e-6)
+
+    def energy_after(gamma_theta):
+        d = FormationDamping(CorrectionGains(gamma_x=1.0, gamma_theta=gamma_theta), mp)
+        theta, dtheta, eps_dot_prev = np.array([0.3, 0.0]), np.zeros(2), np.zeros(3)
+        for k in range(int(30.0 / dt)):
+            pivot = d.eps  # the formation's apex follows its shifted reference exactly
+            payload = pivot + L * sd.cable_unit_vector(theta)
+            d.update(k * dt, payload, pivot - np.array([0.0, 0.0, L]))
+            xi_dd = (d.eps_dot - eps_dot_prev) / dt if k else np.zeros(3)
+            eps_dot_prev = d.eps_dot.copy()
+            theta, dtheta = rk4_swing(theta, dtheta, xi_dd, dt, mp, L)
+        return 0.5 * dtheta @ sd.M_theta(theta, mp, L) @ dtheta + sd.potential_energy(theta, mp, L)
+
+    E0 = sd.potential_energy(np.array([0.3, 0.0]), mp, L)
+    assert energy_after(0.5) < 0.1 * E0
+    assert energy_after(0.0) > 0.95 * E0
+

@@ -39,6 +39,7 @@ def test_the_shipped_transport_scenarios_load():
         cfg = config.load(SCENARIOS / f"{name}.toml")
         assert cfg.mission.kind == "transport" and len(cfg.mission.initial_directions) == n
         assert cfg.controller.mu == 3.0 and cfg.controller.meets_eq39(0.4)
+        assert cfg.mission.damping.gamma_theta == 0.0 and cfg.mission.payload_sys_id == n + 1  # paper 000 as printed
 
 
 @pytest.mark.parametrize("changes, message", [
@@ -51,6 +52,7 @@ def test_the_shipped_transport_scenarios_load():
     (dict(times="[5.0, 5.0]"), "waypoint_times_s must increase"),
     (dict(controller="alpha1 = 1.5"), r"alpha1 = 1.5 is out of range \(allowed 0.01 .. 0.99\)"),
     (dict(controller="gain = 3"), "gain"),
+    (dict(times="[0.0, 5.0]\ndamping_gamma_theta = -1.0"), r"damping_gamma_theta = -1.0 is out of range"),
 ])
 def test_bad_transport_tables_name_the_field(tmp_path, changes, message):
     with pytest.raises(config.ConfigError, match=message):
