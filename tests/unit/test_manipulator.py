@@ -1,0 +1,73 @@
+"""The SITL's floating-base platform-and-arm model (paper 003's truth) against the companion's
+kinematics and against conservation laws."""
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from flightstack.estimation import cog
+from sitl.dynamics.manipulator import Manipulator, ServoLimits, load_arm
+from sitl.vehicle_model import GRAVITY_M_S2, load_vehicle_model
+
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
+VEHICLE = load_vehicle_model(CONFIGS / "vehicles" / "paper003_quad.toml")
+ARM_FILE = CONFIGS / "arms" / "paper003_arm.toml"
+FLU_TO_FRD = np.diag([1.0, -1.0, -1.0])
+
+
+@pytest.fixture
+def manipulator():
+    return Manipulator(VEHICLE, load_arm(ARM_FILE))
+
+
+def test_centre_of_mass_is_the_companions_r_G(manipulator):
+    """Pinocchio's centre of mass of the whole system = paper 003's eq. 9 (flightstack.estimation.cog,
+    z-up body) turned into FRD, for random arm poses, with and without a grasped load."""
+    arm = cog.load_arm(ARM_FILE)
+    rng = np.random.default_rng(2)
+    for grasped in (0.0, 0.15):
+        manipulator.set_grasped_mass(grasped)
+        assert manipulator.total_mass_kg == pytest.approx(arm.mass_kg + grasped)
+        for joints in rng.uniform(-1.5, 1.5, (10, 4)):
+            q, _ = manipulator.neutral((0.0, 0.0, 0.0), joints)
+            r_G = FLU_TO_FRD @ cog.centre_of_gravity(arm, joints, grasped)
+            assert manipulator.centre_of_mass_ned(q) == pytest.approx(r_G, abs=1e-12)
+            tool = FLU_TO_FRD @ cog.link_frames(arm, joints)[-1][:3, 3]
+            assert manipulator.tool_ned(q) == pytest.approx(tool, abs=1e-12)
+
+
+def test_hover_thrust_equals_the_total_weight(manipulator):
+    """Level, at rest, rotors giving (m_0 + sum m_i + m_d) g: the centre of mass does not
+    accelerate, whatever the arm's pose (its offset only tilts the platform: a torque)."""
+    for grasped in (0.0, 0.2):
+        manipulator.set_grasped_mass(grasped)
+        w = math.sqrt(manipulator.total_mass_kg * GRAVITY_M_S2 / (4.0 * VEHICLE.thrust_coef_n_s2))
+        q, v = manipulator.neutral((0.0, 0.0, -3.0), [0.4, -0.3, 0.2, 1.0])
+        a = manipulator.acceleration(q, v, np.full(4, w), np.zeros(4))
+        pin.centerOfMass(manipulator.model, manipulator.data, q, v, a)
+        assert manipulator.data.acom[0] == pytest.approx(np.zeros(3), abs=1e-9)
+        assert np.abs(a[3:5]).max() > 0.1  # the offset centre of gravity does turn it
+
+
+def test_the_arm_pushes_back_on_the_platform_momentum_is_kept():
+    """No gravity, no rotors, no drag: the servos swing the arm and the platform turns and moves
+    the other way, the system's linear and angular momentum (about its centre of mass) staying
+    zero; the centre of mass stays where it was."""
+    still = replace(VEHICLE, linear_drag_n_s_m=(0.0, 0.0, 0.0), angular_drag_n_m_s=0.0)
+    m = Manipulator(still, load_arm(ARM_FILE), ServoLimits(rate_max_rad_s=3.0), gravity_m_s2=0.0)
+    q, v = m.neutral((0.0, 0.0, 0.0))
+    com0 = m.centre_of_mass_ned(q)
+    q_sp, target, w = q[7:].copy(), np.array([1.0, -0.8, 0.6, 1.5]), np.zeros(4)
+    for _ in range(1500):
+        q_sp = m.servo_setpoint(q_sp, target, 1e-3)
+        q, v, w = m.step(q, v, w, np.zeros(4), q_sp, 1e-3)
+    assert np.abs(q[7:] - target).max() < 0.05  # the joints got there
+    h = pin.computeCentroidalMomentum(m.model, m.data, q, v)
+    assert np.abs(h.vector).max() < 1e-9
+    assert m.centre_of_mass_ned(q) == pytest.approx(com0, abs=1e-7)  # RK4 at 1 kHz
+    turned = pin.Quaternion(q[6], q[3], q[4], q[5]).angularDistance(pin.Quaternion(1.0, 0.0, 0.0, 0.0))
+    assert turned > 0.01 and np.linalg.norm(q[0:3]) > 1e-4  # the platform reacted: it turned and moved
