@@ -204,3 +204,33 @@ class Manipulator:
         """The servo's internal setpoint moved towards the commanded angles at the rate limit."""
         step = self.servo.rate_max_rad_s * dt
         return q_sp + np.clip(np.asarray(q_cmd) - q_sp, -step, step)
+
+    def rest_on_ground(self, q: np.ndarray, v: np.ndarray, w_rotor: np.ndarray, ground_z_m: float):
+        """The platform's landing gear on flat ground (its origin at most at ground_z, NED): as the
+        quadrotor's contact, inelastic; at rest (level, still) while the rotors lift less than the
+        whole system's weight. The arm itself does not touch the ground (the gear is taller)."""
+        if q[2] < ground_z_m:
+            return q, v
+        q, v = q.copy(), v.copy()
+        q[2] = ground_z_m
+        R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+        v_ned = R @ v[0:3]
+        v_ned[2] = min(v_ned[2], 0.0)
+        T = quad.rotor_wrench(w_rotor, self.p)[0]
+        if T * R[2, 2] < self.total_mass_kg * float(self.model.gravity.linear[2]):
+            yaw = math.atan2(R[1, 0], R[0, 0])
+            q[3:7] = [0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw)]
+            v[0:6] = 0.0
+            return q, v
+        v[0:3] = R.T @ v_ned
+        return q, v
+
+    def vehicle_state(self, q: np.ndarray, v: np.ndarray, w_rotor: np.ndarray) -> np.ndarray:
+        """The platform as a `sitl.dynamics.quadrotor` state row (position, NED velocity,
+        quaternion w x y z, body rates, rotor speeds), for the sensors, autopilot and logs."""
+        x = np.zeros(quad.STATE_SIZE)
+        R = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+        x[0:3], x[3:6] = q[0:3], R @ v[0:3]
+        x[6:10] = (q[6], q[3], q[4], q[5])
+        x[10:13], x[13:17] = v[3:6], w_rotor
+        return x

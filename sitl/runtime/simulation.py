@@ -15,6 +15,7 @@ live in `sitl.runtime.fleet`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -24,6 +25,7 @@ from sitl.autopilot.inputs import Estimate
 from sitl.dynamics import cables
 from sitl.dynamics import quadrotor as quad
 from sitl.dynamics.battery import CELL_FULL_V, BatteryState, battery_step
+from sitl.dynamics.manipulator import Arm, Manipulator, ServoLimits
 from sitl.rotation import q_conj, q_log, q_mul, q_normalize, q_rotate_inv
 from sitl.sensors.estimate_error import EstimateErrorProcess, EstimateErrors
 from sitl.sensors.imu import Imu, ImuNoise, ImuSample
@@ -57,6 +59,29 @@ class PayloadSetup:
 
 
 @dataclass(frozen=True)
+class ArmSetup:
+    """An arm on one vehicle (paper 003): that vehicle's physics is the floating-base multibody
+    of `sitl.dynamics.manipulator` instead of the quadrotor kernel."""
+
+    vehicle: int
+    arm: Arm
+    servo: ServoLimits = field(default_factory=ServoLimits)
+    landing_gear_m: float = 0.45  # the platform's origin above the ground when it rests
+    initial_joints_rad: tuple[float, ...] = ()
+    loads: tuple[tuple[int, float], ...] = ()  # (t_us, grasped mass [kg] from then on)
+
+
+@dataclass(frozen=True)
+class DisturbanceSetup:
+    """An external torque on a vehicle's body (paper 003 §5.3), from start_us to end_us."""
+
+    vehicle: int
+    start_us: int
+    end_us: int  # 0: to the end
+    torque_frd_nm: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
 class SensorSettings:
     imu: ImuNoise = field(default_factory=ImuNoise)
     estimate: EstimateErrors = field(default_factory=EstimateErrors)
@@ -81,6 +106,8 @@ class Simulation:
         sensors: SensorSettings = SensorSettings(),
         seed: int = 0,
         payload: PayloadSetup | None = None,
+        arm: ArmSetup | None = None,
+        disturbances: tuple[DisturbanceSetup, ...] = (),
     ):
         n = len(vehicles)
         self.vehicles = vehicles
@@ -95,6 +122,10 @@ class Simulation:
         self.F_ext = np.zeros((n, 3))
         self.Tau_ext = np.zeros((n, 3))
         self.origins = [(v.start_ned_m[0], v.start_ned_m[1], 0.0) for v in vehicles]
+        self.arm = arm
+        self.disturbances = disturbances
+        if arm is not None:
+            self._init_arm(arm)
         # one generator per vehicle and sensor, independent of the vehicle count before it
         streams = [s.spawn(2) for s in np.random.SeedSequence(seed).spawn(n)]
         self.imus = [Imu(sensors.imu, np.random.default_rng(s[0])) for s in streams]
@@ -107,6 +138,7 @@ class Simulation:
         self.payload = payload
         if payload is not None:
             self._init_payload(payload)
+
         # compile (or load from cache) the physics kernel now, not in the first period
         quad.step_fleet(self.X.copy(), self.W_cmd, self.P, self.F_ext, self.Tau_ext, 1e-3, 0)
         if payload is not None:
@@ -126,10 +158,53 @@ class Simulation:
         self.payload_on_ground = np.array([self.Xp[2] >= 0.0])
         self.tensions = np.zeros(len(p.cables) + 1)  # per cable [N], then the ground's normal force
 
+    def _init_arm(self, a: ArmSetup) -> None:
+        v = self.vehicles[a.vehicle]
+        self.manipulator = Manipulator(v.model, a.arm, a.servo, GRAVITY_M_S2)
+        start = (v.start_ned_m[0], v.start_ned_m[1], v.start_ned_m[2] - a.landing_gear_m)
+        joints = a.initial_joints_rad or (0.0,) * self.manipulator.n_joints
+        self.arm_q, self.arm_v = self.manipulator.neutral(start, joints)
+        self.arm_q[3:7] = (0.0, 0.0, math.sin(0.5 * v.yaw_rad), math.cos(0.5 * v.yaw_rad))
+        self.arm_w = np.zeros(4)
+        self.arm_command = np.array(joints, float)  # what the servos are told (MAVLink)
+        self.arm_setpoint = self.arm_command.copy()  # where the servos are going (rate-limited)
+        self.arm_ground_z = -a.landing_gear_m
+        self.origins[a.vehicle] = (v.start_ned_m[0], v.start_ned_m[1], -a.landing_gear_m)
+        self.X[a.vehicle] = self.manipulator.vehicle_state(self.arm_q, self.arm_v, self.arm_w)
+
+    def command_arm(self, joints_rad) -> None:
+        """The joint angles the companion commands (validated at the MAVLink boundary)."""
+        self.arm_command = np.array(joints_rad[: self.manipulator.n_joints], float)
+
+    @property
+    def arm_joints_rad(self) -> np.ndarray:
+        return self.arm_q[7:].copy()
+
+    def _apply_schedules(self) -> None:
+        for d in self.disturbances:
+            on = self.t_us >= d.start_us and (d.end_us == 0 or self.t_us < d.end_us)
+            self.Tau_ext[d.vehicle] = d.torque_frd_nm if on else (0.0, 0.0, 0.0)
+        if self.arm is not None:
+            due = [kg for t_us, kg in self.arm.loads if self.t_us >= t_us]
+            mass = due[-1] if due else 0.0
+            if mass != self.manipulator.grasped_kg:
+                self.manipulator.set_grasped_mass(mass)
+
+    def _step_arm(self, n_steps: int, dt: float) -> None:
+        i, m = self.arm.vehicle, self.manipulator
+        for _ in range(n_steps):
+            self.arm_setpoint = m.servo_setpoint(self.arm_setpoint, self.arm_command, dt)
+            self.arm_q, self.arm_v, self.arm_w = m.step(self.arm_q, self.arm_v, self.arm_w, self.W_cmd[i],
+                                                        self.arm_setpoint, dt, self.Tau_ext[i])
+            self.arm_q, self.arm_v = m.rest_on_ground(self.arm_q, self.arm_v, self.arm_w, self.arm_ground_z)
+        self.X[i] = m.vehicle_state(self.arm_q, self.arm_v, self.arm_w)
+
     def _step_physics(self, n_steps: int) -> None:
         dt = self.dt_us * 1e-6
         if self.payload is None:
             quad.step_fleet(self.X, self.W_cmd, self.P, self.F_ext, self.Tau_ext, dt, n_steps)
+            if self.arm is not None:  # its row was stepped as a bare quadrotor: replace it
+                self._step_arm(n_steps, dt)
             return
         cables.step_coupled(self.X, self.W_cmd, self.P, self.Xp, self.Pp, self.cable_vehicle, self.cable_length,
                             self.cable_offset, self.cable_taut, self.payload_on_ground, self.F_ext, dt, n_steps,
@@ -155,6 +230,7 @@ class Simulation:
         """Advance one control period."""
         for i, ap in enumerate(self.autopilots):
             self.W_cmd[i] = ap.tick(self.estimates[i])
+        self._apply_schedules()
         v_before = self.X[:, 3:6].copy()
         q_before = self.X[:, 6:10].tolist()
         self._step_physics(self.steps)

@@ -71,3 +71,48 @@ def test_the_arm_pushes_back_on_the_platform_momentum_is_kept():
     assert m.centre_of_mass_ned(q) == pytest.approx(com0, abs=1e-7)  # RK4 at 1 kHz
     turned = pin.Quaternion(q[6], q[3], q[4], q[5]).angularDistance(pin.Quaternion(1.0, 0.0, 0.0, 0.0))
     assert turned > 0.01 and np.linalg.norm(q[0:3]) > 1e-4  # the platform reacted: it turned and moved
+
+
+def test_the_autopilot_flies_the_platform_with_its_arm_moving():
+    """The SITL loop with the arm vehicle: PX4-style takeoff to 2 m with the arm's weight known
+    (VEH_MASS = the whole system), hold while the joints follow paper 003's eq. 29 motion at ten
+    times its speed and a 0.1 kg load is grasped: the platform stays within 0.5 m of its hold
+    (measured 0.33 m: PX4's loops, which know nothing of the centre of gravity, let the arm's
+    offset and motion push it about; compensating that is paper 003's subject)."""
+    from pymavlink.dialects.v20.common import MAV_RESULT_ACCEPTED as ACCEPTED
+
+    from sitl.autopilot import modes
+    from sitl.autopilot.autopilot import Autopilot
+    from sitl.autopilot.params import Parameters, default_specs
+    from sitl.runtime.simulation import PERFECT_SENSORS, ArmSetup, Simulation, VehicleSetup
+
+    arm = load_arm(ARM_FILE)
+    params = Parameters(default_specs(VEHICLE, 1))
+    params.set("VEH_MASS", 0.813)
+    params.set("MPC_THR_HOVER", 0.813 * GRAVITY_M_S2 / (4 * VEHICLE.thrust_coef_n_s2 * VEHICLE.rotor_speed_max_rad_s ** 2))
+    ap = Autopilot(params, 0.004, 0.5)
+    setup = ArmSetup(0, arm, loads=((12_000_000, 0.1),))
+    sim = Simulation([VehicleSetup(VEHICLE, (0.0, 0.0, 0.0))], [ap], 1000, 4, PERFECT_SENSORS, 1, arm=setup)
+    assert sim.X[0, 2] == pytest.approx(-0.45)  # resting on its landing gear
+    for _ in range(int(1.0 / 0.004)):
+        sim.sync_clocks()
+        sim.step()
+    assert ap.arm().result == ACCEPTED
+    assert ap.takeoff(2.0).result == ACCEPTED
+    positions = []
+    for k in range(int(20.0 / 0.004)):
+        t = k * 0.004
+        if t > 8.0:
+            s = 10 * (t - 8.0)
+            sim.command_arm([0.01 * math.pi * (s - 50) * 0.2, 0.01 * math.pi * (50 - s) * 0.2,
+                             0.01 * math.pi * (s - 50) * 0.2, 0.02 * math.pi * s])
+        sim.sync_clocks()
+        sim.step()
+        if t > 10.0:
+            positions.append(sim.X[0, 0:3].copy())
+    p = np.array(positions)
+    assert ap.mode in (modes.AUTO_LOITER, modes.AUTO_TAKEOFF)
+    assert p[:, 2].mean() == pytest.approx(-2.45, abs=0.3)
+    assert np.abs(p[:, :2]).max() < 0.5
+    assert sim.manipulator.grasped_kg == 0.1
+    assert np.abs(sim.arm_joints_rad - sim.arm_command).max() < 0.2  # the servos follow
