@@ -14,6 +14,10 @@
     [[cables]]  vehicle (index), length_m, attach_offset_frd_m
     [sensors.cable]      rate_hz, noise_deg     (cable direction, per cable)
     [sensors.load_cell]  enabled, rate_hz, noise_n
+    [arm]       model (configs/arms), vehicle, landing_gear_m, initial_joints_rad, servo_kp_nm_rad,
+                servo_kd_nm_s_rad, servo_torque_max_nm, servo_rate_max_rad_s, telemetry_rate_hz
+    [[arm.loads]]        t_s, mass_kg       (a grasped mass at the tool from t_s on)
+    [[disturbances]]     vehicle, t_s, duration_s (0: to the end), torque_frd_nm
     [params]    parameter overrides for every vehicle, e.g. COM_OF_LOSS_T = 0.5
     [[vehicles]] model, start_ned_m, yaw_deg, [vehicles.params]
 
@@ -30,7 +34,8 @@ from pathlib import Path
 from sitl import validate as v
 from sitl.autopilot.params import Parameters, default_specs
 from sitl.geo import GeoReference
-from sitl.runtime.simulation import CableSetup, PayloadSetup, SensorSettings
+from sitl.dynamics.manipulator import ServoLimits, load_arm
+from sitl.runtime.simulation import ArmSetup, CableSetup, DisturbanceSetup, PayloadSetup, SensorSettings
 from sitl.sensors.cable_sensors import CableSensorSettings, LoadCellSettings
 from sitl.sensors.estimate_error import EstimateErrors
 from sitl.sensors.imu import ImuNoise
@@ -109,6 +114,9 @@ class Scenario:
     payload_sys_id: int = 0  # its MAVLink system id (0: the first after the vehicles)
     cable_sensor: CableSensorSettings = field(default_factory=CableSensorSettings)
     load_cell: LoadCellSettings = field(default_factory=LoadCellSettings)
+    arm: ArmSetup | None = None
+    arm_telemetry_rate_hz: float = 50.0
+    disturbances: tuple[DisturbanceSetup, ...] = ()
 
     @property
     def payload_system(self) -> int:
@@ -152,7 +160,7 @@ def load_scenario(path: Path) -> Scenario:
 def parse_scenario(table: dict, where: str, base_dir: Path) -> Scenario:
     v.reject_unknown(
         table, {"name", "description", "sim", "pace", "home", "network", "sensors", "mocap", "params", "vehicles",
-                "payload", "cables", "companion"}, where,
+                "payload", "cables", "companion", "arm", "disturbances"}, where,
     )
     sim = _parse_sim(v.subtable(table, "sim", where), f"{where} [sim]")
     pace = _parse_pace(v.subtable(table, "pace", where), f"{where} [pace]")
@@ -168,6 +176,9 @@ def parse_scenario(table: dict, where: str, base_dir: Path) -> Scenario:
     sensors_t = v.subtable(table, "sensors", where)
     v.reject_unknown(sensors_t, {"imu", "estimate", "cable", "load_cell"}, f"{where} [sensors]")
     payload, payload_sys_id = _parse_payload(table, where, vehicles)
+    arm, arm_rate = _parse_arm(v.subtable(table, "arm", where), f"{where} [arm]", vehicles, base_dir)
+    if arm is not None and payload is not None:
+        raise v.ConfigError(f"{where}: an [arm] and a [payload] together are not modelled (one or the other)")
     return Scenario(
         name=v.text(table, "name", where, default=Path(where).stem),
         sim=sim, pace=pace, home=home, network=network, vehicles=vehicles, params=params,
@@ -177,6 +188,9 @@ def parse_scenario(table: dict, where: str, base_dir: Path) -> Scenario:
         payload_sys_id=payload_sys_id,
         cable_sensor=_parse_cable_sensor(v.subtable(sensors_t, "cable", where), f"{where} [sensors.cable]"),
         load_cell=_parse_load_cell(v.subtable(sensors_t, "load_cell", where), f"{where} [sensors.load_cell]"),
+        arm=arm,
+        arm_telemetry_rate_hz=arm_rate,
+        disturbances=_parse_disturbances(table.get("disturbances", []), where, len(vehicles)),
     )
 
 
@@ -303,6 +317,61 @@ def _parse_payload(table: dict, where: str, vehicles) -> tuple[PayloadSetup | No
         raise v.ConfigError(f"{w}: sys_id = {sys_id} is a vehicle's (they are 1 .. {len(vehicles)}); "
                             f"0 (the default) gives {len(vehicles) + 1}")
     return payload, sys_id
+
+
+def _parse_arm(t: dict, where: str, vehicles, base_dir: Path) -> tuple[ArmSetup | None, float]:
+    if not t:
+        return None, 50.0
+    v.reject_unknown(t, {"model", "vehicle", "landing_gear_m", "initial_joints_rad", "servo_kp_nm_rad",
+                         "servo_kd_nm_s_rad", "servo_torque_max_nm", "servo_rate_max_rad_s", "telemetry_rate_hz",
+                         "loads"}, where)
+    name = v.text(t, "model", where)
+    beside = base_dir.parent / "arms" / f"{name}.toml"
+    path = beside if beside.exists() else CONFIGS_DIR / "arms" / f"{name}.toml"
+    if not path.exists():
+        raise v.ConfigError(f"{where}: model = {name!r}: no such arm file {path}")
+    try:
+        arm = load_arm(path)
+    except (KeyError, ValueError) as exc:
+        raise v.ConfigError(f"{where}: {path}: {exc}") from None
+    n_joints = sum(1 for link in arm.links if link.revolute)
+    d = ServoLimits()
+    servo = ServoLimits(
+        kp_nm_rad=v.number(t, "servo_kp_nm_rad", where, 0.0, 1000.0, "N m/rad", default=d.kp_nm_rad),
+        kd_nm_s_rad=v.number(t, "servo_kd_nm_s_rad", where, 0.0, 100.0, "N m s/rad", default=d.kd_nm_s_rad),
+        torque_max_nm=v.number(t, "servo_torque_max_nm", where, 0.0, 1000.0, "N m", default=d.torque_max_nm),
+        rate_max_rad_s=v.number(t, "servo_rate_max_rad_s", where, 0.01, 100.0, "rad/s", default=d.rate_max_rad_s),
+    )
+    loads = []
+    for k, load in enumerate(t.get("loads", [])):
+        wl = f"{where} [[arm.loads]][{k}]"
+        v.reject_unknown(load, {"t_s", "mass_kg"}, wl)
+        loads.append((int(round(1e6 * v.number(load, "t_s", wl, 0.0, 1e7, "s"))), v.number(load, "mass_kg", wl, 0.0, 100.0, "kg")))
+    setup = ArmSetup(
+        vehicle=v.integer(t, "vehicle", where, 0, len(vehicles) - 1, default=0),
+        arm=arm,
+        servo=servo,
+        landing_gear_m=v.number(t, "landing_gear_m", where, 0.0, 10.0, "m", default=0.45),
+        initial_joints_rad=v.vector(t, "initial_joints_rad", where, n_joints, -math.pi, math.pi, "rad",
+                                    default=(0.0,) * n_joints),
+        loads=tuple(sorted(loads)),
+    )
+    return setup, v.number(t, "telemetry_rate_hz", where, 1.0, 1000.0, "Hz", default=50.0)
+
+
+def _parse_disturbances(entries, where: str, n_vehicles: int) -> tuple[DisturbanceSetup, ...]:
+    if not isinstance(entries, list):
+        raise v.ConfigError(f"{where}: [[disturbances]] must be a list of tables")
+    out = []
+    for k, t in enumerate(entries):
+        w = f"{where} [[disturbances]][{k}]"
+        v.reject_unknown(t, {"vehicle", "t_s", "duration_s", "torque_frd_nm"}, w)
+        start = int(round(1e6 * v.number(t, "t_s", w, 0.0, 1e7, "s")))
+        duration = v.number(t, "duration_s", w, 0.0, 1e7, "s", default=0.0)
+        out.append(DisturbanceSetup(v.integer(t, "vehicle", w, 0, n_vehicles - 1, default=0), start,
+                                    start + int(round(1e6 * duration)) if duration > 0 else 0,
+                                    v.vector(t, "torque_frd_nm", w, 3, -100.0, 100.0, "N m")))
+    return tuple(out)
 
 
 def _parse_cable_sensor(t: dict, where: str) -> CableSensorSettings:

@@ -95,6 +95,7 @@ class VehicleEndpoint:
         # telemetry -> setpoint latency: wall time each stamp left, and the answers' delays
         self._stamp_sent_s: dict[int, float] = {}
         self.answer_latency_s: list[float] = []
+        self.arm: tuple[int, Callable[[tuple[float, ...]], None]] | None = None  # (joints, command) if it has one
 
     # ----------------------------------------------------------------- inbound
     def link_errors(self) -> LinkErrors:
@@ -134,6 +135,15 @@ class VehicleEndpoint:
             return self._reject(sp)
         self.ap.offboard_setpoint(sp)
         self._answered(link, addr, m.time_boot_ms)
+
+    def _on_set_actuator_control_target(self, link, m, addr, t_us):
+        if self.arm is None:
+            self.ignored[m.get_type()] += 1
+            return
+        joints = inbound.set_actuator_control_target(m, self.sys_id, self.arm[0])
+        if isinstance(joints, Rejected):
+            return self._reject(joints)
+        self.arm[1](joints)
 
     def _on_set_position_target(self, link, m, addr, t_us):
         sp = inbound.set_position_target_local_ned(m, self.sys_id, self.ap.yaw_rad)
@@ -305,6 +315,7 @@ class VehicleEndpoint:
     _HANDLERS: dict[int, Callable] = {
         mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET: _on_set_attitude_target,
         mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED: _on_set_position_target,
+        mavlink.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET: _on_set_actuator_control_target,
         mavlink.MAVLINK_MSG_ID_COMMAND_LONG: _on_command,
         mavlink.MAVLINK_MSG_ID_COMMAND_INT: _on_command,
         mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: _on_param_request_list,

@@ -132,3 +132,21 @@ def set_position_target_local_ned(m, sys_id: int, yaw_now: float) -> OffboardPos
         rot = lambda v: None if v is None else (c * v[0] - s * v[1], s * v[0] + c * v[1], v[2])  # noqa: E731
         vel, acc = rot(vel), rot(acc)
     return OffboardPosition(pos, vel, acc, yaw, yaw_rate)
+
+
+#: SET_ACTUATOR_CONTROL_TARGET for an arm (docs/manipulator.md): PX4's actuator group 2
+#: (auxiliary, where payloads and grippers listen), controls[k] = joint k's angle / ARM_RANGE_RAD.
+ARM_ACTUATOR_GROUP = 2
+ARM_RANGE_RAD = math.pi
+
+
+def set_actuator_control_target(m, sys_id: int, n_joints: int) -> tuple[float, ...] | Rejected:
+    """The arm's joint angle commands [rad], or why not."""
+    if not targets_us(m.target_system, m.target_component, sys_id):
+        return Rejected(Rejection.WRONG_TARGET, "SET_ACTUATOR_CONTROL_TARGET for another system")
+    if m.group_mlx != ARM_ACTUATOR_GROUP:
+        return Rejected(Rejection.UNSUPPORTED, f"actuator group {m.group_mlx} (the arm is group {ARM_ACTUATOR_GROUP})")
+    values = tuple(m.controls[:n_joints])
+    if not _finite(*values) or any(abs(x) > 1.0 for x in values):
+        return Rejected(Rejection.INVALID_VALUE, "actuator controls not finite or outside -1 .. 1")
+    return tuple(x * ARM_RANGE_RAD for x in values)

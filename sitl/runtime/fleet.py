@@ -26,6 +26,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from sitl.dynamics import quadrotor as quad
 from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.params import Parameters, default_specs
+from sitl.mavlink.arm_telemetry import ArmTelemetry
 from sitl.mavlink.endpoint import VehicleEndpoint
 from sitl.mavlink.link import UdpLink
 from sitl.mavlink.payload_telemetry import PayloadTelemetry
@@ -53,13 +54,14 @@ class Fleet:
             self.autopilots.append(Autopilot(params, dt_s, sim_cfg.preflight_s))
             setups.append(VehicleSetup(ve.model, ve.start_ned_m, math.radians(ve.yaw_deg)))
         self.sim = Simulation(setups, self.autopilots, sim_cfg.physics_dt_us, sim_cfg.physics_steps_per_tick,
-                              scenario.sensors, sim_cfg.seed, scenario.payload)
+                              scenario.sensors, sim_cfg.seed, scenario.payload, scenario.arm, scenario.disturbances)
         mocap_seed = np.random.SeedSequence([sim_cfg.seed, 0x6D6F636170])  # "mocap": apart from the vehicles'
         self.mocap = Mocap(scenario.mocap, np.random.default_rng(mocap_seed)) if scenario.mocap.enabled else None
         self._mocap_mav = mavlink.MAVLink(None)
         self._mocap_seq: dict[BodyId, int] = {}
         self.mocap_link: UdpLink | None = None
         self.payload_telemetry: PayloadTelemetry | None = None
+        self.arm_telemetry = ArmTelemetry(self.sim, scenario.arm_telemetry_rate_hz) if scenario.arm else None
         self.homes = [
             Home(*scenario.home.to_global(ve.start_ned_m[0], ve.start_ned_m[1]), scenario.home.alt_amsl_m)
             for ve in scenario.vehicles
@@ -81,6 +83,8 @@ class Fleet:
                 ep = VehicleEndpoint(
                     i + 1, ap, onboard, gcs, scenario.home.alt_amsl_m, lambda i=i: self.snapshot(i), lockstep
                 )
+                if scenario.arm is not None and scenario.arm.vehicle == i:
+                    ep.arm = (self.sim.manipulator.n_joints, self.sim.command_arm)
                 self.endpoints.append(ep)
                 for link in ep.links:
                     self.selector.register(link.udp.sock, selectors.EVENT_READ, (ep, link))
@@ -125,6 +129,8 @@ class Fleet:
             self._send_mocap(self.mocap.update(t, self._tracked_bodies()))
         if self.payload_telemetry is not None:
             self.payload_telemetry.send(t, self.endpoints)
+        if self.arm_telemetry is not None:
+            self.arm_telemetry.send(t, self.endpoints)
         for ep in self.endpoints:
             ep.send_periodic(t)
         if self._truth_file is not None and t % self._truth_period_us == 0:

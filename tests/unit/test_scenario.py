@@ -65,6 +65,15 @@ def test_two_vehicle_scenario(configs_dir):
          "[sensors.cable]: noise_deg = 90 is out of range (allowed 0 .. 30 deg)"),
         ("[[vehicles]]\n[sensors.load_cell]\nenabled = 1\n", "enabled = 1 must be true or false"),
         ("[[vehicles]]\n[sensors.lidar]\n", "unknown field(s) lidar"),
+        ("[[vehicles]]\n[arm]\nmodel = \"nope\"\n", "model = 'nope': no such arm file"),
+        ("[[vehicles]]\n[arm]\nmodel = \"paper003_arm\"\ninitial_joints_rad = [0, 0]\n", "initial_joints_rad"),
+        ("[[vehicles]]\n[arm]\nmodel = \"paper003_arm\"\nservo_rate_max_rad_s = 0\n",
+         "servo_rate_max_rad_s = 0 is out of range (allowed 0.01 .. 100 rad/s)"),
+        ("[[vehicles]]\n[arm]\nmodel = \"paper003_arm\"\n[[arm.loads]]\nt_s = 5\nmass_kg = -1\n",
+         "[[arm.loads]][0]: mass_kg = -1 is out of range"),
+        ("[[vehicles]]\n[[disturbances]]\nt_s = 40\ntorque_frd_nm = [500, 0, 0]\n", "torque_frd_nm"),
+        (PAYLOAD + "[[cables]]\nvehicle = 0\nlength_m = 1.5\n[arm]\nmodel = \"paper003_arm\"\n",
+         "an [arm] and a [payload] together are not modelled"),
     ],
 )
 def test_bad_scenarios_name_the_field(tmp_path, body, needle):
