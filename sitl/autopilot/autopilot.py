@@ -40,6 +40,7 @@ from sitl.autopilot.attitude_control import (
     torque_from_acceleration,
 )
 from sitl.autopilot.fixed_time_attitude import FixedTimeAttitude, FixedTimeAttitudeGains
+from sitl.autopilot.backstepping_attitude import BacksteppingAttitude, BacksteppingGains
 from sitl.autopilot.geometric_attitude import GeometricAttitudeGains, geometric_attitude
 from sitl.autopilot.inputs import Estimate, OffboardAttitude, OffboardPosition
 from sitl.autopilot.land_detector import LandDetector
@@ -113,6 +114,7 @@ class Autopilot:
         self._pos_ctrl = PositionController()
         self._rate_ctrl = RateController()
         self._fxt_ctrl = FixedTimeAttitude()
+        self._bst_ctrl = BacksteppingAttitude(control_dt_s)
         self._limited = (False, False, False)  # allocation saturation of the last tick, per axis
         self._params_version = -1
         self._est: Estimate | None = None
@@ -313,11 +315,16 @@ class Autopilot:
             alpha = self._fxt_ctrl.update(est.q, est.rates_frd_rad_s, q_sp, self._fxt_g, self.dt)
         elif law == 2:
             alpha = geometric_attitude(est.q, est.rates_frd_rad_s, q_sp, self._so3_g)
+        elif law == 3:
+            alpha, compensation = self._bst_ctrl.update(est.q, est.rates_frd_rad_s, q_sp,
+                                                        thrust * self.params["VEH_THR_MAX"], est.t_us, self._bst_g)
         else:
             alpha = self._rate_ctrl.update(
                 est.rates_frd_rad_s, rates_sp, self._rate_g, self.dt, integrate=not landed, limited=self._limited
             )
         torque = torque_from_acceleration(alpha, est.rates_frd_rad_s, self._rate_g.inertia)
+        if law == 3:
+            torque = tuple(t + c for t, c in zip(torque, compensation))
         self.attitude_target = AttitudeTarget(q_sp, rates_sp, thrust)
         out = allocate(thrust, torque, self._airframe)
         self._limited = out.limited
@@ -336,6 +343,11 @@ class Autopilot:
         self._pos_ctrl.reset()
         self._rate_ctrl.reset()
         self._fxt_ctrl.reset()
+        self._bst_ctrl.reset()
+
+    def set_cog(self, r_G_frd_m, t_us: int) -> None:
+        """The system's centre of gravity in the body frame, from the companion (MC_ATT_CTRL = 3)."""
+        self._bst_ctrl.set_cog(tuple(r_G_frd_m), t_us)
 
     def _body_rate_setpoint(self) -> bool:
         """OFFBOARD with body rates and no attitude: the rate loop flies it whatever MC_ATT_CTRL."""
@@ -454,6 +466,10 @@ class Autopilot:
             filter_wn_rad_s=P["FXT_ATT_WN"], filter_zeta=P["FXT_ATT_ZETA"],
             filter_acc_max=tuple(P["FXT_ATT_ACC"] * a for a in self._hover_angular_acceleration()),
             filter_rate_max=tuple(math.radians(P[n]) for n in ("MC_ROLLRATE_MAX", "MC_PITCHRATE_MAX", "MC_YAWRATE_MAX")),
+        )
+        self._bst_g = BacksteppingGains(
+            beta=tuple(P[f"BST_B{i}"] for i in range(1, 7)), filter_wn_rad_s=P["BST_FILT_WN"],
+            compensation=int(P["BST_COMP"]), inertia=(P["VEH_IXX"], P["VEH_IYY"], P["VEH_IZZ"]),
         )
         self._so3_g = GeometricAttitudeGains(
             k_R=(P["SO3_KR_X"], P["SO3_KR_Y"], P["SO3_KR_Z"]),

@@ -110,7 +110,9 @@ def default_specs(model: VehicleModel, sys_id: int) -> list[ParamSpec]:
         # attitude loop choice (a custom-firmware option): 0 PX4's attitude P + rate PID,
         # 1 paper 000's fixed-time law (eq. 33-35, sitl/autopilot/fixed_time_attitude.py),
         # 2 geometric SO(3) (Lee et al. 2010; paper 001's, sitl/autopilot/geometric_attitude.py)
-        _i("MC_ATT_CTRL", 0, 0, 2, "0 PX4 cascade, 1 paper 000 fixed-time (eq. 33-35), 2 geometric SO(3)"),
+        # 3 paper 003's backstepping with centre-of-gravity compensation (backstepping_attitude.py)
+        _i("MC_ATT_CTRL", 0, 0, 3, "0 PX4 cascade, 1 paper 000 fixed-time (eq. 33-35), 2 geometric SO(3), "
+                                     "3 paper 003 backstepping (eq. 19-28)"),
         _f("FXT_ATT_KP", 2.0, 0.0, 1000.0, "", "k_p of eq. 33-35 (inertia-normalised)"),
         _f("FXT_ATT_KD", 1.0, 0.0, 1000.0, "", "k_d of eq. 33-35 (inertia-normalised)"),
         _f("FXT_ATT_A1", 0.5, 0.05, 0.95, "", "alpha_1 (0 < a1 < 1; a2 = 2 a1 / (a1 + 1))"),
@@ -124,6 +126,9 @@ def default_specs(model: VehicleModel, sys_id: int) -> list[ParamSpec]:
         _f("SO3_KW_X", 0.6, 0.0, 100.0, "N m s/rad", "geometric attitude K_Omega, roll"),
         _f("SO3_KW_Y", 0.6, 0.0, 100.0, "N m s/rad", "geometric attitude K_Omega, pitch"),
         _f("SO3_KW_Z", 1.0, 0.0, 100.0, "N m s/rad", "geometric attitude K_Omega, yaw"),
+        *(_f(f"BST_B{i}", 0.5, 0.0, 1000.0, "", f"paper 003 backstepping beta_{i} (§5.2: 0.5)") for i in range(1, 7)),
+        _f("BST_FILT_WN", 10.0, 1.0, 200.0, "rad/s", "backstepping command filter (ERRATA: 10 rad/s, zeta 1)"),
+        _i("BST_COMP", 1, 0, 2, "CoG compensation: 0 off, 1 through Q(s) (eq. 18), 2 unfiltered"),
         # the autopilot's airframe model
         _f("VEH_MASS", model.mass_kg, 0.01, 1000.0, "kg"),
         _f("VEH_IXX", Ixx, 1e-6, 100.0, "kg m^2"),

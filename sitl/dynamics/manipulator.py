@@ -18,8 +18,9 @@ State: Pinocchio's configuration q (position NED, quaternion x y z w of FRD in N
 angles) and velocity v (the platform's linear and angular velocity in its body frame, joint
 rates); rotor speeds w with the first-order lag of `sitl.dynamics.quadrotor`, which also
 gives the rotors' wrench (paper 003 eq. 5-6). Joint servos: each joint's torque
-tau = clamp(K_p (q_sp - q) - K_d q', +-tau_max), q_sp moving towards the command at no more
-than the rate limit. Pure: state, inputs and parameters in, new state out.
+tau = clamp(K_p (q_sp - q) - K_d q', +-tau_max), evaluated in every RK4 stage, q_sp moving
+towards the command at no more than the rate limit, the motor's reflected inertia as the
+joint's armature. Pure: state, inputs and parameters in, new state out.
 """
 
 from __future__ import annotations
@@ -40,10 +41,13 @@ MIN_LINK_INERTIA_KG_M2 = 1e-6
 
 @dataclass(frozen=True)
 class ServoLimits:
-    kp_nm_rad: float = 2.0
-    kd_nm_s_rad: float = 0.05
+    kp_nm_rad: float = 20.0  # stiff: the arm's own gravity torque (up to ~0.7 N m) sags it < 2 deg
+    kd_nm_s_rad: float = 0.5
     torque_max_nm: float = 1.5
     rate_max_rad_s: float = 2.0
+    # the motor's inertia seen through the gearbox (a hobby servo: ~1e-7 kg m^2 times a ~250:1
+    # reduction squared): it dominates the light links' and keeps the servo loop well posed
+    armature_kg_m2: float = 5e-3
 
 
 @dataclass(frozen=True)
@@ -129,6 +133,7 @@ class Manipulator:
                 self._tool = (parent, tool)
         if self._tool is None:
             self._tool = (parent, pin.SE3.Identity())
+        model.armature[6:] = servo.armature_kg_m2
         self.model = model
         self.data = model.createData()
         self.grasped_kg = 0.0
@@ -180,12 +185,11 @@ class Manipulator:
         return pin.aba(self.model, self.data, q, v, tau)
 
     def step(self, q, v, w_rotor, w_cmd, q_sp, dt: float, tau_ext_frd=np.zeros(3)):
-        """One RK4 step of (q, v) with the servo torques and the rotor wrench held over it, then the
-        rotors' lag (exact for a held command). Returns new (q, v, w_rotor)."""
-        joint_torques = self.servo_torques(q, v, q_sp)
+        """One RK4 step of (q, v) with the rotor wrench held over it, then the rotors' lag (exact
+        for a held command). Returns new (q, v, w_rotor)."""
 
         def f(q_, v_):
-            return v_, self.acceleration(q_, v_, w_rotor, joint_torques, tau_ext_frd)
+            return v_, self.acceleration(q_, v_, w_rotor, self.servo_torques(q_, v_, q_sp), tau_ext_frd)
 
         k1q, k1v = f(q, v)
         q2 = pin.integrate(self.model, q, 0.5 * dt * k1q)

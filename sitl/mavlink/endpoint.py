@@ -145,6 +145,15 @@ class VehicleEndpoint:
             return self._reject(joints)
         self.arm[1](joints)
 
+    def _on_debug_vect(self, link, m, addr, t_us):
+        r = inbound.cog_vector(m)
+        if r is None:
+            self.ignored[m.get_type()] += 1
+        elif isinstance(r, Rejected):
+            self._reject(r)
+        else:
+            self.ap.set_cog(r, t_us)
+
     def _on_set_position_target(self, link, m, addr, t_us):
         sp = inbound.set_position_target_local_ned(m, self.sys_id, self.ap.yaw_rad)
         if isinstance(sp, Rejected):
@@ -316,6 +325,7 @@ class VehicleEndpoint:
         mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET: _on_set_attitude_target,
         mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED: _on_set_position_target,
         mavlink.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET: _on_set_actuator_control_target,
+        mavlink.MAVLINK_MSG_ID_DEBUG_VECT: _on_debug_vect,
         mavlink.MAVLINK_MSG_ID_COMMAND_LONG: _on_command,
         mavlink.MAVLINK_MSG_ID_COMMAND_INT: _on_command,
         mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: _on_param_request_list,

@@ -150,3 +150,20 @@ def set_actuator_control_target(m, sys_id: int, n_joints: int) -> tuple[float, .
     if not _finite(*values) or any(abs(x) > 1.0 for x in values):
         return Rejected(Rejection.INVALID_VALUE, "actuator controls not finite or outside -1 .. 1")
     return tuple(x * ARM_RANGE_RAD for x in values)
+
+
+#: DEBUG_VECT "COG" from the companion (docs/manipulator.md): the centre of gravity in the body
+#: frame FRD [m], for the autopilot's compensation (MC_ATT_CTRL = 3). No plausible airframe has
+#: it farther than MAX_COG_M from its origin.
+MAX_COG_M = 2.0
+
+
+def cog_vector(m) -> tuple[float, float, float] | Rejected | None:
+    """r_G from a DEBUG_VECT named "COG", or why not; None for another DEBUG_VECT."""
+    name = m.name if isinstance(m.name, str) else m.name.decode("ascii", "replace")
+    if name.split("\x00", 1)[0] != "COG":
+        return None
+    r = (m.x, m.y, m.z)
+    if not _finite(*r) or max(abs(c) for c in r) > MAX_COG_M:
+        return Rejected(Rejection.INVALID_VALUE, "COG not finite or out of range")
+    return r

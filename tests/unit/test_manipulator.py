@@ -56,18 +56,20 @@ def test_hover_thrust_equals_the_total_weight(manipulator):
 def test_the_arm_pushes_back_on_the_platform_momentum_is_kept():
     """No gravity, no rotors, no drag: the servos swing the arm and the platform turns and moves
     the other way, the system's linear and angular momentum (about its centre of mass) staying
-    zero; the centre of mass stays where it was."""
+    zero; the centre of mass stays where it was. (Swinging the arm by a radian moves links of
+    ~0.1 kg m/s of momentum: 1e-6 is a tight bound.)"""
     still = replace(VEHICLE, linear_drag_n_s_m=(0.0, 0.0, 0.0), angular_drag_n_m_s=0.0)
     m = Manipulator(still, load_arm(ARM_FILE), ServoLimits(rate_max_rad_s=3.0), gravity_m_s2=0.0)
     q, v = m.neutral((0.0, 0.0, 0.0))
     com0 = m.centre_of_mass_ned(q)
     q_sp, target, w = q[7:].copy(), np.array([1.0, -0.8, 0.6, 1.5]), np.zeros(4)
-    for _ in range(1500):
+    for _ in range(3000):
         q_sp = m.servo_setpoint(q_sp, target, 1e-3)
         q, v, w = m.step(q, v, w, np.zeros(4), q_sp, 1e-3)
     assert np.abs(q[7:] - target).max() < 0.05  # the joints got there
     h = pin.computeCentroidalMomentum(m.model, m.data, q, v)
-    assert np.abs(h.vector).max() < 1e-9
+    assert np.abs(h.vector).max() < 1e-6  # measured 2e-8: the servos' reflected inertia (armature)
+    # acts in joint space only, its gear reaction on the links is not modelled
     assert m.centre_of_mass_ned(q) == pytest.approx(com0, abs=1e-7)  # RK4 at 1 kHz
     turned = pin.Quaternion(q[6], q[3], q[4], q[5]).angularDistance(pin.Quaternion(1.0, 0.0, 0.0, 0.0))
     assert turned > 0.01 and np.linalg.norm(q[0:3]) > 1e-4  # the platform reacted: it turned and moved
@@ -116,3 +118,58 @@ def test_the_autopilot_flies_the_platform_with_its_arm_moving():
     assert np.abs(p[:, :2]).max() < 0.5
     assert sim.manipulator.grasped_kg == 0.1
     assert np.abs(sim.arm_joints_rad - sim.arm_command).max() < 0.2  # the servos follow
+
+
+@pytest.mark.parametrize("comp", [0, 1])
+def test_backstepping_with_cog_compensation_holds_the_arm_system(comp):
+    """MC_ATT_CTRL = 3 with ERRATA's stiffer beta = 10, hovering with the arm stretched out
+    (r_G 8 cm off the origin), r_G from the arm's measured angles as the companion sends it:
+    with the compensation the attitude stays within 2 deg and settles within 1 deg; without it
+    the thrust's moment about the centre of gravity tips it past 10 deg and it is lost.
+    (With §5.2's beta = 0.5 both diverge here: docs/manipulator.md.)"""
+    from pymavlink.dialects.v20.common import MAV_RESULT_ACCEPTED as ACCEPTED
+
+    from sitl.autopilot.autopilot import Autopilot
+    from sitl.autopilot.inputs import OffboardAttitude
+    from sitl.autopilot.params import Parameters, default_specs
+    from sitl.autopilot import modes
+    from sitl.rotation import q_to_euler
+    from sitl.runtime.simulation import PERFECT_SENSORS, ArmSetup, Simulation, VehicleSetup
+
+    arm = load_arm(ARM_FILE)
+    params = Parameters(default_specs(VEHICLE, 1))
+    params.set("VEH_MASS", 0.813)
+    params.set("MPC_THR_HOVER", 0.813 * GRAVITY_M_S2 / (4 * VEHICLE.thrust_coef_n_s2 * VEHICLE.rotor_speed_max_rad_s ** 2))
+    ap = Autopilot(params, 0.004, 0.5)
+    joints = (1.2, 0.0, -1.0, 0.0)
+    sim = Simulation([VehicleSetup(VEHICLE, (0.0, 0.0, 0.0))], [ap], 1000, 4, PERFECT_SENSORS, 1,
+                     arm=ArmSetup(0, arm, initial_joints_rad=joints))
+    q, _ = sim.manipulator.neutral((0.0, 0.0, 0.0), joints)
+    r_G = sim.manipulator.centre_of_mass_ned(q)
+    assert np.linalg.norm(r_G[:2]) > 0.02
+    for _ in range(int(1.0 / 0.004)):
+        sim.sync_clocks()
+        sim.step()
+    assert ap.arm().result == ACCEPTED and ap.takeoff(3.0).result == ACCEPTED
+    for _ in range(int(8.0 / 0.004)):  # PX4's cascade (its rate integrators) takes it up
+        sim.sync_clocks()
+        sim.step()
+    hover = OffboardAttitude((1.0, 0.0, 0.0, 0.0), (None, None, None), params["MPC_THR_HOVER"])
+    ap.offboard_setpoint(hover)
+    assert ap.set_mode(modes.OFFBOARD).result == ACCEPTED
+    params.set("MC_ATT_CTRL", 3)
+    params.set("BST_COMP", comp)
+    for i in range(1, 7):
+        params.set(f"BST_B{i}", 10.0)
+    tilts = []
+    for k in range(int(6.0 / 0.004)):  # r_G from the arm's measured angles, as the companion does
+        ap.set_cog(tuple(sim.manipulator.centre_of_mass_ned(sim.arm_q) - sim.arm_q[0:3]), sim.t_us)
+        ap.offboard_setpoint(hover)
+        sim.sync_clocks()
+        sim.step()
+        roll, pitch, _ = q_to_euler(tuple(sim.X[0, 6:10]))
+        tilts.append(math.degrees(math.hypot(roll, pitch)))
+    if comp:
+        assert max(tilts) < 2.0 and max(tilts[-250:]) < 1.0
+    else:
+        assert max(tilts) > 10.0
