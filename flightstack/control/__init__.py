@@ -1,4 +1,4 @@
-"""Position controllers of the companion (each `reset()` + `update(t, estimate, reference)`)."""
+"""Position controllers of the companion (each `reset(thrust_n)` + `update(t, estimate, reference)`)."""
 
 from flightstack.control.base import Controller, VehicleParameters
 from flightstack.control.fixed_time_smc import FixedTimeGains, FixedTimeSmc
