@@ -22,10 +22,13 @@ from typing import Callable, Iterator
 import numpy as np
 
 from flightstack.config import CompanionConfig
-from flightstack.control.base import Reference, VehicleParameters
+from flightstack.control.base import GRAVITY_M_S2, Reference, VehicleParameters
 from flightstack.control import Controller, make_controller
 from flightstack.estimation.eskf import Eskf, StateEstimate, rotation
 from flightstack.link import encode
+from flightstack.config import COMPENSATION
+from flightstack.control.cog_compensated import CogCompensatedPd
+from flightstack.manipulator_flight import ManipulatorFlight
 from flightstack.swing_flight import SwingFlight
 from flightstack.topics import (
     AttitudeThrust,
@@ -33,6 +36,7 @@ from flightstack.topics import (
     AutopilotThrust,
     CableDirection,
     CommandAck,
+    JointAngles,
     ImuSample,
     LandedState,
     ParamValue,
@@ -81,6 +85,8 @@ class Agent:
         self.autopilot_position: AutopilotPosition | None = None
         self.autopilot_thrust: AutopilotThrust | None = None
         self.swing = SwingFlight(cfg.mission) if cfg.mission.kind == "swing" else None
+        self.manip = ManipulatorFlight(cfg.mission) if cfg.mission.kind == "manipulator" else None
+        self._last_imu: ImuSample | None = None
         self.tracked: Reference | None = None  # the reference of the last control step
         self.params: dict[str, float] = {}
         self.estimator = Eskf(cfg.estimator)
@@ -106,8 +112,12 @@ class Agent:
     def on_topic(self, topic) -> None:
         if isinstance(topic, ImuSample):
             self.estimator.predict(topic)
+            self._last_imu = topic
             if self.swing is not None and self.estimator.initialised:
                 self.swing.on_imu(topic, self.estimate())
+        elif isinstance(topic, JointAngles):
+            if self.manip is not None:
+                self.manip.on_joints(topic)
         elif isinstance(topic, CableDirection):
             if self.swing is not None and self.estimator.initialised:
                 self.swing.on_cable(topic, self.estimate())
@@ -171,6 +181,9 @@ class Agent:
         msg = self._setpoint_message(stamp_ms)
         if msg is not None:
             self._send(msg)
+        if self.manip is not None:
+            for m in self.manip.commands(self.now, self.sys_id):
+                self._send(m)
 
     def _setpoint_message(self, stamp_ms: int):
         in_offboard = self.status is not None and self.status.main_mode == encode.PX4_OFFBOARD
@@ -181,6 +194,8 @@ class Agent:
                 if self.swing is not None and self.phase == Phase.MISSION:
                     reference = self.swing.corrected(self.now, reference)
                 self.tracked = reference
+                if self.manip is not None:
+                    self._update_manipulator()
                 self.setpoint = self.controller.update(self.now, self.estimate(), reference)
             return encode.attitude_target(stamp_ms, self.sys_id, self.setpoint)
         if in_offboard and self.autopilot_position is not None:
@@ -189,6 +204,19 @@ class Agent:
         if in_offboard:
             return None  # nothing safe to say: let the autopilot's offboard-loss failsafe act
         return encode.attitude_target(stamp_ms, self.sys_id, AttitudeThrust(LEVEL, 0.0))  # ignored outside OFFBOARD
+
+    def _update_manipulator(self) -> None:
+        """Paper 003: the grasped-mass estimate from the last thrust command in flight, and the
+        position loop's centre of gravity and mass (none of it when uncompensated)."""
+        est, m = self.estimate(), self.manip
+        if self.phase == Phase.MISSION and self._last_imu is not None:
+            R = rotation(est.q_enu_flu)
+            z_acc = float((R @ (self._last_imu.accel_flu_m_s2 - est.accel_bias_flu))[2]) - GRAVITY_M_S2
+            m.on_thrust(self.setpoint.thrust * self.params["VEH_THR_MAX"], float(R[2, 2]), z_acc)
+        if isinstance(self.controller, CogCompensatedPd):
+            on = m.m.compensation != "off"
+            self.controller.compensate = on
+            self.controller.set_cog(m.r_G_flu_m, m.total_mass_kg if on else m.arm.mass_kg)
 
     def tracked_reference(self) -> Reference:
         """What the controller tracks: paper 001's corrected reference where it acts, else reference()."""
@@ -250,6 +278,9 @@ class Agent:
         thrust = self.autopilot_thrust
         self.controller.reset(None if thrust is None else thrust.thrust * self.params["VEH_THR_MAX"])
         self.active = True
+        if self.manip is not None:  # paper 003's attitude loop and its compensation, for the flight
+            yield from self._set_param_int("MC_ATT_CTRL", 3)
+            yield from self._set_param_int("BST_COMP", COMPENSATION[self.manip.m.compensation])
         yield from self._sleep(0.3)  # setpoints stream before the switch, as PX4 requires
         yield from self._command(encode.offboard(self.sys_id))
         yield from self._wait(lambda: self.status.main_mode == encode.PX4_OFFBOARD, 3.0, "OFFBOARD in the heartbeat")
@@ -316,10 +347,13 @@ class Agent:
                 return
         raise VehicleFailed(f"parameter {name}: no answer")
 
-    def _set_param(self, name: str, value: float) -> Iterator[None]:
+    def _set_param_int(self, name: str, value: int) -> Iterator[None]:
+        yield from self._set_param(name, value, encode.param_set_int)
+
+    def _set_param(self, name: str, value: float, build=encode.param_set_float) -> Iterator[None]:
         for _ in range(self.cfg.command_retries + 1):
             self.params.pop(name, None)
-            self._send(encode.param_set_float(self.sys_id, name, value))
+            self._send(build(self.sys_id, name, value))
             deadline = self.now + self.cfg.command_timeout_s
             while self.now < deadline and name not in self.params:
                 yield

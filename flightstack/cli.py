@@ -30,8 +30,8 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--mocap", metavar="URL", help="motion-capture stream (default udpin://127.0.0.1:14620)")
     run.add_argument("--log", type=Path, metavar="CSV", help="estimates and references, for the report")
     run.add_argument("--timeout", type=float, default=1e9, metavar="S", help="give up after S wall seconds")
-    run.add_argument("--controller", choices=config.PAPER001_CONTROLLERS,
-                     help="paper 001's comparison: fly a swing scenario with this method")
+    run.add_argument("--controller", choices=(*config.PAPER001_CONTROLLERS, *config.PAPER003_CONTROLLERS),
+                     help="fly a swing (paper 001) or manipulator (paper 003) scenario with this method")
     analysis = sub.add_parser("wrench", help="tension margin and carriable mass of a transport scenario (paper 000)")
     analysis.add_argument("config", type=Path)
     analysis.add_argument("--out", type=Path, metavar="DIR", help="write wrench_*.png and wrench.json there")

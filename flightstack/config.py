@@ -11,6 +11,7 @@
                                 N/m, N s/m), tilt_max_deg
                             kind = "sliding_mode" (paper 001 §3): K_s (N s/m), alpha (1/s),
                                 tilt_max_deg
+                            kind = "cog_pd" (paper 003 eq. 14-16): K_p, K_d, K_dd, tilt_max_deg
     [companion.estimator]   IMU noise densities and bias random walks, initial bias sigmas,
                             mocap noise (used when the mocap message gives no covariance)
     [companion.mission]     kind = "square": side_m, altitude_m, segment_s, laps, hold_s
@@ -32,8 +33,16 @@
                                 gamma_theta, cable_noise_deg, payload_sys_id (0: N + 1),
                                 swing_accel_noise_m_s2, swing_noise_rad_s2
 
+                            kind = "manipulator" (paper 003, one vehicle with an arm, z-up ENU):
+                                arm_model (configs/arms), center_m, amplitude_m, omega_rad_s,
+                                phase_rad (xi_d = center + A cos(omega t + phase) per axis),
+                                duration_s, approach_s, joint_rate_rad_s, joint_offset_rad
+                                (theta_i = rate t + offset), compensation ("filtered", "off",
+                                "unfiltered"), thrust_noise_n, cog_rate_hz
+
 `with_controller(cfg, name)` is what `flightstack run --controller NAME` applies: paper
-001's "correction" (hierarchical on xi_D), "hierarchical" or "sliding_mode" on xi_r.
+001's "correction" (hierarchical on xi_D), "hierarchical" or "sliding_mode" on xi_r; paper
+003's "compensated", "uncompensated", "compensated_unfiltered".
 
 The companion reads from the rest of the file only the number of vehicles
 (`[[vehicles]]`) and, for its default connections, the ports of `[network]`
@@ -48,6 +57,7 @@ import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from flightstack.control.cog_compensated import CogPdGains
 from flightstack.control.fixed_time_smc import FixedTimeGains
 from flightstack.control.hierarchical import HierarchicalGains, SlidingModeGains
 from flightstack.control.trajectory_correction import CorrectionGains
@@ -115,8 +125,29 @@ class SwingMissionConfig:
     kind: str = "swing"
 
 
-ControllerGains = PidGains | FixedTimeGains | HierarchicalGains | SlidingModeGains
+@dataclass(frozen=True)
+class ManipulatorMissionConfig:
+    """Paper 003's flight (z-up ENU, the mocap origin): eq. 30's trajectory, eq. 29's joints."""
+
+    arm_path: Path
+    center_m: tuple[float, float, float] = (0.0, 0.0, 3.0)
+    amplitude_m: tuple[float, float, float] = (2.0, 4.0, 3.0)
+    omega_rad_s: tuple[float, float, float] = (0.02 * math.pi, 0.02 * math.pi, 0.04 * math.pi)
+    phase_rad: tuple[float, float, float] = (0.0, -0.5 * math.pi, 0.0)
+    duration_s: float = 100.0
+    approach_s: float = 10.0
+    joint_rate_rad_s: tuple[float, ...] = (0.01 * math.pi, -0.01 * math.pi, 0.01 * math.pi, 0.02 * math.pi)
+    joint_offset_rad: tuple[float, ...] = (-0.5 * math.pi, 0.5 * math.pi, -0.5 * math.pi, 0.0)
+    compensation: str = "filtered"  # BST_COMP 1; "off" 0; "unfiltered" 2
+    thrust_noise_n: float = 0.1  # for the grasped-mass estimate
+    cog_rate_hz: float = 50.0
+    kind: str = "manipulator"
+
+
+COMPENSATION = {"off": 0, "filtered": 1, "unfiltered": 2}
+ControllerGains = PidGains | FixedTimeGains | HierarchicalGains | SlidingModeGains | CogPdGains
 PAPER001_CONTROLLERS = ("correction", "hierarchical", "sliding_mode")
+PAPER003_CONTROLLERS = {"compensated": "filtered", "uncompensated": "off", "compensated_unfiltered": "unfiltered"}
 
 
 @dataclass(frozen=True)
@@ -133,7 +164,8 @@ class CompanionConfig:
     link_timeout_s: float = 3.0
     controller: ControllerGains = field(default_factory=PidGains)
     estimator: EskfNoise = field(default_factory=EskfNoise)
-    mission: MissionConfig | TransportMissionConfig | SwingMissionConfig = field(default_factory=MissionConfig)
+    mission: MissionConfig | TransportMissionConfig | SwingMissionConfig | ManipulatorMissionConfig = field(
+        default_factory=MissionConfig)
     name: str = "scenario"
     seed: int = 0
 
@@ -206,7 +238,7 @@ def parse(doc: dict, where: str, connections: list[str] | None = None, mocap: st
         connections = [f"udpin://{host}:{base + i}" for i in range(n)]
     if not isinstance(connections, list) or len(connections) != n or not all(isinstance(u, str) for u in connections):
         raise ConfigError(f"{w}: connections must list one URL per vehicle ({n})")
-    mission = _mission(_table(c, "mission", w), f"{where} [companion.mission]", n)
+    mission = _mission(_table(c, "mission", w), f"{where} [companion.mission]", n, Path(where).parent)
     if mocap is None:
         mocap = c.get("mocap")
     if mocap is None and mocap_t.get("enabled", True):
@@ -246,9 +278,15 @@ def _controller(t: dict, where: str, mission) -> ControllerGains:
         return SlidingModeGains(K_s=_vec3(t, "K_s", where, 0.0, 1000.0, d.K_s),
                                 alpha=_vec3(t, "alpha", where, 0.0, 1000.0, d.alpha), payload_mass_kg=payload_kg,
                                 tilt_max_deg=_num(t, "tilt_max_deg", where, 5.0, 80.0, d.tilt_max_deg, "deg"))
+    if kind == "cog_pd":
+        _known(t, {"kind", "K_p", "K_d", "K_dd", "tilt_max_deg"}, where)
+        d = CogPdGains()
+        return CogPdGains(K_p=_vec3(t, "K_p", where, 0.0, 1000.0, d.K_p), K_d=_vec3(t, "K_d", where, 0.0, 1000.0, d.K_d),
+                          K_dd=_vec3(t, "K_dd", where, 0.0, 1000.0, d.K_dd),
+                          tilt_max_deg=_num(t, "tilt_max_deg", where, 5.0, 80.0, d.tilt_max_deg, "deg"))
     if kind != "position_pid":
         raise ConfigError(f"{where}: kind = {kind!r} must be one of position_pid, fixed_time_smc, hierarchical, "
-                          "sliding_mode")
+                          "sliding_mode, cog_pd")
     _known(t, {"kind", "kp", "kd", "ki", "integral_limit_m_s2", "integral_zone_m", "tilt_max_deg"}, where)
     d = PidGains()
     return PidGains(
@@ -287,14 +325,16 @@ def _estimator(t: dict, where: str) -> EskfNoise:
     return EskfNoise(**values)
 
 
-def _mission(t: dict, where: str, n_vehicles: int) -> MissionConfig | TransportMissionConfig:
+def _mission(t: dict, where: str, n_vehicles: int, base_dir: Path):
     kind = t.get("kind", "square")
     if kind == "transport":
         return _transport(t, where, n_vehicles)
     if kind == "swing":
         return _swing(t, where, n_vehicles)
+    if kind == "manipulator":
+        return _manipulator(t, where, n_vehicles, base_dir)
     if kind != "square":
-        raise ConfigError(f"{where}: kind = {kind!r} must be one of square, transport, swing")
+        raise ConfigError(f"{where}: kind = {kind!r} must be one of square, transport, swing, manipulator")
     _known(t, {"kind", "side_m", "altitude_m", "segment_s", "laps", "hold_s"}, where)
     d = MissionConfig()
     return MissionConfig(
@@ -389,12 +429,54 @@ def _swing(t: dict, where: str, n: int) -> SwingMissionConfig:
     )
 
 
+def _manipulator(t: dict, where: str, n: int, base_dir: Path) -> ManipulatorMissionConfig:
+    _known(t, {"kind", "arm_model", "center_m", "amplitude_m", "omega_rad_s", "phase_rad", "duration_s", "approach_s",
+               "joint_rate_rad_s", "joint_offset_rad", "compensation", "thrust_noise_n", "cog_rate_hz"}, where)
+    if n != 1:
+        raise ConfigError(f"{where}: kind = \"manipulator\" flies one vehicle ([[vehicles]] lists {n})")
+    name = t.get("arm_model")
+    if not isinstance(name, str):
+        raise ConfigError(f"{where}: arm_model must name an arm file (configs/arms/<name>.toml)")
+    beside = base_dir.parent / "arms" / f"{name}.toml"
+    path = beside if beside.exists() else Path(__file__).resolve().parents[1] / "configs" / "arms" / f"{name}.toml"
+    if not path.exists():
+        raise ConfigError(f"{where}: arm_model = {name!r}: no such arm file {path}")
+    compensation = t.get("compensation", "filtered")
+    if compensation not in COMPENSATION:
+        raise ConfigError(f"{where}: compensation = {compensation!r} must be one of {', '.join(COMPENSATION)}")
+    d = ManipulatorMissionConfig(path)
+
+    def joints(key, default):
+        value = t.get(key, list(default))
+        if not isinstance(value, list) or len(value) != len(default):
+            raise ConfigError(f"{where}: {key} must list {len(default)} numbers (one per joint)")
+        return tuple(_num({key: x}, key, where, -100.0, 100.0, None) for x in value)
+
+    return ManipulatorMissionConfig(
+        arm_path=path,
+        center_m=_vec3(t, "center_m", where, -1e4, 1e4, d.center_m),
+        amplitude_m=_vec3(t, "amplitude_m", where, -1e3, 1e3, d.amplitude_m),
+        omega_rad_s=_vec3(t, "omega_rad_s", where, 0.0, 100.0, d.omega_rad_s),
+        phase_rad=_vec3(t, "phase_rad", where, -10.0, 10.0, d.phase_rad),
+        duration_s=_num(t, "duration_s", where, 1.0, 3600.0, d.duration_s, "s"),
+        approach_s=_num(t, "approach_s", where, 0.5, 600.0, d.approach_s, "s"),
+        joint_rate_rad_s=joints("joint_rate_rad_s", d.joint_rate_rad_s),
+        joint_offset_rad=joints("joint_offset_rad", d.joint_offset_rad),
+        compensation=compensation,
+        thrust_noise_n=_num(t, "thrust_noise_n", where, 1e-4, 100.0, d.thrust_noise_n, "N"),
+        cog_rate_hz=_num(t, "cog_rate_hz", where, 1.0, 500.0, d.cog_rate_hz, "Hz"),
+    )
+
+
 def with_controller(cfg: CompanionConfig, name: str) -> CompanionConfig:
-    """Paper 001's comparison: the same scenario flown by `name` (PAPER001_CONTROLLERS), the
-    scenario's gains for that kind if it gives them, §3's otherwise."""
+    """The same scenario flown by `name`: paper 001's PAPER001_CONTROLLERS (the scenario's gains
+    for that kind if it gives them, §3's otherwise) or paper 003's PAPER003_CONTROLLERS."""
     m = cfg.mission
+    if name in PAPER003_CONTROLLERS and isinstance(m, ManipulatorMissionConfig):
+        return replace(cfg, mission=replace(m, compensation=PAPER003_CONTROLLERS[name]))
     if name not in PAPER001_CONTROLLERS or not isinstance(m, SwingMissionConfig):
-        raise ConfigError(f"--controller {name}: needs a swing mission and one of {', '.join(PAPER001_CONTROLLERS)}")
+        raise ConfigError(f"--controller {name}: needs a swing mission and one of {', '.join(PAPER001_CONTROLLERS)}, "
+                          f"or a manipulator mission and one of {', '.join(PAPER003_CONTROLLERS)}")
     if name == "sliding_mode":
         gains = cfg.controller if isinstance(cfg.controller, SlidingModeGains) else SlidingModeGains(payload_mass_kg=m.payload_mass_kg)
     else:

@@ -28,6 +28,7 @@ from flightstack.missions import (
     transport_payload_reference,
     transport_references,
 )
+from flightstack.manipulator_flight import manipulator_references
 from flightstack.swing_flight import swing_references, trajectory_start_s
 from flightstack.topics import PoseMeasurement, VehicleStatus
 
@@ -35,11 +36,13 @@ MISSION_LEAD_S = 0.5
 # one row per vehicle and log period; with a transport mission also one for the payload's
 # reference while it is carried (plan and hold; sysid 0, phase "payload", only the ref columns)
 # with a swing mission (paper 001) also the swing estimate and the uncorrected reference xi_r
-# (ref_* is what the controller tracks: xi_D where the correction acts)
+# (ref_* is what the controller tracks: xi_D where the correction acts); with a manipulator
+# mission (paper 003) the centre-of-gravity estimate (body, z-up) and the grasped mass
 LOG_FIELDS = ("t_s", "sysid", "phase", "est_x_m", "est_y_m", "est_z_m", "est_vx_m_s", "est_vy_m_s", "est_vz_m_s",
               "ref_x_m", "ref_y_m", "ref_z_m", "var_x_m2", "var_y_m2", "var_z_m2", "thrust", "nis",
               "sp_qw", "sp_qx", "sp_qy", "sp_qz", "theta_x_rad", "theta_y_rad", "dtheta_x_rad_s", "dtheta_y_rad_s",
-              "var_theta_x_rad2", "var_theta_y_rad2", "cov_theta_xy_rad2", "xr_x_m", "xr_y_m", "xr_z_m")
+              "var_theta_x_rad2", "var_theta_y_rad2", "cov_theta_xy_rad2", "xr_x_m", "xr_y_m", "xr_z_m",
+              "cog_x_flu_m", "cog_y_flu_m", "cog_z_flu_m", "grasped_kg")
 PAYLOAD_ROW_SYSID = 0
 
 
@@ -149,6 +152,11 @@ class Companion:
             if self.damping is not None:
                 self._base_refs = refs
                 refs = [lambda t, base=base: self.damping.shift(base(t)) for base in refs]
+        elif m.kind == "manipulator":
+            refs, end, t_traj = manipulator_references(m, holds, t0)
+            flying[0].manip.trajectory_t0 = t_traj
+            self.say(f"flightstack: manipulator mission: paper's t = 0 at t={t_traj:.3f}, compensation "
+                     f"{m.compensation}")
         elif m.kind == "swing":
             refs, end = swing_references(m, holds, t0)
             flying[0].swing.trajectory_t0 = trajectory_start_s(m, t0)
@@ -195,13 +203,21 @@ class Companion:
         self._log.writerow([f"{stamp_ms * 1e-3:.3f}", agent.sys_id, agent.phase.value,
                             *(f"{x:.6f}" for x in (*p, *v, *r)), *(f"{x:.3e}" for x in var),
                             f"{agent.setpoint.thrust:.5f}", f"{np.mean(nis):.4f}" if nis else "nan",
-                            *(f"{x:.6f}" for x in agent.setpoint.q_enu_flu), *self._swing_columns(agent)])
+                            *(f"{x:.6f}" for x in agent.setpoint.q_enu_flu), *self._swing_columns(agent),
+                            *self._manipulator_columns(agent)])
         tau = agent.now - self._mission_t0
         carried_s = self.cfg.mission.approach_s + self.plan.end_s + self.cfg.mission.hold_s if self.plan else 0.0
         if agent.index == 0 and self.plan is not None and agent.phase == Phase.MISSION and 0.0 <= tau <= carried_s:
             r = transport_payload_reference(self.plan, self.cfg.mission, tau, self._payload_start)[0]
             self._log.writerow([f"{stamp_ms * 1e-3:.3f}", PAYLOAD_ROW_SYSID, "payload", *("nan",) * 6,
-                                *(f"{x:.6f}" for x in r), *("nan",) * 19])
+                                *(f"{x:.6f}" for x in r), *("nan",) * 23])
+
+    @staticmethod
+    def _manipulator_columns(agent: Agent) -> list[str]:
+        m = agent.manip
+        if m is None or m.joints is None:
+            return ["nan"] * 4
+        return [f"{x:.6f}" for x in (*m.r_G_flu_m, m.grasped_kg)]
 
     @staticmethod
     def _swing_columns(agent: Agent) -> list[str]:

@@ -100,6 +100,14 @@ class CableDirection:
 
 
 @dataclass(frozen=True)
+class JointAngles:
+    """ACTUATOR_OUTPUT_STATUS of a vehicle with an arm: its joints' measured angles [rad]."""
+
+    t_s: float
+    angles_rad: np.ndarray
+
+
+@dataclass(frozen=True)
 class AutopilotThrust:
     """ATTITUDE_TARGET's thrust: the normalised collective thrust the autopilot commands now."""
 

@@ -1,11 +1,12 @@
 """Position controllers of the companion (each `reset(thrust_n)` + `update(t, estimate, reference)`)."""
 
 from flightstack.control.base import Controller, VehicleParameters
+from flightstack.control.cog_compensated import CogCompensatedPd, CogPdGains
 from flightstack.control.fixed_time_smc import FixedTimeGains, FixedTimeSmc
 from flightstack.control.hierarchical import Hierarchical, HierarchicalGains, SlidingMode, SlidingModeGains
 from flightstack.control.position_pid import PidGains, PositionPid
 
-KINDS = ((FixedTimeGains, FixedTimeSmc), (HierarchicalGains, Hierarchical), (SlidingModeGains, SlidingMode),
+KINDS = ((CogPdGains, CogCompensatedPd), (FixedTimeGains, FixedTimeSmc), (HierarchicalGains, Hierarchical), (SlidingModeGains, SlidingMode),
          (PidGains, PositionPid))
 
 

@@ -19,6 +19,7 @@ from flightstack.topics import (
     AutopilotPosition,
     AutopilotThrust,
     CableDirection,
+    JointAngles,
     CommandAck,
     ImuSample,
     LandedState,
@@ -143,6 +144,17 @@ def debug_vect(m) -> Topic | Rejected:
     return CableDirection(m.time_usec * 1e-6, int(name[5:]), frames.frd_to_flu(u))
 
 
+MAX_JOINT_RAD = 4.0 * math.pi
+
+
+def actuator_output_status(m) -> Topic | Rejected:
+    n = bin(m.active).count("1")
+    angles = tuple(m.actuator[:n])
+    if not 0 < n <= 16 or not _finite(*angles) or max(abs(a) for a in angles) > MAX_JOINT_RAD:
+        return Rejected("joint angles not finite, out of range or none active")
+    return JointAngles(m.time_usec * 1e-6, np.array(angles))
+
+
 DECODERS = {
     mavlink.MAVLINK_MSG_ID_HEARTBEAT: heartbeat,
     mavlink.MAVLINK_MSG_ID_HIGHRES_IMU: highres_imu,
@@ -154,6 +166,7 @@ DECODERS = {
     mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: local_position_ned,
     mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: attitude_target,
     mavlink.MAVLINK_MSG_ID_DEBUG_VECT: debug_vect,
+    mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: actuator_output_status,
 }
 
 

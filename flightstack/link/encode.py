@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import struct
 from dataclasses import dataclass
 from typing import Callable
@@ -28,6 +30,23 @@ def attitude_target(stamp_ms: int, target: int, sp: AttitudeThrust) -> mavlink.M
 
 #: SET_POSITION_TARGET_LOCAL_NED type_mask: position only (velocity, acceleration, yaw, yaw rate ignored)
 POSITION_ONLY = 0b0000_1101_1111_1000
+
+
+ARM_ACTUATOR_GROUP = 2  # docs/manipulator.md: PX4's auxiliary group
+ARM_RANGE_RAD = math.pi
+
+
+def arm_joints(target: int, joints_rad) -> mavlink.MAVLink_message:
+    """SET_ACTUATOR_CONTROL_TARGET group 2: joint k's angle / pi in controls[k] (clamped to -1 .. 1)."""
+    controls = [max(-1.0, min(1.0, float(a) / ARM_RANGE_RAD)) for a in joints_rad]
+    return mavlink.MAVLink_set_actuator_control_target_message(0, ARM_ACTUATOR_GROUP, target, AUTOPILOT,
+                                                               controls + [0.0] * (8 - len(controls)))
+
+
+def centre_of_gravity(t_us: int, r_G_flu_m) -> mavlink.MAVLink_message:
+    """DEBUG_VECT "COG": the centre of gravity in the body frame, FRD on the wire."""
+    x, y, z = (float(c) for c in frames.flu_to_frd(r_G_flu_m))
+    return mavlink.MAVLink_debug_vect_message(b"COG", int(t_us), x, y, z)
 
 
 def position_hold(stamp_ms: int, target: int, position_enu_local_m) -> mavlink.MAVLink_message:

@@ -1,0 +1,98 @@
+"""Paper 003's flight for one vehicle with an arm: its reference, the arm's motion and the
+centre-of-gravity estimate it sends to the autopilot.
+
+The mission (`manipulator_references`), from the vehicle's OFFBOARD hold at t0: approach_s
+of minimum-jerk move to xi_d(0), then duration_s of eq. 30 (xi_d = center + A cos(omega t +
+phase) per axis; ERRATA: as printed it starts at [2, 0, 6], which is what we fly), then the
+landing. The joints follow eq. 29 (theta_i = rate_i t + offset_i) from the paper's t = 0, and
+are brought to theta(0) during the approach (the servos' rate limit paces them).
+
+`ManipulatorFlight` keeps the arm's measured angles (ACTUATOR_OUTPUT_STATUS), the centre of
+gravity r_G they give (eq. 8-9, `flightstack.estimation.cog`), the grasped-mass estimate from
+the collective thrust (eq. 10-11), and sends DEBUG_VECT COG and the joint commands at
+cog_rate_hz.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from flightstack.config import ManipulatorMissionConfig
+from flightstack.control.base import Reference
+from flightstack.estimation import cog
+from flightstack.link import encode
+from flightstack.reference import min_jerk
+from flightstack.topics import JointAngles
+
+
+def paper_reference(m: ManipulatorMissionConfig, t: float, yaw_rad: float = 0.0) -> Reference:
+    c, A, w, ph = (np.array(v) for v in (m.center_m, m.amplitude_m, m.omega_rad_s, m.phase_rad))
+    t = max(t, 0.0)
+    arg = w * t + ph
+    return Reference(c + A * np.cos(arg), -A * w * np.sin(arg), -A * w * w * np.cos(arg), yaw_rad)
+
+
+def joint_command(m: ManipulatorMissionConfig, t: float) -> np.ndarray:
+    """Eq. 29 at the paper's t (before 0: theta(0); after the end: where it ended)."""
+    t = min(max(t, 0.0), m.duration_s)
+    return np.array(m.joint_rate_rad_s) * t + np.array(m.joint_offset_rad)
+
+
+def manipulator_references(m: ManipulatorMissionConfig, holds: list[Reference], t0: float):
+    hold, t_traj = holds[0], t0 + m.approach_s
+
+    def reference(t: float) -> Reference:
+        if t < t_traj:
+            p, v, a = min_jerk(hold.position_enu_m, paper_reference(m, 0.0).position_enu_m, m.approach_s, t - t0)
+            return Reference(p, v, a, 0.0)
+        return paper_reference(m, t - t_traj, 0.0)
+
+    return [reference], t_traj + m.duration_s, t_traj
+
+
+class ManipulatorFlight:
+    def __init__(self, m: ManipulatorMissionConfig):
+        self.m = m
+        self.arm = cog.load_arm(m.arm_path)
+        self.joints: np.ndarray | None = None
+        self.mass = cog.GraspedMassEstimator(self.arm.mass_kg, m.thrust_noise_n)
+        self.trajectory_t0: float | None = None
+        self._next_send_s = -math.inf
+
+    @property
+    def grasped_kg(self) -> float:
+        est = self.mass.estimate_kg
+        return 0.0 if not math.isfinite(est) else max(0.0, est)
+
+    @property
+    def total_mass_kg(self) -> float:
+        return self.arm.mass_kg + self.grasped_kg
+
+    @property
+    def r_G_flu_m(self) -> np.ndarray:
+        """The centre of gravity in the body frame (z-up), from the measured joint angles."""
+        if self.joints is None:
+            return np.zeros(3)
+        return cog.centre_of_gravity(self.arm, self.joints, self.grasped_kg)
+
+    def on_joints(self, topic: JointAngles) -> None:
+        if len(topic.angles_rad) == self.arm.n_joints:
+            self.joints = topic.angles_rad
+
+    def on_thrust(self, thrust_n: float, tilt_cos: float, z_acc_m_s2: float) -> None:
+        """One sample of the collective thrust in flight, for the grasped-mass estimate."""
+        self.mass.update(thrust_n, tilt_cos, z_acc_m_s2)
+
+    def commands(self, now_s: float, target: int) -> list:
+        """The joint command and the COG estimate, when due."""
+        if now_s < self._next_send_s:
+            return []
+        self._next_send_s = now_s + 1.0 / self.m.cog_rate_hz
+        t = -math.inf if self.trajectory_t0 is None else now_s - self.trajectory_t0
+        joints = joint_command(self.m, t) if self.trajectory_t0 is not None else np.zeros(self.arm.n_joints)
+        msgs = [encode.arm_joints(target, joints)]
+        if self.joints is not None:
+            msgs.append(encode.centre_of_gravity(int(now_s * 1e6), self.r_G_flu_m))
+        return msgs
