@@ -1,10 +1,12 @@
 """`gcs`: the operator's tooling.
 
     gcs run CONFIG.toml --out DIR [--lockstep | --realtime]
-        [--controller correction|hierarchical|sliding_mode | --compare]
+        [--controller NAME | --compare]
         SITL + companion on a scenario; DIR gets flight.tlog, truth.csv,
         companion.csv, summary.json and plots; for paper 001's swing scenarios
-        --controller picks the method, --compare flies all three (DIR/<method>/,
+        (correction, hierarchical, sliding_mode) and paper 003's manipulator
+        ones (compensated, uncompensated, compensated_unfiltered) --controller
+        picks the method, --compare flies them all (DIR/<method>/,
         DIR/summary.json, DIR/table.md, overlaid plots)
     gcs demo [--vehicles N] [--speedup K] [--report DIR]
         start the SITL and fly every vehicle with a scripted MAVSDK session
@@ -28,9 +30,10 @@ def main(argv: list[str] | None = None) -> int:
     pace.add_argument("--realtime", dest="pace", action="store_const", const="realtime")
     run.add_argument("--timeout", type=float, default=600.0, metavar="S", help="wall seconds before giving up")
     method = run.add_mutually_exclusive_group()
-    method.add_argument("--controller", choices=("correction", "hierarchical", "sliding_mode"),
-                        help="paper 001's method for a swing scenario")
-    method.add_argument("--compare", action="store_true", help="paper 001: fly all three methods and compare")
+    method.add_argument("--controller", choices=("correction", "hierarchical", "sliding_mode", "compensated",
+                                                 "uncompensated", "compensated_unfiltered"),
+                        help="paper 001's method for a swing scenario, paper 003's for a manipulator one")
+    method.add_argument("--compare", action="store_true", help="papers 001 and 003: fly every method and compare")
     demo = sub.add_parser("demo", help="SITL + scripted MAVSDK flight of every vehicle")
     demo.add_argument("--vehicles", type=int, default=2)
     demo.add_argument("--speedup", type=float, default=1.0)

@@ -23,7 +23,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from gcs import swing_report
+from gcs import manipulator_report, swing_report
 from gcs.ports import sitl_port_bases
 from gcs.report import load_tracks, plot, vehicle_metrics
 from gcs.tlog import TlogRecorder
@@ -67,26 +67,41 @@ def _transport_report(doc: dict, tracks, out_dir: Path) -> dict:
 
 def compare_controllers(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s: float = 600.0,
                         say=print) -> dict:
-    """Paper 001's comparison: the swing scenario flown by each method (out_dir/<method>/),
-    then summary.json with every method's figures, table.md (tables 1-3) and the overlaid plots."""
+    """The comparison of paper 001 (swing) or paper 003 (manipulator): the scenario flown by each
+    method (out_dir/<method>/), then summary.json with every method's figures, table.md (tables
+    1-3) and the overlaid plots."""
     results, runs, codes = {}, [], {}
     with open(config, "rb") as f:
         doc = tomllib.load(f)
-    mission = swing_report.scenario_mission(doc)
-    if mission is None:
-        raise ValueError(f"{config}: --compare needs [companion.mission] kind = \"swing\"")
-    for name in swing_report.METHODS:
+    report, key = _comparison(doc)
+    if report is None:
+        raise ValueError(f"{config}: --compare needs [companion.mission] kind = \"swing\" or \"manipulator\"")
+    for name in report.METHODS:
         result = run_scenario(config, out_dir / name, pace, timeout_s, say, controller=name)
-        results[name] = result.summary["swing"]
+        results[name] = result.summary[key]
         codes[name] = (result.sitl_exit_code, result.companion_exit_code)
-        runs.append(swing_report.load_run(out_dir / name, mission, swing_report.payload_sysid(doc), name))
-    swing_report.plot(runs, out_dir)
-    text = swing_report.table(results)
+        runs.append(_load_run(report, out_dir / name, doc, name))
+    report.plot(runs, out_dir)
+    text = report.table(results)
     (out_dir / "table.md").write_text(text + "\n")
     summary = {"scenario": str(doc.get("name", config.stem)), "pace": pace, "controllers": results,
                "exit_codes": {k: {"sitl": a, "companion": b} for k, (a, b) in codes.items()}, "table": text}
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
+
+
+def _comparison(doc: dict):
+    if swing_report.scenario_mission(doc) is not None:
+        return swing_report, "swing"
+    if manipulator_report.scenario_mission(doc) is not None:
+        return manipulator_report, "manipulator"
+    return None, None
+
+
+def _load_run(report, out_dir: Path, doc: dict, name: str):
+    if report is swing_report:
+        return swing_report.load_run(out_dir, swing_report.scenario_mission(doc), swing_report.payload_sysid(doc), name)
+    return manipulator_report.load_run(out_dir, doc, name)
 
 
 def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s: float = 600.0,
@@ -157,7 +172,14 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
         "vehicles": [vehicle_metrics(t) for t in tracks],
     }
     swing_mission = swing_report.scenario_mission(doc)
-    if swing_mission is not None:
+    manipulator_mission = manipulator_report.scenario_mission(doc)
+    if manipulator_mission is not None:
+        name = controller or {"off": "uncompensated", "unfiltered": "compensated_unfiltered"}.get(
+            manipulator_mission.get("compensation", "filtered"), "compensated")
+        run = manipulator_report.load_run(out_dir, doc, name)
+        summary["manipulator"] = {"controller": name, **manipulator_report.metrics(run)}
+        manipulator_report.plot([run], out_dir)
+    elif swing_mission is not None:
         name = controller or ("correction" if swing_mission.get("correction", True) else
                               doc.get("companion", {}).get("controller", {}).get("kind", "hierarchical"))
         run = swing_report.load_run(out_dir, swing_mission, swing_report.payload_sysid(doc), name)

@@ -345,6 +345,12 @@ class Autopilot:
         self._fxt_ctrl.reset()
         self._bst_ctrl.reset()
 
+    @property
+    def compensation_nm(self) -> tuple[float, float, float, float]:
+        """MC_ATT_CTRL = 3's CoG compensation, roll and pitch: before Q(s), then as applied [N m]."""
+        raw, applied = self._bst_ctrl.compensation_raw_nm, self._bst_ctrl.compensation_nm
+        return raw[0], raw[1], applied[0], applied[1]
+
     def set_cog(self, r_G_frd_m, t_us: int) -> None:
         """The system's centre of gravity in the body frame, from the companion (MC_ATT_CTRL = 3)."""
         self._bst_ctrl.set_cog(tuple(r_G_frd_m), t_us)

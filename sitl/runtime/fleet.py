@@ -36,7 +36,9 @@ from sitl.scenario import Scenario, check_ports
 from sitl.sensors.mocap import BodyId, Mocap, MocapPose
 
 TRUTH_LOG_FIELDS = ("t_s", "sysid", "x_ned_m", "y_ned_m", "z_ned_m", "vx_ned_m_s", "vy_ned_m_s", "vz_ned_m_s",
-                    "qw", "qx", "qy", "qz", "tension_n", "thrust_n", "tau_x_frd_nm", "tau_y_frd_nm", "tau_z_frd_nm")
+                    "qw", "qx", "qy", "qz", "tension_n", "thrust_n", "tau_x_frd_nm", "tau_y_frd_nm", "tau_z_frd_nm",
+                    "cog_x_frd_m", "cog_y_frd_m", "cog_z_frd_m", "tau_ext_x_frd_nm",
+                    "comp_raw_x_nm", "comp_raw_y_nm", "comp_x_nm", "comp_y_nm")
 
 
 class Fleet:
@@ -164,7 +166,9 @@ class Fleet:
 
     def _log_truth(self, t_us: int) -> None:
         """One row per vehicle (tension: the sum over its cables; the rotors' collective thrust
-        and body torques) and one for the payload (tension: the ground's normal force on it)."""
+        and body torques; with an arm, the system's centre of gravity in the body frame, the
+        external roll torque and the autopilot's CoG compensation before and after Q(s)) and one
+        for the payload (tension: the ground's normal force on it)."""
         sim, t = self.sim, f"{t_us * 1e-6:.6f}"
         tension = [0.0] * len(sim.X)
         if sim.payload is not None:
@@ -172,11 +176,17 @@ class Fleet:
                 tension[cable.vehicle] += float(sim.tensions[k])
         for i, x in enumerate(sim.X.tolist()):
             wrench = quad.rotor_wrench(sim.X[i, 13:17], sim.P[i])
+            arm = [""] * 8
+            if sim.arm is not None and sim.arm.vehicle == i:
+                R = quad.rotation_matrix(sim.X[i, 6:10])
+                r_G = R.T @ (sim.manipulator.centre_of_mass_ned(sim.arm_q) - sim.X[i, 0:3])
+                comp = self.autopilots[i].compensation_nm
+                arm = [*(repr(float(c)) for c in (*r_G, sim.Tau_ext[i, 0], *comp))]
             self._truth.writerow([t, i + 1, *(repr(v) for v in x[0:10]), repr(tension[i]),
-                                  *(repr(float(v)) for v in wrench)])
+                                  *(repr(float(v)) for v in wrench), *arm])
         if sim.payload is not None:
             self._truth.writerow([t, self.scenario.payload_system, *(repr(v) for v in sim.Xp.tolist()),
-                                  "1.0", "0.0", "0.0", "0.0", repr(float(sim.tensions[-1])), "", "", "", ""])
+                                  "1.0", "0.0", "0.0", "0.0", repr(float(sim.tensions[-1])), *[""] * 12])
 
     def beacon(self) -> None:
         """Repeat the current stamped telemetry without advancing time (lockstep, waiting to be joined)."""

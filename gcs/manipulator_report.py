@@ -1,0 +1,197 @@
+"""Post-flight evaluation of paper 003's flight, one run and the comparison (table 3, figs. 4-7).
+
+Inputs: `truth.csv` (the vehicle, sysid 1: pose, the rotors' torques, the system's centre of
+gravity in the body frame FRD and the external roll torque), `companion.csv` (the reference
+and the companion's centre-of-gravity estimate, body z-up), `companion.log` (when the
+paper's t = 0 was) and the scenario (the disturbance's time). The window is the paper's
+t = 0 .. duration_s.
+
+Definitions (docs/manipulator.md), over the window, for three signals: the position error
+|xi - xi_d| [m], the attitude error (the angle between the vehicle's attitude and the
+companion's setpoint) [rad], the rotors' roll and pitch torque |(tau_x, tau_y)| [N m]. Its
+amplitude is its largest value (the torque's: its largest departure from its mean over the
+last 5 s); its settling time the last instant at which it is farther than SETTLE_SHARE of
+the amplitude (and than the signal's noise floor) from its mean over the last 5 s, so the
+whole run counts: the start with the arm moving and the disturbance. pos_rms_error_m: RMS
+of the position error. cog_est_rms_error_m: RMS of |r_G estimated - r_G true|. A run has
+diverged when the vehicle tilts past DIVERGED_TILT_DEG: diverged and diverged_t_s (paper's t).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from gcs.transport_report import enu_flu_to_ned_frd
+
+VEHICLE_SYSID = 1
+METHODS = ("uncompensated", "compensated", "compensated_unfiltered")
+SETTLE_SHARE = 0.1
+FLOORS = {"attitude": 0.005, "torque": 0.005, "position": 0.05}  # rad, N m, m
+DIVERGED_TILT_DEG = 60.0
+
+
+@dataclass(frozen=True)
+class ManipulatorRun:
+    name: str
+    t_s: np.ndarray  # paper's t
+    position_enu: np.ndarray  # (K, 3)
+    euler_rad: np.ndarray  # (K, 3) roll, pitch, yaw (FRD in NED)
+    torque_frd_nm: np.ndarray  # (K, 3)
+    cog_true_frd_m: np.ndarray  # (K, 3)
+    reference_enu: np.ndarray  # (K, 3), the companion's, at the truth's times
+    cog_est_frd_m: np.ndarray  # (K, 3)
+    attitude_error_rad: np.ndarray  # (K,)
+    compensation_nm: np.ndarray  # (K, 4): roll, pitch before Q(s), then as applied
+
+
+def _euler(q: np.ndarray) -> np.ndarray:
+    w, x, y, z = q.T
+    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
+    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return np.column_stack([roll, pitch, yaw])
+
+
+def scenario_mission(doc: dict) -> dict | None:
+    mission = doc.get("companion", {}).get("mission", {})
+    return mission if mission.get("kind") == "manipulator" else None
+
+
+def load_run(out_dir: Path, doc: dict, name: str) -> ManipulatorRun:
+    match = re.search(r"paper's t = 0 at t=([0-9.]+)", (out_dir / "companion.log").read_text())
+    if match is None:
+        raise RuntimeError(f"{out_dir}: the manipulator mission did not start (companion.log)")
+    t0, T = float(match.group(1)), float(scenario_mission(doc).get("duration_s", 100.0))
+    keys = ("t_s", "x_ned_m", "y_ned_m", "z_ned_m", "qw", "qx", "qy", "qz", "tau_x_frd_nm", "tau_y_frd_nm",
+            "tau_z_frd_nm", "cog_x_frd_m", "cog_y_frd_m", "cog_z_frd_m", "comp_raw_x_nm", "comp_raw_y_nm",
+            "comp_x_nm", "comp_y_nm")
+    with open(out_dir / "truth.csv") as f:
+        v = np.array([[float(r[k]) for k in keys] for r in csv.DictReader(f) if int(r["sysid"]) == VEHICLE_SYSID])
+    keep = (v[:, 0] >= t0) & (v[:, 0] <= t0 + T)
+    v = v[keep]
+    cols = ("t_s", "ref_x_m", "ref_y_m", "ref_z_m", "cog_x_flu_m", "cog_y_flu_m", "cog_z_flu_m",
+            "sp_qw", "sp_qx", "sp_qy", "sp_qz")
+    with open(out_dir / "companion.csv") as f:
+        c = np.array([[float(r[k]) for k in cols]
+                      for r in csv.DictReader(f) if int(r["sysid"]) == VEHICLE_SYSID and r["phase"] == "mission"])
+    c = c.reshape(-1, len(cols))
+    interp = lambda col: np.interp(v[:, 0], c[:, 0], c[:, col])  # noqa: E731
+    reference = np.column_stack([interp(1), interp(2), interp(3)])
+    cog_est = np.column_stack([interp(4), -interp(5), -interp(6)])  # FLU -> FRD
+    # the setpoint held since the last logged row, in NED/FRD: the angle to the truth's attitude
+    k = np.clip(np.searchsorted(c[:, 0], v[:, 0], side="right") - 1, 0, len(c) - 1)
+    q_sp = enu_flu_to_ned_frd(c[k, 7:11])
+    dot = np.abs(np.sum(q_sp * v[:, 4:8], axis=1)) / np.linalg.norm(q_sp, axis=1)
+    attitude_error = 2.0 * np.arccos(np.clip(dot, -1.0, 1.0))
+    return ManipulatorRun(name, v[:, 0] - t0, np.column_stack([v[:, 2], v[:, 1], -v[:, 3]]), _euler(v[:, 4:8]),
+                          v[:, 8:11], v[:, 11:14], reference, cog_est, attitude_error, v[:, 14:18])
+
+
+def _settling(t: np.ndarray, s: np.ndarray, amplitude: float, floor: float) -> float:
+    final = s[t >= t[-1] - 5.0].mean()
+    outside = np.abs(s - final) > max(SETTLE_SHARE * amplitude, floor)
+    return float(t[outside][-1]) if outside.any() else 0.0
+
+
+def metrics(run: ManipulatorRun) -> dict:
+    tilt = np.degrees(np.hypot(run.euler_rad[:, 0], run.euler_rad[:, 1]))
+    lost = np.flatnonzero(tilt > DIVERGED_TILT_DEG)
+    e = np.linalg.norm(run.position_enu - run.reference_enu, axis=1)
+    out = {
+        "diverged": bool(len(lost)),
+        "diverged_t_s": round(float(run.t_s[lost[0]]), 3) if len(lost) else None,
+        "pos_rms_error_m": round(float(np.sqrt(np.mean(e**2))), 4),
+        "attitude_max_tilt_deg": round(float(tilt.max()), 3),
+        "cog_est_rms_error_m": round(float(np.sqrt(np.mean(np.sum((run.cog_est_frd_m - run.cog_true_frd_m) ** 2,
+                                                                    axis=1)))), 5),
+    }
+    if not len(lost):
+        t = run.t_s
+        torque = np.hypot(run.torque_frd_nm[:, 0], run.torque_frd_nm[:, 1])
+        torque_amplitude = float(np.abs(torque - torque[t >= t[-1] - 5.0].mean()).max())
+        attitude_amplitude = float(run.attitude_error_rad.max())
+        out["position_settling_time_s"] = round(_settling(t, e, float(e.max()), FLOORS["position"]), 3)
+        out["attitude_amplitude_rad"] = round(attitude_amplitude, 5)
+        out["attitude_settling_time_s"] = round(_settling(t, run.attitude_error_rad, attitude_amplitude,
+                                                          FLOORS["attitude"]), 3)
+        out["torque_amplitude_nm"] = round(torque_amplitude, 5)
+        out["torque_settling_time_s"] = round(_settling(t, torque, torque_amplitude, FLOORS["torque"]), 3)
+    return out
+
+
+def table(results: dict[str, dict]) -> str:
+    """Table 3: the disturbance response per method."""
+    lines = ["| method | position settling | attitude amplitude | attitude settling | torque amplitude | torque settling "
+             "| position RMS | CoG estimate RMS |", "|---|---|---|---|---|---|---|---|"]
+    for name, m in results.items():
+        if m["diverged"]:
+            lines.append(f"| {name} | diverged at t = {m['diverged_t_s']} s | | | | | | |")
+            continue
+        lines.append(f"| {name} | {m.get('position_settling_time_s', math.nan):.2f} s "
+                     f"| {m.get('attitude_amplitude_rad', math.nan):.4f} rad | {m.get('attitude_settling_time_s', math.nan):.2f} s "
+                     f"| {m.get('torque_amplitude_nm', math.nan):.4f} N m | {m.get('torque_settling_time_s', math.nan):.2f} s "
+                     f"| {m['pos_rms_error_m']:.3f} m | {m['cog_est_rms_error_m'] * 1000:.2f} mm |")
+    return "\n".join(lines)
+
+
+def plot(runs: list[ManipulatorRun], out_dir: Path) -> None:
+    """Fig. 4 (the centre of gravity in the body frame), figs. 5-7 (tracking, attitude, torques),
+    fig. 8 (the compensation before and after Q(s)); fig. 9 is the attitude plot of a comparison
+    (compensated against compensated_unfiltered)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    def figure(name, rows, series, labels, title):
+        fig, axes = plt.subplots(rows, 1, figsize=(9, 2.6 * rows), sharex=True)
+        for run in runs:
+            for i, a in enumerate(axes):
+                a.plot(run.t_s, series(run)[:, i], lw=1, label=run.name)
+        for a, label in zip(axes, labels):
+            a.set_ylabel(label)
+            a.grid(True)
+            a.legend(fontsize=7)
+        axes[0].set_title(title)
+        axes[-1].set_xlabel("t [s] (paper's)")
+        fig.tight_layout()
+        fig.savefig(out_dir / name, dpi=90)
+        plt.close(fig)
+
+    fig, axes = plt.subplots(3, 1, figsize=(9, 7.8), sharex=True)
+    run = runs[0]
+    for i, (a, label) in enumerate(zip(axes, ("x_G", "y_G", "z_G"))):
+        a.plot(run.t_s, 100 * run.cog_true_frd_m[:, i], "k", lw=1.5, label="truth")
+        for r in runs:
+            a.plot(r.t_s, 100 * r.cog_est_frd_m[:, i], "--", lw=1, label=f"estimate ({r.name})")
+        a.set_ylabel(f"{label} [cm] (body FRD)")
+        a.grid(True)
+        a.legend(fontsize=7)
+    axes[-1].set_xlabel("t [s] (paper's)")
+    fig.tight_layout()
+    fig.savefig(out_dir / "cog_body.png", dpi=90)
+    plt.close(fig)
+    figure("manipulator_tracking.png", 3, lambda r: r.position_enu - r.reference_enu, ("e_x [m]", "e_y [m]", "e_z [m]"),
+           "tracking error (truth - reference, ENU)")
+    figure("manipulator_attitude.png", 3, lambda r: np.degrees(r.euler_rad), ("roll [deg]", "pitch [deg]", "yaw [deg]"),
+           "attitude")
+    fig, axes = plt.subplots(2, 1, figsize=(9, 5.2), sharex=True)
+    for run in runs:
+        for i, (a, axis) in enumerate(zip(axes, ("roll", "pitch"))):
+            line = a.plot(run.t_s, run.compensation_nm[:, i], ":", lw=1, label=f"{run.name}: before Q(s)")[0]
+            a.plot(run.t_s, run.compensation_nm[:, 2 + i], lw=1, color=line.get_color(), label=f"{run.name}: applied")
+            a.set_ylabel(f"{axis} compensation [N m]")
+            a.grid(True)
+            a.legend(fontsize=7)
+    axes[-1].set_xlabel("t [s] (paper's)")
+    fig.tight_layout()
+    fig.savefig(out_dir / "manipulator_compensation.png", dpi=90)
+    plt.close(fig)
+    figure("manipulator_torques.png", 3, lambda r: r.torque_frd_nm, ("tau_x [N m]", "tau_y [N m]", "tau_z [N m]"),
+           "rotor torques (body FRD)")
