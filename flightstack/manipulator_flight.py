@@ -9,8 +9,9 @@ are brought to theta(0) during the approach (the servos' rate limit paces them).
 
 `ManipulatorFlight` keeps the arm's measured angles (ACTUATOR_OUTPUT_STATUS), the centre of
 gravity r_G they give (eq. 8-9, `flightstack.estimation.cog`), the grasped-mass estimate from
-the collective thrust (eq. 10-11), and sends DEBUG_VECT COG and the joint commands at
-cog_rate_hz.
+the collective thrust (eq. 10-11), and sends at cog_rate_hz the joint commands, DEBUG_VECT COG
+(to the autopilot's compensation) and NAMED_VALUE_FLOAT MD_KG and MD_SIG_KG (the grasped
+mass and its standard deviation), which the autopilot forwards to ground tools.
 """
 
 from __future__ import annotations
@@ -95,4 +96,7 @@ class ManipulatorFlight:
         msgs = [encode.arm_joints(target, joints)]
         if self.joints is not None:
             msgs.append(encode.centre_of_gravity(int(now_s * 1e6), self.r_G_flu_m))
+        if math.isfinite(self.mass.estimate_kg):
+            msgs += [encode.named_value(now_s * 1e3, "MD_KG", self.mass.estimate_kg),
+                     encode.named_value(now_s * 1e3, "MD_SIG_KG", self.mass.sigma_kg)]
         return msgs

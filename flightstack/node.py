@@ -42,7 +42,7 @@ LOG_FIELDS = ("t_s", "sysid", "phase", "est_x_m", "est_y_m", "est_z_m", "est_vx_
               "ref_x_m", "ref_y_m", "ref_z_m", "var_x_m2", "var_y_m2", "var_z_m2", "thrust", "nis",
               "sp_qw", "sp_qx", "sp_qy", "sp_qz", "theta_x_rad", "theta_y_rad", "dtheta_x_rad_s", "dtheta_y_rad_s",
               "var_theta_x_rad2", "var_theta_y_rad2", "cov_theta_xy_rad2", "xr_x_m", "xr_y_m", "xr_z_m",
-              "cog_x_flu_m", "cog_y_flu_m", "cog_z_flu_m", "grasped_kg")
+              "cog_x_flu_m", "cog_y_flu_m", "cog_z_flu_m", "grasped_kg", "grasped_sigma_kg")
 PAYLOAD_ROW_SYSID = 0
 
 
@@ -210,14 +210,14 @@ class Companion:
         if agent.index == 0 and self.plan is not None and agent.phase == Phase.MISSION and 0.0 <= tau <= carried_s:
             r = transport_payload_reference(self.plan, self.cfg.mission, tau, self._payload_start)[0]
             self._log.writerow([f"{stamp_ms * 1e-3:.3f}", PAYLOAD_ROW_SYSID, "payload", *("nan",) * 6,
-                                *(f"{x:.6f}" for x in r), *("nan",) * 23])
+                                *(f"{x:.6f}" for x in r), *("nan",) * 24])
 
     @staticmethod
     def _manipulator_columns(agent: Agent) -> list[str]:
         m = agent.manip
         if m is None or m.joints is None:
-            return ["nan"] * 4
-        return [f"{x:.6f}" for x in (*m.r_G_flu_m, m.grasped_kg)]
+            return ["nan"] * 5
+        return [f"{x:.6f}" for x in (*m.r_G_flu_m, m.grasped_kg, m.mass.sigma_kg)]
 
     @staticmethod
     def _swing_columns(agent: Agent) -> list[str]:

@@ -49,6 +49,11 @@ def centre_of_gravity(t_us: int, r_G_flu_m) -> mavlink.MAVLink_message:
     return mavlink.MAVLink_debug_vect_message(b"COG", int(t_us), x, y, z)
 
 
+def named_value(t_ms: int, name: str, value: float) -> mavlink.MAVLink_message:
+    """NAMED_VALUE_FLOAT (name up to 10 characters)."""
+    return mavlink.MAVLink_named_value_float_message(int(t_ms), name.encode()[:10], float(value))
+
+
 def position_hold(stamp_ms: int, target: int, position_enu_local_m) -> mavlink.MAVLink_message:
     """Hold a point of the autopilot's own local frame (a safe setpoint while no estimate exists)."""
     x, y, z = (float(c) for c in frames.enu_to_ned(position_enu_local_m))

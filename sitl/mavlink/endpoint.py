@@ -145,14 +145,25 @@ class VehicleEndpoint:
             return self._reject(joints)
         self.arm[1](joints)
 
+    def _forward_to_gcs(self, link, m) -> None:
+        """A companion's DEBUG_VECT / NAMED_VALUE_FLOAT on to the ground station, unchanged (its
+        own system id), as PX4 forwards between its MAVLink instances (MAV_x_FORWARD)."""
+        if link is self.onboard:
+            self.links[1].udp.queue(m.get_msgbuf())
+
     def _on_debug_vect(self, link, m, addr, t_us):
         r = inbound.cog_vector(m)
-        if r is None:
-            self.ignored[m.get_type()] += 1
-        elif isinstance(r, Rejected):
-            self._reject(r)
-        else:
+        if isinstance(r, Rejected):
+            return self._reject(r)
+        if r is not None:
             self.ap.set_cog(r, t_us)
+        self._forward_to_gcs(link, m)
+
+    def _on_named_value_float(self, link, m, addr, t_us):
+        if math.isfinite(m.value):
+            self._forward_to_gcs(link, m)
+        else:
+            self.errors["invalid_value"] += 1
 
     def _on_set_position_target(self, link, m, addr, t_us):
         sp = inbound.set_position_target_local_ned(m, self.sys_id, self.ap.yaw_rad)
@@ -326,6 +337,7 @@ class VehicleEndpoint:
         mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED: _on_set_position_target,
         mavlink.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET: _on_set_actuator_control_target,
         mavlink.MAVLINK_MSG_ID_DEBUG_VECT: _on_debug_vect,
+        mavlink.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: _on_named_value_float,
         mavlink.MAVLINK_MSG_ID_COMMAND_LONG: _on_command,
         mavlink.MAVLINK_MSG_ID_COMMAND_INT: _on_command,
         mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: _on_param_request_list,

@@ -7,6 +7,7 @@ import re
 from pathlib import Path
 
 import pytest
+from pymavlink import mavutil
 
 from gcs.runner import run_scenario
 
@@ -41,8 +42,16 @@ def test_compensation_holds_the_attitude_the_uncompensated_loop_cannot(tmp_path)
     assert c["attitude_amplitude_rad"] < u["attitude_amplitude_rad"] / 3
     assert c["pos_rms_error_m"] < u["pos_rms_error_m"] / 2
     assert c["cog_est_rms_error_m"] < 0.002 and u["cog_est_rms_error_m"] < 0.002
-    for name in ("cog_body.png", "manipulator_tracking.png", "manipulator_attitude.png", "manipulator_torques.png"):
+    for name in ("cog_body.png", "manipulator_tracking.png", "manipulator_attitude.png", "manipulator_torques.png",
+                 "manipulator_compensation.png"):
         assert (tmp_path / "compensated" / name).stat().st_size > 1000
+    # the estimates reached the ground station: forwarded by the autopilot into the flight's tlog
+    log = mavutil.mavlink_connection(str(tmp_path / "compensated" / "flight.tlog"))
+    seen = set()
+    while (m := log.recv_match(type=["DEBUG_VECT", "NAMED_VALUE_FLOAT"])) is not None:
+        if m.get_srcSystem() == 245:
+            seen.add(m.name)
+    assert {"COG", "MD_KG", "MD_SIG_KG"} <= seen
 
 
 def test_the_papers_soft_gains_are_reported_as_diverged(tmp_path):
