@@ -126,7 +126,7 @@ def test_backstepping_with_cog_compensation_holds_the_arm_system(comp):
     (r_G 8 cm off the origin), r_G from the arm's measured angles as the companion sends it:
     with the compensation the attitude stays within 2 deg and settles within 1 deg; without it
     the thrust's moment about the centre of gravity tips it past 10 deg and it is lost.
-    (With §5.2's beta = 0.5 both diverge here: docs/manipulator.md.)"""
+    (With §5.2's beta = 0.5 both diverge here, not yet explained: docs/manipulator.md.)"""
     from pymavlink.dialects.v20.common import MAV_RESULT_ACCEPTED as ACCEPTED
 
     from sitl.autopilot.autopilot import Autopilot
