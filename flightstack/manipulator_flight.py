@@ -4,8 +4,10 @@ centre-of-gravity estimate it sends to the autopilot.
 The mission (`manipulator_references`), from the vehicle's OFFBOARD hold at t0: approach_s
 of minimum-jerk move to xi_d(0), then duration_s of eq. 30 (xi_d = center + A cos(omega t +
 phase) per axis; ERRATA: as printed it starts at [2, 0, 6], which is what we fly), then the
-landing. The joints follow eq. 29 (theta_i = rate_i t + offset_i) from the paper's t = 0, and
-are brought to theta(0) during the approach (the servos' rate limit paces them).
+landing. The joints hold their pose until the mission starts, are brought to theta(0) during
+the approach at no more than JOINT_RAMP_RAD_S (moving them 90 deg at the servos' own rate in
+flight is a far larger disturbance than the paper's), then follow eq. 29 (theta_i = rate_i t
++ offset_i, slower than the ramp).
 
 `ManipulatorFlight` keeps the arm's measured angles (ACTUATOR_OUTPUT_STATUS), the centre of
 gravity r_G they give (eq. 8-9, `flightstack.estimation.cog`), the grasped-mass estimate from
@@ -26,6 +28,8 @@ from flightstack.estimation import cog
 from flightstack.link import encode
 from flightstack.reference import min_jerk
 from flightstack.topics import JointAngles
+
+JOINT_RAMP_RAD_S = 0.15
 
 
 def paper_reference(m: ManipulatorMissionConfig, t: float, yaw_rad: float = 0.0) -> Reference:
@@ -61,6 +65,7 @@ class ManipulatorFlight:
         self.mass = cog.GraspedMassEstimator(self.arm.mass_kg, m.thrust_noise_n)
         self.trajectory_t0: float | None = None
         self._next_send_s = -math.inf
+        self._command: np.ndarray | None = None  # the joint command sent last (ramped)
 
     @property
     def grasped_kg(self) -> float:
@@ -88,12 +93,17 @@ class ManipulatorFlight:
 
     def commands(self, now_s: float, target: int) -> list:
         """The joint command and the COG estimate, when due."""
-        if now_s < self._next_send_s:
+        if now_s < self._next_send_s or self.joints is None:
             return []
-        self._next_send_s = now_s + 1.0 / self.m.cog_rate_hz
-        t = -math.inf if self.trajectory_t0 is None else now_s - self.trajectory_t0
-        joints = joint_command(self.m, t) if self.trajectory_t0 is not None else np.zeros(self.arm.n_joints)
-        msgs = [encode.arm_joints(target, joints)]
+        period = 1.0 / self.m.cog_rate_hz
+        self._next_send_s = now_s + period
+        if self._command is None:
+            self._command = self.joints.copy()  # hold the pose it has
+        if self.trajectory_t0 is not None:
+            goal = joint_command(self.m, now_s - self.trajectory_t0)
+            step = JOINT_RAMP_RAD_S * period
+            self._command = self._command + np.clip(goal - self._command, -step, step)
+        msgs = [encode.arm_joints(target, self._command)]
         if self.joints is not None:
             msgs.append(encode.centre_of_gravity(int(now_s * 1e6), self.r_G_flu_m))
         if math.isfinite(self.mass.estimate_kg):

@@ -55,9 +55,10 @@ def test_compensation_holds_the_attitude_the_uncompensated_loop_cannot(tmp_path)
 
 
 def test_the_papers_soft_gains_are_reported_as_diverged(tmp_path):
-    """§5.2's beta = 0.5: in this physics the vehicle is lost as soon as the paper's loops take
-    over, compensated or not (docs/manipulator.md). The run still ends, the companion lands
-    what is left, and the summary says diverged instead of failing."""
+    """§5.2's beta = 0.5: in the whole flight the vehicle is lost soon after the paper's loops
+    take over, compensated too (the position loop around so soft an attitude loop:
+    docs/manipulator.md). The run still ends, the companion lands what is left, and the
+    summary says diverged instead of failing."""
     run = run_scenario(shortened(tmp_path, "manipulator", 10.0), tmp_path / "soft", "lockstep", 300,
                        controller="compensated")
     assert run.sitl_exit_code == 0 and run.companion_exit_code in (0, 1)

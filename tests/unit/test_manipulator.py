@@ -10,6 +10,7 @@ import pinocchio as pin
 import pytest
 
 from flightstack.estimation import cog
+from sitl.dynamics import quadrotor as quad
 from sitl.dynamics.manipulator import Manipulator, ServoLimits, load_arm
 from sitl.vehicle_model import GRAVITY_M_S2, load_vehicle_model
 
@@ -120,13 +121,14 @@ def test_the_autopilot_flies_the_platform_with_its_arm_moving():
     assert np.abs(sim.arm_joints_rad - sim.arm_command).max() < 0.2  # the servos follow
 
 
+@pytest.mark.parametrize("beta", [0.5, 10.0])
 @pytest.mark.parametrize("comp", [0, 1])
-def test_backstepping_with_cog_compensation_holds_the_arm_system(comp):
-    """MC_ATT_CTRL = 3 with ERRATA's stiffer beta = 10, hovering with the arm stretched out
-    (r_G 8 cm off the origin), r_G from the arm's measured angles as the companion sends it:
-    with the compensation the attitude stays within 2 deg and settles within 1 deg; without it
-    the thrust's moment about the centre of gravity tips it past 10 deg and it is lost.
-    (With §5.2's beta = 0.5 both diverge here, not yet explained: docs/manipulator.md.)"""
+def test_backstepping_with_cog_compensation_holds_the_arm_system(comp, beta):
+    """MC_ATT_CTRL = 3 with §5.2's beta = 0.5 and ERRATA's stiffer 10, hovering with the arm
+    stretched out (r_G 8 cm off the origin), r_G in the body frame from the arm's pose as the
+    companion sends it: with the compensation the attitude stays within 2 deg and settles
+    within 1 deg; without it the thrust's moment about the centre of gravity tips it past
+    10 deg and it is lost (with beta = 0.5 within 0.2 s, as ERRATA warns)."""
     from pymavlink.dialects.v20.common import MAV_RESULT_ACCEPTED as ACCEPTED
 
     from sitl.autopilot.autopilot import Autopilot
@@ -160,10 +162,11 @@ def test_backstepping_with_cog_compensation_holds_the_arm_system(comp):
     params.set("MC_ATT_CTRL", 3)
     params.set("BST_COMP", comp)
     for i in range(1, 7):
-        params.set(f"BST_B{i}", 10.0)
+        params.set(f"BST_B{i}", beta)
     tilts = []
-    for k in range(int(6.0 / 0.004)):  # r_G from the arm's measured angles, as the companion does
-        ap.set_cog(tuple(sim.manipulator.centre_of_mass_ned(sim.arm_q) - sim.arm_q[0:3]), sim.t_us)
+    for k in range(int(6.0 / 0.004)):  # r_G in the body frame from the arm's pose, as the companion does
+        R = quad.rotation_matrix(sim.X[0, 6:10])
+        ap.set_cog(tuple(R.T @ (sim.manipulator.centre_of_mass_ned(sim.arm_q) - sim.X[0, 0:3])), sim.t_us)
         ap.offboard_setpoint(hover)
         sim.sync_clocks()
         sim.step()
