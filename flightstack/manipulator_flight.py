@@ -12,8 +12,9 @@ flight is a far larger disturbance than the paper's), then follow eq. 29 (theta_
 `ManipulatorFlight` keeps the arm's measured angles (ACTUATOR_OUTPUT_STATUS), the centre of
 gravity r_G they give (eq. 8-9, `flightstack.estimation.cog`), the grasped-mass estimate from
 the collective thrust (eq. 10-11), and sends at cog_rate_hz the joint commands, DEBUG_VECT COG
-(to the autopilot's compensation) and NAMED_VALUE_FLOAT MD_KG and MD_SIG_KG (the grasped
-mass and its standard deviation), which the autopilot forwards to ground tools.
+(to the autopilot's compensation) and COG_SIG (its standard deviation per axis, from the
+grasped mass's), NAMED_VALUE_FLOAT MD_KG and MD_SIG_KG (the grasped mass and its standard
+deviation), which the autopilot forwards to ground tools.
 """
 
 from __future__ import annotations
@@ -83,6 +84,13 @@ class ManipulatorFlight:
             return np.zeros(3)
         return cog.centre_of_gravity(self.arm, self.joints, self.grasped_kg)
 
+    @property
+    def r_G_sigma_m(self) -> np.ndarray:
+        """r_G's standard deviation per body axis (z-up), from the grasped mass's."""
+        if self.joints is None or not math.isfinite(self.mass.sigma_kg):
+            return np.zeros(3)
+        return cog.centre_of_gravity_sigma(self.arm, self.joints, self.grasped_kg, self.mass.sigma_kg)
+
     def on_joints(self, topic: JointAngles) -> None:
         if len(topic.angles_rad) == self.arm.n_joints:
             self.joints = topic.angles_rad
@@ -108,5 +116,6 @@ class ManipulatorFlight:
             msgs.append(encode.centre_of_gravity(int(now_s * 1e6), self.r_G_flu_m))
         if math.isfinite(self.mass.estimate_kg):
             msgs += [encode.named_value(now_s * 1e3, "MD_KG", self.mass.estimate_kg),
-                     encode.named_value(now_s * 1e3, "MD_SIG_KG", self.mass.sigma_kg)]
+                     encode.named_value(now_s * 1e3, "MD_SIG_KG", self.mass.sigma_kg),
+                     encode.debug_vector(now_s * 1e6, "COG_SIG", self.r_G_sigma_m)]
         return msgs

@@ -6,15 +6,17 @@ and the companion's centre-of-gravity estimate, body z-up), `companion.log` (whe
 paper's t = 0 was) and the scenario (the disturbance's time). The window is the paper's
 t = 0 .. duration_s.
 
-Definitions (docs/manipulator.md), over the window, for three signals: the position error
-|xi - xi_d| [m], the attitude error (the angle between the vehicle's attitude and the
-companion's setpoint) [rad], the rotors' roll and pitch torque |(tau_x, tau_y)| [N m]. Its
-amplitude is its largest value (the torque's: its largest departure from its mean over the
-last 5 s); its settling time the last instant at which it is farther than SETTLE_SHARE of
-the amplitude (and than the signal's noise floor) from its mean over the last 5 s, so the
-whole run counts: the start with the arm moving and the disturbance. pos_rms_error_m: RMS
-of the position error. cog_est_rms_error_m: RMS of |r_G estimated - r_G true|. A run has
-diverged when the vehicle tilts past DIVERGED_TILT_DEG: diverged and diverged_t_s (paper's t).
+Definitions (docs/manipulator.md), for three signals: the position error |xi - xi_d| [m], the
+attitude error (the angle between the vehicle's attitude and the companion's setpoint)
+[rad], the rotors' roll and pitch torque |(tau_x, tau_y)| [N m]. Amplitude: over the whole
+window, the signal's largest value (the torque's: its largest departure from its mean over
+the last 5 s). Settling time: after the disturbance (§5.3, the scenario's first
+[[disturbances]]; the window's start if it has none), over RESPONSE_S, the last instant the
+signal is farther than SETTLE_SHARE of its excursion there (and than its noise floor) from
+its mean over the response's last 5 s, measured from the disturbance; RESPONSE_S means it
+did not settle. pos_rms_error_m: RMS of the position error. cog_est_rms_error_m: RMS of
+|r_G estimated - r_G true|. A run has diverged when the vehicle tilts past
+DIVERGED_TILT_DEG: diverged and diverged_t_s (paper's t).
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from gcs.transport_report import enu_flu_to_ned_frd
 VEHICLE_SYSID = 1
 METHODS = ("uncompensated", "compensated", "compensated_unfiltered")
 SETTLE_SHARE = 0.1
+RESPONSE_S = 20.0
 FLOORS = {"attitude": 0.005, "torque": 0.005, "position": 0.05}  # rad, N m, m
 DIVERGED_TILT_DEG = 60.0
 
@@ -47,6 +50,7 @@ class ManipulatorRun:
     reference_enu: np.ndarray  # (K, 3), the companion's, at the truth's times
     cog_est_frd_m: np.ndarray  # (K, 3)
     attitude_error_rad: np.ndarray  # (K,)
+    t_disturbance_s: float  # paper's t (0 without a disturbance)
     compensation_nm: np.ndarray  # (K, 4): roll, pitch before Q(s), then as applied
 
 
@@ -89,14 +93,19 @@ def load_run(out_dir: Path, doc: dict, name: str) -> ManipulatorRun:
     q_sp = enu_flu_to_ned_frd(c[k, 7:11])
     dot = np.abs(np.sum(q_sp * v[:, 4:8], axis=1)) / np.linalg.norm(q_sp, axis=1)
     attitude_error = 2.0 * np.arccos(np.clip(dot, -1.0, 1.0))
+    dist = [float(d["t_s"]) - t0 for d in doc.get("disturbances", [])]
+    t_d = dist[0] if dist and 0.0 <= dist[0] <= T else 0.0
     return ManipulatorRun(name, v[:, 0] - t0, np.column_stack([v[:, 2], v[:, 1], -v[:, 3]]), _euler(v[:, 4:8]),
-                          v[:, 8:11], v[:, 11:14], reference, cog_est, attitude_error, v[:, 14:18])
+                          v[:, 8:11], v[:, 11:14], reference, cog_est, attitude_error, t_d, v[:, 14:18])
 
 
-def _settling(t: np.ndarray, s: np.ndarray, amplitude: float, floor: float) -> float:
-    final = s[t >= t[-1] - 5.0].mean()
-    outside = np.abs(s - final) > max(SETTLE_SHARE * amplitude, floor)
-    return float(t[outside][-1]) if outside.any() else 0.0
+def _settling(t: np.ndarray, s: np.ndarray, t_d: float, floor: float) -> float:
+    w = (t >= t_d) & (t <= t_d + RESPONSE_S)
+    tw, sw = t[w], s[w]
+    final = sw[tw >= tw[-1] - 5.0].mean()
+    excursion = float(np.abs(sw - final).max())
+    outside = np.abs(sw - final) > max(SETTLE_SHARE * excursion, floor)
+    return float(tw[outside][-1] - t_d) if outside.any() else 0.0
 
 
 def metrics(run: ManipulatorRun) -> dict:
@@ -116,12 +125,12 @@ def metrics(run: ManipulatorRun) -> dict:
         torque = np.hypot(run.torque_frd_nm[:, 0], run.torque_frd_nm[:, 1])
         torque_amplitude = float(np.abs(torque - torque[t >= t[-1] - 5.0].mean()).max())
         attitude_amplitude = float(run.attitude_error_rad.max())
-        out["position_settling_time_s"] = round(_settling(t, e, float(e.max()), FLOORS["position"]), 3)
+        t_d = run.t_disturbance_s
+        out["position_settling_time_s"] = round(_settling(t, e, t_d, FLOORS["position"]), 3)
         out["attitude_amplitude_rad"] = round(attitude_amplitude, 5)
-        out["attitude_settling_time_s"] = round(_settling(t, run.attitude_error_rad, attitude_amplitude,
-                                                          FLOORS["attitude"]), 3)
+        out["attitude_settling_time_s"] = round(_settling(t, run.attitude_error_rad, t_d, FLOORS["attitude"]), 3)
         out["torque_amplitude_nm"] = round(torque_amplitude, 5)
-        out["torque_settling_time_s"] = round(_settling(t, torque, torque_amplitude, FLOORS["torque"]), 3)
+        out["torque_settling_time_s"] = round(_settling(t, torque, t_d, FLOORS["torque"]), 3)
     return out
 
 

@@ -105,6 +105,14 @@ def centre_of_gravity(arm: ArmModel, q: np.ndarray, grasped_kg: float = 0.0) -> 
     return (m @ p + grasped_kg * tool) / (arm.mass_kg + grasped_kg)
 
 
+def centre_of_gravity_sigma(arm: ArmModel, q: np.ndarray, grasped_kg: float, grasped_sigma_kg: float) -> np.ndarray:
+    """The standard deviation of r_G (per axis, in B) that the grasped mass's uncertainty gives:
+    d r_G / d m_d = (p_T - r_G) / (M + m_d) (the joint angles are taken as exact)."""
+    tool = link_frames(arm, q)[-1][:3, 3]
+    r_G = centre_of_gravity(arm, q, grasped_kg)
+    return np.abs(tool - r_G) / (arm.mass_kg + grasped_kg) * grasped_sigma_kg
+
+
 def load_arm(path: Path) -> ArmModel:
     """An arm file (configs/arms/*.toml), validated."""
     with open(path, "rb") as f:

@@ -49,6 +49,12 @@ def centre_of_gravity(t_us: int, r_G_flu_m) -> mavlink.MAVLink_message:
     return mavlink.MAVLink_debug_vect_message(b"COG", int(t_us), x, y, z)
 
 
+def debug_vector(t_us: float, name: str, v_flu) -> mavlink.MAVLink_message:
+    """DEBUG_VECT of magnitudes per body axis (x, y, z: the same in FLU and FRD)."""
+    x, y, z = (float(c) for c in v_flu)
+    return mavlink.MAVLink_debug_vect_message(name.encode()[:10], int(t_us), x, y, z)
+
+
 def named_value(t_ms: int, name: str, value: float) -> mavlink.MAVLink_message:
     """NAMED_VALUE_FLOAT (name up to 10 characters)."""
     return mavlink.MAVLink_named_value_float_message(int(t_ms), name.encode()[:10], float(value))

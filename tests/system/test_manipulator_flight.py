@@ -18,20 +18,22 @@ ROOT = Path(__file__).resolve().parents[2]
 def shortened(tmp_path: Path, name: str, seconds: float) -> Path:
     text = (ROOT / "configs" / "scenarios" / f"{name}.toml").read_text()
     text = re.sub(r"^duration_s = [0-9.]+", f"duration_s = {seconds}", text, flags=re.M)
-    text = re.sub(r"^t_s = [0-9.]+", "t_s = 35.0", text, flags=re.M)  # the disturbance inside the window
     path = tmp_path / f"{name}_{int(seconds)}.toml"
     path.write_text(text)
     return path
 
 
 def test_compensation_holds_the_attitude_the_uncompensated_loop_cannot(tmp_path):
-    """40 s of eq. 29-30 with the roll disturbance. Measured (100 s, beta = 10): attitude error
+    """62 s of eq. 29-30 with the roll disturbance at the paper's 40 s. Measured (100 s, beta = 10): attitude error
     amplitude 0.055 rad compensated against 0.54 uncompensated, position RMS 1.08 m against
     12.5 m (the uncompensated vehicle leans on the thrust's moment about its centre of gravity
     and the soft position loop, K_p = 0.25, lets it drift), the CoG estimate within 0.5 mm RMS
-    of the truth. Bounds: compensated below a third of uncompensated on attitude amplitude and
-    below half on position RMS; CoG estimate under 2 mm RMS; neither run diverges."""
-    config = shortened(tmp_path, "manipulator_stiff", 40.0)
+    of the truth; after the roll disturbance the compensated attitude error settles in 1.1 s,
+    the uncompensated one not within 20 s (it drifts with the moving centre of gravity).
+    Bounds: compensated below a third of uncompensated on attitude amplitude, settling in less
+    than half its time, below half on position RMS; CoG estimate under 2 mm RMS; neither run
+    diverges."""
+    config = shortened(tmp_path, "manipulator_stiff", 62.0)
     results = {}
     for name in ("compensated", "uncompensated"):
         run = run_scenario(config, tmp_path / name, "lockstep", 300, controller=name)
@@ -40,6 +42,7 @@ def test_compensation_holds_the_attitude_the_uncompensated_loop_cannot(tmp_path)
     c, u = results["compensated"], results["uncompensated"]
     assert not c["diverged"] and not u["diverged"]
     assert c["attitude_amplitude_rad"] < u["attitude_amplitude_rad"] / 3
+    assert c["attitude_settling_time_s"] < u["attitude_settling_time_s"] / 2
     assert c["pos_rms_error_m"] < u["pos_rms_error_m"] / 2
     assert c["cog_est_rms_error_m"] < 0.002 and u["cog_est_rms_error_m"] < 0.002
     for name in ("cog_body.png", "manipulator_tracking.png", "manipulator_attitude.png", "manipulator_torques.png",
@@ -51,14 +54,14 @@ def test_compensation_holds_the_attitude_the_uncompensated_loop_cannot(tmp_path)
     while (m := log.recv_match(type=["DEBUG_VECT", "NAMED_VALUE_FLOAT"])) is not None:
         if m.get_srcSystem() == 245:
             seen.add(m.name)
-    assert {"COG", "MD_KG", "MD_SIG_KG"} <= seen
+    assert {"COG", "COG_SIG", "MD_KG", "MD_SIG_KG"} <= seen
 
 
 def test_the_papers_soft_gains_are_reported_as_diverged(tmp_path):
     """§5.2's beta = 0.5: in the whole flight the vehicle is lost soon after the paper's loops
-    take over, compensated too (the position loop around so soft an attitude loop:
-    docs/manipulator.md). The run still ends, the companion lands what is left, and the
-    summary says diverged instead of failing."""
+    take over, compensated too (its yaw runs away during the approach: docs/manipulator.md).
+    The run still ends, the companion lands what is left, and the summary says diverged
+    instead of failing."""
     run = run_scenario(shortened(tmp_path, "manipulator", 10.0), tmp_path / "soft", "lockstep", 300,
                        controller="compensated")
     assert run.sitl_exit_code == 0 and run.companion_exit_code in (0, 1)

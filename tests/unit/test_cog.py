@@ -80,3 +80,14 @@ def test_a_reflection_for_a_base_is_refused(tmp_path):
     (tmp_path / "a.toml").write_text(bad)
     with pytest.raises(ValueError, match="base_rotation must be a rotation"):
         load_arm(tmp_path / "a.toml")
+
+
+def test_centre_of_gravity_sigma_is_the_grasped_masss_spread_through_eq9():
+    """Monte Carlo: r_G over grasped masses drawn with the estimate's sigma has the spread the
+    linearised formula gives (within 5 %)."""
+    from flightstack.estimation.cog import centre_of_gravity_sigma
+
+    q, m_d, sigma = np.array([0.4, -0.3, 0.5, 1.0]), 0.1, 0.01
+    rng = np.random.default_rng(9)
+    samples = np.array([centre_of_gravity(ARM, q, m) for m in rng.normal(m_d, sigma, 4000)])
+    assert samples.std(axis=0) == pytest.approx(centre_of_gravity_sigma(ARM, q, m_d, sigma), rel=0.05)
