@@ -15,7 +15,6 @@ the angles' NEES (2 dof) of the companion's estimate against the truth, at the l
 from __future__ import annotations
 
 import csv
-import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
