@@ -3,11 +3,11 @@
 from flightstack.control.base import Controller, VehicleParameters
 from flightstack.control.cog_compensated import CogCompensatedPd, CogPdGains
 from flightstack.control.fixed_time_smc import FixedTimeGains, FixedTimeSmc
-from flightstack.control.hierarchical import Hierarchical, HierarchicalGains, SlidingMode, SlidingModeGains
+from flightstack.control.hierarchical import FeedForwardPd, HierarchicalGains, SlidingModeGains
 from flightstack.control.position_pid import PidGains, PositionPid
 
-KINDS = ((CogPdGains, CogCompensatedPd), (FixedTimeGains, FixedTimeSmc), (HierarchicalGains, Hierarchical), (SlidingModeGains, SlidingMode),
-         (PidGains, PositionPid))
+KINDS = ((CogPdGains, CogCompensatedPd), (FixedTimeGains, FixedTimeSmc), (HierarchicalGains, FeedForwardPd),
+         (SlidingModeGains, FeedForwardPd), (PidGains, PositionPid))
 
 
 def make_controller(gains, vehicle: VehicleParameters) -> Controller:

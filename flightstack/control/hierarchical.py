@@ -1,6 +1,6 @@
 """Paper 001's baselines and the position loop its method runs on (§3).
 
-- `Hierarchical`: the position loop of the paper's ref. [21] (Liang, Fang, Sun et al.,
+- `HierarchicalGains`: the position loop of the paper's ref. [21] (Liang, Fang, Sun et al.,
   IEEE TIE 2017). Its equations are not among our papers and the search tools did not
   find them; what is built is the structure its gains imply, as the issue directs: a PD
   position loop in force units with gravity and reference-acceleration feed-forward
@@ -12,10 +12,12 @@
   then flown by the geometric SO(3) attitude loop (K_R, K_Omega) in the autopilot
   (MC_ATT_CTRL = 2, sitl/autopilot/geometric_attitude.py). Tracking xi_D of the online
   trajectory correction instead of xi_r is the paper's method (its ablation).
-- `SlidingMode`: f = -K_s s + (M + m) g e3 + (M + m) xi_r'', s = e' + alpha e (ERRATA: s is
+- `SlidingModeGains`: f = -K_s s + (M + m) g e3 + (M + m) xi_r'', s = e' + alpha e (ERRATA: s is
   defined twice; this one), K_s = diag(2, 2, 3) N s/m, alpha = diag(4.5, 4.5, 4.0) 1/s.
 
-M + m is the vehicle's and the payload's mass: the loops feed forward the weight of both.
+Both are one law, `FeedForwardPd` (the sliding mode's -K_s (e' + alpha e) is a PD with
+K_p = K_s alpha, K_d = K_s). M + m is the vehicle's and the payload's mass: the loops feed
+forward the weight of both.
 f goes to attitude and thrust by paper 000's eq. 20, as the other controllers' does.
 """
 
@@ -41,6 +43,9 @@ class HierarchicalGains:
     payload_mass_kg: float = 0.0  # m, fed forward with the vehicle's M
     tilt_max_deg: float = 35.0
 
+    def pd(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.array(self.K_p), np.array(self.K_d)
+
 
 @dataclass(frozen=True)
 class SlidingModeGains:
@@ -49,19 +54,20 @@ class SlidingModeGains:
     payload_mass_kg: float = 0.0
     tilt_max_deg: float = 35.0
 
-
-def _to_setpoint(f: np.ndarray, reference: Reference, vehicle: VehicleParameters, total_mass_kg: float,
-                 tilt_max_deg: float) -> AttitudeThrust:
-    f = limit_tilt(f, math.radians(tilt_max_deg), 0.2 * total_mass_kg * GRAVITY_M_S2)
-    return attitude_thrust(f, reference.yaw_rad, vehicle)
+    def pd(self) -> tuple[np.ndarray, np.ndarray]:
+        """-K_s s = -K_s (e' + alpha e): a PD with K_p = K_s alpha, K_d = K_s."""
+        return np.array(self.K_s) * np.array(self.alpha), np.array(self.K_s)
 
 
-class Hierarchical:
-    def __init__(self, gains: HierarchicalGains, vehicle: VehicleParameters):
+class FeedForwardPd:
+    """f = -K_p e - K_d e' + (M + m)(g e3 + xi_r''): the hierarchical loop, or the sliding mode
+    through its equivalent gains (`SlidingModeGains.pd`)."""
+
+    def __init__(self, gains: HierarchicalGains | SlidingModeGains, vehicle: VehicleParameters):
         self.g = gains
         self.vehicle = vehicle
         self.total_mass_kg = vehicle.mass_kg + gains.payload_mass_kg
-        self._K_p, self._K_d = np.array(gains.K_p), np.array(gains.K_d)
+        self._K_p, self._K_d = gains.pd()
 
     def reset(self, thrust_n: float | None = None) -> None:
         """No state: the weight of vehicle and payload is fed forward."""
@@ -69,22 +75,7 @@ class Hierarchical:
     def update(self, t_s: float, estimate: StateEstimate, reference: Reference) -> AttitudeThrust:
         e = estimate.position_enu_m - reference.position_enu_m
         e_dot = estimate.velocity_enu_m_s - reference.velocity_enu_m_s
-        f = -self._K_p * e - self._K_d * e_dot + self.total_mass_kg * (GRAVITY_M_S2 * E3 + reference.acceleration_enu_m_s2)
-        return _to_setpoint(f, reference, self.vehicle, self.total_mass_kg, self.g.tilt_max_deg)
-
-
-class SlidingMode:
-    def __init__(self, gains: SlidingModeGains, vehicle: VehicleParameters):
-        self.g = gains
-        self.vehicle = vehicle
-        self.total_mass_kg = vehicle.mass_kg + gains.payload_mass_kg
-        self._K_s, self._alpha = np.array(gains.K_s), np.array(gains.alpha)
-
-    def reset(self, thrust_n: float | None = None) -> None:
-        """No state."""
-
-    def update(self, t_s: float, estimate: StateEstimate, reference: Reference) -> AttitudeThrust:
-        e = estimate.position_enu_m - reference.position_enu_m
-        s = estimate.velocity_enu_m_s - reference.velocity_enu_m_s + self._alpha * e
-        f = -self._K_s * s + self.total_mass_kg * (GRAVITY_M_S2 * E3 + reference.acceleration_enu_m_s2)
-        return _to_setpoint(f, reference, self.vehicle, self.total_mass_kg, self.g.tilt_max_deg)
+        M = self.total_mass_kg
+        f = -self._K_p * e - self._K_d * e_dot + M * (GRAVITY_M_S2 * E3 + reference.acceleration_enu_m_s2)
+        f = limit_tilt(f, math.radians(self.g.tilt_max_deg), 0.2 * M * GRAVITY_M_S2)
+        return attitude_thrust(f, reference.yaw_rad, self.vehicle)

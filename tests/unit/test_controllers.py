@@ -7,7 +7,7 @@ import pytest
 
 from flightstack.control.base import GRAVITY_M_S2, Reference, VehicleParameters
 from flightstack.control.fixed_time_smc import FixedTimeGains, FixedTimeSmc
-from flightstack.control.hierarchical import Hierarchical, HierarchicalGains, SlidingMode, SlidingModeGains
+from flightstack.control.hierarchical import FeedForwardPd, HierarchicalGains, SlidingModeGains
 from flightstack.control.position_pid import PidGains, PositionPid
 from flightstack.control.thrust_vector import attitude_thrust
 from flightstack.estimation.eskf import StateEstimate, rotation
@@ -15,8 +15,8 @@ from flightstack.estimation.eskf import StateEstimate, rotation
 VEHICLE = VehicleParameters(mass_kg=1.0, thrust_max_n=18.0, hover_thrust=9.80665 / 18.0)
 CONTROLLERS = {"position_pid": lambda: PositionPid(PidGains(), VEHICLE),
                "fixed_time_smc": lambda: FixedTimeSmc(FixedTimeGains(), VEHICLE),
-               "hierarchical": lambda: Hierarchical(HierarchicalGains(), VEHICLE),
-               "sliding_mode": lambda: SlidingMode(SlidingModeGains(), VEHICLE)}
+               "hierarchical": lambda: FeedForwardPd(HierarchicalGains(), VEHICLE),
+               "sliding_mode": lambda: FeedForwardPd(SlidingModeGains(), VEHICLE)}
 INTEGRATING = ("position_pid", "fixed_time_smc")  # they learn an unknown load; the others feed it forward
 
 
@@ -124,8 +124,8 @@ def test_no_windup_while_the_rotors_saturate(integrating_controller):
 def test_paper001_loops_feed_forward_the_payload_weight():
     """Hierarchical and sliding mode hold vehicle and payload: at the reference, thrust =
     (M + m) g, with the payload's weight pulling on the vehicle: no offset."""
-    for make in (lambda: Hierarchical(HierarchicalGains(payload_mass_kg=0.075), VEHICLE),
-                 lambda: SlidingMode(SlidingModeGains(payload_mass_kg=0.075), VEHICLE)):
+    for make in (lambda: FeedForwardPd(HierarchicalGains(payload_mass_kg=0.075), VEHICLE),
+                 lambda: FeedForwardPd(SlidingModeGains(payload_mass_kg=0.075), VEHICLE)):
         sp = make().update(0.0, estimate(0.0, [1, 2, 3], [0, 0, 0]), hold([1, 2, 3]))
         assert sp.thrust * VEHICLE.thrust_max_n == pytest.approx(1.075 * GRAVITY_M_S2)
         ps, _ = fly_with_load(make(), 0.075 * GRAVITY_M_S2, 5.0)
