@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gcs.plotting import pyplot, save
 from gcs.transport_report import enu_flu_to_ned_frd
 
 VEHICLE_SYSID = 1
@@ -65,6 +66,12 @@ def _euler(q: np.ndarray) -> np.ndarray:
 def scenario_mission(doc: dict) -> dict | None:
     mission = doc.get("companion", {}).get("mission", {})
     return mission if mission.get("kind") == "manipulator" else None
+
+
+def default_method(doc: dict) -> str:
+    """The method the scenario itself flies (without --controller)."""
+    compensation = scenario_mission(doc).get("compensation", "filtered")
+    return {"off": "uncompensated", "unfiltered": "compensated_unfiltered"}.get(compensation, "compensated")
 
 
 def load_run(out_dir: Path, doc: dict, name: str) -> ManipulatorRun:
@@ -153,10 +160,7 @@ def plot(runs: list[ManipulatorRun], out_dir: Path) -> None:
     """Fig. 4 (the centre of gravity in the body frame), figs. 5-7 (tracking, attitude, torques),
     fig. 8 (the compensation before and after Q(s)); fig. 9 is the attitude plot of a comparison
     (compensated against compensated_unfiltered)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     def figure(name, rows, series, labels, title):
         fig, axes = plt.subplots(rows, 1, figsize=(9, 2.6 * rows), sharex=True)
@@ -169,9 +173,7 @@ def plot(runs: list[ManipulatorRun], out_dir: Path) -> None:
             a.legend(fontsize=7)
         axes[0].set_title(title)
         axes[-1].set_xlabel("t [s] (paper's)")
-        fig.tight_layout()
-        fig.savefig(out_dir / name, dpi=90)
-        plt.close(fig)
+        save(fig, out_dir / name, 90)
 
     fig, axes = plt.subplots(3, 1, figsize=(9, 7.8), sharex=True)
     run = runs[0]
@@ -183,9 +185,7 @@ def plot(runs: list[ManipulatorRun], out_dir: Path) -> None:
         a.grid(True)
         a.legend(fontsize=7)
     axes[-1].set_xlabel("t [s] (paper's)")
-    fig.tight_layout()
-    fig.savefig(out_dir / "cog_body.png", dpi=90)
-    plt.close(fig)
+    save(fig, out_dir / "cog_body.png", 90)
     figure("manipulator_tracking.png", 3, lambda r: r.position_enu - r.reference_enu, ("e_x [m]", "e_y [m]", "e_z [m]"),
            "tracking error (truth - reference, ENU)")
     figure("manipulator_attitude.png", 3, lambda r: np.degrees(r.euler_rad), ("roll [deg]", "pitch [deg]", "yaw [deg]"),
@@ -199,8 +199,6 @@ def plot(runs: list[ManipulatorRun], out_dir: Path) -> None:
             a.grid(True)
             a.legend(fontsize=7)
     axes[-1].set_xlabel("t [s] (paper's)")
-    fig.tight_layout()
-    fig.savefig(out_dir / "manipulator_compensation.png", dpi=90)
-    plt.close(fig)
+    save(fig, out_dir / "manipulator_compensation.png", 90)
     figure("manipulator_torques.png", 3, lambda r: r.torque_frd_nm, ("tau_x [N m]", "tau_y [N m]", "tau_z [N m]"),
            "rotor torques (body FRD)")

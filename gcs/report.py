@@ -19,6 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from gcs.plotting import grid_and_legend, pyplot, save
 from scipy.stats import chi2
 
 CHI2_3_95 = tuple(chi2.ppf([0.025, 0.975], 3))
@@ -107,10 +109,7 @@ def vehicle_metrics(track: VehicleTrack) -> dict:
 
 def plot(tracks: list[VehicleTrack], out_dir: Path) -> list[Path]:
     """trajectories.png (top view and altitude) and errors.png (tracking and estimation)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     paths = []
     fig, (ax_xy, ax_z) = plt.subplots(1, 2, figsize=(12, 5))
@@ -125,10 +124,7 @@ def plot(tracks: list[VehicleTrack], out_dir: Path) -> list[Path]:
     ax_xy.legend(fontsize=7)
     ax_xy.grid(True)
     ax_z.grid(True)
-    fig.tight_layout()
-    paths.append(out_dir / "trajectories.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(save(fig, out_dir / "trajectories.png", 110))
 
     fig, (ax_t, ax_e) = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
     for tr in tracks:
@@ -139,11 +135,6 @@ def plot(tracks: list[VehicleTrack], out_dir: Path) -> list[Path]:
         ax_e.plot(tr.t_s, np.sqrt(np.sum(ee**2, axis=1)) * 1000, label=f"sysid {tr.sysid}")
     ax_t.set(ylabel="tracking error [cm]", title="|truth - reference| during the mission")
     ax_e.set(xlabel="t [s]", ylabel="estimation error [mm]", title="|truth - estimate|")
-    for ax in (ax_t, ax_e):
-        ax.grid(True)
-        ax.legend(fontsize=7)
-    fig.tight_layout()
-    paths.append(out_dir / "errors.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    grid_and_legend((ax_t, ax_e))
+    paths.append(save(fig, out_dir / "errors.png", 110))
     return paths

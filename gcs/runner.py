@@ -27,7 +27,13 @@ from gcs import manipulator_report, swing_report
 from gcs.ports import sitl_port_bases
 from gcs.report import load_tracks, plot, vehicle_metrics
 from gcs.tlog import TlogRecorder
-from gcs.transport_report import load_payload_reference, load_truth_table, plot_transport, transport_metrics
+from gcs.transport_report import (
+    load_payload_reference,
+    load_truth_table,
+    payload_sysid,
+    plot_transport,
+    transport_metrics,
+)
 
 STARTUP_TIMEOUT_S = 60.0
 
@@ -38,6 +44,7 @@ class RunResult:
     out_dir: Path
     sitl_exit_code: int
     companion_exit_code: int
+    method_run: object = None  # a compared scenario's loaded run (swing_report / manipulator_report)
 
 
 def _stop(proc: subprocess.Popen, timeout_s: float = 10.0) -> int:
@@ -53,15 +60,14 @@ def _stop(proc: subprocess.Popen, timeout_s: float = 10.0) -> int:
 
 def _transport_report(doc: dict, tracks, out_dir: Path) -> dict:
     """The payload's part of the summary, and the transport plots (gcs.transport_report)."""
-    n = len(doc["vehicles"])
-    payload_sysid = int(doc["payload"].get("sys_id", 0)) or n + 1
+    payload = payload_sysid(doc)
     carriers = sorted({int(c["vehicle"]) + 1 for c in doc.get("cables", [])})
     truth = load_truth_table(out_dir / "truth.csv")
     ref_t, ref = load_payload_reference(out_dir / "companion.csv")
-    metrics = transport_metrics(truth, payload_sysid, carriers, ref_t, ref)
+    metrics = transport_metrics(truth, payload, carriers, ref_t, ref)
     in_mission = {tr.sysid: (tr.t_s[tr.in_mission], tr.reference_enu[tr.in_mission]) for tr in tracks}
     setpoints = {tr.sysid: (tr.t_s, tr.setpoint_q_enu_flu) for tr in tracks}
-    plot_transport(truth, payload_sysid, carriers, ref_t, ref, in_mission, setpoints, out_dir)
+    plot_transport(truth, payload, carriers, ref_t, ref, in_mission, setpoints, out_dir)
     return metrics
 
 
@@ -80,7 +86,7 @@ def compare_controllers(config: Path, out_dir: Path, pace: str = "lockstep", tim
         result = run_scenario(config, out_dir / name, pace, timeout_s, say, controller=name)
         results[name] = result.summary[key]
         codes[name] = (result.sitl_exit_code, result.companion_exit_code)
-        runs.append(_load_run(report, out_dir / name, doc, name))
+        runs.append(result.method_run)
     report.plot(runs, out_dir)
     text = report.table(results)
     (out_dir / "table.md").write_text(text + "\n")
@@ -91,17 +97,13 @@ def compare_controllers(config: Path, out_dir: Path, pace: str = "lockstep", tim
 
 
 def _comparison(doc: dict):
+    """The report module of a scenario whose methods are compared (papers 001, 003), and its
+    key in summary.json; (None, None) for the others."""
     if swing_report.scenario_mission(doc) is not None:
         return swing_report, "swing"
     if manipulator_report.scenario_mission(doc) is not None:
         return manipulator_report, "manipulator"
     return None, None
-
-
-def _load_run(report, out_dir: Path, doc: dict, name: str):
-    if report is swing_report:
-        return swing_report.load_run(out_dir, swing_report.scenario_mission(doc), swing_report.payload_sysid(doc), name)
-    return manipulator_report.load_run(out_dir, doc, name)
 
 
 def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s: float = 600.0,
@@ -171,23 +173,16 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
         "tlog_frames": frames,
         "vehicles": [vehicle_metrics(t) for t in tracks],
     }
-    swing_mission = swing_report.scenario_mission(doc)
-    manipulator_mission = manipulator_report.scenario_mission(doc)
-    if manipulator_mission is not None:
-        name = controller or {"off": "uncompensated", "unfiltered": "compensated_unfiltered"}.get(
-            manipulator_mission.get("compensation", "filtered"), "compensated")
-        run = manipulator_report.load_run(out_dir, doc, name)
-        summary["manipulator"] = {"controller": name, **manipulator_report.metrics(run)}
-        manipulator_report.plot([run], out_dir)
-    elif swing_mission is not None:
-        name = controller or ("correction" if swing_mission.get("correction", True) else
-                              doc.get("companion", {}).get("controller", {}).get("kind", "hierarchical"))
-        run = swing_report.load_run(out_dir, swing_mission, swing_report.payload_sysid(doc), name)
-        summary["swing"] = {"controller": name, **swing_report.metrics(run)}
-        swing_report.plot([run], out_dir)
+    report, key = _comparison(doc)
+    method_run = None
+    if report is not None:
+        name = controller or report.default_method(doc)
+        method_run = report.load_run(out_dir, doc, name)
+        summary[key] = {"controller": name, **report.metrics(method_run)}
+        report.plot([method_run], out_dir)
     elif "payload" in doc:
         summary["payload"] = _transport_report(doc, tracks, out_dir)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     plot(tracks, out_dir)
-    return RunResult(summary, out_dir, sitl_code, companion_code)
+    return RunResult(summary, out_dir, sitl_code, companion_code, method_run)
 

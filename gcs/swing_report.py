@@ -21,6 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
+from gcs.plotting import grid_and_legend, pyplot, save
+from gcs.transport_report import payload_sysid
+
 VEHICLE_SYSID = 1
 METHODS = ("sliding_mode", "hierarchical", "correction")  # the order of the paper's tables
 
@@ -46,7 +49,8 @@ def swing_angles_deg(d: np.ndarray) -> np.ndarray:
     return np.degrees(np.column_stack([np.arctan2(n[:, 0], -n[:, 2]), np.arcsin(np.clip(n[:, 1], -1.0, 1.0))]))
 
 
-def load_run(out_dir: Path, mission: dict, payload_sysid: int, name: str) -> SwingRun:
+def load_run(out_dir: Path, doc: dict, name: str) -> SwingRun:
+    mission, payload = scenario_mission(doc), payload_sysid(doc)
     match = re.search(r"paper's t = 0 at t=([0-9.]+)", (out_dir / "companion.log").read_text())
     if match is None:
         raise RuntimeError(f"{out_dir}: the swing mission did not start (companion.log)")
@@ -55,10 +59,10 @@ def load_run(out_dir: Path, mission: dict, payload_sysid: int, name: str) -> Swi
     with open(out_dir / "truth.csv") as f:
         for r in csv.DictReader(f):
             s = int(r["sysid"])
-            if s in (VEHICLE_SYSID, payload_sysid):
+            if s in (VEHICLE_SYSID, payload):
                 rows.setdefault(s, []).append([float(r[k] or "nan") for k in (
                     "t_s", "x_ned_m", "y_ned_m", "z_ned_m", "thrust_n", "tau_x_frd_nm", "tau_y_frd_nm", "tau_z_frd_nm")])
-    v, p = (np.array(rows[s]) for s in (VEHICLE_SYSID, payload_sysid))
+    v, p = (np.array(rows[s]) for s in (VEHICLE_SYSID, payload))
     n = min(len(v), len(p))
     v, p = v[:n], p[:n]
     window = (v[:, 0] >= t0) & (v[:, 0] <= t0 + T)
@@ -113,10 +117,7 @@ def table(results: dict[str, dict]) -> str:
 
 def plot(runs: list[SwingRun], out_dir: Path) -> None:
     """Figs. 2-4 (and 5-10): position and swing, control inputs, corrected vs reference."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(5, 1, figsize=(9, 12), sharex=True)
     for run in runs:
@@ -130,12 +131,8 @@ def plot(runs: list[SwingRun], out_dir: Path) -> None:
     axes[3].set_ylabel("theta_x [deg]")
     axes[4].set_ylabel("theta_y [deg]")
     axes[4].set_xlabel("t [s] (paper's)")
-    for a in axes:
-        a.grid(True)
-        a.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out_dir / "swing_position_angles.png", dpi=90)
-    plt.close(fig)
+    grid_and_legend(axes)
+    save(fig, out_dir / "swing_position_angles.png", 90)
 
     fig, axes = plt.subplots(4, 1, figsize=(9, 10), sharex=True)
     for run in runs:
@@ -147,9 +144,7 @@ def plot(runs: list[SwingRun], out_dir: Path) -> None:
         a.grid(True)
         a.legend(fontsize=7)
     axes[3].set_xlabel("t [s] (paper's); torques body FRD")
-    fig.tight_layout()
-    fig.savefig(out_dir / "swing_inputs.png", dpi=90)
-    plt.close(fig)
+    save(fig, out_dir / "swing_inputs.png", 90)
 
     corrected = [r for r in runs if np.abs(r.tracked - r.reference).max() > 1e-9]
     if corrected:
@@ -167,9 +162,7 @@ def plot(runs: list[SwingRun], out_dir: Path) -> None:
             a.grid(True)
             a.legend(fontsize=7, ncol=3)
         axes[2].set_xlabel("t [s] (paper's)")
-        fig.tight_layout()
-        fig.savefig(out_dir / "swing_correction.png", dpi=90)
-        plt.close(fig)
+        save(fig, out_dir / "swing_correction.png", 90)
 
 
 def scenario_mission(doc: dict) -> dict | None:
@@ -177,5 +170,8 @@ def scenario_mission(doc: dict) -> dict | None:
     return mission if mission.get("kind") == "swing" else None
 
 
-def payload_sysid(doc: dict) -> int:
-    return int(doc.get("payload", {}).get("sys_id", 0)) or len(doc.get("vehicles", [])) + 1
+def default_method(doc: dict) -> str:
+    """The method the scenario itself flies (without --controller)."""
+    if scenario_mission(doc).get("correction", True):
+        return "correction"
+    return doc.get("companion", {}).get("controller", {}).get("kind", "hierarchical")

@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from gcs.plotting import grid_and_legend, pyplot, save
+
 SETTLE_S = 2.0
 PAYLOAD_REFERENCE_SYSID = 0
 
@@ -30,6 +32,11 @@ class Truth:
     position_enu: dict[int, np.ndarray]  # sysid -> (K, 3)
     q_ned_frd: dict[int, np.ndarray]  # sysid -> (K, 4)
     tension_n: dict[int, np.ndarray]  # sysid -> (K,)
+
+
+def payload_sysid(doc: dict) -> int:
+    """The payload's MAVLink system id in a scenario (its [payload] sys_id, else N + 1)."""
+    return int(doc.get("payload", {}).get("sys_id", 0)) or len(doc.get("vehicles", [])) + 1
 
 
 def load_truth_table(path: Path) -> Truth:
@@ -118,10 +125,7 @@ def plot_transport(truth: Truth, payload_sysid: int, vehicle_sysids: list[int], 
                    ref_enu: np.ndarray, vehicle_refs: dict[int, tuple[np.ndarray, np.ndarray]],
                    setpoints: dict[int, tuple[np.ndarray, np.ndarray]], out_dir: Path) -> list[Path]:
     """transport_3d.png, transport_errors.png, attitudes.png, tensions.png (paper 000 figs. 4-10)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     paths = []
     fig = plt.figure(figsize=(8, 7))
@@ -152,13 +156,8 @@ def plot_transport(truth: Truth, payload_sysid: int, vehicle_sysids: list[int], 
         ax_v.plot(t, np.linalg.norm(e, axis=1) * 100, label=f"sysid {s}")
     ax_p.set(ylabel="payload error [cm]", title="payload tracking error (truth - reference)")
     ax_v.set(xlabel="t [s]", ylabel="|vehicle error| [cm]", title="vehicle tracking errors")
-    for a in (ax_p, ax_v):
-        a.grid(True)
-        a.legend(fontsize=7)
-    fig.tight_layout()
-    paths.append(out_dir / "transport_errors.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    grid_and_legend((ax_p, ax_v))
+    paths.append(save(fig, out_dir / "transport_errors.png", 110))
 
     fig, axes = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
     for s in vehicle_sysids:
@@ -175,10 +174,7 @@ def plot_transport(truth: Truth, payload_sysid: int, vehicle_sysids: list[int], 
     axes[0].legend(fontsize=7)
     for a in axes:
         a.grid(True)
-    fig.tight_layout()
-    paths.append(out_dir / "attitudes.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(save(fig, out_dir / "attitudes.png", 110))
 
     fig, ax = plt.subplots(figsize=(10, 4))
     for s in vehicle_sysids:
@@ -186,8 +182,5 @@ def plot_transport(truth: Truth, payload_sysid: int, vehicle_sysids: list[int], 
     ax.set(xlabel="t [s]", ylabel="tension [N]", title="cable tensions (truth)")
     ax.grid(True)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    paths.append(out_dir / "tensions.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    paths.append(save(fig, out_dir / "tensions.png", 110))
     return paths
