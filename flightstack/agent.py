@@ -21,13 +21,12 @@ from typing import Callable, Iterator
 
 import numpy as np
 
-from flightstack.config import CompanionConfig
-from flightstack.control.base import GRAVITY_M_S2, Reference, VehicleParameters
+from flightstack.config import COMPENSATION, CompanionConfig
 from flightstack.control import Controller, make_controller
-from flightstack.estimation.eskf import Eskf, StateEstimate, rotation
-from flightstack.link import encode
-from flightstack.config import COMPENSATION
+from flightstack.control.base import Reference, VehicleParameters
 from flightstack.control.cog_compensated import CogCompensatedPd
+from flightstack.estimation.eskf import Eskf, StateEstimate, acceleration_enu, rotation
+from flightstack.link import encode
 from flightstack.manipulator_flight import ManipulatorFlight
 from flightstack.swing_flight import SwingFlight
 from flightstack.topics import (
@@ -86,7 +85,6 @@ class Agent:
         self.autopilot_thrust: AutopilotThrust | None = None
         self.swing = SwingFlight(cfg.mission) if cfg.mission.kind == "swing" else None
         self.manip = ManipulatorFlight(cfg.mission) if cfg.mission.kind == "manipulator" else None
-        self._last_imu: ImuSample | None = None
         self.tracked: Reference | None = None  # the reference of the last control step
         self.params: dict[str, float] = {}
         self.estimator = Eskf(cfg.estimator)
@@ -112,7 +110,6 @@ class Agent:
     def on_topic(self, topic) -> None:
         if isinstance(topic, ImuSample):
             self.estimator.predict(topic)
-            self._last_imu = topic
             if self.swing is not None and self.estimator.initialised:
                 self.swing.on_imu(topic, self.estimate())
         elif isinstance(topic, JointAngles):
@@ -207,16 +204,13 @@ class Agent:
 
     def _update_manipulator(self) -> None:
         """Paper 003: the grasped-mass estimate from the last thrust command in flight, and the
-        position loop's centre of gravity and mass (none of it when uncompensated)."""
-        est, m = self.estimate(), self.manip
-        if self.phase == Phase.MISSION and self._last_imu is not None:
-            R = rotation(est.q_enu_flu)
-            z_acc = float((R @ (self._last_imu.accel_flu_m_s2 - est.accel_bias_flu))[2]) - GRAVITY_M_S2
-            m.on_thrust(self.setpoint.thrust * self.params["VEH_THR_MAX"], float(R[2, 2]), z_acc)
+        position loop's centre of gravity and mass."""
+        est, m, imu = self.estimate(), self.manip, self.estimator.last_imu
+        if self.phase == Phase.MISSION and imu is not None:
+            tilt_cos = float(rotation(est.q_enu_flu)[2, 2])
+            m.on_thrust(self.setpoint.thrust * self.params["VEH_THR_MAX"], tilt_cos, float(acceleration_enu(est, imu)[2]))
         if isinstance(self.controller, CogCompensatedPd):
-            on = m.m.compensation != "off"
-            self.controller.compensate = on
-            self.controller.set_cog(m.r_G_flu_m, m.total_mass_kg if on else m.arm.mass_kg)
+            self.controller.set_cog(m.r_G_flu_m, m.total_mass_kg)
 
     def tracked_reference(self) -> Reference:
         """What the controller tracks: paper 001's corrected reference where it acts, else reference()."""
@@ -258,6 +252,8 @@ class Agent:
             yield from self._read_param(name)
         self.controller = make_controller(cfg.controller, VehicleParameters(
             self.params["VEH_MASS"], self.params["VEH_THR_MAX"], self.params["MPC_THR_HOVER"]))
+        if self.manip is not None and isinstance(self.controller, CogCompensatedPd):
+            self.controller.compensate = self.manip.m.compensation != "off"
         self._log(f"mass {self.params['VEH_MASS']:g} kg, thrust scale {self.params['VEH_THR_MAX']:g} N, "
                   f"hover thrust {self.params['MPC_THR_HOVER']:.3f}")
         yield from self._wait(lambda: self.estimator.initialised, 10.0, "motion capture")

@@ -35,14 +35,16 @@ from flightstack.topics import PoseMeasurement, VehicleStatus
 MISSION_LEAD_S = 0.5
 # one row per vehicle and log period; with a transport mission also one for the payload's
 # reference while it is carried (plan and hold; sysid 0, phase "payload", only the ref columns)
-# with a swing mission (paper 001) also the swing estimate and the uncorrected reference xi_r
-# (ref_* is what the controller tracks: xi_D where the correction acts); with a manipulator
-# mission (paper 003) the centre-of-gravity estimate (body, z-up) and the grasped mass
-LOG_FIELDS = ("t_s", "sysid", "phase", "est_x_m", "est_y_m", "est_z_m", "est_vx_m_s", "est_vy_m_s", "est_vz_m_s",
-              "ref_x_m", "ref_y_m", "ref_z_m", "var_x_m2", "var_y_m2", "var_z_m2", "thrust", "nis",
-              "sp_qw", "sp_qx", "sp_qy", "sp_qz", "theta_x_rad", "theta_y_rad", "dtheta_x_rad_s", "dtheta_y_rad_s",
-              "var_theta_x_rad2", "var_theta_y_rad2", "cov_theta_xy_rad2", "xr_x_m", "xr_y_m", "xr_z_m",
-              "cog_x_flu_m", "cog_y_flu_m", "cog_z_flu_m", "grasped_kg", "grasped_sigma_kg")
+VEHICLE_FIELDS = ("t_s", "sysid", "phase", "est_x_m", "est_y_m", "est_z_m", "est_vx_m_s", "est_vy_m_s", "est_vz_m_s",
+                  "ref_x_m", "ref_y_m", "ref_z_m", "var_x_m2", "var_y_m2", "var_z_m2", "thrust", "nis",
+                  "sp_qw", "sp_qx", "sp_qy", "sp_qz")
+# with a swing mission (paper 001) the swing estimate and the uncorrected reference xi_r (ref_*
+# is what the controller tracks: xi_D where the correction acts)
+SWING_FIELDS = ("theta_x_rad", "theta_y_rad", "dtheta_x_rad_s", "dtheta_y_rad_s",
+                "var_theta_x_rad2", "var_theta_y_rad2", "cov_theta_xy_rad2", "xr_x_m", "xr_y_m", "xr_z_m")
+# with a manipulator mission (paper 003) the centre-of-gravity estimate (body, z-up) and the grasped mass
+MANIPULATOR_FIELDS = ("cog_x_flu_m", "cog_y_flu_m", "cog_z_flu_m", "grasped_kg", "grasped_sigma_kg")
+LOG_FIELDS = VEHICLE_FIELDS + SWING_FIELDS + MANIPULATOR_FIELDS
 PAYLOAD_ROW_SYSID = 0
 
 
@@ -170,18 +172,22 @@ class Companion:
         self.mission_started = True
         self.say(f"flightstack: mission started for {len(flying)} vehicle(s) at t={t0:.3f}, ends at t={end:.3f}")
 
+    def _carried(self, tau: float) -> bool:
+        """Whether the transport's payload is carried tau after the mission's start (approach,
+        plan and hold; not the put-down)."""
+        m = self.cfg.mission
+        return self.plan is not None and 0.0 <= tau <= m.approach_s + self.plan.end_s + m.hold_s
+
     def _update_damping(self, now_s: float) -> None:
         """Paper 001's correction on the formation, while the payload is carried (plan and hold)."""
         if self.damping is None or self._base_refs is None:
             return
-        m = self.cfg.mission
         tau = now_s - self._mission_t0
         flying = [(a, ref) for a, ref in zip(self.agents, self._base_refs) if a.phase == Phase.MISSION]
-        carried = 0.0 <= tau <= m.approach_s + self.plan.end_s + m.hold_s
-        if not carried or not flying or self.payload_position is None:
+        if not self._carried(tau) or not flying or self.payload_position is None:
             self.damping.update(now_s, None, None)
             return
-        r_pd = transport_payload_reference(self.plan, m, tau, self._payload_start)[0]
+        r_pd = transport_payload_reference(self.plan, self.cfg.mission, tau, self._payload_start)[0]
         error = np.mean([a.estimate().position_enu_m - ref(a.now).position_enu_m for a, ref in flying], axis=0)
         self.damping.update(now_s, self.payload_position, r_pd + error)
 
@@ -206,24 +212,24 @@ class Companion:
                             *(f"{x:.6f}" for x in agent.setpoint.q_enu_flu), *self._swing_columns(agent),
                             *self._manipulator_columns(agent)])
         tau = agent.now - self._mission_t0
-        carried_s = self.cfg.mission.approach_s + self.plan.end_s + self.cfg.mission.hold_s if self.plan else 0.0
-        if agent.index == 0 and self.plan is not None and agent.phase == Phase.MISSION and 0.0 <= tau <= carried_s:
+        if agent.index == 0 and agent.phase == Phase.MISSION and self._carried(tau):
             r = transport_payload_reference(self.plan, self.cfg.mission, tau, self._payload_start)[0]
-            self._log.writerow([f"{stamp_ms * 1e-3:.3f}", PAYLOAD_ROW_SYSID, "payload", *("nan",) * 6,
-                                *(f"{x:.6f}" for x in r), *("nan",) * 24])
+            ref_at = LOG_FIELDS.index("ref_x_m")
+            self._log.writerow([f"{stamp_ms * 1e-3:.3f}", PAYLOAD_ROW_SYSID, "payload", *("nan",) * (ref_at - 3),
+                                *(f"{x:.6f}" for x in r), *("nan",) * (len(LOG_FIELDS) - ref_at - 3)])
 
     @staticmethod
     def _manipulator_columns(agent: Agent) -> list[str]:
         m = agent.manip
         if m is None or m.joints is None:
-            return ["nan"] * 5
+            return ["nan"] * len(MANIPULATOR_FIELDS)
         return [f"{x:.6f}" for x in (*m.r_G_flu_m, m.grasped_kg, m.mass.sigma_kg)]
 
     @staticmethod
     def _swing_columns(agent: Agent) -> list[str]:
         s = agent.swing
         if s is None or not s.ekf.initialised:
-            return ["nan"] * 10
+            return ["nan"] * len(SWING_FIELDS)
         xr = s.reference_r.position_enu_m if s.reference_r is not None else (float("nan"),) * 3
         P = s.ekf.P
         return [f"{x:.6f}" for x in s.ekf.x] + [f"{x:.4e}" for x in (P[0, 0], P[1, 1], P[0, 1])] + \

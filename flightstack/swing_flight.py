@@ -22,14 +22,13 @@ import math
 import numpy as np
 
 from flightstack.config import SwingMissionConfig
-from flightstack.control.base import GRAVITY_M_S2, Reference
+from flightstack.control.base import Reference
 from flightstack.control.trajectory_correction import TrajectoryCorrection
-from flightstack.estimation.eskf import StateEstimate, rotation
+from flightstack.estimation.eskf import StateEstimate, acceleration_enu, rotation
 from flightstack.estimation.swing_ekf import SwingEkf
 from flightstack.reference import min_jerk
 from flightstack.topics import CableDirection, ImuSample
 
-E3 = np.array([0.0, 0.0, 1.0])
 
 
 def paper_reference(m: SwingMissionConfig, t: float, yaw_rad: float = 0.0) -> Reference:
@@ -69,9 +68,8 @@ class SwingFlight:
         self.nis: list[float] = []
 
     def on_imu(self, imu: ImuSample, est: StateEstimate) -> None:
-        """Predict with the vehicle's acceleration: R (f - b_a) - g e3 (z-up)."""
-        a = rotation(est.q_enu_flu) @ (imu.accel_flu_m_s2 - est.accel_bias_flu) - GRAVITY_M_S2 * E3
-        self.ekf.predict(imu.t_s, a)
+        """Predict with the vehicle's acceleration, R (f - b_a) - g e3 (z-up)."""
+        self.ekf.predict(imu.t_s, acceleration_enu(est, imu))
 
     def on_cable(self, cable: CableDirection, est: StateEstimate) -> None:
         if cable.cable != 0:

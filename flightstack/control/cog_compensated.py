@@ -11,8 +11,8 @@ x r_G)) (the paper's a_i of eq. 7 and 17, body-frame terms rotated to the world 
 says; Omega' x r_G left out, the rates being slow and their derivative noisy; the Coriolis
 terms of eq. 17 belong to its body-frame velocities, which a world-frame loop does not use).
 M = the arm system's mass plus the estimated grasped mass. f goes to attitude and thrust by
-eq. 15-16 (paper 000's eq. 20 is the same map). Uncompensated: a = 0 and M the known mass
-without the grasped one's estimate.
+eq. 15-16 (paper 000's eq. 20 is the same map). Uncompensated: a = 0 and M = VEH_MASS, the
+known mass without the grasped one's estimate.
 """
 
 from __future__ import annotations
@@ -61,6 +61,7 @@ class CogCompensatedPd:
         if self.compensate:
             w = estimate.rates_flu_rad_s
             a = rotation(estimate.q_enu_flu) @ np.cross(w, np.cross(w, self.r_G_flu_m))
-        f = self.mass_kg * (U + a + GRAVITY_M_S2 * E3)
-        f = limit_tilt(f, math.radians(self.g.tilt_max_deg), 0.2 * self.mass_kg * GRAVITY_M_S2)
+        M = self.mass_kg if self.compensate else self.vehicle.mass_kg
+        f = M * (U + a + GRAVITY_M_S2 * E3)
+        f = limit_tilt(f, math.radians(self.g.tilt_max_deg), 0.2 * M * GRAVITY_M_S2)
         return attitude_thrust(f, reference.yaw_rad, self.vehicle)

@@ -128,6 +128,11 @@ def skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
+def acceleration_enu(est: StateEstimate, imu: ImuSample) -> np.ndarray:
+    """The vehicle's acceleration (z-up world) from an IMU sample and the estimate: R (f - b_a) - g e3."""
+    return rotation(est.q_enu_flu) @ (imu.accel_flu_m_s2 - est.accel_bias_flu) + GRAVITY_ENU
+
+
 def rotation(q: np.ndarray) -> np.ndarray:
     w, x, y, z = q
     return np.array([
@@ -194,6 +199,11 @@ class Eskf:
     @property
     def last_imu_t_s(self) -> float | None:
         return self._last_imu.t_s if self._last_imu is not None else None
+
+    @property
+    def last_imu(self) -> ImuSample | None:
+        """The newest IMU sample the filter took."""
+        return self._last_imu
 
     def initialise(self, pose: PoseMeasurement) -> None:
         n = self.noise
