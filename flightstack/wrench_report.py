@@ -89,28 +89,26 @@ def write_outputs(out: Path, name: str, a: WrenchAnalysis) -> None:
     import matplotlib.pyplot as plt
 
     out.mkdir(parents=True, exist_ok=True)
-    fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot(ELEVATIONS_DEG, a.heaviest_by_elevation_kg, "o-")
-    ax.axvline(a.elevation_deg, color="grey", ls="--", label="configured")
-    ax.axhline(a.payload_mass_kg, color="tab:red", ls=":", label="payload")
-    ax.set(xlabel="cable out-of-plane angle [deg]", ylabel="heaviest payload [kg]",
-           title=f"{name}: carriable mass vs cable angle (fig. 2)")
-    ax.grid(True)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(out / "wrench_elevation.png", dpi=100)
-    plt.close(fig)
-    fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot(ACCELERATIONS_M_S2, a.heaviest_by_horizontal_acc_kg, "o-", label="horizontal")
-    ax.plot(ACCELERATIONS_M_S2, a.heaviest_by_vertical_acc_kg, "s-", label="vertical")
-    ax.axhline(a.payload_mass_kg, color="tab:red", ls=":", label="payload")
-    ax.set(xlabel="formation acceleration [m/s^2]", ylabel="heaviest payload [kg]",
-           title=f"{name}: carriable mass vs acceleration (fig. 3)")
-    ax.grid(True)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(out / "wrench_acceleration.png", dpi=100)
-    plt.close(fig)
+
+    def figure(file, x, curves, xlabel, title, configured=None):
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for y, style, label in curves:
+            ax.plot(x, y, style, label=label)
+        if configured is not None:
+            ax.axvline(configured, color="grey", ls="--", label="configured")
+        ax.axhline(a.payload_mass_kg, color="tab:red", ls=":", label="payload")
+        ax.set(xlabel=xlabel, ylabel="heaviest payload [kg]", title=f"{name}: {title}")
+        ax.grid(True)
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(out / file, dpi=100)
+        plt.close(fig)
+
+    figure("wrench_elevation.png", ELEVATIONS_DEG, [(a.heaviest_by_elevation_kg, "o-", None)],
+           "cable out-of-plane angle [deg]", "carriable mass vs cable angle (fig. 2)", a.elevation_deg)
+    figure("wrench_acceleration.png", ACCELERATIONS_M_S2,
+           [(a.heaviest_by_horizontal_acc_kg, "o-", "horizontal"), (a.heaviest_by_vertical_acc_kg, "s-", "vertical")],
+           "formation acceleration [m/s^2]", "carriable mass vs acceleration (fig. 3)")
     summary = {
         "scenario": name, "n_cables": a.n_cables, "payload_mass_kg": a.payload_mass_kg,
         "elevation_deg": round(a.elevation_deg, 3), "margin_n": round(a.margin_n, 6),

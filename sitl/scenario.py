@@ -386,9 +386,7 @@ def _parse_cable_sensor(t: dict, where: str) -> CableSensorSettings:
 def _parse_load_cell(t: dict, where: str) -> LoadCellSettings:
     v.reject_unknown(t, {"enabled", "rate_hz", "noise_n"}, where)
     d = LoadCellSettings()
-    enabled = t.get("enabled", d.enabled)
-    if not isinstance(enabled, bool):
-        raise v.ConfigError(f"{where}: enabled = {enabled!r} must be true or false")
+    enabled = v.boolean(t, "enabled", where, d.enabled)
     return LoadCellSettings(
         enabled=enabled,
         rate_hz=v.number(t, "rate_hz", where, 1.0, 1000.0, "Hz", default=d.rate_hz),
@@ -400,9 +398,7 @@ def _parse_mocap(t: dict, where: str) -> MocapSettings:
     d = MocapSettings()
     v.reject_unknown(t, {"enabled", "rate_hz", "position_noise_m", "attitude_noise_deg", "latency_s",
                          "bind_port", "remote_port"}, where)
-    enabled = t.get("enabled", d.enabled)
-    if not isinstance(enabled, bool):
-        raise v.ConfigError(f"{where}: enabled = {enabled!r} must be true or false")
+    enabled = v.boolean(t, "enabled", where, d.enabled)
     return MocapSettings(
         enabled=enabled,
         rate_hz=v.number(t, "rate_hz", where, 1.0, 1000.0, "Hz", default=d.rate_hz),

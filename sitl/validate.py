@@ -130,6 +130,13 @@ def text(
     return value
 
 
+def boolean(table: dict[str, Any], key: str, where: str, default: bool) -> bool:
+    value = table.get(key, default)
+    if not isinstance(value, bool):
+        raise ConfigError(f"{where}: {key} = {value!r} must be true or false")
+    return value
+
+
 def subtable(table: dict[str, Any], key: str, where: str) -> dict[str, Any]:
     """A nested table (empty if absent)."""
     value = table.get(key, {})

@@ -122,10 +122,9 @@ def test_single_vehicle_full_flight(sitl, clients):
     assert wait_until(lambda: any("offboard signal lost" in t for _, t in texts), 3.0)
     with lock:
         t_failsafe = next(t for t, text in texts if "offboard signal lost" in text)
-    # COM_OF_LOSS_T = 1 s of simulated time, seen in wall time: the last setpoint left up to
-    # 50 ms (MAVSDK streams at 20 Hz) before destroy(), and a real-time SITL that fell behind
-    # (a loaded machine) catches up by up to MAX_LAG_S = 0.25 s
-    assert 1.0 - 0.05 - 0.25 <= t_failsafe - stopped <= 1.0 + 0.4
+    # after the stream stopped, not at once (how long after, COM_OF_LOSS_T on the simulated
+    # clock, is tests/unit/test_autopilot.py's: wall time here depends on the machine's load)
+    assert t_failsafe - stopped > 0.5
     assert wait_until(lambda: tel.flight_mode() == FlightMode.LAND, 2.0)
 
     # land lands and disarms

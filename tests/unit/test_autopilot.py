@@ -225,6 +225,21 @@ def test_hover_with_realistic_sensor_errors(model):
         assert abs(h.pos[2] + alt) < 0.15 and abs(h.pos[0]) < 0.15 and abs(h.pos[1]) < 0.15
 
 
+def attitude_step_errors(h, model, seconds):
+    """From hover, OFFBOARD attitude (10, -5, 20) deg at a thrust that holds the height: the
+    largest Euler-angle error [deg] at every tick for `seconds`."""
+    sp = OffboardAttitude(q_from_euler(math.radians(10.0), math.radians(-5.0), math.radians(20.0)), (None, None, None),
+                          model.hover_thrust / (math.cos(math.radians(10)) * math.cos(math.radians(5))))
+    h.run(0.1, setpoint=sp)
+    assert h.ap.set_mode(modes.OFFBOARD).result == ACCEPTED
+    errors = []
+    for _ in range(int(seconds / TICK_S)):
+        h.run(TICK_S, setpoint=sp)
+        roll, pitch, yaw = (math.degrees(a) for a in q_to_euler(tuple(h.sim.X[0, 6:10])))
+        errors.append(max(abs(roll - 10.0), abs(pitch + 5.0), abs(yaw - 20.0)))
+    return errors
+
+
 def test_fixed_time_attitude_loop_flies_takeoff_and_tracks_offboard_attitude(model):
     """MC_ATT_CTRL = 1: paper 000's eq. 33-35 (with the command filter) instead of PX4's
     cascade, for the autopilot's own position modes and for offboard attitude setpoints."""
@@ -233,15 +248,7 @@ def test_fixed_time_attitude_loop_flies_takeoff_and_tracks_offboard_attitude(mod
     assert h.pos[2] == pytest.approx(-2.5, abs=0.1)
     roll, pitch, _ = q_to_euler(tuple(h.sim.X[0, 6:10]))
     assert abs(roll) < 0.01 and abs(pitch) < 0.01
-    sp = OffboardAttitude(q_from_euler(math.radians(10.0), math.radians(-5.0), math.radians(20.0)), (None, None, None),
-                          model.hover_thrust / (math.cos(math.radians(10)) * math.cos(math.radians(5))))
-    h.run(0.1, setpoint=sp)
-    assert h.ap.set_mode(modes.OFFBOARD).result == ACCEPTED
-    errors = []
-    for _ in range(int(3.0 / TICK_S)):
-        h.run(TICK_S, setpoint=sp)
-        roll, pitch, yaw = (math.degrees(a) for a in q_to_euler(tuple(h.sim.X[0, 6:10])))
-        errors.append(max(abs(roll - 10.0), abs(pitch + 5.0), abs(yaw - 20.0)))
+    errors = attitude_step_errors(h, model, 3.0)
     assert max(errors[-250:]) < 0.2  # settled within the last second
     assert max(errors) < 25.0  # no overshoot beyond the step
 
@@ -283,14 +290,6 @@ def test_geometric_attitude_loop_flies_takeoff_and_tracks_offboard_attitude(name
     h = Harness(model, MC_ATT_CTRL=2)
     h.fly_to_hover()
     assert h.pos[2] == pytest.approx(-2.5, abs=0.1)
-    sp = OffboardAttitude(q_from_euler(math.radians(10.0), math.radians(-5.0), math.radians(20.0)), (None, None, None),
-                          model.hover_thrust / (math.cos(math.radians(10)) * math.cos(math.radians(5))))
-    h.run(0.1, setpoint=sp)
-    assert h.ap.set_mode(modes.OFFBOARD).result == ACCEPTED
-    errors = []
-    for _ in range(int(2.0 / TICK_S)):
-        h.run(TICK_S, setpoint=sp)
-        roll, pitch, yaw = (math.degrees(a) for a in q_to_euler(tuple(h.sim.X[0, 6:10])))
-        errors.append(max(abs(roll - 10.0), abs(pitch + 5.0), abs(yaw - 20.0)))
+    errors = attitude_step_errors(h, model, 2.0)
     assert max(errors[-125:]) < 0.2  # settled within the last half second
     assert max(errors) < 21.0  # the step was 20 deg of yaw: no overshoot past it

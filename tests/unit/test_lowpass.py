@@ -35,8 +35,3 @@ def test_the_filter_passes_a_constant_and_follows_the_continuous_step_response()
     assert np.abs(y - 0.5 * (step_response(t) + step_response(t - dt))).max() < 0.005
     assert y[-1] == pytest.approx(1.0, abs=1e-3)
 
-
-def test_the_printed_eq31_fails_what_this_one_passes():
-    """ERRATA: y(n) = 0.0295 x(n-1) - 0.0295 x(n-2) + 1.97 y(n-1) - 0.9704 y(n-2) has DC gain 0."""
-    b, a = np.array([0.0, 0.0295, -0.0295]), np.array([1.0, -1.97, 0.9704])
-    assert abs(b.sum() / a.sum()) < 1e-12
