@@ -72,7 +72,7 @@ def swing_acceleration(theta: np.ndarray, dtheta: np.ndarray, xi_dd: np.ndarray,
                        g: float = GRAVITY_M_S2) -> np.ndarray:
     """theta'' from eq. 1 (xi'' the vehicle's acceleration, z-up)."""
     rhs = M_x(theta, m, l) @ xi_dd + V_c(theta, dtheta, m, l) @ dtheta + G(theta, m, l, g)
-    return -np.linalg.solve(M_theta(theta, m, l), rhs)
+    return -rhs / np.diag(M_theta(theta, m, l))  # M_theta is diagonal
 
 
 def potential_energy(theta: np.ndarray, m: float, l: float, g: float = GRAVITY_M_S2) -> float:

@@ -2,7 +2,8 @@
 
 z-up world. The model is paper 001's eq. 1 (`flightstack.control.swing_dynamics`) driven by
 the vehicle's acceleration xi'' (from its IMU, rotated by the vehicle estimate, gravity
-added back): predicted by RK4, the Jacobian F by central differences of that step. Process
+added back): predicted by RK4, the transition F = I + A dt + (A dt)^2 / 2 with A = df/dx by
+central differences (a second-order exp(A dt): the step is 4 ms against a swing of ~1.5 s). Process
 noise: the input's error, independent from sample to sample (`accel_noise_m_s2`, the
 standard deviation of one acceleration sample: accelerometer noise and the vehicle
 estimate's attitude error), through d theta'' / d xi'' = -M_theta^-1 M_x over the step,
@@ -65,13 +66,15 @@ class SwingEkf:
             return
         self.t_s = t_s
         eps = 1e-6
-        F = np.empty((4, 4))
+        A = np.empty((4, 4))  # df/dx by central differences; F = exp(A dt) to second order
         for j in range(4):
             d = np.zeros(4)
             d[j] = eps
-            F[:, j] = (self._step(self.x + d, xi_dd, dt) - self._step(self.x - d, xi_dd, dt)) / (2.0 * eps)
+            A[:, j] = (self._f(self.x + d, xi_dd) - self._f(self.x - d, xi_dd)) / (2.0 * eps)
+        Adt = A * dt
+        F = np.eye(4) + Adt + 0.5 * Adt @ Adt
         B = np.zeros((4, 3))
-        B[2:] = -np.linalg.solve(sd.M_theta(self.x[:2], self.m, self.l), sd.M_x(self.x[:2], self.m, self.l))
+        B[2:] = -sd.M_x(self.x[:2], self.m, self.l) / np.diag(sd.M_theta(self.x[:2], self.m, self.l))[:, None]
         Q = (self.noise.accel_noise_m_s2 * dt) ** 2 * B @ B.T
         Q[2:, 2:] += np.eye(2) * self.noise.swing_noise_rad_s2**2 * dt
         self.x = self._step(self.x, xi_dd, dt)
