@@ -18,10 +18,12 @@
                             kind = "transport" (paper 000 §2, z-up ENU): payload_mass_kg,
                                 cable_lengths_m, initial_directions, waypoints_m,
                                 waypoint_times_s, vehicle_mass_kg, thrust_max_n,
-                                tension_min_n, tension_max_n, min_cable_angle_deg,
+                                tension_min_n, tension_max_n, min_cable_angle_deg, min_spread_deg,
                                 sample_hz, approach_s, hold_s, put_down_s, damping_gamma_x,
                                 damping_gamma_theta (paper 001's correction on the formation;
-                                0: off, paper 000 as printed), payload_sys_id (0: N + 1)
+                                0: off, paper 000 as printed), payload_sys_id (0: N + 1),
+                                load_sharing_m_per_n (internal tensions to the plan's, N > 3;
+                                0: off, paper 000 as printed)
                                 (cable i hangs from vehicle i, in [[vehicles]] order; the
                                 plan is made at start-up, for the vehicle mass and thrust
                                 given, which the vehicles' VEH_MASS, VEH_THR_MAX must match)
@@ -94,6 +96,7 @@ class TransportMissionConfig:
     tension_min_n: float = 0.1
     tension_max_n: float = 10.0
     min_cable_angle_deg: float = 60.0
+    min_spread_deg: float = 0.0  # every cable at least this far off the payload's force axis (0: off)
     sample_hz: float = 20.0
     approach_s: float = 0.0  # 0: the plan starts at once, wherever the payload hangs (the paper's run)
     hold_s: float = 3.0
@@ -102,6 +105,9 @@ class TransportMissionConfig:
     # gamma_theta = 0 is paper 000 as printed
     damping: CorrectionGains = field(default_factory=lambda: CorrectionGains(gamma_x=1.0, gamma_theta=0.0))
     payload_sys_id: int = 0  # the payload's motion-capture body (0: N + 1)
+    # internal tensions (N > 3 cables) brought to the plan's (flightstack/control/load_sharing.py):
+    # k_f [m/N]; 0 is paper 000 as printed
+    load_sharing_m_per_n: float = 0.0
     kind: str = "transport"
 
 
@@ -358,7 +364,9 @@ def _list_of_vec3(t: dict, key: str, where: str, count: int | None, lo: float, h
 def _transport(t: dict, where: str, n: int) -> TransportMissionConfig:
     _known(t, {"kind", "payload_mass_kg", "cable_lengths_m", "initial_directions", "waypoints_m", "waypoint_times_s",
                "vehicle_mass_kg", "thrust_max_n", "tension_min_n", "tension_max_n", "min_cable_angle_deg", "sample_hz",
-               "approach_s", "hold_s", "put_down_s", "damping_gamma_x", "damping_gamma_theta", "payload_sys_id"},
+               "min_spread_deg",
+               "approach_s", "hold_s", "put_down_s", "damping_gamma_x", "damping_gamma_theta", "payload_sys_id",
+               "load_sharing_m_per_n"},
            where)
     d = TransportMissionConfig(0.0, (), (), (), ())
     lengths = t.get("cable_lengths_m")
@@ -388,6 +396,7 @@ def _transport(t: dict, where: str, n: int) -> TransportMissionConfig:
         tension_min_n=t_min,
         tension_max_n=_num(t, "tension_max_n", where, max(t_min, 1e-3), 1e4, d.tension_max_n, "N"),
         min_cable_angle_deg=_num(t, "min_cable_angle_deg", where, 0.0, 120.0, d.min_cable_angle_deg, "deg"),
+        min_spread_deg=_num(t, "min_spread_deg", where, 0.0, 60.0, d.min_spread_deg, "deg"),
         sample_hz=_num(t, "sample_hz", where, 1.0, 200.0, d.sample_hz, "Hz"),
         approach_s=_num(t, "approach_s", where, 0.0, 600.0, d.approach_s, "s"),
         hold_s=_num(t, "hold_s", where, 0.0, 600.0, d.hold_s, "s"),
@@ -395,6 +404,7 @@ def _transport(t: dict, where: str, n: int) -> TransportMissionConfig:
         damping=CorrectionGains(_num(t, "damping_gamma_x", where, 0.01, 100.0, d.damping.gamma_x),
                                 _num(t, "damping_gamma_theta", where, 0.0, 100.0, d.damping.gamma_theta)),
         payload_sys_id=_int(t, "payload_sys_id", where, 0, 255, 0) or n + 1,
+        load_sharing_m_per_n=_num(t, "load_sharing_m_per_n", where, 0.0, 1.0, d.load_sharing_m_per_n, "m/N"),
     )
 
 

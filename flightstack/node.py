@@ -20,7 +20,9 @@ import numpy as np
 
 from flightstack.agent import Agent, Mission, Phase
 from flightstack.config import CompanionConfig
+from flightstack.control.base import Reference
 from flightstack.control.formation_damping import FormationDamping
+from flightstack.control.load_sharing import LoadSharing, cable_force_enu
 from flightstack.link.mavlink_link import MavlinkLink
 from flightstack.missions import (
     make_transport_plan,
@@ -69,10 +71,14 @@ class Companion:
         self._mission_t0 = 0.0
         self._payload_start = None
         self.damping: FormationDamping | None = None
-        self._base_refs: list | None = None  # the transport references before the damping's shift
+        self.sharing: LoadSharing | None = None
+        self._base_refs: list | None = None  # the transport references before the damping's and sharing's shifts
+        self._share_offsets = np.zeros((cfg.n_vehicles, 3))
         self.payload_position: np.ndarray | None = None
         if cfg.mission.kind == "transport" and cfg.mission.damping.gamma_theta > 0.0:
             self.damping = FormationDamping(cfg.mission.damping, cfg.mission.payload_mass_kg)
+        if cfg.mission.kind == "transport" and cfg.mission.load_sharing_m_per_n > 0.0:
+            self.sharing = LoadSharing(cfg.n_vehicles, cfg.mission.load_sharing_m_per_n)
         if cfg.mission.kind == "transport":
             self.plan = make_transport_plan(cfg.mission)
             T = self.plan.tensions_n
@@ -128,6 +134,7 @@ class Companion:
                 agent.advance(stamp * 1e-3, fleet_now)
         self._start_mission_when_ready()
         self._update_damping(fleet_now)
+        self._update_load_sharing(fleet_now)
         for agent, stamp in zip(self.agents, stamps):
             if stamp > agent.answered_ms:
                 agent.answer(stamp)
@@ -151,9 +158,9 @@ class Companion:
                     if abs(a.params[name] - planned) > 0.05 * planned:
                         a._log(f"warning: {name} = {a.params[name]:g}, the plan assumed {planned:g}")
             refs, end, self._payload_start = transport_references(self.plan, m, holds, t0)
-            if self.damping is not None:
+            if self.damping is not None or self.sharing is not None:
                 self._base_refs = refs
-                refs = [lambda t, base=base: self.damping.shift(base(t)) for base in refs]
+                refs = [lambda t, i=i, base=base: self._shifted(i, base(t)) for i, base in enumerate(refs)]
         elif m.kind == "manipulator":
             refs, end, t_traj = manipulator_references(m, holds, t0)
             flying[0].manip.trajectory_t0 = t_traj
@@ -177,6 +184,33 @@ class Companion:
         plan and hold; not the put-down)."""
         m = self.cfg.mission
         return self.plan is not None and 0.0 <= tau <= m.approach_s + self.plan.end_s + m.hold_s
+
+    def _shifted(self, i: int, reference: Reference) -> Reference:
+        """Vehicle i's transport reference with the formation's damping and load-sharing shifts."""
+        if self.damping is not None:
+            reference = self.damping.shift(reference)
+        return Reference(reference.position_enu_m + self._share_offsets[i], reference.velocity_enu_m_s,
+                         reference.acceleration_enu_m_s2, reference.yaw_rad)
+
+    def _update_load_sharing(self, now_s: float) -> None:
+        """The internal tensions to the plan's while the payload is carried (held after it)."""
+        if self.sharing is None or self._base_refs is None:
+            return
+        tau = now_s - self._mission_t0
+        if not self._carried(tau) or any(a.phase != Phase.MISSION for a in self.agents):
+            return
+        m = self.cfg.mission
+        r_pd = transport_payload_reference(self.plan, m, tau, self._payload_start)[0]
+        q, forces = [], []
+        for a, ref in zip(self.agents, self._base_refs):
+            d = ref(a.now).position_enu_m - r_pd
+            q.append(d / np.linalg.norm(d))
+            est, imu = a.estimate(), a.estimator.last_imu
+            forces.append(cable_force_enu(a.params["VEH_MASS"], est.q_enu_flu, imu.accel_flu_m_s2, est.accel_bias_flu,
+                                          a.setpoint.thrust * a.params["VEH_THR_MAX"]))
+        q = np.array(q)
+        delta = self.sharing.update(now_s, np.array(forces), q, self.plan.tensions_at(tau - m.approach_s))
+        self._share_offsets = delta[:, None] * q
 
     def _update_damping(self, now_s: float) -> None:
         """Paper 001's correction on the formation, while the payload is carried (plan and hold)."""

@@ -38,9 +38,10 @@ class VehicleParameters:
 
 
 class Controller(Protocol):
-    def reset(self, thrust_n: float | None = None) -> None:
-        """Forget the past. thrust_n: the collective thrust the vehicle flies with at the
-        hand-over (the autopilot's ATTITUDE_TARGET); the integral starts with what carries its
-        difference from the weight (a load on a cable), so the first command matches it."""
+    def reset(self, thrust_enu_n: np.ndarray | None = None) -> None:
+        """Forget the past. thrust_enu_n: the thrust vector the vehicle flies with at the
+        hand-over (ATTITUDE_TARGET's collective thrust along the body's z axis); the integral
+        starts with what carries its difference from the weight (a load on a cable, also its
+        horizontal pull), so the first command matches it."""
 
     def update(self, t_s: float, estimate: StateEstimate, reference: Reference) -> AttitudeThrust: ...

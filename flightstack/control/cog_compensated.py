@@ -47,7 +47,7 @@ class CogCompensatedPd:
         self.r_G_flu_m = np.zeros(3)
         self.mass_kg = vehicle.mass_kg
 
-    def reset(self, thrust_n: float | None = None) -> None:
+    def reset(self, thrust_enu_n: np.ndarray | None = None) -> None:
         """No state (the weight is fed forward)."""
 
     def set_cog(self, r_G_flu_m: np.ndarray, mass_kg: float) -> None:

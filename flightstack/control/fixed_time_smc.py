@@ -18,7 +18,8 @@ eq. 20, its tilt limited as the PID's.
 
 Two things the paper leaves out that a vehicle needs (ERRATA: silent): the eta-integral is
 the controller's estimate of the disturbance, so `reset(thrust_n)` starts it at what the
-vehicle carries at the hand-over (bumpless: -int eta s/|s| = f/m - g), instead of letting a
+vehicle carries at the hand-over (bumpless: -int eta s/|s| = f R e3 / m - g e3, the
+cable's horizontal pull included), instead of letting a
 vehicle that holds a share of the payload drop until it has integrated it; and it stops
 winding up while the command exceeds VEH_THR_MAX: the vehicle cannot deliver u_0, so the
 integral of eq. 28 would accumulate what it missed and throw the vehicle past the reference
@@ -93,11 +94,11 @@ class FixedTimeSmc:
         self.vehicle = vehicle
         self.reset()
 
-    def reset(self, thrust_n: float | None = None) -> None:
+    def reset(self, thrust_enu_n: np.ndarray | None = None) -> None:
         self._int_u0 = np.zeros(3)
         self._int_eta = np.zeros(3)
-        if thrust_n is not None:
-            self._int_eta[2] = GRAVITY_M_S2 - thrust_n / self.vehicle.mass_kg
+        if thrust_enu_n is not None:
+            self._int_eta = GRAVITY_M_S2 * E3 - np.asarray(thrust_enu_n, float) / self.vehicle.mass_kg
         self._saturated = False
         self._v0: np.ndarray | None = None
         self._vd0: np.ndarray | None = None

@@ -69,7 +69,7 @@ class FeedForwardPd:
         self.total_mass_kg = vehicle.mass_kg + gains.payload_mass_kg
         self._K_p, self._K_d = gains.pd()
 
-    def reset(self, thrust_n: float | None = None) -> None:
+    def reset(self, thrust_enu_n: np.ndarray | None = None) -> None:
         """No state: the weight of vehicle and payload is fed forward."""
 
     def update(self, t_s: float, estimate: StateEstimate, reference: Reference) -> AttitudeThrust:

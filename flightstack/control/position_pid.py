@@ -42,11 +42,12 @@ class PositionPid:
         self._kp, self._kd, self._ki = (np.array(k) for k in (gains.kp, gains.kd, gains.ki))
         self.reset()
 
-    def reset(self, thrust_n: float | None = None) -> None:
+    def reset(self, thrust_enu_n: np.ndarray | None = None) -> None:
         self._integral = np.zeros(3)
-        if thrust_n is not None:
+        if thrust_enu_n is not None:
             lim = self.g.integral_limit_m_s2
-            self._integral[2] = np.clip(thrust_n / self.vehicle.mass_kg - GRAVITY_M_S2, -lim, lim)
+            self._integral = np.clip(np.asarray(thrust_enu_n, float) / self.vehicle.mass_kg - GRAVITY_M_S2 * E3,
+                                     -lim, lim)
         self._t_prev: float | None = None
 
     def update(self, t_s: float, estimate: StateEstimate, reference: Reference) -> AttitudeThrust:

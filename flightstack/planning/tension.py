@@ -10,6 +10,7 @@ in the cable force vectors f_i = T_i q_i (so T_i = |f_i|, q_i = f_i / T_i):
          T_min^2 <= |f_i|^2 <= T_imax^2
          f_i . f_j <= cos(phi) |f_i| |f_j|      every pair: cables at least phi apart
          f_i . e3 >= sin(elevation_min) |f_i|  every cable rises from the payload
+         f_i . w_p <= cos(spread_min) |f_i| |w_p|   every cable at least spread_min off the force axis
 
 The 2-norm of the tensions, as ERRATA found (the sum of tensions is degenerate: one cable
 along the force, the others at T_min). With phi = table 1's 60 deg it gives the symmetric
@@ -17,6 +18,13 @@ cone of the paper's initial cable directions. The cone's rotation about the forc
 free; the small continuity term (rho) fixes it to the least rotation from the previous
 sample, starting from the configuration given (hover). Solved by CasADi's IPOPT, each
 sample warm-started from the previous one.
+
+spread_min (not in the paper; 0 by default) keeps the cone open. The least 2-norm packs many
+cables as close to the force axis as phi lets them (tether10's ten: a cluster 5-15 deg from
+vertical instead of the initial ring at 16.4 deg), and a narrow cone is a poorly conditioned
+one: the payload's lateral position follows the vehicles' errors along their cables by about
+1 / sin(angle off the axis), and a vehicle that sinks under the extra tension of a swing moves
+the apex further into the swing, a negative stiffness that grows as 1 / sin^2.
 """
 
 from __future__ import annotations
@@ -37,6 +45,7 @@ class TensionLimits:
     T_max_n: float
     min_angle_rad: float  # phi: the least angle between two cables
     min_elevation_rad: float = np.radians(10.0)
+    min_spread_rad: float = 0.0  # the least angle between a cable and the force axis w_p
 
 
 class TensionDistributor:
@@ -68,6 +77,12 @@ class TensionDistributor:
             g.append(fi[2] - sin_e * ca.sqrt(n2))
             lbg.append(0.0)
             ubg.append(ca.inf)
+        if limits.min_spread_rad > 0.0:
+            cos_s, w_norm = float(np.cos(limits.min_spread_rad)), ca.sqrt(ca.dot(w_p, w_p))
+            for fi, n2 in zip(F, norm2):
+                g.append(ca.dot(fi, w_p) - cos_s * ca.sqrt(n2) * w_norm)
+                lbg.append(-ca.inf)
+                ubg.append(0.0)
         cost = ca.sumsqr(f) + continuity_weight * ca.sumsqr(f - f_prev)
         options = {"ipopt.print_level": 0, "print_time": False, "ipopt.tol": 1e-10, "ipopt.sb": "yes",
                    "ipopt.warm_start_init_point": "yes", "ipopt.max_iter": 500}

@@ -53,6 +53,11 @@ class TransportPlan:
     def tensions_n(self) -> np.ndarray:
         return np.linalg.norm(self.forces_n, axis=2)
 
+    def tensions_at(self, t: float) -> np.ndarray:
+        """The planned T_i (N,) at t, linear between samples; the ends' outside the plan."""
+        T = self.tensions_n
+        return np.array([np.interp(t, self.sample_times_s, T[:, i]) for i in range(T.shape[1])])
+
     def directions(self, t: float, r: int = 0) -> np.ndarray:
         """q_i (N, 3) at t, or its r-th derivative; constant outside the plan."""
         t0, t1 = self.sample_times_s[0], self.sample_times_s[-1]

@@ -83,15 +83,17 @@ def test_eq20_reproduces_the_force_vector():
 
 
 def fly_with_load(controller, load_n, seconds, p0=(0.0, 0.0, 1.0), target=(0.0, 0.0, 1.0), thrust_cap=1.0):
-    """The double integrator with a constant downward pull (a share of a hanging payload) and
-    the rotors' limit: returns the positions, and the commanded thrusts [N]."""
+    """The double integrator with a constant pull (load_n [N] down, or a vector: a share of a
+    hanging payload on a slanted cable) and the rotors' limit: returns the positions, and the
+    commanded thrusts [N]."""
+    pull = np.array([0.0, 0.0, -load_n]) if np.isscalar(load_n) else np.asarray(load_n, float)
     dt, p, v = 0.004, np.array(p0, float), np.zeros(3)
     ps, fs = [], []
     for k in range(int(seconds / dt)):
         sp = controller.update(k * dt, estimate(k * dt, p, v), hold(target))
         f_cmd = sp.thrust * VEHICLE.thrust_max_n
         f = min(f_cmd, thrust_cap * VEHICLE.thrust_max_n)
-        a = (f * rotation(sp.q_enu_flu)[:, 2] - [0.0, 0.0, load_n]) / VEHICLE.mass_kg - [0.0, 0.0, GRAVITY_M_S2]
+        a = (f * rotation(sp.q_enu_flu)[:, 2] + pull) / VEHICLE.mass_kg - [0.0, 0.0, GRAVITY_M_S2]
         v = v + a * dt
         p = p + v * dt
         ps.append(p.copy())
@@ -100,16 +102,21 @@ def fly_with_load(controller, load_n, seconds, p0=(0.0, 0.0, 1.0), target=(0.0, 
 
 
 def test_bumpless_hand_over_under_a_load(integrating_controller):
-    """Taking over a vehicle that carries 2.5 N of payload: started with the thrust it flies with,
-    the controller holds it within 1 cm; started without, it first drops."""
-    controller, load = integrating_controller, 2.5
-    controller.reset(thrust_n=VEHICLE.mass_kg * GRAVITY_M_S2 + load)
-    ps, fs = fly_with_load(controller, load, 3.0)
-    assert fs[0] == pytest.approx(VEHICLE.mass_kg * GRAVITY_M_S2 + load)
-    assert np.abs(ps[:, 2] - 1.0).max() < 0.01
-    controller.reset()
-    ps, _ = fly_with_load(controller, load, 3.0)
-    assert np.abs(ps[:, 2] - 1.0).max() > 0.02
+    """Taking over a vehicle that carries 2.5 N of payload on a cable 30 deg from vertical:
+    started with the thrust vector it flies with, the controller holds it within 1 mm; started
+    with the thrust's magnitude only (the horizontal pull left for the integral), or without,
+    it is first pulled away by more than 5 mm (the fixed-time loop's stiff fractional powers:
+    6 mm; the PID: 30 cm)."""
+    controller = integrating_controller
+    pull = 2.5 * np.array([-math.sin(math.radians(30.0)), 0.0, -math.cos(math.radians(30.0))])
+    thrust = VEHICLE.mass_kg * GRAVITY_M_S2 * np.array([0.0, 0.0, 1.0]) - pull
+    for start, bound in ((thrust, (0.0, 0.001)), (np.linalg.norm(thrust) * np.array([0.0, 0.0, 1.0]), (0.005, np.inf)),
+                         (None, (0.005, np.inf))):
+        controller.reset(start)
+        ps, fs = fly_with_load(controller, pull, 3.0)
+        if start is thrust:
+            assert fs[0] == pytest.approx(np.linalg.norm(thrust))
+        assert bound[0] <= np.linalg.norm(ps - [0.0, 0.0, 1.0], axis=1).max() < bound[1]
 
 
 def test_no_windup_while_the_rotors_saturate(integrating_controller):

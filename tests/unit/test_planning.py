@@ -201,3 +201,32 @@ def test_tether10_distribution_keeps_ten_cables_phi_apart():
         cos = q @ q.T
         assert cos[np.triu_indices(10, 1)].max() <= math.cos(phi) + 1e-7
         assert np.linalg.norm(f, axis=1).max() <= 10.0 + 1e-9
+
+
+def test_tether10_spread_keeps_the_cone_open():
+    """Along tether10's plan the least 2-norm alone packs the ten cables into a cluster (two end
+    up near 5 deg off the force axis); with spread_min = 16 deg every cable stays that far off
+    it at every sample, the wrench and phi still met."""
+    from flightstack.planning.tension import TensionLimits, payload_wrench
+    from flightstack.planning.transport import TransportTask, plan_transport
+
+    R, phi = 2.0, math.radians(10.0)
+    L = R * math.sin(math.pi / 10) / math.sin(phi / 2)  # paper 000 §4.2
+    Q = np.array([wrench.cable_direction(2 * math.pi * i / 10, math.acos(R / L)) for i in range(10)])
+
+    def plan(spread_deg):
+        return plan_transport(TransportTask(WAYPOINTS, TIMES, 5.0, np.full(10, L), Q, np.ones(10), np.full(10, 18.0),
+                                            TensionLimits(0.1, 10.0, phi, min_spread_rad=math.radians(spread_deg))))
+
+    def off_axis_deg(f):
+        w = f.sum(axis=0)
+        q = f / np.linalg.norm(f, axis=1, keepdims=True)
+        return np.degrees(np.arccos(q @ (w / np.linalg.norm(w))))
+
+    assert min(off_axis_deg(f).min() for f in plan(0.0).forces_n) < 8.0
+    spread = plan(16.0)
+    for t, f in zip(spread.sample_times_s, spread.forces_n):
+        assert f.sum(axis=0) == pytest.approx(payload_wrench(5.0, spread.payload.derivative(t, 2)), abs=1e-6)
+        assert off_axis_deg(f).min() >= 16.0 - 1e-5
+        q = f / np.linalg.norm(f, axis=1, keepdims=True)
+        assert (q @ q.T)[np.triu_indices(10, 1)].max() <= math.cos(phi) + 1e-7
