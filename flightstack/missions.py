@@ -8,9 +8,7 @@
   as the paper's §4.1 run does (its initial error is part of the run); with approach_s > 0
   the payload is first brought from where it hangs (estimated from the vehicles' hold
   points: the mean of hold_i - L_i q_i0) to the first waypoint by a minimum-jerk move, while
-  the cables turn from their initial directions to the plan's first and each vehicle moves
-  from where it holds (a few cm off the cone of the initial directions: where the autopilot's
-  takeoff left it) onto the cone by the same profile (the tension
+  the cables turn from their initial directions to the plan's first (the tension
   distribution's least-tension formation at hover need not be the initial one: tether10's
   differs by up to 12 deg, 1.5 m at the vehicles on 7 m cables). After the plan the
   formation holds the last waypoint for hold_s, then puts the payload down: its reference descends (minimum jerk,
@@ -110,9 +108,7 @@ def transport_references(plan: TransportPlan, m: TransportMissionConfig, holds: 
     for i, h in enumerate(holds):
         L = plan.task.cable_lengths_m[i]
 
-        misfit = h.position_enu_m - (start + L * q0[i])
-
-        def reference(t, i=i, L=L, misfit=misfit, yaw=h.yaw_rad):
+        def reference(t, i=i, L=L, yaw=h.yaw_rad):
             tau = t - t0
             in_plan = tau - m.approach_s
             if 0.0 <= in_plan <= plan.end_s:
@@ -120,8 +116,7 @@ def transport_references(plan: TransportPlan, m: TransportMissionConfig, holds: 
             elif in_plan < 0.0 and m.approach_s > 0.0:
                 p, v, a = transport_payload_reference(plan, m, tau, start)
                 q, dq, ddq = turning_direction(q0[i], q_start[i], m.approach_s, tau)
-                dp, dv, da = min_jerk(misfit, np.zeros(3), m.approach_s, tau)
-                p, v, a = p + L * q + dp, v + L * dq + dv, a + L * ddq + da
+                p, v, a = p + L * q, v + L * dq, a + L * ddq
             else:
                 p, v, a = transport_payload_reference(plan, m, tau, start)
                 p = p + L * (q0[i] if in_plan < 0.0 else q_end[i])

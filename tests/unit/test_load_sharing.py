@@ -52,13 +52,19 @@ def test_shifts_unload_the_overloaded_and_leave_the_wrench():
     T_plan = np.full(10, 5.0)
     T_hat = T_plan.copy()
     T_hat[0], T_hat[1] = 8.0, 2.0
-    sharing = LoadSharing(10, gain_m_per_n=0.02)
-    delta = sharing.update(0.0, -T_hat[:, None] * q, q, T_plan)
+    sharing = LoadSharing(10, gain_m_per_n=0.02, max_rate_m_s=0.05)
+    assert sharing.update(0.0, -T_hat[:, None] * q, q, T_plan) == pytest.approx(np.zeros(10))  # starts at 0 ...
+    first = sharing.update(0.1, -T_hat[:, None] * q, q, T_plan)
+    assert np.abs(first).max() == pytest.approx(0.005)  # ... and moves at most 5 cm/s
+    for k in range(2, 40):
+        delta = sharing.update(0.1 * k, -T_hat[:, None] * q, q, T_plan)
     assert delta[0] < -0.02 and delta[1] > 0.02
+    assert delta == pytest.approx(-0.02 * internal_projector(q) @ (T_hat - T_plan))
     assert q.T @ delta == pytest.approx(np.zeros(3), abs=1e-12)
     # a heavier payload than planned (every cable 10 % over) is not internal: no shift
-    heavier = LoadSharing(10, gain_m_per_n=0.02).update(0.0, -1.1 * T_plan[:, None] * q, q, T_plan)
-    assert heavier == pytest.approx(np.zeros(10), abs=1e-12)
+    heavier = LoadSharing(10, gain_m_per_n=0.02)
+    for k in range(20):
+        assert heavier.update(0.1 * k, -1.1 * T_plan[:, None] * q, q, T_plan) == pytest.approx(np.zeros(10), abs=1e-12)
 
 
 def test_the_estimate_is_low_passed():

@@ -35,11 +35,17 @@ def load(tmp_path, **changes):
 
 
 def test_the_shipped_transport_scenarios_load():
-    for name, n in (("tether3", 3), ("tether10", 10)):
+    for name, n, printed in (("tether3", 3, True), ("tether10_printed", 10, True), ("tether10", 10, False)):
         cfg = config.load(SCENARIOS / f"{name}.toml")
-        assert cfg.mission.kind == "transport" and len(cfg.mission.initial_directions) == n
-        assert cfg.controller.mu == 3.0 and cfg.controller.meets_eq39(0.4)
-        assert cfg.mission.damping.gamma_theta == 0.0 and cfg.mission.payload_sys_id == n + 1  # paper 000 as printed
+        m = cfg.mission
+        assert m.kind == "transport" and len(m.initial_directions) == n and m.payload_sys_id == n + 1
+        assert cfg.controller.meets_eq39(0.4) and m.damping.gamma_theta == 0.0
+        if printed:  # paper 000 as printed (mu = 3: ERRATA)
+            assert cfg.controller.mu == 3.0 and cfg.controller.eta == 2.0
+            assert m.min_spread_deg == 0.0 and m.load_sharing_m_per_n == 0.0
+        else:  # docs/transport.md: eta per eq. 39, the cone kept open, the internal tensions controlled
+            assert cfg.controller.eta == 8.0 and cfg.controller.mu == 5.0
+            assert m.min_spread_deg == 16.0 and m.load_sharing_m_per_n == 0.02
 
 
 @pytest.mark.parametrize("changes, message", [
