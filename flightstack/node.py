@@ -74,6 +74,7 @@ class Companion:
         self.sharing: LoadSharing | None = None
         self._base_refs: list | None = None  # the transport references before the damping's and sharing's shifts
         self._share_offsets = np.zeros((cfg.n_vehicles, 3))
+        self._next_formation_s = 0.0
         self.payload_position: np.ndarray | None = None
         if cfg.mission.kind == "transport" and cfg.mission.damping.gamma_theta > 0.0:
             self.damping = FormationDamping(cfg.mission.damping, cfg.mission.payload_mass_kg)
@@ -133,8 +134,7 @@ class Companion:
             if stamp >= 0:
                 agent.advance(stamp * 1e-3, fleet_now)
         self._start_mission_when_ready()
-        self._update_damping(fleet_now)
-        self._update_load_sharing(fleet_now)
+        self._update_formation(fleet_now)
         for agent, stamp in zip(self.agents, stamps):
             if stamp > agent.answered_ms:
                 agent.answer(stamp)
@@ -192,38 +192,33 @@ class Companion:
         return Reference(reference.position_enu_m + self._share_offsets[i], reference.velocity_enu_m_s,
                          reference.acceleration_enu_m_s2, reference.yaw_rad)
 
-    def _update_load_sharing(self, now_s: float) -> None:
-        """The internal tensions to the plan's while the payload is carried (held after it)."""
-        if self.sharing is None or self._base_refs is None:
+    def _update_formation(self, now_s: float) -> None:
+        """The transport formation's shifts, once per control period: paper 001's correction on
+        the formation (plan and hold; decaying otherwise) and the internal tensions to the
+        plan's (while every vehicle flies the carry; held after it)."""
+        if self._base_refs is None or now_s < self._next_formation_s:
             return
-        tau = now_s - self._mission_t0
-        if not self._carried(tau) or any(a.phase != Phase.MISSION for a in self.agents):
-            return
-        m = self.cfg.mission
-        r_pd = transport_payload_reference(self.plan, m, tau, self._payload_start)[0]
-        q, forces = [], []
-        for a, ref in zip(self.agents, self._base_refs):
-            d = ref(a.now).position_enu_m - r_pd
-            q.append(d / np.linalg.norm(d))
-            est, imu = a.estimate(), a.estimator.last_imu
-            forces.append(cable_force_enu(a.params["VEH_MASS"], est.q_enu_flu, imu.accel_flu_m_s2, est.accel_bias_flu,
-                                          a.setpoint.thrust * a.params["VEH_THR_MAX"]))
-        q = np.array(q)
-        delta = self.sharing.update(now_s, np.array(forces), q, self.plan.tensions_at(tau - m.approach_s))
-        self._share_offsets = delta[:, None] * q
-
-    def _update_damping(self, now_s: float) -> None:
-        """Paper 001's correction on the formation, while the payload is carried (plan and hold)."""
-        if self.damping is None or self._base_refs is None:
-            return
-        tau = now_s - self._mission_t0
-        flying = [(a, ref) for a, ref in zip(self.agents, self._base_refs) if a.phase == Phase.MISSION]
-        if not self._carried(tau) or not flying or self.payload_position is None:
-            self.damping.update(now_s, None, None)
-            return
-        r_pd = transport_payload_reference(self.plan, self.cfg.mission, tau, self._payload_start)[0]
-        error = np.mean([a.estimate().position_enu_m - ref(a.now).position_enu_m for a, ref in flying], axis=0)
-        self.damping.update(now_s, self.payload_position, r_pd + error)
+        self._next_formation_s = now_s + 1.0 / self.cfg.control_rate_hz - 1e-9
+        m, tau = self.cfg.mission, now_s - self._mission_t0
+        flying = [(a, ref(a.now).position_enu_m) for a, ref in zip(self.agents, self._base_refs)
+                  if a.phase == Phase.MISSION]
+        carried = self._carried(tau) and bool(flying)
+        r_pd = transport_payload_reference(self.plan, m, tau, self._payload_start)[0] if carried else None
+        if self.damping is not None:
+            if carried and self.payload_position is not None:
+                error = np.mean([a.estimate().position_enu_m - r for a, r in flying], axis=0)
+                self.damping.update(now_s, self.payload_position, r_pd + error)
+            else:
+                self.damping.update(now_s, None, None)
+        if self.sharing is not None and carried and len(flying) == len(self.agents):
+            q = np.array([(r - r_pd) / np.linalg.norm(r - r_pd) for _, r in flying])
+            forces = []
+            for a, _ in flying:
+                est = a.estimate()
+                forces.append(cable_force_enu(a.params["VEH_MASS"], est.q_enu_flu, a.estimator.last_imu.accel_flu_m_s2,
+                                              est.accel_bias_flu, a.setpoint.thrust * a.params["VEH_THR_MAX"]))
+            delta = self.sharing.update(now_s, np.array(forces), q, self.plan.tensions_at(tau - m.approach_s))
+            self._share_offsets = delta[:, None] * q
 
     def _write_log(self, agent: Agent, stamp_ms: int) -> None:
         if self._log_file is None or agent.sys_id is None:

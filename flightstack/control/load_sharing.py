@@ -21,10 +21,10 @@ reference moves along its cable by
 P keeps internal tension only: the payload's position and the wrench on it stay the plan's
 (and N = 3 gives P = 0: nothing to share). delta moves at most `max_rate_m_s`: at the start
 the internal tensions can be far off (tether10's hand-over leaves cables at 0 and 8 N), and
-a 10 cm step in ten references at once jerks the payload off its cables. A vehicle whose reference sits beyond where its
-cable lets it go is blocked, and its position loop's integral turns the offset into a
-growing pull; so this law is proportional, and together they bring T_hat to T_plan in the
-internal directions. Pure; the low-pass is exact for a sample held over the step.
+a 10 cm step in ten references at once jerks the payload off its cables. A vehicle whose
+reference sits beyond where its cable lets it go is blocked, and its position loop's
+integral turns the offset into a growing pull; so this law is proportional, and together
+they bring T_hat to T_plan in the internal directions. Pure; the low-pass is exact for a sample held over the step.
 """
 
 from __future__ import annotations
@@ -64,11 +64,10 @@ class LoadSharing:
     def update(self, t_s: float, forces_n: np.ndarray, q: np.ndarray, T_plan_n: np.ndarray) -> np.ndarray:
         """Advance to t_s with the measured cable forces F_i (N, 3), the planned directions q
         (N, 3) and tensions (N,); returns delta (N,), each vehicle's shift along its q_i [m]."""
+        forces_n = np.asarray(forces_n, float)
         dt = 0.0 if self._t is None else max(0.0, t_s - self._t)
-        if self._t is None:
-            self.force_n = np.array(forces_n, float)
-        else:
-            self.force_n = self.force_n + (1.0 - math.exp(-dt / self.tau)) * (np.asarray(forces_n, float) - self.force_n)
+        a = 1.0 if self._t is None else 1.0 - math.exp(-dt / self.tau)  # the first sample as it is
+        self.force_n = self.force_n + a * (forces_n - self.force_n)
         self._t = t_s
         T_hat = -np.einsum("ij,ij->i", self.force_n, q)
         target = -self.k_f * internal_projector(q) @ (T_hat - T_plan_n)

@@ -13,7 +13,8 @@ z-up ENU world. Steps, as §2 orders them:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from scipy.interpolate import make_interp_spline
@@ -44,19 +45,24 @@ class TransportPlan:
     sample_times_s: np.ndarray  # (K,)
     forces_n: np.ndarray  # (K, N, 3) cable forces T_i q_i at the samples
     _q: object  # the spline of the directions, (K,) -> (N * 3,)
+    # the newest (t, its payload state and directions q, q', q''): every vehicle's reference
+    # asks for the same instant, and one evaluation of the spline gives all N directions
+    _at: list = field(default_factory=lambda: [None], compare=False, repr=False)
 
     @property
     def end_s(self) -> float:
         return self.payload.end_s
 
-    @property
+    @cached_property
     def tensions_n(self) -> np.ndarray:
         return np.linalg.norm(self.forces_n, axis=2)
 
     def tensions_at(self, t: float) -> np.ndarray:
         """The planned T_i (N,) at t, linear between samples; the ends' outside the plan."""
-        T = self.tensions_n
-        return np.array([np.interp(t, self.sample_times_s, T[:, i]) for i in range(T.shape[1])])
+        ts, T = self.sample_times_s, self.tensions_n
+        k = int(np.clip(np.searchsorted(ts, t) - 1, 0, len(ts) - 2))
+        w = float(np.clip((t - ts[k]) / (ts[k + 1] - ts[k]), 0.0, 1.0))
+        return (1.0 - w) * T[k] + w * T[k + 1]
 
     def directions(self, t: float, r: int = 0) -> np.ndarray:
         """q_i (N, 3) at t, or its r-th derivative; constant outside the plan."""
@@ -71,9 +77,11 @@ class TransportPlan:
 
     def vehicle_state(self, i: int, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """r_id = r_pd + L_i q_i and its first two derivatives."""
+        if self._at[0] is None or self._at[0][0] != t:
+            self._at[0] = (t, self.payload_state(t), tuple(self.directions(t, r) for r in range(3)))
+        _, (p, v, a), (q, dq, ddq) = self._at[0]
         L = self.task.cable_lengths_m[i]
-        p, v, a = self.payload_state(t)
-        return (p + L * self.directions(t)[i], v + L * self.directions(t, 1)[i], a + L * self.directions(t, 2)[i])
+        return p + L * q[i], v + L * dq[i], a + L * ddq[i]
 
 
 def _wrench_feasible(task: TransportTask):
