@@ -3,6 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+KERNELS := $(VENV)/.kernels
 
 .PHONY: demo test bench clean
 
@@ -13,13 +14,20 @@ $(STAMP): pyproject.toml Makefile
 	$(PY) -m pip install --quiet --no-deps mavproxy==1.8.75
 	touch $@
 
-demo: $(STAMP)
+# The SITL's physics kernels compiled into numba's cache ahead of the first run (about a
+# minute on 2 cores; again after a change to them). A run whose cache is cold compiles them
+# at its start instead, and says so.
+$(KERNELS): $(STAMP) sitl/dynamics/quadrotor.py sitl/dynamics/cables.py
+	$(PY) -m sitl compile
+	touch $@
+
+demo: $(KERNELS)
 	$(VENV)/bin/gcs run configs/scenarios/tether3.toml --out runs/demo --lockstep
 
-test: $(STAMP)
+test: $(KERNELS)
 	$(PY) -m pytest
 
-bench: $(STAMP)
+bench: $(KERNELS)
 	$(PY) -m benchmarks.bench
 
 clean:

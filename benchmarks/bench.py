@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from gcs.ports import sitl_port_bases
+from gcs.progress import StatusLine
 from gcs.runner import run_scenario
 from sitl.dynamics import quadrotor as quad
 from sitl.runtime.fleet import Fleet
@@ -133,9 +134,9 @@ def loop_scenario(n: int, directory: Path, pace: str) -> Path:
     return path
 
 
-def loop_lockstep_case(n: int, directory: Path) -> dict:
+def loop_lockstep_case(n: int, directory: Path, status: StatusLine) -> dict:
     result = run_scenario(loop_scenario(n, directory, "lockstep"), directory / f"lockstep_n{n}", "lockstep",
-                          timeout_s=1200, say=lambda *_: None)
+                          timeout_s=1200, status=status, label=f"loop_lockstep_n{n}: ")
     s = result.summary
     ok = result.companion_exit_code == 0
     return {"case": f"loop_lockstep_n{n}", "vehicles": n, "sim_s": s["sim_time_s"], "wall_s": s["wall_time_s"],
@@ -143,9 +144,9 @@ def loop_lockstep_case(n: int, directory: Path) -> dict:
             "pos_rms_error_m_max": max(v["pos_rms_error_m"] for v in s["vehicles"])}
 
 
-def loop_latency_case(n: int, directory: Path) -> dict:
+def loop_latency_case(n: int, directory: Path, status: StatusLine) -> dict:
     result = run_scenario(loop_scenario(n, directory, "realtime"), directory / f"realtime_n{n}", "realtime",
-                          timeout_s=1200, say=lambda *_: None)
+                          timeout_s=1200, status=status, label=f"loop_realtime_latency_n{n}: ")
     text = (directory / f"realtime_n{n}" / "sitl.log").read_text()
     lat = [(float(a), float(b)) for a, b in re.findall(r"latency p50 ([0-9.]+) ms p99 ([0-9.]+) ms", text)]
     s = result.summary
@@ -155,24 +156,33 @@ def loop_latency_case(n: int, directory: Path) -> dict:
             "latency_p99_ms_worst_vehicle": round(max(q for _, q in lat), 3)}
 
 
+def row(r: dict) -> str:
+    other = ", ".join(f"{k} {v}" for k, v in r.items() if k not in ("case", "vehicles", "sim_s", "wall_s", "real_time_factor"))
+    return (f"{r['case']:<26} {r['vehicles']:>8} {r['sim_s']:>8g} {r['wall_s']:>8.3f} "
+            f"{r['real_time_factor']:>12.2f}  {other}")
+
+
 def main() -> int:
     cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
-    if cores:
-        os.sched_setaffinity(0, {cores[0]})  # one core, as the goals say
-    results = [physics_case(n) for n in (1, 3, 10)] + [payload_case(n) for n in (1, 3, 10)]
-    results += [full_case(n) for n in (1, 3, 10)]
-    if cores:
-        os.sched_setaffinity(0, set(cores))  # the loop cases are two processes: let them use both
+    status = StatusLine(sys.stderr)  # progress on stderr, the table and JSON on stdout
     with tempfile.TemporaryDirectory() as tmp:
         directory = Path(tmp)
-        results += [loop_lockstep_case(n, directory) for n in (1, 3, 10)]
-        results.append(loop_latency_case(10, directory))
-    print(f"{'case':<26} {'vehicles':>8} {'sim s':>8} {'wall s':>8} {'x real time':>12}  other")
-    for r in results:
-        other = ", ".join(f"{k} {v}" for k, v in r.items()
-                          if k not in ("case", "vehicles", "sim_s", "wall_s", "real_time_factor"))
-        print(f"{r['case']:<26} {r['vehicles']:>8} {r['sim_s']:>8g} {r['wall_s']:>8.3f} "
-              f"{r['real_time_factor']:>12.2f}  {other}")
+        # the sitl_* cases on one core, as the goals say; the loop cases are two processes: both cores
+        cases = [("sitl_physics", physics_case, n, True) for n in (1, 3, 10)]
+        cases += [("sitl_physics_payload", payload_case, n, True) for n in (1, 3, 10)]
+        cases += [("sitl_full", full_case, n, True) for n in (1, 3, 10)]
+        cases += [("loop_lockstep", lambda n: loop_lockstep_case(n, directory, status), n, False) for n in (1, 3, 10)]
+        cases.append(("loop_realtime_latency", lambda n: loop_latency_case(n, directory, status), 10, False))
+        print(f"{'case':<26} {'vehicles':>8} {'sim s':>8} {'wall s':>8} {'x real time':>12}  other", flush=True)
+        results = []
+        t0 = time.monotonic()
+        for k, (name, case, n, pinned) in enumerate(cases):
+            status.show(f"bench: [{k + 1}/{len(cases)}] {name}_n{n} ({time.monotonic() - t0:.0f} s so far)")
+            if cores:
+                os.sched_setaffinity(0, {cores[0]} if pinned else set(cores))
+            results.append(case(n))
+            status.close()
+            print(row(results[-1]), flush=True)
     RESULTS.write_text(json.dumps(results, indent=2) + "\n")
     print(json.dumps(results))
     return 0

@@ -1,13 +1,15 @@
 """`gcs`: the operator's tooling.
 
     gcs run CONFIG.toml --out DIR [--lockstep | --realtime]
-        [--controller NAME | --compare]
+        [--controller NAME | --compare] [--start-time UTC]
         SITL + companion on a scenario; DIR gets flight.tlog, truth.csv,
         companion.csv, summary.json and plots; for paper 001's swing scenarios
         (correction, hierarchical, sliding_mode) and paper 003's manipulator
         ones (compensated, uncompensated, compensated_unfiltered) --controller
         picks the method, --compare flies them all (DIR/<method>/,
-        DIR/summary.json, DIR/table.md, overlaid plots)
+        DIR/summary.json, DIR/table.md, overlaid plots); a lockstep tlog is
+        stamped from the run's start (the wall clock, or --start-time, e.g.
+        2026-01-01T00:00:00Z, for runs that must be byte-identical)
     gcs demo [--vehicles N] [--speedup K] [--report DIR]
         start the SITL and fly every vehicle with a scripted MAVSDK session
 """
@@ -16,7 +18,23 @@ from __future__ import annotations
 
 import argparse
 import sys
+from datetime import datetime
 from pathlib import Path
+
+
+def start_time(text: str) -> float:
+    """Unix seconds from "2026-01-01T00:00:00Z" (a time zone is required) or from a number."""
+    try:
+        return float(text)
+    except ValueError:
+        pass
+    try:
+        when = datetime.fromisoformat(text.replace("Z", "+00:00"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is neither ISO 8601 nor Unix seconds") from None
+    if when.tzinfo is None:
+        raise argparse.ArgumentTypeError(f"{text!r} has no time zone (add Z for UTC)")
+    return when.timestamp()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -34,6 +52,9 @@ def main(argv: list[str] | None = None) -> int:
                                                  "uncompensated", "compensated_unfiltered"),
                         help="paper 001's method for a swing scenario, paper 003's for a manipulator one")
     method.add_argument("--compare", action="store_true", help="papers 001 and 003: fly every method and compare")
+    run.add_argument("--start-time", type=start_time, metavar="UTC",
+                     help="the instant a lockstep tlog counts simulated time from (ISO 8601, or Unix seconds); "
+                          "default: the wall clock at the start")
     demo = sub.add_parser("demo", help="SITL + scripted MAVSDK flight of every vehicle")
     demo.add_argument("--vehicles", type=int, default=2)
     demo.add_argument("--speedup", type=float, default=1.0)
@@ -45,11 +66,13 @@ def main(argv: list[str] | None = None) -> int:
         from gcs.runner import compare_controllers, run_scenario
 
         if args.compare:
-            summary = compare_controllers(args.config, args.out, args.pace or "lockstep", args.timeout)
+            summary = compare_controllers(args.config, args.out, args.pace or "lockstep", args.timeout,
+                                          start_unix_s=args.start_time)
             print(summary["table"])
             print(f"gcs run: comparison in {args.out}")
             return 0 if all(c == {"sitl": 0, "companion": 0} for c in summary["exit_codes"].values()) else 1
-        result = run_scenario(args.config, args.out, args.pace or "lockstep", args.timeout, controller=args.controller)
+        result = run_scenario(args.config, args.out, args.pace or "lockstep", args.timeout, controller=args.controller,
+                              start_unix_s=args.start_time)
         print(json.dumps(result.summary, indent=2))
         print(f"gcs run: report in {args.out}")
         return 0 if result.companion_exit_code == 0 and result.sitl_exit_code == 0 else 1

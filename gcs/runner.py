@@ -21,10 +21,12 @@ import sys
 import time
 import tomllib
 from dataclasses import dataclass
+from datetime import datetime, timezone
 from pathlib import Path
 
 from gcs import manipulator_report, swing_report
 from gcs.ports import sitl_port_bases
+from gcs.progress import FleetStatus, StatusLine
 from gcs.report import load_tracks, plot, vehicle_metrics
 from gcs.tlog import TlogRecorder
 from gcs.transport_report import (
@@ -35,7 +37,11 @@ from gcs.transport_report import (
     transport_metrics,
 )
 
-STARTUP_TIMEOUT_S = 60.0
+#: How long a SITL that is alive may take to say "running": far longer than a cold compile of its
+#: physics kernels (about a minute on 2 cores, twice that with the other core busy). A SITL that
+#: exits fails the run at once.
+STARTUP_TIMEOUT_S = 900.0
+PROGRESS_PERIOD_S = 0.25
 
 
 @dataclass(frozen=True)
@@ -58,6 +64,38 @@ def _stop(proc: subprocess.Popen, timeout_s: float = 10.0) -> int:
     return proc.returncode
 
 
+def _wait_until_running(sitl: subprocess.Popen, log: Path, status: StatusLine, label: str) -> None:
+    """Until the SITL says "running", with a progress line; its log if it exits first."""
+    t0 = time.monotonic()
+    while "sitl: running" not in (text := log.read_text()):
+        waited = time.monotonic() - t0
+        if sitl.poll() is not None:
+            raise RuntimeError(f"sitl exited with {sitl.returncode} before it ran:\n{text}")
+        if waited > STARTUP_TIMEOUT_S:
+            raise RuntimeError(f"sitl alive but not running after {waited:.0f} s:\n{text}")
+        doing = "loading its physics kernels" if "loading the physics kernels" in text else "starting"
+        if "kernels ready" in text:
+            doing = "opening its links"
+        status.show(f"{label}starting: sitl {doing} ({waited:.0f} s; a first run compiles for about a minute)")
+        time.sleep(PROGRESS_PERIOD_S)
+
+
+def _fly(companion: subprocess.Popen, sitl: subprocess.Popen, fleet: FleetStatus, status: StatusLine, label: str,
+         wall0: float, timeout_s: float) -> int:
+    """Wait for the companion to finish, showing the fleet's phase, simulated time and speed;
+    stop it when timeout_s passes or the SITL exits under it. Returns its exit code."""
+    while (code := companion.poll()) is None:
+        wall = time.monotonic() - wall0
+        if wall > timeout_s or sitl.poll() is not None:
+            return _stop(companion)
+        view = fleet.view()
+        rtf = view.sim_time_s / wall if wall > 0 else 0.0
+        status.show(f"{label}{view.summary()} | t = {view.sim_time_s:.1f} s simulated | x{rtf:.2f} real time | "
+                    f"{wall:.0f} s")
+        time.sleep(PROGRESS_PERIOD_S)
+    return code
+
+
 def _transport_report(doc: dict, tracks, out_dir: Path) -> dict:
     """The payload's part of the summary, and the transport plots (gcs.transport_report)."""
     payload = payload_sysid(doc)
@@ -72,7 +110,7 @@ def _transport_report(doc: dict, tracks, out_dir: Path) -> dict:
 
 
 def compare_controllers(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s: float = 600.0,
-                        say=print) -> dict:
+                        status: StatusLine | None = None, start_unix_s: float | None = None) -> dict:
     """The comparison of paper 001 (swing) or paper 003 (manipulator): the scenario flown by each
     method (out_dir/<method>/), then summary.json with every method's figures, table.md (tables
     1-3) and the overlaid plots."""
@@ -82,12 +120,16 @@ def compare_controllers(config: Path, out_dir: Path, pace: str = "lockstep", tim
     report, key = _comparison(doc)
     if report is None:
         raise ValueError(f"{config}: --compare needs [companion.mission] kind = \"swing\" or \"manipulator\"")
-    for name in report.METHODS:
-        result = run_scenario(config, out_dir / name, pace, timeout_s, say, controller=name)
+    status = status or StatusLine()
+    for k, name in enumerate(report.METHODS):
+        result = run_scenario(config, out_dir / name, pace, timeout_s, status, controller=name,
+                              start_unix_s=start_unix_s, label=f"[{k + 1}/{len(report.METHODS)} {name}] ")
         results[name] = result.summary[key]
         codes[name] = (result.sitl_exit_code, result.companion_exit_code)
         runs.append(result.method_run)
+    status.show("report: the comparison's table and plots")
     report.plot(runs, out_dir)
+    status.close()
     text = report.table(results)
     (out_dir / "table.md").write_text(text + "\n")
     summary = {"scenario": str(doc.get("name", config.stem)), "pace": pace, "controllers": results,
@@ -107,9 +149,14 @@ def _comparison(doc: dict):
 
 
 def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s: float = 600.0,
-                 say=print, controller: str | None = None) -> RunResult:
-    """One flight. controller: paper 001's method for a swing scenario (`flightstack run
-    --controller`); None keeps the scenario's."""
+                 status: StatusLine | None = None, controller: str | None = None,
+                 start_unix_s: float | None = None, label: str = "") -> RunResult:
+    """One flight. controller: paper 001's or 003's method for a swing or manipulator scenario
+    (`flightstack run --controller`); None keeps the scenario's. start_unix_s: the instant the
+    lockstep tlog counts simulated time from (None: the wall clock now; give one for runs that
+    must be byte-identical). status: where progress goes (a status line on stdout by default),
+    each line prefixed with label."""
+    status = status or StatusLine()
     out_dir.mkdir(parents=True, exist_ok=True)
     with open(config, "rb") as f:
         doc = tomllib.load(f)
@@ -128,24 +175,20 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
         *[a for i in range(n) for a in ("--connect", f"udpin://127.0.0.1:{onboard_remote + i}")],
         *(["--controller", controller] if controller else []),
     ]
-    recorder = TlogRecorder(gcs_remote, stamp="sim" if pace == "lockstep" else "wall").start()
+    start_unix_us = int(round((time.time() if start_unix_s is None else start_unix_s) * 1e6))
+    fleet = FleetStatus()
+    recorder = TlogRecorder(gcs_remote, stamp="sim" if pace == "lockstep" else "wall",
+                            start_unix_us=start_unix_us, observer=fleet.observe).start()
     sitl_log = open(out_dir / "sitl.log", "w")
     companion_log = open(out_dir / "companion.log", "w")
     sitl = subprocess.Popen(sitl_cmd, stdout=sitl_log, stderr=subprocess.STDOUT)
     companion = None
     try:
-        deadline = time.monotonic() + STARTUP_TIMEOUT_S
-        while "sitl: running" not in (out_dir / "sitl.log").read_text():
-            if sitl.poll() is not None or time.monotonic() > deadline:
-                raise RuntimeError(f"sitl did not start:\n{(out_dir / 'sitl.log').read_text()}")
-            time.sleep(0.05)
-        say(f"gcs run: {config.name}: sitl started ({pace}), starting the companion")
+        _wait_until_running(sitl, out_dir / "sitl.log", status, label)
+        status.say(f"gcs run: {label}{config.name}: sitl running ({pace}), starting the companion")
         wall0 = time.monotonic()
         companion = subprocess.Popen(companion_cmd, stdout=companion_log, stderr=subprocess.STDOUT)
-        try:
-            companion_code = companion.wait(timeout_s)
-        except subprocess.TimeoutExpired:
-            companion_code = _stop(companion)
+        companion_code = _fly(companion, sitl, fleet, status, label, wall0, timeout_s)
         wall = time.monotonic() - wall0
     finally:
         if companion is not None:
@@ -154,6 +197,7 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
         sitl_log.close()
         companion_log.close()
         frames = recorder.stop(out_dir / "flight.tlog")
+    status.show(f"{label}report: summary and plots")
     sitl_text = (out_dir / "sitl.log").read_text()
     match = re.search(r"sitl: stopped at t = ([0-9.]+) s simulated", sitl_text)
     sim_s = float(match.group(1)) if match else float("nan")
@@ -165,6 +209,8 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
         "scenario": str(doc.get("name", config.stem)),
         "seed": int(doc.get("sim", {}).get("seed", 0)),
         "pace": pace,
+        "start_time_unix_s": start_unix_us * 1e-6,
+        "start_time_utc": datetime.fromtimestamp(start_unix_us * 1e-6, timezone.utc).isoformat(),
         "sim_time_s": sim_s,
         "wall_time_s": round(wall, 3),
         "real_time_factor": round(sim_s / wall, 3) if wall > 0 else None,
@@ -184,5 +230,6 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
         summary["payload"] = _transport_report(doc, tracks, out_dir)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     plot(tracks, out_dir)
+    status.close()
     return RunResult(summary, out_dir, sitl_code, companion_code, method_run)
 

@@ -1,15 +1,17 @@
 """Recording the GCS-port traffic as a MAVLink telemetry log (.tlog).
 
 A .tlog is a sequence of records: an 8-byte big-endian timestamp in
-microseconds followed by one raw MAVLink frame (what MAVProxy and QGC write,
-and what pymavlink's `mavlogdump.py` reads). The recorder binds the port the
-vehicles' GCS links send to and keeps every frame. With `stamp = "sim"`
-(lockstep runs) each frame is stamped with its vehicle's newest simulated time
-and the records are ordered by (time, system id, arrival) before writing, so
-that the same run gives the same file; a frame repeating one already recorded
-at the same simulated time (the heartbeats a lockstep SITL repeats while it
-waits for its companion) is kept once. With `stamp = "wall"` it is the usual
-Unix time of arrival and every frame is kept.
+microseconds since the Unix epoch followed by one raw MAVLink frame (what MAVProxy
+and QGC write, and what pymavlink's `mavlogdump.py` reads). The recorder binds the
+port the vehicles' GCS links send to and keeps every frame. With `stamp = "sim"`
+(lockstep runs) each frame is stamped with the run's start (`start_unix_us`: the
+wall clock when the run began, or a fixed instant for runs that must be
+byte-identical) plus its vehicle's newest simulated time, and the records are
+ordered by (time, system id, arrival) before writing, so that the same run gives
+the same file; a frame repeating one already recorded at the same simulated time
+(the heartbeats a lockstep SITL repeats while it waits for its companion) is kept
+once. With `stamp = "wall"` it is the usual Unix time of arrival and every frame
+is kept. An `observer` sees every decoded frame as it arrives (the progress line).
 """
 
 from __future__ import annotations
@@ -20,15 +22,19 @@ import struct
 import threading
 import time
 from pathlib import Path
+from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
 
 class TlogRecorder:
-    def __init__(self, port: int, stamp: str = "wall", host: str = "127.0.0.1"):
+    def __init__(self, port: int, stamp: str = "wall", host: str = "127.0.0.1", start_unix_us: int = 0,
+                 observer: Callable[[mavlink.MAVLink_message], None] | None = None):
         if stamp not in ("wall", "sim"):
             raise ValueError("stamp must be 'wall' or 'sim'")
         self.stamp = stamp
+        self.start_unix_us = start_unix_us
+        self.observer = observer
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
         self.sock.bind((host, port))
@@ -60,13 +66,15 @@ class TlogRecorder:
             if isinstance(m, (mavlink.MAVLink_bad_data, mavlink.MAVLink_unknown)):
                 self.malformed += 1
                 continue
+            if self.observer is not None:
+                self.observer(m)
             sysid = m.get_srcSystem()
             if self.stamp == "sim":
                 t_ms = getattr(m, "time_boot_ms", None)
                 t_us = getattr(m, "time_usec", None) if t_ms is None else t_ms * 1000
                 if t_us is not None:
                     self._sim_us[sysid] = max(self._sim_us.get(sysid, 0), t_us)
-                t = self._sim_us.get(sysid, 0)
+                t = self.start_unix_us + self._sim_us.get(sysid, 0)
                 key = (t, sysid, m.get_srcComponent(), m.get_msgId(), bytes(m.get_payload()))
                 if key in self._seen:
                     continue

@@ -4,6 +4,7 @@
     sitl run --vehicles 3             three, on a grid 2 m apart
     sitl run configs/scenarios/x.toml a scenario
     sitl run ... --speedup 5 | --lockstep | --unpaced | --realtime
+    sitl compile                      compile the physics kernels into numba's cache
 
 Ctrl-C or SIGTERM stops cleanly (sockets closed, a summary printed).
 """
@@ -19,8 +20,13 @@ from pathlib import Path
 
 from sitl.runtime import pacing
 from sitl.runtime.fleet import Fleet
+from sitl.runtime.kernels import compile_kernels
 from sitl.scenario import default_scenario, load_scenario
 from sitl.validate import ConfigError
+
+
+COMPILING = ("sitl: loading the physics kernels (numba; the first run after an install or a change compiles "
+             "them: about a minute on 2 cores, cached afterwards)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -50,6 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-mocap", action="store_true", help="no motion-capture stream")
     run.add_argument("--truth-log", type=Path, metavar="CSV", help="write true states here (for evaluation only)")
     run.add_argument("--truth-log-rate", type=float, default=50.0, metavar="HZ")
+    sub.add_parser("compile", help="compile the physics kernels now (a cold cache takes about a minute)")
     return parser
 
 
@@ -96,10 +103,16 @@ def scenario_from_args(args):
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.command == "compile":
+        print(COMPILING, flush=True)
+        print(f"sitl: {compile_kernels().describe()}", flush=True)
+        return 0
     try:
         scenario = scenario_from_args(args)
         if not 1.0 <= args.truth_log_rate <= 1000.0:
             raise ConfigError(f"--truth-log-rate = {args.truth_log_rate:g} is out of range (allowed 1 .. 1000 Hz)")
+        print(COMPILING, flush=True)
+        print(f"sitl: {compile_kernels().describe()}", flush=True)
         fleet = Fleet(scenario, args.truth_log, args.truth_log_rate)
     except ConfigError as exc:
         print(f"sitl: configuration error: {exc}", file=sys.stderr)

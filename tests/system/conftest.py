@@ -18,21 +18,12 @@ ROOT = Path(__file__).resolve().parents[2]
 
 @pytest.fixture(scope="session", autouse=True)
 def physics_kernels_compiled():
-    """Compile the numba kernels here (or load them from their cache), once: a SITL process
-    that a test starts then loads them from the cache instead of compiling them (the payload
-    kernel takes ~40 s on a cold cache) within its start-up deadline."""
-    import numpy as np
+    """Compile the numba kernels here (or load them from their cache), once, as `make` does
+    before the tests: a SITL process that a test starts then loads them from the cache
+    within its start-up deadline instead of compiling them (about a minute on a cold cache)."""
+    from sitl.runtime.kernels import compile_kernels
 
-    from sitl.dynamics import cables
-    from sitl.dynamics import quadrotor as quad
-    from sitl.vehicle_model import load_vehicle_model
-
-    P = quad.pack_params(load_vehicle_model(ROOT / "configs" / "vehicles" / "paper000_quad.toml"))[None]
-    X, W, F = quad.initial_state()[None], np.zeros((1, 4)), np.zeros((1, 3))
-    quad.step_fleet(X, W, P, F, np.zeros((1, 3)), 1e-3, 1)
-    cables.step_coupled(X, W, P, np.zeros(cables.PAYLOAD_STATE_SIZE), cables.pack_payload_params(0.5, 0, 0, 9.8, 10, 10),
-                        np.zeros(1, dtype=np.int64), np.ones(1), np.zeros((1, 3)), np.zeros(1, dtype=np.bool_),
-                        np.array([True]), F, 1e-3, 1, np.zeros(2))
+    compile_kernels()
 
 
 @dataclass

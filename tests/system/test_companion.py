@@ -3,6 +3,7 @@ a killed and restarted companion, and a vehicle whose link drops."""
 
 from __future__ import annotations
 
+import os
 import re
 import select
 import signal
@@ -15,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pymavlink import mavutil
 from scipy.stats import chi2
 
 from gcs.runner import run_scenario
@@ -35,9 +37,12 @@ def short_formation(tmp_path: Path, segment_s: float = 3.0, extra: str = "") -> 
     return path
 
 
+START_UNIX_S = 1_798_761_600.0  # 2027-01-01T00:00:00Z: a fixed start makes the tlogs byte-identical
+
+
 def test_three_vehicles_fly_the_square_in_lockstep_deterministically(tmp_path):
     config = short_formation(tmp_path)
-    a = run_scenario(config, tmp_path / "a", "lockstep", timeout_s=300)
+    a = run_scenario(config, tmp_path / "a", "lockstep", timeout_s=300, start_unix_s=START_UNIX_S)
     assert a.companion_exit_code == 0 and a.sitl_exit_code == 0, (tmp_path / "a" / "companion.log").read_text()
     s = a.summary
     assert [v["sysid"] for v in s["vehicles"]] == [1, 2, 3]
@@ -56,10 +61,19 @@ def test_three_vehicles_fly_the_square_in_lockstep_deterministically(tmp_path):
     for name in ("flight.tlog", "truth.csv", "companion.csv", "trajectories.png", "errors.png"):
         assert (tmp_path / "a" / name).stat().st_size > 1000
     dump = subprocess.run([sys.executable, str(Path(sys.executable).parent / "mavlogdump.py"), "--types", "HEARTBEAT",
-                           str(tmp_path / "a" / "flight.tlog")], capture_output=True, text=True, timeout=120)
+                           str(tmp_path / "a" / "flight.tlog")], capture_output=True, text=True, timeout=120,
+                          env={**os.environ, "TZ": "UTC"})
     assert dump.returncode == 0 and dump.stdout.count("HEARTBEAT") > 30
+    # dated from the run's start plus simulated time, in simulated-time order
+    assert a.summary["start_time_utc"] == "2027-01-01T00:00:00+00:00"
+    assert dump.stdout.splitlines()[0].startswith("2027-01-01 ")
+    log = mavutil.mavlink_connection(str(tmp_path / "a" / "flight.tlog"))
+    stamps = []
+    while (m := log.recv_msg()) is not None:
+        stamps.append(m._timestamp - START_UNIX_S)
+    assert stamps == sorted(stamps) and 0.0 <= stamps[0] and abs(stamps[-1] - a.summary["sim_time_s"]) < 0.1
 
-    b = run_scenario(config, tmp_path / "b", "lockstep", timeout_s=300)
+    b = run_scenario(config, tmp_path / "b", "lockstep", timeout_s=300, start_unix_s=START_UNIX_S)
     wall = {"wall_time_s", "real_time_factor"}
     assert {k: v for k, v in a.summary.items() if k not in wall} == {k: v for k, v in b.summary.items() if k not in wall}
     for name in ("flight.tlog", "truth.csv", "companion.csv"):

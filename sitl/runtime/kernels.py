@@ -1,0 +1,53 @@
+"""The physics kernels compiled ahead of a run.
+
+The truth dynamics (`sitl.dynamics.quadrotor`, `sitl.dynamics.cables`) are numba kernels
+compiled on first use and cached on disk (in `NUMBA_CACHE_DIR` if it is set, else beside
+their sources). A cold compile of the payload kernel takes about a minute on the project's
+2-core machine; a warm start loads every kernel in well under a second. `sitl compile` (run
+by the Makefile's install step) and the start of `sitl run` both call `compile_kernels`, so
+that a run never compiles in its first control period.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from sitl.autopilot.autopilot import Autopilot
+from sitl.autopilot.params import Parameters, default_specs
+from sitl.dynamics import cables
+from sitl.dynamics import quadrotor as quad
+from sitl.runtime.simulation import CableSetup, PayloadSetup, Simulation, VehicleSetup
+from sitl.scenario import SimSettings, default_scenario
+
+KERNELS = (quad.step_fleet, quad.rotation_matrix, quad.rotor_wrench, cables.step_coupled)
+
+
+@dataclass(frozen=True)
+class KernelReport:
+    wall_s: float
+    compiled: int  # kernels compiled now (a cold or stale cache)
+    loaded: int  # kernels loaded from the cache
+    cache_dir: str
+
+    def describe(self) -> str:
+        return (f"physics kernels ready in {self.wall_s:.1f} s ({self.compiled} compiled, {self.loaded} loaded; "
+                f"cache {self.cache_dir})")
+
+
+def compile_kernels() -> KernelReport:
+    """Compile (or load from numba's cache) every kernel the simulation calls, with the
+    argument types it calls them with: by building a `Simulation` of one vehicle carrying a
+    payload on one cable (its constructor runs both the vehicle and the coupled kernel once)
+    and stepping the truth log's helpers on it."""
+    t0 = time.perf_counter()
+    sim_cfg = SimSettings()
+    model = default_scenario().vehicles[0].model
+    autopilot = Autopilot(Parameters(default_specs(model, 1)), 1.0 / sim_cfg.autopilot_rate_hz, 0.0)
+    payload = PayloadSetup(0.5, (0.0, 0.0, 0.0), (CableSetup(0, 1.0),))
+    sim = Simulation([VehicleSetup(model, (0.0, 0.0, 0.0))], [autopilot], sim_cfg.physics_dt_us,
+                     sim_cfg.physics_steps_per_tick, payload=payload)
+    quad.rotor_wrench(sim.X[0, 13:17], sim.P[0])
+    return KernelReport(time.perf_counter() - t0, sum(sum(k.stats.cache_misses.values()) for k in KERNELS),
+                        sum(sum(k.stats.cache_hits.values()) for k in KERNELS), KERNELS[0].stats.cache_path)
+
