@@ -42,6 +42,7 @@ def vehicle_phase(armed: bool, was_armed: bool, custom_mode: int) -> str:
 class FleetView:
     sim_time_s: float  # the newest simulated time any vehicle stamped
     phases: dict[int, str]  # sysid -> phase
+    first_wall_s: dict[str, float]  # phase -> the clock when the first vehicle entered it
 
     def summary(self) -> str:
         """'mission 3' or 'taking off 1, mission 2': how many vehicles are in each phase."""
@@ -54,11 +55,13 @@ class FleetView:
 class FleetStatus:
     """Fed every decoded message from the GCS port (any thread); `view()` reads it."""
 
-    def __init__(self) -> None:
+    def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
+        self.clock = clock
         self._lock = threading.Lock()
         self._sim_ms = 0
         self._phases: dict[int, str] = {}
         self._armed_once: set[int] = set()
+        self._first: dict[str, float] = {}
 
     def observe(self, m: mavlink.MAVLink_message) -> None:
         t_ms = getattr(m, "time_boot_ms", None)
@@ -69,13 +72,14 @@ class FleetStatus:
                 return
             sysid = m.get_srcSystem()
             armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-            self._phases[sysid] = vehicle_phase(armed, sysid in self._armed_once, m.custom_mode)
+            phase = self._phases[sysid] = vehicle_phase(armed, sysid in self._armed_once, m.custom_mode)
+            self._first.setdefault(phase, self.clock())
             if armed:
                 self._armed_once.add(sysid)
 
     def view(self) -> FleetView:
         with self._lock:
-            return FleetView(self._sim_ms * 1e-3, dict(sorted(self._phases.items())))
+            return FleetView(self._sim_ms * 1e-3, dict(sorted(self._phases.items())), dict(self._first))
 
 
 class StatusLine:

@@ -157,6 +157,7 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
     must be byte-identical). status: where progress goes (a status line on stdout by default),
     each line prefixed with label."""
     status = status or StatusLine()
+    run0 = time.monotonic()
     out_dir.mkdir(parents=True, exist_ok=True)
     with open(config, "rb") as f:
         doc = tomllib.load(f)
@@ -189,7 +190,8 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
         wall0 = time.monotonic()
         companion = subprocess.Popen(companion_cmd, stdout=companion_log, stderr=subprocess.STDOUT)
         companion_code = _fly(companion, sitl, fleet, status, label, wall0, timeout_s)
-        wall = time.monotonic() - wall0
+        flown = time.monotonic()
+        wall = flown - wall0
     finally:
         if companion is not None:
             _stop(companion)
@@ -212,7 +214,7 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
         "start_time_unix_s": start_unix_us * 1e-6,
         "start_time_utc": datetime.fromtimestamp(start_unix_us * 1e-6, timezone.utc).isoformat(),
         "sim_time_s": sim_s,
-        "wall_time_s": round(wall, 3),
+        "wall_time_s": round(wall, 3),  # from the companion's start to its end
         "real_time_factor": round(sim_s / wall, 3) if wall > 0 else None,
         "companion_exit_code": companion_code,
         "sitl_exit_code": sitl_code,
@@ -228,8 +230,13 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
         report.plot([method_run], out_dir)
     elif "payload" in doc:
         summary["payload"] = _transport_report(doc, tracks, out_dir)
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     plot(tracks, out_dir)
+    first = fleet.view().first_wall_s
+    # wall seconds from the start of this run to each step (docs/performance.md, "Start-up")
+    summary["wall_timeline_s"] = {name: round(t - run0, 3) for name, t in (
+        ("sitl_running", wall0), ("first_takeoff", first.get("taking off")), ("mission", first.get("mission")),
+        ("flight_done", flown), ("report_done", time.monotonic())) if t is not None}
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     status.close()
     return RunResult(summary, out_dir, sitl_code, companion_code, method_run)
 

@@ -59,7 +59,7 @@ class SitlProcess:
             [sys.executable, "-m", "sitl", "run", *args, *self.ports.args()],
             stdout=self._log, stderr=subprocess.STDOUT, cwd=ROOT,
         )
-        deadline = time.monotonic() + 30.0
+        deadline = time.monotonic() + 300.0  # alive but not running: compiling on a cold cache
         while "sitl: running" not in self.output():
             if self.proc.poll() is not None or time.monotonic() > deadline:
                 self.stop()

@@ -74,7 +74,7 @@ def test_three_vehicles_fly_the_square_in_lockstep_deterministically(tmp_path):
     assert stamps == sorted(stamps) and 0.0 <= stamps[0] and abs(stamps[-1] - a.summary["sim_time_s"]) < 0.1
 
     b = run_scenario(config, tmp_path / "b", "lockstep", timeout_s=300, start_unix_s=START_UNIX_S)
-    wall = {"wall_time_s", "real_time_factor"}
+    wall = {"wall_time_s", "wall_timeline_s", "real_time_factor"}
     assert {k: v for k, v in a.summary.items() if k not in wall} == {k: v for k, v in b.summary.items() if k not in wall}
     for name in ("flight.tlog", "truth.csv", "companion.csv"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name

@@ -35,9 +35,11 @@ def test_phases_follow_px4_modes():
 
 
 def test_fleet_status_counts_vehicles_and_keeps_the_newest_stamp():
-    status = FleetStatus()
+    now = [0.0]
+    status = FleetStatus(clock=lambda: now[0])
     assert status.view().summary() == "no vehicle seen yet"
     status.observe(heartbeat(1, ARMED, px4_mode(4, 2)))
+    now[0] = 2.5
     status.observe(heartbeat(2, ARMED, px4_mode(6)))
     status.observe(heartbeat(3, ARMED, px4_mode(6)))
     status.observe(heartbeat(4, 0, 0, autopilot=mavlink.MAV_AUTOPILOT_INVALID))  # a payload: not a vehicle
@@ -46,6 +48,7 @@ def test_fleet_status_counts_vehicles_and_keeps_the_newest_stamp():
     view = status.view()
     assert view.summary() == "taking off 1, mission 2"
     assert view.sim_time_s == 12.345
+    assert view.first_wall_s == {"taking off": 0.0, "mission": 2.5}
     status.observe(heartbeat(1, 0, px4_mode(4, 6)))  # disarmed after it had been armed
     assert status.view().phases[1] == "landed"
 
