@@ -21,13 +21,13 @@ from pymavlink.dialects.v20 import common as mavlink
 PX4_MAIN_AUTO, PX4_MAIN_OFFBOARD = 4, 6
 PX4_AUTO_TAKEOFF, PX4_AUTO_RTL, PX4_AUTO_LAND = 2, 5, 6
 #: a vehicle's phase as the status line names it, in the order a flight goes through them
-PHASES = ("starting", "taking off", "mission", "holding", "landing", "landed")
+PHASES = ("preflight", "taking off", "mission", "holding", "landing", "landed")
 
 
 def vehicle_phase(armed: bool, was_armed: bool, custom_mode: int) -> str:
     """One of PHASES from a PX4 HEARTBEAT (and whether the vehicle was armed before)."""
     if not armed:
-        return "landed" if was_armed else "starting"
+        return "landed" if was_armed else "preflight"
     main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
     if main == PX4_MAIN_OFFBOARD:
         return "mission"

@@ -38,7 +38,7 @@ from gcs.transport_report import (
 )
 
 #: How long a SITL that is alive may take to say "running": far longer than a cold compile of its
-#: physics kernels (about a minute on 2 cores, twice that with the other core busy). A SITL that
+#: physics kernels (80-90 s measured on 2 cores, more with the other core busy). A SITL that
 #: exits fails the run at once.
 STARTUP_TIMEOUT_S = 900.0
 PROGRESS_PERIOD_S = 0.25
@@ -76,7 +76,7 @@ def _wait_until_running(sitl: subprocess.Popen, log: Path, status: StatusLine, l
         doing = "loading its physics kernels" if "loading the physics kernels" in text else "starting"
         if "kernels ready" in text:
             doing = "opening its links"
-        status.show(f"{label}starting: sitl {doing} ({waited:.0f} s; a first run compiles for about a minute)")
+        status.show(f"{label}starting: sitl {doing} ({waited:.0f} s; a first run compiles for one to two minutes)")
         time.sleep(PROGRESS_PERIOD_S)
 
 

@@ -26,7 +26,7 @@ from sitl.validate import ConfigError
 
 
 COMPILING = ("sitl: loading the physics kernels (numba; the first run after an install or a change compiles "
-             "them: about a minute on 2 cores, cached afterwards)")
+             "them: one to two minutes on 2 cores, cached afterwards)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -56,7 +56,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-mocap", action="store_true", help="no motion-capture stream")
     run.add_argument("--truth-log", type=Path, metavar="CSV", help="write true states here (for evaluation only)")
     run.add_argument("--truth-log-rate", type=float, default=50.0, metavar="HZ")
-    sub.add_parser("compile", help="compile the physics kernels now (a cold cache takes about a minute)")
+    sub.add_parser("compile", help="compile the physics kernels now (80-90 s on a cold cache on 2 cores)")
     return parser
 
 

@@ -25,7 +25,7 @@ def heartbeat(sys_id: int, base_mode: int, custom_mode: int, autopilot=mavlink.M
 
 
 def test_phases_follow_px4_modes():
-    assert vehicle_phase(False, False, px4_mode(4, 3)) == "starting"
+    assert vehicle_phase(False, False, px4_mode(4, 3)) == "preflight"
     assert vehicle_phase(True, False, px4_mode(4, 2)) == "taking off"
     assert vehicle_phase(True, True, px4_mode(6)) == "mission"
     assert vehicle_phase(True, True, px4_mode(3)) == "holding"  # POSCTL: e.g. the offboard-loss failsafe
