@@ -9,7 +9,6 @@ timeline of what happened is printed and written to `REPORT_DIR/summary.json`.
 from __future__ import annotations
 
 import json
-import signal
 import subprocess
 import sys
 import threading
@@ -22,6 +21,8 @@ from mavsdk.plugins.action import Action
 from mavsdk.plugins.telemetry import Telemetry
 
 from gcs.ports import sitl_port_bases
+from gcs.processes import stop, wait_until_running
+from gcs.progress import StatusLine
 
 HOVER_S = 3.0
 
@@ -101,8 +102,10 @@ def run_demo(n_vehicles: int, report_dir: Path, speedup: float = 1.0) -> int:
         sitl = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT)
     logs = [FlightLog(i + 1) for i in range(n_vehicles)]
     try:
-        if not _wait(lambda: "sitl: running" in sitl_log.read_text() or sitl.poll() is not None, 30.0) or sitl.poll() is not None:
-            print(sitl_log.read_text(), file=sys.stderr)
+        try:
+            wait_until_running(sitl, sitl_log, StatusLine(), "gcs demo: ")
+        except RuntimeError as exc:
+            print(exc, file=sys.stderr)
             return 1
         t0 = time.monotonic()
         threads = [threading.Thread(target=fly_one, args=(onboard_remote + i, logs[i], t0)) for i in range(n_vehicles)]
@@ -111,13 +114,7 @@ def run_demo(n_vehicles: int, report_dir: Path, speedup: float = 1.0) -> int:
         for t in threads:
             t.join()
     finally:
-        if sitl.poll() is None:
-            sitl.send_signal(signal.SIGTERM)
-            try:
-                sitl.wait(10.0)
-            except subprocess.TimeoutExpired:
-                sitl.kill()
-                sitl.wait()
+        stop(sitl)
     ok = all(log.ok for log in logs)
     print("gcs demo: what happened (wall seconds since the SITL started)")
     for log in logs:

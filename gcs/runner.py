@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import json
 import re
-import signal
 import subprocess
 import sys
 import time
@@ -26,6 +25,7 @@ from pathlib import Path
 
 from gcs import manipulator_report, swing_report
 from gcs.ports import sitl_port_bases
+from gcs.processes import PROGRESS_PERIOD_S, stop, wait_until_running
 from gcs.progress import FleetStatus, StatusLine
 from gcs.report import load_tracks, plot, vehicle_metrics
 from gcs.tlog import TlogRecorder
@@ -37,11 +37,6 @@ from gcs.transport_report import (
     transport_metrics,
 )
 
-#: How long a SITL that is alive may take to say "running": far longer than a cold compile of its
-#: physics kernels (80-90 s measured on 2 cores, more with the other core busy). A SITL that
-#: exits fails the run at once.
-STARTUP_TIMEOUT_S = 900.0
-PROGRESS_PERIOD_S = 0.25
 
 
 @dataclass(frozen=True)
@@ -53,33 +48,6 @@ class RunResult:
     method_run: object = None  # a compared scenario's loaded run (swing_report / manipulator_report)
 
 
-def _stop(proc: subprocess.Popen, timeout_s: float = 10.0) -> int:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(timeout_s)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-    return proc.returncode
-
-
-def _wait_until_running(sitl: subprocess.Popen, log: Path, status: StatusLine, label: str) -> None:
-    """Until the SITL says "running", with a progress line; its log if it exits first."""
-    t0 = time.monotonic()
-    while "sitl: running" not in (text := log.read_text()):
-        waited = time.monotonic() - t0
-        if sitl.poll() is not None:
-            raise RuntimeError(f"sitl exited with {sitl.returncode} before it ran:\n{text}")
-        if waited > STARTUP_TIMEOUT_S:
-            raise RuntimeError(f"sitl alive but not running after {waited:.0f} s:\n{text}")
-        doing = "loading its physics kernels" if "loading the physics kernels" in text else "starting"
-        if "kernels ready" in text:
-            doing = "opening its links"
-        status.show(f"{label}starting: sitl {doing} ({waited:.0f} s; a first run compiles for one to two minutes)")
-        time.sleep(PROGRESS_PERIOD_S)
-
-
 def _fly(companion: subprocess.Popen, sitl: subprocess.Popen, fleet: FleetStatus, status: StatusLine, label: str,
          wall0: float, timeout_s: float) -> int:
     """Wait for the companion to finish, showing the fleet's phase, simulated time and speed;
@@ -87,7 +55,7 @@ def _fly(companion: subprocess.Popen, sitl: subprocess.Popen, fleet: FleetStatus
     while (code := companion.poll()) is None:
         wall = time.monotonic() - wall0
         if wall > timeout_s or sitl.poll() is not None:
-            return _stop(companion)
+            return stop(companion)
         view = fleet.view()
         rtf = view.sim_time_s / wall if wall > 0 else 0.0
         status.show(f"{label}{view.summary()} | t = {view.sim_time_s:.1f} s simulated | x{rtf:.2f} real time | "
@@ -185,7 +153,7 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
     sitl = subprocess.Popen(sitl_cmd, stdout=sitl_log, stderr=subprocess.STDOUT)
     companion = None
     try:
-        _wait_until_running(sitl, out_dir / "sitl.log", status, label)
+        wait_until_running(sitl, out_dir / "sitl.log", status, label)
         status.say(f"gcs run: {label}{config.name}: sitl running ({pace}), starting the companion")
         wall0 = time.monotonic()
         companion = subprocess.Popen(companion_cmd, stdout=companion_log, stderr=subprocess.STDOUT)
@@ -194,8 +162,8 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
         wall = flown - wall0
     finally:
         if companion is not None:
-            _stop(companion)
-        sitl_code = _stop(sitl)
+            stop(companion)
+        sitl_code = stop(sitl)
         sitl_log.close()
         companion_log.close()
         frames = recorder.stop(out_dir / "flight.tlog")

@@ -1,0 +1,49 @@
+"""The SITL as a child process of a ground tool: waiting for it to run, stopping it.
+
+A SITL that is alive but has not said `running` yet is waited for (it may be compiling
+its physics kernels on a cold cache), with a progress line; one that exits fails at once
+with its log.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+from gcs.progress import StatusLine
+
+#: How long a SITL that is alive may take to say "running": far longer than a cold compile of its
+#: physics kernels (80-90 s measured on 2 cores, more with the other core busy). A SITL that
+#: exits fails the run at once.
+STARTUP_TIMEOUT_S = 900.0
+PROGRESS_PERIOD_S = 0.25
+
+
+def stop(proc: subprocess.Popen, timeout_s: float = 10.0) -> int:
+    """SIGTERM, then SIGKILL after timeout_s; the exit code (idempotent)."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode
+
+
+def wait_until_running(sitl: subprocess.Popen, log: Path, status: StatusLine, label: str) -> None:
+    """Until the SITL says "running", with a progress line; its log if it exits first."""
+    t0 = time.monotonic()
+    while "sitl: running" not in (text := log.read_text()):
+        waited = time.monotonic() - t0
+        if sitl.poll() is not None:
+            raise RuntimeError(f"sitl exited with {sitl.returncode} before it ran:\n{text}")
+        if waited > STARTUP_TIMEOUT_S:
+            raise RuntimeError(f"sitl alive but not running after {waited:.0f} s:\n{text}")
+        doing = "loading its physics kernels" if "loading the physics kernels" in text else "starting"
+        if "kernels ready" in text:
+            doing = "opening its links"
+        status.show(f"{label}starting: sitl {doing} ({waited:.0f} s; a first run compiles for one to two minutes)")
+        time.sleep(PROGRESS_PERIOD_S)
