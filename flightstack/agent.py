@@ -6,8 +6,11 @@ stamps of its telemetry), so the same telemetry gives the same decisions, in
 real time as in lockstep. The script: wait for the heartbeat, set the streams
 the companion needs, read VEH_MASS, VEH_THR_MAX, MPC_THR_HOVER, set
 MIS_TAKEOFF_ALT, arm, take off, stream setpoints, switch to OFFBOARD, fly the
-mission (set by the node), land, wait for the disarm. A vehicle found already
+mission (started by the node), land, wait for the disarm. A vehicle found already
 flying (a restarted companion) is taken over: held where it is, then flown on.
+The agent knows no mission: it asks the `Mission` for its controller, the autopilot
+settings it needs, the reference at each control step and the messages it sends, and
+hands it every topic (`flightstack.missions.base`).
 Refused commands are reported with their MAV_RESULT; TEMPORARILY_REJECTED is
 retried, DENIED (or too many timeouts) fails the vehicle, and the others fly on.
 """
@@ -15,27 +18,22 @@ retried, DENIED (or too many timeouts) fails the vehicle, and the others fly on.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from enum import Enum
 from typing import Callable, Iterator
 
 import numpy as np
 
-from flightstack.config import COMPENSATION, CompanionConfig
-from flightstack.control import Controller, make_controller
+from flightstack.config import CompanionConfig
+from flightstack.control import Controller
 from flightstack.control.base import Reference, VehicleParameters
-from flightstack.control.cog_compensated import CogCompensatedPd
-from flightstack.estimation.eskf import Eskf, StateEstimate, acceleration_enu, rotation
+from flightstack.estimation.eskf import Eskf, StateEstimate, rotation
 from flightstack.link import encode
-from flightstack.manipulator_flight import ManipulatorFlight
-from flightstack.swing_flight import SwingFlight
+from flightstack.missions import Mission
 from flightstack.topics import (
     AttitudeThrust,
     AutopilotPosition,
     AutopilotThrust,
-    CableDirection,
     CommandAck,
-    JointAngles,
     ImuSample,
     LandedState,
     ParamValue,
@@ -64,36 +62,28 @@ class VehicleFailed(Exception):
     pass
 
 
-@dataclass
-class Mission:
-    """What the node hands every ready vehicle: a reference function of time and when it ends."""
-
-    reference: Callable[[float], Reference]
-    end_s: float
-
-
 class Agent:
-    def __init__(self, index: int, cfg: CompanionConfig, send: Callable[[object], bool], log: Callable[[str], None]):
+    def __init__(self, index: int, cfg: CompanionConfig, mission: Mission, send: Callable[[object], bool],
+                 log: Callable[[str], None]):
         self.index = index
         self.cfg = cfg
+        self.mission = mission
         self._send = send
-        self._log = log
+        self.log = log
         self.sys_id: int | None = None
         self.status: VehicleStatus | None = None
         self.landed: LandedState | None = None
         self.autopilot_position: AutopilotPosition | None = None
         self.autopilot_thrust: AutopilotThrust | None = None
-        self.swing = SwingFlight(cfg.mission) if cfg.mission.kind == "swing" else None
-        self.manip = ManipulatorFlight(cfg.mission) if cfg.mission.kind == "manipulator" else None
         self.tracked: Reference | None = None  # the reference of the last control step
         self.params: dict[str, float] = {}
-        self.estimator = Eskf(cfg.estimator)
+        self.estimator = Eskf(cfg.companion.estimator)
         self.controller: Controller | None = None
         self.phase = Phase.CONNECT
         self.now = -1.0  # this vehicle's clock: its newest telemetry stamp [s]
         self.answered_ms = -1
         self.last_heartbeat_s = 0.0
-        self.mission: Mission | None = None
+        self.mission_started = False  # the node started the mission for this vehicle
         self.hold: Reference | None = None  # the reference while not flying the mission
         self.active = False  # the controller drives the vehicle (setpoints matter)
         self.setpoint = AttitudeThrust(LEVEL, 0.0)
@@ -110,14 +100,6 @@ class Agent:
     def on_topic(self, topic) -> None:
         if isinstance(topic, ImuSample):
             self.estimator.predict(topic)
-            if self.swing is not None and self.estimator.initialised:
-                self.swing.on_imu(topic, self.estimate())
-        elif isinstance(topic, JointAngles):
-            if self.manip is not None:
-                self.manip.on_joints(topic)
-        elif isinstance(topic, CableDirection):
-            if self.swing is not None and self.estimator.initialised:
-                self.swing.on_cable(topic, self.estimate())
         elif isinstance(topic, VehicleStatus):
             self.status = topic
             self._heard = True
@@ -134,17 +116,35 @@ class Agent:
         elif isinstance(topic, StatusText):
             text = self._text_chunks.pop(topic.chunk_id, "") + topic.text if topic.chunk_id else topic.text
             if topic.is_last_chunk:
-                self._log(f"says: {text}")
+                self.log(f"says: {text}")
             else:
                 self._text_chunks[topic.chunk_id] = text
+        self.mission.on_topic(self.index, topic, self.estimate)
 
     def on_pose(self, pose: PoseMeasurement) -> None:
         self.estimator.update(pose)
+
+    # ----------------------------------------------------------------- what a mission reads
+    @property
+    def in_mission(self) -> bool:
+        return self.phase == Phase.MISSION
+
+    @property
+    def last_imu(self) -> ImuSample | None:
+        return self.estimator.last_imu
+
+    @property
+    def thrust_n(self) -> float:
+        return self.setpoint.thrust * self.params["VEH_THR_MAX"]
 
     # ----------------------------------------------------------------- stepping
     @property
     def finished(self) -> bool:
         return self.phase in (Phase.DONE, Phase.FAILED)
+
+    def start_mission(self) -> None:
+        """The node started the fleet's mission: fly it until its end_s."""
+        self.mission_started = True
 
     def advance(self, now_s: float, fleet_now_s: float) -> None:
         """Run the flight script up to its next wait; check the link.
@@ -157,7 +157,7 @@ class Agent:
             self.last_heartbeat_s, self._heard = fleet_now_s, False
         if self.finished:
             return
-        if self.sys_id is not None and fleet_now_s - self.last_heartbeat_s > self.cfg.link_timeout_s:
+        if self.sys_id is not None and fleet_now_s - self.last_heartbeat_s > self.cfg.companion.link_timeout_s:
             self._fail(f"link lost: no heartbeat for {fleet_now_s - self.last_heartbeat_s:.1f} s")
             return
         if now_s >= self._next_heartbeat_s:
@@ -178,21 +178,15 @@ class Agent:
         msg = self._setpoint_message(stamp_ms)
         if msg is not None:
             self._send(msg)
-        if self.manip is not None:
-            for m in self.manip.commands(self.now, self.sys_id):
-                self._send(m)
+        for m in self.mission.messages(self):
+            self._send(m)
 
     def _setpoint_message(self, stamp_ms: int):
         in_offboard = self.status is not None and self.status.main_mode == encode.PX4_OFFBOARD
         if self.active and self.estimator.initialised:
             if self.now >= self._next_control_s:
-                self._next_control_s = self.now + 1.0 / self.cfg.control_rate_hz - 1e-9
-                reference = self.reference()
-                if self.swing is not None and self.phase == Phase.MISSION:
-                    reference = self.swing.corrected(self.now, reference)
-                self.tracked = reference
-                if self.manip is not None:
-                    self._update_manipulator()
+                self._next_control_s = self.now + 1.0 / self.cfg.companion.control_rate_hz - 1e-9
+                reference = self.tracked = self.mission.control_reference(self, self.reference())
                 self.setpoint = self.controller.update(self.now, self.estimate(), reference)
             return encode.attitude_target(stamp_ms, self.sys_id, self.setpoint)
         if in_offboard and self.autopilot_position is not None:
@@ -202,25 +196,16 @@ class Agent:
             return None  # nothing safe to say: let the autopilot's offboard-loss failsafe act
         return encode.attitude_target(stamp_ms, self.sys_id, AttitudeThrust(LEVEL, 0.0))  # ignored outside OFFBOARD
 
-    def _update_manipulator(self) -> None:
-        """Paper 003: the grasped-mass estimate from the last thrust command in flight, and the
-        position loop's centre of gravity and mass."""
-        est, m, imu = self.estimate(), self.manip, self.estimator.last_imu
-        if self.phase == Phase.MISSION and imu is not None:
-            tilt_cos = float(rotation(est.q_enu_flu)[2, 2])
-            m.on_thrust(self.setpoint.thrust * self.params["VEH_THR_MAX"], tilt_cos, float(acceleration_enu(est, imu)[2]))
-        if isinstance(self.controller, CogCompensatedPd):
-            self.controller.set_cog(m.r_G_flu_m, m.total_mass_kg)
-
     def tracked_reference(self) -> Reference:
-        """What the controller tracks: paper 001's corrected reference where it acts, else reference()."""
-        if self.swing is not None and self.phase == Phase.MISSION and self.tracked is not None:
+        """What the controller tracks: in the mission, the reference of the last control step
+        (where the mission corrects it, the corrected one), else reference()."""
+        if self.phase == Phase.MISSION and self.tracked is not None:
             return self.tracked
         return self.reference()
 
     def reference(self) -> Reference:
-        if self.phase == Phase.MISSION and self.mission is not None:
-            return self.mission.reference(self.now)
+        if self.phase == Phase.MISSION and self.mission_started:
+            return self.mission.reference(self.index, self.now)
         return self.hold
 
     def estimate(self) -> StateEstimate | None:
@@ -236,32 +221,30 @@ class Agent:
         self.phase = Phase.FAILED
         self.failure = why
         self.active = False
-        self._log(f"FAILED: {why}")
+        self.log(f"FAILED: {why}")
 
     # ---------------------------------------------------------------- script
     def _fly(self) -> Iterator[None]:
         cfg = self.cfg
         self.phase = Phase.CONNECT
         yield from self._wait(lambda: self.status is not None, 60.0, "a heartbeat")
-        self._log(f"connected, system status {self.status.system_status}, "
+        self.log(f"connected, system status {self.status.system_status}, "
                   f"{'armed' if self.status.armed else 'disarmed'}")
         self.phase = Phase.CONFIGURE
-        for cmd in encode.companion_streams(self.sys_id, cfg.imu_rate_hz):
+        for cmd in encode.companion_streams(self.sys_id, cfg.companion.imu_rate_hz):
             yield from self._command(cmd)
         for name in PARAMS:
             yield from self._read_param(name)
-        self.controller = make_controller(cfg.controller, VehicleParameters(
+        self.controller = self.mission.controller(self.index, cfg.controller, VehicleParameters(
             self.params["VEH_MASS"], self.params["VEH_THR_MAX"], self.params["MPC_THR_HOVER"]))
-        if self.manip is not None and isinstance(self.controller, CogCompensatedPd):
-            self.controller.compensate = self.manip.m.compensation != "off"
-        self._log(f"mass {self.params['VEH_MASS']:g} kg, thrust scale {self.params['VEH_THR_MAX']:g} N, "
+        self.log(f"mass {self.params['VEH_MASS']:g} kg, thrust scale {self.params['VEH_THR_MAX']:g} N, "
                   f"hover thrust {self.params['MPC_THR_HOVER']:.3f}")
         yield from self._wait(lambda: self.estimator.initialised, 10.0, "motion capture")
         airborne = self.status.armed and self.landed is not None and not self.landed.on_ground
         if airborne:
-            self._log("already flying: taking over")
+            self.log("already flying: taking over")
         else:
-            yield from self._set_param("MIS_TAKEOFF_ALT", cfg.takeoff_alt_m)
+            yield from self._set_param("MIS_TAKEOFF_ALT", cfg.companion.takeoff_alt_m)
             yield from self._command(encode.arm(self.sys_id), patience_s=15.0)
             self.phase = Phase.TAKEOFF
             yield from self._command(encode.takeoff(self.sys_id))
@@ -275,26 +258,26 @@ class Agent:
         self.controller.reset(None if thrust is None else
                               thrust.thrust * self.params["VEH_THR_MAX"] * rotation(est.q_enu_flu)[:, 2])
         self.active = True
-        if self.manip is not None:  # paper 003's attitude loop and its compensation, for the flight
-            yield from self._set_param_int("MC_ATT_CTRL", 3)
-            yield from self._set_param_int("BST_COMP", COMPENSATION[self.manip.m.compensation])
+        for setting in self.mission.autopilot_settings(self.index):
+            yield from self._set_param(setting.name, setting.value,
+                                       encode.param_set_int if setting.integer else encode.param_set_float)
         yield from self._sleep(0.3)  # setpoints stream before the switch, as PX4 requires
         yield from self._command(encode.offboard(self.sys_id))
         yield from self._wait(lambda: self.status.main_mode == encode.PX4_OFFBOARD, 3.0, "OFFBOARD in the heartbeat")
         self.phase = Phase.READY
-        self._log("in OFFBOARD, holding")
-        yield from self._wait(lambda: self.mission is not None, 1e9, "the mission")
+        self.log("in OFFBOARD, holding")
+        yield from self._wait(lambda: self.mission_started, 1e9, "the mission")
         self.phase = Phase.MISSION
         yield from self._wait(lambda: self.now >= self.mission.end_s, 1e9, "the end of the mission")
         est = self.estimate()
-        self.hold = Reference(self.mission.reference(self.now).position_enu_m, np.zeros(3), np.zeros(3),
+        self.hold = Reference(self.mission.reference(self.index, self.now).position_enu_m, np.zeros(3), np.zeros(3),
                               heading(est.q_enu_flu))
         self.phase = Phase.LAND
         yield from self._command(encode.land(self.sys_id))
         self.active = False
         yield from self._wait(lambda: not self.status.armed, 60.0, "landing and disarming")
         self.phase = Phase.DONE
-        self._log("landed and disarmed")
+        self.log("landed and disarmed")
 
     def _sleep(self, seconds: float) -> Iterator[None]:
         end = self.now + seconds
@@ -311,7 +294,7 @@ class Agent:
     def _command(self, cmd: encode.Command, patience_s: float = 0.0) -> Iterator[None]:
         """Send a command until it is ACCEPTED: resend on timeout (command_retries times), retry
         TEMPORARILY_REJECTED for patience_s, fail on anything else."""
-        cfg = self.cfg
+        cfg = self.cfg.companion
         give_up = self.now + patience_s
         while True:
             for attempt in range(cfg.command_retries + 1):
@@ -328,30 +311,27 @@ class Agent:
             if ack.accepted:
                 return
             if ack.temporarily_rejected and self.now < give_up:
-                self._log(f"{cmd.what}: {ack.result_name}, retrying")
+                self.log(f"{cmd.what}: {ack.result_name}, retrying")
                 yield from self._sleep(0.5)
                 continue
             raise VehicleFailed(f"{cmd.what}: refused with {ack.result_name}")
 
     def _read_param(self, name: str) -> Iterator[None]:
-        for _ in range(self.cfg.command_retries + 1):
+        for _ in range(self.cfg.companion.command_retries + 1):
             self.params.pop(name, None)
             self._send(encode.param_read(self.sys_id, name))
-            deadline = self.now + self.cfg.command_timeout_s
+            deadline = self.now + self.cfg.companion.command_timeout_s
             while self.now < deadline and name not in self.params:
                 yield
             if name in self.params:
                 return
         raise VehicleFailed(f"parameter {name}: no answer")
 
-    def _set_param_int(self, name: str, value: int) -> Iterator[None]:
-        yield from self._set_param(name, value, encode.param_set_int)
-
     def _set_param(self, name: str, value: float, build=encode.param_set_float) -> Iterator[None]:
-        for _ in range(self.cfg.command_retries + 1):
+        for _ in range(self.cfg.companion.command_retries + 1):
             self.params.pop(name, None)
             self._send(build(self.sys_id, name, value))
-            deadline = self.now + self.cfg.command_timeout_s
+            deadline = self.now + self.cfg.companion.command_timeout_s
             while self.now < deadline and name not in self.params:
                 yield
             if name in self.params:

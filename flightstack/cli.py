@@ -5,6 +5,7 @@
     flightstack run x.toml --log runs/x/companion.csv
     flightstack run configs/scenarios/swing1.toml --controller sliding_mode
     flightstack wrench configs/scenarios/tether3.toml --out runs/wrench3
+    flightstack schema                       the [companion] table's JSON Schema
 
 Exit code 0 when every vehicle landed, 1 when one failed, 2 on a bad
 configuration or when stopped (Ctrl-C / SIGTERM) before the end.
@@ -13,6 +14,7 @@ configuration or when stopped (Ctrl-C / SIGTERM) before the end.
 from __future__ import annotations
 
 import argparse
+import json
 import signal
 import sys
 from pathlib import Path
@@ -30,18 +32,23 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--mocap", metavar="URL", help="motion-capture stream (default udpin://127.0.0.1:14620)")
     run.add_argument("--log", type=Path, metavar="CSV", help="estimates and references, for the report")
     run.add_argument("--timeout", type=float, default=1e9, metavar="S", help="give up after S wall seconds")
-    run.add_argument("--controller", choices=(*config.PAPER001_CONTROLLERS, *config.PAPER003_CONTROLLERS),
-                     help="fly a swing (paper 001) or manipulator (paper 003) scenario with this method")
+    run.add_argument("--controller", metavar="METHOD",
+                     help="fly the mission's method METHOD: paper 001's correction, hierarchical, sliding_mode "
+                          "(swing); paper 003's compensated, uncompensated, compensated_unfiltered (manipulator)")
     analysis = sub.add_parser("wrench", help="tension margin and carriable mass of a transport scenario (paper 000)")
     analysis.add_argument("config", type=Path)
     analysis.add_argument("--out", type=Path, metavar="DIR", help="write wrench_*.png and wrench.json there")
+    sub.add_parser("schema", help="print the JSON Schema of the [companion] table")
     args = parser.parse_args(argv)
     if args.command == "wrench":
         return wrench_command(args.config, args.out)
+    if args.command == "schema":
+        print(json.dumps(config.schema(), indent=2))
+        return 0
     try:
         cfg = config.load(args.config, args.connect, args.mocap)
         if args.controller:
-            cfg = config.with_controller(cfg, args.controller)
+            cfg = config.with_method(cfg, args.controller)
         companion = Companion(cfg, args.log)
     except (config.ConfigError, ValueError) as exc:
         print(f"flightstack: configuration error: {exc}", file=sys.stderr)
@@ -68,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def wrench_command(path: Path, out: Path | None) -> int:
-    from flightstack import wrench_report
+    from flightstack.missions.transport import wrench_report
 
     try:
         cfg = config.load(path, None, None)

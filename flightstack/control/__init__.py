@@ -8,6 +8,8 @@ from flightstack.control.position_pid import PidGains, PositionPid
 
 KINDS = ((CogPdGains, CogCompensatedPd), (FixedTimeGains, FixedTimeSmc), (HierarchicalGains, FeedForwardPd),
          (SlidingModeGains, FeedForwardPd), (PidGains, PositionPid))
+#: the `[companion.controller]` tables, told apart by their `kind`
+CONTROLLER_GAINS = tuple(gains for gains, _ in KINDS)
 
 
 def make_controller(gains, vehicle: VehicleParameters) -> Controller:

@@ -18,10 +18,11 @@ known mass without the grasped one's estimate.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import Literal, Protocol
 
 import numpy as np
 
+from flightstack.schema import Real, Schema, described, real, vec3
 from flightstack.control.base import GRAVITY_M_S2, Reference, VehicleParameters
 from flightstack.control.thrust_vector import attitude_thrust, limit_tilt
 from flightstack.estimation.eskf import StateEstimate, rotation
@@ -30,20 +31,38 @@ from flightstack.topics import AttitudeThrust
 E3 = np.array([0.0, 0.0, 1.0])
 
 
-@dataclass(frozen=True)
-class CogPdGains:
-    K_p: tuple[float, float, float] = (0.25, 0.25, 0.25)
-    K_d: tuple[float, float, float] = (2.0, 2.0, 2.0)
-    K_dd: tuple[float, float, float] = (0.001, 0.001, 0.001)
-    tilt_max_deg: float = 35.0
+class CogPdGains(Schema):
+    """[companion.controller] kind = "cog_pd" (paper 003 eq. 14-16, §5.2's gains)."""
+
+    kind: Literal["cog_pd"] = "cog_pd"
+    K_p: vec3(0.0, 1000.0) = described((0.25, 0.25, 0.25), unit="1/s^2")
+    K_d: vec3(0.0, 1000.0) = described((2.0, 2.0, 2.0), unit="1/s")
+    K_dd: vec3(0.0, 1000.0) = described((0.001, 0.001, 0.001))
+    tilt_max_deg: Real = real(35.0, ge=5.0, le=80.0, unit="deg")
+
+
+class CogSource(Protocol):
+    """Where the loop reads, at each update, the centre of gravity (body FLU, from the
+    platform's origin) and the mass it carries: the arm's estimate (eq. 9-11)."""
+
+    @property
+    def r_G_flu_m(self) -> np.ndarray: ...
+
+    @property
+    def total_mass_kg(self) -> float: ...
 
 
 class CogCompensatedPd:
-    def __init__(self, gains: CogPdGains, vehicle: VehicleParameters):
+    """compensate: False is the uncompensated loop (a = 0, M = VEH_MASS). cog: read at every
+    update; without one, `set_cog` gives r_G and the mass."""
+
+    def __init__(self, gains: CogPdGains, vehicle: VehicleParameters, cog: CogSource | None = None,
+                 compensate: bool = True):
         self.g = gains
         self.vehicle = vehicle
         self._K_p, self._K_d, self._K_dd = (np.array(k) for k in (gains.K_p, gains.K_d, gains.K_dd))
-        self.compensate = True
+        self.compensate = compensate
+        self.cog = cog
         self.r_G_flu_m = np.zeros(3)
         self.mass_kg = vehicle.mass_kg
 
@@ -54,6 +73,8 @@ class CogCompensatedPd:
         self.r_G_flu_m, self.mass_kg = np.asarray(r_G_flu_m, float), mass_kg
 
     def update(self, t_s: float, estimate: StateEstimate, reference: Reference) -> AttitudeThrust:
+        if self.cog is not None:
+            self.set_cog(self.cog.r_G_flu_m, self.cog.total_mass_kg)
         U = (self._K_dd * reference.acceleration_enu_m_s2
              + self._K_d * (reference.velocity_enu_m_s - estimate.velocity_enu_m_s)
              + self._K_p * (reference.position_enu_m - estimate.position_enu_m))

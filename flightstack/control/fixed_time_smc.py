@@ -34,10 +34,11 @@ integrals by forward Euler.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
+from flightstack.schema import Real, Schema, real
 from flightstack.control.base import GRAVITY_M_S2, Reference, VehicleParameters
 from flightstack.control.thrust_vector import attitude_thrust, limit_tilt
 from flightstack.estimation.eskf import StateEstimate
@@ -46,17 +47,19 @@ from flightstack.topics import AttitudeThrust
 E3 = np.array([0.0, 0.0, 1.0])
 
 
-@dataclass(frozen=True)
-class FixedTimeGains:
-    mu: float = 3.0
-    lam: float = 1.0  # lambda
-    eta: float = 2.0
-    p: float = 1.5
-    k1: float = 2.0
-    k2: float = 1.0
-    alpha1: float = 0.5
-    beta1: float = 1.5
-    tilt_max_deg: float = 35.0
+class FixedTimeGains(Schema):
+    """[companion.controller] kind = "fixed_time_smc" (eq. 28-32)."""
+
+    kind: Literal["fixed_time_smc"] = "fixed_time_smc"
+    mu: Real = real(3.0, ge=0.0, le=1000.0)
+    lam: Real = real(1.0, ge=0.0, le=1000.0, alias="lambda", doc="lambda")
+    eta: Real = real(2.0, ge=0.0, le=1000.0)
+    p: Real = real(1.5, ge=1.01, le=5.0)
+    k1: Real = real(2.0, ge=0.0, le=1000.0)
+    k2: Real = real(1.0, ge=0.0, le=1000.0)
+    alpha1: Real = real(0.5, ge=0.01, le=0.99)
+    beta1: Real = real(1.5, ge=1.01, le=5.0)
+    tilt_max_deg: Real = real(35.0, ge=5.0, le=80.0, unit="deg")
 
     @property
     def alpha2(self) -> float:

@@ -24,10 +24,11 @@ f goes to attitude and thrust by paper 000's eq. 20, as the other controllers' d
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
+from flightstack.schema import Real, Schema, described, real, vec3
 from flightstack.control.base import GRAVITY_M_S2, Reference, VehicleParameters
 from flightstack.control.thrust_vector import attitude_thrust, limit_tilt
 from flightstack.estimation.eskf import StateEstimate
@@ -36,23 +37,25 @@ from flightstack.topics import AttitudeThrust
 E3 = np.array([0.0, 0.0, 1.0])
 
 
-@dataclass(frozen=True)
-class HierarchicalGains:
-    K_p: tuple[float, float, float] = (1.0, 1.0, 1.2)  # N/m
-    K_d: tuple[float, float, float] = (2.5, 2.5, 2.8)  # N s/m
-    payload_mass_kg: float = 0.0  # m, fed forward with the vehicle's M
-    tilt_max_deg: float = 35.0
+class HierarchicalGains(Schema):
+    """[companion.controller] kind = "hierarchical" (paper 001 §3, ref. [21])."""
+
+    kind: Literal["hierarchical"] = "hierarchical"
+    K_p: vec3(0.0, 1000.0) = described((1.0, 1.0, 1.2), unit="N/m")
+    K_d: vec3(0.0, 1000.0) = described((2.5, 2.5, 2.8), unit="N s/m")
+    tilt_max_deg: Real = real(35.0, ge=5.0, le=80.0, unit="deg")
 
     def pd(self) -> tuple[np.ndarray, np.ndarray]:
         return np.array(self.K_p), np.array(self.K_d)
 
 
-@dataclass(frozen=True)
-class SlidingModeGains:
-    K_s: tuple[float, float, float] = (2.0, 2.0, 3.0)  # N s/m
-    alpha: tuple[float, float, float] = (4.5, 4.5, 4.0)  # 1/s
-    payload_mass_kg: float = 0.0
-    tilt_max_deg: float = 35.0
+class SlidingModeGains(Schema):
+    """[companion.controller] kind = "sliding_mode" (paper 001 §3)."""
+
+    kind: Literal["sliding_mode"] = "sliding_mode"
+    K_s: vec3(0.0, 1000.0) = described((2.0, 2.0, 3.0), unit="N s/m")
+    alpha: vec3(0.0, 1000.0) = described((4.5, 4.5, 4.0), unit="1/s")
+    tilt_max_deg: Real = real(35.0, ge=5.0, le=80.0, unit="deg")
 
     def pd(self) -> tuple[np.ndarray, np.ndarray]:
         """-K_s s = -K_s (e' + alpha e): a PD with K_p = K_s alpha, K_d = K_s."""
@@ -61,12 +64,14 @@ class SlidingModeGains:
 
 class FeedForwardPd:
     """f = -K_p e - K_d e' + (M + m)(g e3 + xi_r''): the hierarchical loop, or the sliding mode
-    through its equivalent gains (`SlidingModeGains.pd`)."""
+    through its equivalent gains (`SlidingModeGains.pd`). payload_mass_kg: m, fed forward with
+    the vehicle's M."""
 
-    def __init__(self, gains: HierarchicalGains | SlidingModeGains, vehicle: VehicleParameters):
+    def __init__(self, gains: HierarchicalGains | SlidingModeGains, vehicle: VehicleParameters,
+                 payload_mass_kg: float = 0.0):
         self.g = gains
         self.vehicle = vehicle
-        self.total_mass_kg = vehicle.mass_kg + gains.payload_mass_kg
+        self.total_mass_kg = vehicle.mass_kg + payload_mass_kg
         self._K_p, self._K_d = gains.pd()
 
     def reset(self, thrust_enu_n: np.ndarray | None = None) -> None:

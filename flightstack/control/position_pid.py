@@ -13,10 +13,11 @@ integrator; the integral absorbs model errors and (later) cable tensions.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
+from flightstack.schema import Real, Schema, described, real, vec3
 from flightstack.control.base import GRAVITY_M_S2, Reference, VehicleParameters
 from flightstack.control.thrust_vector import attitude_thrust, limit_tilt
 from flightstack.estimation.eskf import StateEstimate
@@ -25,14 +26,16 @@ from flightstack.topics import AttitudeThrust
 E3 = np.array([0.0, 0.0, 1.0])
 
 
-@dataclass(frozen=True)
-class PidGains:
-    kp: tuple[float, float, float] = (4.0, 4.0, 6.0)  # 1/s^2
-    kd: tuple[float, float, float] = (3.0, 3.0, 4.0)  # 1/s
-    ki: tuple[float, float, float] = (0.5, 0.5, 1.0)  # 1/s^3
-    integral_limit_m_s2: float = 3.0
-    integral_zone_m: float = 0.3
-    tilt_max_deg: float = 35.0
+class PidGains(Schema):
+    """[companion.controller] kind = "position_pid"."""
+
+    kind: Literal["position_pid"] = "position_pid"
+    kp: vec3(0.0, 100.0) = described((4.0, 4.0, 6.0), unit="1/s^2")
+    kd: vec3(0.0, 100.0) = described((3.0, 3.0, 4.0), unit="1/s")
+    ki: vec3(0.0, 100.0) = described((0.5, 0.5, 1.0), unit="1/s^3")
+    integral_limit_m_s2: Real = real(3.0, ge=0.0, le=20.0, unit="m/s^2")
+    integral_zone_m: Real = real(0.3, ge=0.0, le=100.0, unit="m", doc="the integral acts within this error")
+    tilt_max_deg: Real = real(35.0, ge=5.0, le=80.0, unit="deg")
 
 
 class PositionPid:

@@ -27,8 +27,8 @@ from flightstack.control.base import Reference
 
 @dataclass(frozen=True)
 class CorrectionGains:
-    gamma_x: float = 1.0
-    gamma_theta: float = 4.0
+    gamma_x: float  # eq. 4: eps' = -gamma_x^2 eps + gamma_theta^2 h_theta
+    gamma_theta: float
 
 
 class TrajectoryCorrection:

@@ -37,22 +37,30 @@ import numpy as np
 from filterpy.kalman import KalmanFilter
 
 from flightstack.link.frames import quat_conj, quat_mul
+from flightstack.schema import Real, Schema, real
 from flightstack.topics import ImuSample, PoseMeasurement
 
 GRAVITY_ENU = np.array([0.0, 0.0, -9.80665])
 I3 = np.eye(3)
 
 
-@dataclass(frozen=True)
-class EskfNoise:
-    accel_noise_density: float = 2.0e-3  # m/s^2/sqrt(Hz)
-    gyro_noise_density: float = 1.7e-4  # rad/s/sqrt(Hz)
-    accel_bias_random_walk: float = 3.0e-4  # m/s^3/sqrt(Hz)
-    gyro_bias_random_walk: float = 2.0e-5  # rad/s^2/sqrt(Hz)
-    accel_bias_initial: float = 0.05  # m/s^2 (1 sigma at start)
-    gyro_bias_initial: float = 0.005  # rad/s
-    mocap_position_m: float = 0.001  # used when the mocap message carries no covariance
-    mocap_attitude_rad: float = math.radians(0.1)
+class EskfNoise(Schema):
+    """[companion.estimator]: the IMU's noise and the mocap's, as the filter models them."""
+
+    accel_noise_density: Real = real(2.0e-3, ge=0.0, le=10.0, unit="m/s^2/sqrt(Hz)")
+    gyro_noise_density: Real = real(1.7e-4, ge=0.0, le=10.0, unit="rad/s/sqrt(Hz)")
+    accel_bias_random_walk: Real = real(3.0e-4, ge=0.0, le=10.0, unit="m/s^3/sqrt(Hz)")
+    gyro_bias_random_walk: Real = real(2.0e-5, ge=0.0, le=10.0, unit="rad/s^2/sqrt(Hz)")
+    accel_bias_initial: Real = real(0.05, ge=0.0, le=10.0, unit="m/s^2", doc="1 sigma at start")
+    gyro_bias_initial: Real = real(0.005, ge=0.0, le=10.0, unit="rad/s", doc="1 sigma at start")
+    mocap_position_m: Real = real(0.001, ge=0.0, le=10.0, unit="m",
+                                  doc="used when the mocap message carries no covariance")
+    mocap_attitude_deg: Real = real(0.1, ge=0.0, le=10.0, unit="deg",
+                                    doc="used when the mocap message carries no covariance")
+
+    @property
+    def mocap_attitude_rad(self) -> float:
+        return math.radians(self.mocap_attitude_deg)
 
 
 @dataclass(frozen=True)

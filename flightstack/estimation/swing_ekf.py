@@ -31,14 +31,14 @@ from flightstack.control import swing_dynamics as sd
 
 @dataclass(frozen=True)
 class SwingNoise:
-    accel_noise_m_s2: float = 0.3
-    swing_noise_rad_s2: float = 0.5
+    accel_noise_m_s2: float  # the vehicle acceleration's error, driving the swing
+    swing_noise_rad_s2: float  # unmodelled angular acceleration of the swing
     initial_angle_rad: float = 0.2
     initial_rate_rad_s: float = 0.5
 
 
 class SwingEkf:
-    def __init__(self, payload_mass_kg: float, cable_length_m: float, noise: SwingNoise = SwingNoise()):
+    def __init__(self, payload_mass_kg: float, cable_length_m: float, noise: SwingNoise):
         self.m, self.l = payload_mass_kg, cable_length_m
         self.noise = noise
         self.x = np.zeros(4)

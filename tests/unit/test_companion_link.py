@@ -94,10 +94,10 @@ def test_companion_config_errors_name_the_field(tmp_path):
 
     p = tmp_path / "s.toml"
     p.write_text("[[vehicles]]\n[companion.controller]\nkp = [1, 2]\n")
-    with pytest.raises(config.ConfigError, match=r"\[companion.controller\]: kp = \[1, 2\] must be a list of 3"):
+    with pytest.raises(config.ConfigError, match=r"companion.controller.kp = \[1, 2\]: wrong length \(a list of 3"):
         config.load(p)
     p.write_text("[[vehicles]]\n[companion]\ncontrol_rate_hz = 5000\n")
-    with pytest.raises(config.ConfigError, match="control_rate_hz = 5000 is out of range"):
+    with pytest.raises(config.ConfigError, match=r"companion.control_rate_hz = 5000: out of range \(allowed 10 .. 1000 Hz\)"):
         config.load(p)
     p.write_text("[[vehicles]]\n[[vehicles]]\n[network]\nonboard_remote_base = 15000\n")
     cfg = config.load(p)

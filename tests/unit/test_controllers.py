@@ -131,8 +131,8 @@ def test_no_windup_while_the_rotors_saturate(integrating_controller):
 def test_paper001_loops_feed_forward_the_payload_weight():
     """Hierarchical and sliding mode hold vehicle and payload: at the reference, thrust =
     (M + m) g, with the payload's weight pulling on the vehicle: no offset."""
-    for make in (lambda: FeedForwardPd(HierarchicalGains(payload_mass_kg=0.075), VEHICLE),
-                 lambda: FeedForwardPd(SlidingModeGains(payload_mass_kg=0.075), VEHICLE)):
+    for make in (lambda: FeedForwardPd(HierarchicalGains(), VEHICLE, payload_mass_kg=0.075),
+                 lambda: FeedForwardPd(SlidingModeGains(), VEHICLE, payload_mass_kg=0.075)):
         sp = make().update(0.0, estimate(0.0, [1, 2, 3], [0, 0, 0]), hold([1, 2, 3]))
         assert sp.thrust * VEHICLE.thrust_max_n == pytest.approx(1.075 * GRAVITY_M_S2)
         ps, _ = fly_with_load(make(), 0.075 * GRAVITY_M_S2, 5.0)

@@ -69,7 +69,7 @@ def test_h_theta_rate_is_M_x_transpose_theta_rate_along_a_run():
 def fly_corrected(seconds, correction: bool, dt=1e-3, theta0=(0.0, 0.0)):
     """The vehicle on the corrected trajectory exactly (xi'' = xi_D''), as Theorem 1 assumes;
     returns times, V of eq. 11, eps and the angles."""
-    g = CorrectionGains()
+    g = CorrectionGains(gamma_x=1.0, gamma_theta=4.0)
     lam2 = g.gamma_x**2 / g.gamma_theta**2  # lambda^2 gamma_theta^2 = gamma_x^2
     tc = TrajectoryCorrection(g, m, l)
     theta, dtheta = np.array(theta0, float), np.zeros(2)

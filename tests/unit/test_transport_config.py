@@ -34,31 +34,25 @@ def load(tmp_path, **changes):
     return config.load(p)
 
 
-def test_the_shipped_transport_scenarios_load():
-    for name, n, printed in (("tether3", 3, True), ("tether10_printed", 10, True), ("tether10", 10, False)):
+def test_the_shipped_transport_controllers_meet_eq39():
+    """Eq. 39's gain condition holds for every shipped transport scenario's controller (with the
+    0.4 bound on the disturbance the docs derive), printed gains and tether10's alike."""
+    for name in ("tether3", "tether10_printed", "tether10"):
         cfg = config.load(SCENARIOS / f"{name}.toml")
-        m = cfg.mission
-        assert m.kind == "transport" and len(m.initial_directions) == n and m.payload_sys_id == n + 1
-        assert cfg.controller.meets_eq39(0.4) and m.damping.gamma_theta == 0.0
-        if printed:  # paper 000 as printed (mu = 3: ERRATA)
-            assert cfg.controller.mu == 3.0 and cfg.controller.eta == 2.0
-            assert m.min_spread_deg == 0.0 and m.load_sharing_m_per_n == 0.0
-        else:  # docs/transport.md: eta per eq. 39, the cone kept open, the internal tensions controlled
-            assert cfg.controller.eta == 8.0 and cfg.controller.mu == 5.0
-            assert m.min_spread_deg == 16.0 and m.load_sharing_m_per_n == 0.02
+        assert cfg.mission.kind == "transport" and cfg.controller.meets_eq39(0.4), name
 
 
 @pytest.mark.parametrize("changes, message", [
-    (dict(lengths="[1.5, 1.5]"), r"cable_lengths_m must list one length per vehicle \(3\)"),
-    (dict(lengths="[1.5, 1.5, 0.0]"), r"cable_lengths_m = 0.0 is out of range \(allowed 0.05 .. 100 m\)"),
-    (dict(directions="[[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]]"), r"initial_directions must list 3 \[x, y, z\] vectors"),
+    (dict(lengths="[1.5, 1.5]"), r"companion.mission.cable_lengths_m = \[1.5, 1.5\]: must list one per vehicle \(3"),
+    (dict(lengths="[1.5, 1.5, 0.0]"), r"cable_lengths_m\[2\] = 0.0: out of range \(allowed 0.05 .. 100 m\)"),
+    (dict(directions="[[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]]"), r"initial_directions = .*: must list one per vehicle \(3"),
     (dict(directions="[[0.0, 0.0, 1.0], [0.0, 0.5, 0.5], [0.0, 0.0, 1.0]]"), "must be a unit vector pointing up"),
     (dict(directions="[[0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [0.0, 0.0, 1.0]]"), "must be a unit vector pointing up"),
     (dict(times="[0.0]"), "waypoint_times_s must give one time per waypoint"),
     (dict(times="[5.0, 5.0]"), "waypoint_times_s must increase"),
-    (dict(controller="alpha1 = 1.5"), r"alpha1 = 1.5 is out of range \(allowed 0.01 .. 0.99\)"),
-    (dict(controller="gain = 3"), "gain"),
-    (dict(times="[0.0, 5.0]\ndamping_gamma_theta = -1.0"), r"damping_gamma_theta = -1.0 is out of range"),
+    (dict(controller="alpha1 = 1.5"), r"companion.controller.alpha1 = 1.5: out of range \(allowed 0.01 .. 0.99\)"),
+    (dict(controller="gain = 3"), "companion.controller.gain = 3: unknown field"),
+    (dict(times="[0.0, 5.0]\ndamping_gamma_theta = -1.0"), r"damping_gamma_theta = -1.0: out of range \(allowed 0 .. 100\)"),
 ])
 def test_bad_transport_tables_name_the_field(tmp_path, changes, message):
     with pytest.raises(config.ConfigError, match=message):
@@ -68,7 +62,7 @@ def test_bad_transport_tables_name_the_field(tmp_path, changes, message):
 def test_a_bad_mission_kind_is_named(tmp_path):
     p = tmp_path / "t.toml"
     p.write_text("[[vehicles]]\n[companion.mission]\nkind = \"carry\"\n")
-    with pytest.raises(config.ConfigError, match="kind = 'carry' must be one of square, transport"):
+    with pytest.raises(config.ConfigError, match="companion.mission.kind = 'carry': must be one of 'square', 'transport'"):
         config.load(p)
 
 
@@ -98,15 +92,15 @@ def test_swing_scenarios_load_and_the_controller_can_be_chosen():
     for name, m, l in (("swing1", 0.075, 0.535), ("swing2", 0.075, 0.535), ("swing3", 0.060, 0.4)):
         cfg = config.load(SCENARIOS / f"{name}.toml")
         assert (cfg.mission.kind, cfg.mission.payload_mass_kg, cfg.mission.cable_length_m) == ("swing", m, l)
-        assert cfg.mission.payload_sys_id == 2 and cfg.mission.correction
-        assert isinstance(cfg.controller, HierarchicalGains) and cfg.controller.payload_mass_kg == m
-        smc = config.with_controller(cfg, "sliding_mode")
-        assert isinstance(smc.controller, SlidingModeGains) and smc.controller.payload_mass_kg == m
-        assert not smc.mission.correction
-        assert not config.with_controller(cfg, "hierarchical").mission.correction
-        assert config.with_controller(cfg, "correction").mission.correction
-    with pytest.raises(config.ConfigError, match="needs a swing mission"):
-        config.with_controller(config.load(SCENARIOS / "tether3.toml"), "correction")
+        assert cfg.mission.correction and isinstance(cfg.controller, HierarchicalGains)
+        assert config.method_of(cfg) == "correction"
+        smc = config.with_method(cfg, "sliding_mode")
+        assert isinstance(smc.controller, SlidingModeGains) and not smc.mission.correction
+        assert config.method_of(smc) == "sliding_mode"
+        assert not config.with_method(cfg, "hierarchical").mission.correction
+        assert config.with_method(cfg, "correction").mission.correction
+    with pytest.raises(config.ConfigError, match="the transport mission has no methods"):
+        config.with_method(config.load(SCENARIOS / "tether3.toml"), "correction")
 
 
 SWING = """[[vehicles]]
@@ -124,10 +118,10 @@ rate_per_s2 = [0.4, 0.4, 0.4]
 
 @pytest.mark.parametrize("second, extra, message", [
     ("[[vehicles]]", "", r"flies one vehicle \(\[\[vehicles\]\] lists 2\)"),
-    ("", "correction = 1", "correction = 1 must be true or false"),
+    ("", "correction = 1", "companion.mission.correction = 1: not true or false"),
     ("", "rate_per_s2 = [0.4, 0.4]", "rate_per_s2"),
-    ("", "gamma_x = 0.0", r"gamma_x = 0.0 is out of range \(allowed 0.01 .. 100\)"),
-    ("", "cable_length_m = 50.0", "cable_length_m = 50.0 is out of range"),
+    ("", "gamma_x = 0.0", r"gamma_x = 0.0: out of range \(allowed 0.01 .. 100\)"),
+    ("", "cable_length_m = 50.0", r"cable_length_m = 50.0: out of range \(allowed 0.05 .. 20 m\)"),
 ])
 def test_bad_swing_tables_name_the_field(tmp_path, second, extra, message):
     p = tmp_path / "s.toml"

@@ -1,19 +1,17 @@
-"""The fleet missions the node hands its vehicles once all of them hold in OFFBOARD.
+"""Paper 000's transport as references: the payload's and every vehicle's over the mission.
 
-- "square": the formation flies a square (`flightstack.reference.square`), each vehicle
-  keeping its offset from the formation's centre.
-- "transport": paper 000's cooperative transport. The plan (`flightstack.planning.transport`)
-  is made at start-up; during it every vehicle i follows r_id = r_pd + L_i q_i. With
-  approach_s = 0 the plan starts at the mission's start wherever the lifted payload hangs,
-  as the paper's §4.1 run does (its initial error is part of the run); with approach_s > 0
-  the payload is first brought from where it hangs (estimated from the vehicles' hold
-  points: the mean of hold_i - L_i q_i0) to the first waypoint by a minimum-jerk move, while
-  the cables turn from their initial directions to the plan's first (the tension
-  distribution's least-tension formation at hover need not be the initial one: tether10's
-  differs by up to 12 deg, 1.5 m at the vehicles on 7 m cables). After the plan the
-  formation holds the last waypoint for hold_s, then puts the payload down: its reference descends (minimum jerk,
-  over put_down_s) to PUT_DOWN_BELOW_M under the ground (z = 0 of the mocap frame), so that
-  it rests and the cables go slack before the vehicles land.
+The plan (`flightstack.planning.transport`) is made at start-up; during it every vehicle i
+follows r_id = r_pd + L_i q_i. With approach_s = 0 the plan starts at the mission's start
+wherever the lifted payload hangs, as the paper's §4.1 run does (its initial error is part
+of the run); with approach_s > 0 the payload is first brought from where it hangs
+(estimated from the vehicles' hold points: the mean of hold_i - L_i q_i0) to the first
+waypoint by a minimum-jerk move, while the cables turn from their initial directions to the
+plan's first (the tension distribution's least-tension formation at hover need not be the
+initial one: tether10's differs by up to 12 deg, 1.5 m at the vehicles on 7 m cables).
+After the plan the formation holds the last waypoint for hold_s, then puts the payload
+down: its reference descends (minimum jerk, over put_down_s) to PUT_DOWN_BELOW_M under the
+ground (z = 0 of the mocap frame), so that it rests and the cables go slack before the
+vehicles land.
 """
 
 from __future__ import annotations
@@ -22,34 +20,16 @@ import math
 
 import numpy as np
 
-from flightstack.config import MissionConfig, TransportMissionConfig
 from flightstack.control.base import Reference
+from flightstack.missions.transport.config import TransportConfig
 from flightstack.planning.tension import TensionLimits
 from flightstack.planning.transport import TransportPlan, TransportTask, plan_transport
-from flightstack.reference import min_jerk, square
+from flightstack.reference import min_jerk
 
 PUT_DOWN_BELOW_M = 0.3
 
 
-def square_references(m: MissionConfig, holds: list[Reference], t0: float):
-    """Per vehicle a reference function of time, and the mission's end."""
-    starts = np.array([h.position_enu_m for h in holds])
-    centre = starts.mean(axis=0)
-    traj = square(centre, m.altitude_m, m.side_m, m.segment_s, t0, m.laps, 0.0)
-    refs = []
-    for h in holds:
-        offset = h.position_enu_m - centre
-        offset[2] = 0.0
-
-        def reference(t, offset=offset, yaw=h.yaw_rad):
-            r = traj.at(t, offset)
-            return Reference(r.position_enu_m, r.velocity_enu_m_s, r.acceleration_enu_m_s2, yaw)
-
-        refs.append(reference)
-    return refs, traj.end_s + m.hold_s
-
-
-def make_transport_plan(m: TransportMissionConfig) -> TransportPlan:
+def make_transport_plan(m: TransportConfig) -> TransportPlan:
     n = len(m.cable_lengths_m)
     task = TransportTask(
         waypoints_m=np.array(m.waypoints_m, float),
@@ -66,7 +46,7 @@ def make_transport_plan(m: TransportMissionConfig) -> TransportPlan:
     return plan_transport(task)
 
 
-def transport_payload_reference(plan: TransportPlan, m: TransportMissionConfig, tau: float,
+def transport_payload_reference(plan: TransportPlan, m: TransportConfig, tau: float,
                                  start: np.ndarray | None = None):
     """The payload's reference (position, velocity, acceleration) tau after the mission start
     (`start`: where it hung then, for the approach)."""
@@ -101,7 +81,7 @@ def turning_direction(q0: np.ndarray, q1: np.ndarray, T: float, t: float, h: flo
     return qc, (qp - qm) / (2.0 * h), (qp - 2.0 * qc + qm) / (h * h)
 
 
-def transport_references(plan: TransportPlan, m: TransportMissionConfig, holds: list[Reference], t0: float):
+def transport_references(plan: TransportPlan, m: TransportConfig, holds: list[Reference], t0: float):
     start = payload_start(plan, holds)
     q0, q_start, q_end = plan.task.initial_directions, plan.directions(0.0), plan.directions(plan.end_s)
     refs = []

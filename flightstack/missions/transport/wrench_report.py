@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flightstack.config import TransportMissionConfig
+from flightstack.missions.transport.config import TransportConfig
 from flightstack.planning import wrench
 
 ELEVATIONS_DEG = np.arange(10.0, 85.0 + 1e-9, 5.0)  # at 90 the cables are parallel: a flat hull
@@ -37,7 +37,7 @@ class WrenchAnalysis:
     heaviest_by_vertical_acc_kg: np.ndarray  # over ACCELERATIONS_M_S2, upwards
 
 
-def analyse(m: TransportMissionConfig) -> WrenchAnalysis:
+def analyse(m: TransportConfig) -> WrenchAnalysis:
     Q = np.asarray(m.initial_directions, float)
     n = len(Q)
     bounds = (m.vehicle_mass_kg, m.thrust_max_n, m.tension_min_n)

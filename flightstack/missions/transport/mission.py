@@ -1,0 +1,122 @@
+"""Paper 000's cooperative transport flown: the plan made at start-up, the vehicles' references
+r_pd + L_i q_i (`plan.transport_references`), and the formation's two optional corrections,
+updated once per control period: paper 001's damping on the formation
+(`flightstack.control.formation_damping`, from the payload's motion capture) and the internal
+tensions brought to the plan's (`flightstack.control.load_sharing`, from each vehicle's
+thrust and accelerometer). If a vehicle failed before the start, the others hold, then land.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Sequence
+
+import numpy as np
+
+from flightstack.control.base import Reference
+from flightstack.control.formation_damping import FormationDamping
+from flightstack.control.load_sharing import LoadSharing, cable_force_enu
+from flightstack.missions.base import FleetSettings, FlyingVehicle, MissionBase
+from flightstack.missions.transport.config import TransportConfig
+from flightstack.missions.transport.plan import make_transport_plan, transport_payload_reference, transport_references
+from flightstack.topics import PoseMeasurement
+
+
+class TransportMission(MissionBase):
+    kind = "transport"
+    Config = TransportConfig
+
+    def __init__(self, cfg: TransportConfig, fleet: FleetSettings, say: Callable[[str], None]):
+        self.cfg = cfg
+        self.fleet = fleet
+        self.say = say
+        self.payload_sys_id = cfg.payload_sys_id or fleet.n_vehicles + 1
+        self.plan = make_transport_plan(cfg)
+        T = self.plan.tensions_n
+        say(f"flightstack: transport plan: {self.plan.end_s:.2f} s through {len(cfg.waypoints_m)} waypoints, "
+            f"planned tensions {T.min():.2f} .. {T.max():.2f} N")
+        self.damping = FormationDamping(cfg.damping, cfg.payload_mass_kg) if cfg.damping_gamma_theta > 0.0 else None
+        self.sharing = (LoadSharing(fleet.n_vehicles, cfg.load_sharing_m_per_n)
+                        if cfg.load_sharing_m_per_n > 0.0 else None)
+        self.payload_position: np.ndarray | None = None
+        self._t0 = 0.0
+        self._refs: dict[int, Callable[[float], Reference]] = {}
+        self._payload_start: np.ndarray | None = None
+        self._base_refs: list | None = None  # the references before the damping's and sharing's shifts
+        self._share_offsets = np.zeros((fleet.n_vehicles, 3))
+        self._next_formation_s = 0.0
+
+    def start(self, vehicles: Sequence[FlyingVehicle], t0: float) -> float:
+        m = self.cfg
+        self._t0 = t0
+        if len(vehicles) < self.fleet.n_vehicles:
+            self.say("flightstack: a vehicle of the transport failed: the others hold, then land")
+            self._refs = {v.index: (lambda t, h=v.hold: h) for v in vehicles}
+            self.end_s = t0
+            return t0
+        for v in vehicles:
+            for name, planned in (("VEH_MASS", m.vehicle_mass_kg), ("VEH_THR_MAX", m.thrust_max_n)):
+                if abs(v.params[name] - planned) > 0.05 * planned:
+                    v.log(f"warning: {name} = {v.params[name]:g}, the plan assumed {planned:g}")
+        refs, self.end_s, self._payload_start = transport_references(self.plan, m, [v.hold for v in vehicles], t0)
+        if self.damping is not None or self.sharing is not None:
+            self._base_refs = refs
+            refs = [lambda t, i=i, base=base: self._shifted(i, base(t)) for i, base in enumerate(refs)]
+        self._refs = {v.index: ref for v, ref in zip(vehicles, refs)}
+        return self.end_s
+
+    def reference(self, i: int, t: float) -> Reference:
+        return self._refs[i](t)
+
+    def on_body_pose(self, pose: PoseMeasurement) -> None:
+        if self.damping is not None and pose.sys_id == self.payload_sys_id:
+            self.payload_position = pose.position_enu_m
+
+    def carried(self, tau: float) -> bool:
+        """Whether the payload is carried tau after the mission's start (approach, plan and
+        hold; not the put-down)."""
+        m = self.cfg
+        return 0.0 <= tau <= m.approach_s + self.plan.end_s + m.hold_s
+
+    def _shifted(self, i: int, reference: Reference) -> Reference:
+        """Vehicle i's reference with the formation's damping and load-sharing shifts."""
+        if self.damping is not None:
+            reference = self.damping.shift(reference)
+        return Reference(reference.position_enu_m + self._share_offsets[i], reference.velocity_enu_m_s,
+                         reference.acceleration_enu_m_s2, reference.yaw_rad)
+
+    def fleet_update(self, now_s: float, vehicles: Sequence[FlyingVehicle]) -> None:
+        """The formation's shifts, once per control period: paper 001's correction on the
+        formation (plan and hold; decaying otherwise) and the internal tensions to the
+        plan's (while every vehicle flies the carry; held after it)."""
+        if self._base_refs is None or now_s < self._next_formation_s:
+            return
+        self._next_formation_s = now_s + 1.0 / self.fleet.control_rate_hz - 1e-9
+        m, tau = self.cfg, now_s - self._t0
+        flying = [(v, self._base_refs[v.index](v.now).position_enu_m) for v in vehicles if v.in_mission]
+        carried = self.carried(tau) and bool(flying)
+        r_pd = transport_payload_reference(self.plan, m, tau, self._payload_start)[0] if carried else None
+        if self.damping is not None:
+            if carried and self.payload_position is not None:
+                error = np.mean([v.estimate().position_enu_m - r for v, r in flying], axis=0)
+                self.damping.update(now_s, self.payload_position, r_pd + error)
+            else:
+                self.damping.update(now_s, None, None)
+        if self.sharing is not None and carried and len(flying) == self.fleet.n_vehicles:
+            q = np.array([(r - r_pd) / np.linalg.norm(r - r_pd) for _, r in flying])
+            forces = []
+            for v, _ in flying:
+                est = v.estimate()
+                forces.append(cable_force_enu(v.params["VEH_MASS"], est.q_enu_flu, v.last_imu.accel_flu_m_s2,
+                                              est.accel_bias_flu, v.thrust_n))
+            delta = self.sharing.update(now_s, np.array(forces), q, self.plan.tensions_at(tau - m.approach_s))
+            self._share_offsets = delta[:, None] * q
+
+    def log_rows(self, vehicle: FlyingVehicle) -> list[tuple[str, np.ndarray]]:
+        """The payload's reference while it is carried (logged with the first vehicle's rows)."""
+        tau = vehicle.now - self._t0
+        if vehicle.index != 0 or not vehicle.in_mission or not self.carried(tau):
+            return []
+        return [("payload", transport_payload_reference(self.plan, self.cfg, tau, self._payload_start)[0])]
+
+
+MISSION = TransportMission
