@@ -22,7 +22,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import re
 import statistics
 import sys
 import tempfile
@@ -31,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gcs.manifests import RunManifests
 from gcs.ports import sitl_port_bases
 from gcs.progress import StatusLine
 from gcs.runner import run_scenario
@@ -147,8 +147,8 @@ def loop_lockstep_case(n: int, directory: Path, status: StatusLine) -> dict:
 def loop_latency_case(n: int, directory: Path, status: StatusLine) -> dict:
     result = run_scenario(loop_scenario(n, directory, "realtime"), directory / f"realtime_n{n}", "realtime",
                           timeout_s=1200, status=status, label=f"loop_realtime_latency_n{n}: ")
-    text = (directory / f"realtime_n{n}" / "sitl.log").read_text()
-    lat = [(float(a), float(b)) for a, b in re.findall(r"latency p50 ([0-9.]+) ms p99 ([0-9.]+) ms", text)]
+    manifest = RunManifests.load(directory / f"realtime_n{n}").sitl
+    lat = [(v["latency_ms"]["p50"], v["latency_ms"]["p99"]) for v in manifest["vehicles"] if v["latency_ms"]]
     s = result.summary
     return {"case": f"loop_realtime_latency_n{n}", "vehicles": n, "sim_s": s["sim_time_s"], "wall_s": s["wall_time_s"],
             "real_time_factor": s["real_time_factor"], "completed": result.companion_exit_code == 0,

@@ -19,7 +19,7 @@ import signal
 import sys
 from pathlib import Path
 
-from flightstack import config
+from flightstack import config, manifest
 from flightstack.node import Companion
 
 
@@ -31,6 +31,8 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--connect", action="append", metavar="URL", help="one per vehicle, in order (default: PX4 ports)")
     run.add_argument("--mocap", metavar="URL", help="motion-capture stream (default udpin://127.0.0.1:14620)")
     run.add_argument("--log", type=Path, metavar="CSV", help="estimates and references, for the report")
+    run.add_argument("--manifest", type=Path, metavar="JSON",
+                     help="write the run manifest here at the end (resolved configuration, method, outcome)")
     run.add_argument("--timeout", type=float, default=1e9, metavar="S", help="give up after S wall seconds")
     run.add_argument("--controller", metavar="METHOD",
                      help="fly the mission's method METHOD: paper 001's correction, hierarchical, sliding_mode "
@@ -61,9 +63,12 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, lambda s, f: stop.update(flag=True))
     print(f"flightstack: {cfg.name}: {cfg.n_vehicles} vehicle(s) on {', '.join(cfg.connections)}"
           f"{', mocap ' + cfg.mocap if cfg.mocap else ''}", flush=True)
+    code = 2
     try:
         code = companion.run(lambda: stop["flag"], args.timeout)
     finally:
+        if args.manifest is not None:
+            manifest.write(args.manifest, companion, args.config, code)
         for name, count in sorted(companion.link.counters.items()):
             if "ignored" not in name:
                 print(f"flightstack: {name}: {count}", flush=True)

@@ -53,6 +53,8 @@ class Companion:
             for i in range(cfg.n_vehicles)
         ]
         self.mission_started = False
+        self.mission_t0_s: float | None = None
+        self.exit_reason = "not run"
         self.log_fields = VEHICLE_FIELDS + self.mission.log_columns()
         self._log_file = open(log_path, "w", newline="") if log_path else None
         if self._log_file:
@@ -72,13 +74,17 @@ class Companion:
         return all(a.finished for a in self.agents)
 
     def run(self, should_stop: Callable[[], bool] = lambda: False, timeout_s: float = 1e9) -> int:
-        """Fly until every vehicle is done (0) or any failed (1), or stopped (2)."""
+        """Fly until every vehicle is done (0) or any failed (1), or stopped (2); why in exit_reason."""
         end = time.monotonic() + timeout_s
         while not self.finished:
             if should_stop() or time.monotonic() > end:
+                self.exit_reason = "stopped by a signal" if should_stop() else f"timed out after {timeout_s:g} s"
                 return 2
             self.step(0.05)
-        return 0 if all(a.phase == Phase.DONE for a in self.agents) else 1
+        failed = [a for a in self.agents if a.phase != Phase.DONE]
+        self.exit_reason = ("every vehicle landed" if not failed else
+                            "; ".join(f"vehicle {a.index} failed: {a.failure}" for a in failed))
+        return 0 if not failed else 1
 
     def step(self, timeout_s: float) -> None:
         """One pass: route what arrived, then advance and answer each vehicle whose telemetry advanced."""
@@ -119,7 +125,7 @@ class Companion:
         end = self.mission.start(flying, t0)
         for a in flying:
             a.start_mission()
-        self.mission_started = True
+        self.mission_started, self.mission_t0_s = True, t0
         self.say(f"flightstack: mission started for {len(flying)} vehicle(s) at t={t0:.3f}, ends at t={end:.3f}")
 
     def _write_log(self, agent: Agent, stamp_ms: int) -> None:

@@ -2,9 +2,9 @@
 
 Inputs: `truth.csv` (the vehicle, sysid 1: pose, the rotors' torques, the system's centre of
 gravity in the body frame FRD and the external roll torque), `companion.csv` (the reference
-and the companion's centre-of-gravity estimate, body z-up), `companion.log` (when the
-paper's t = 0 was) and the scenario (the disturbance's time). The window is the paper's
-t = 0 .. duration_s.
+and the companion's centre-of-gravity estimate, body z-up) and the run manifests (when the
+paper's t = 0 was, the mission's resolved configuration, the disturbance's time). The
+window is the paper's t = 0 .. duration_s.
 
 Definitions (docs/manipulator.md), for three signals: the position error |xi - xi_d| [m], the
 attitude error (the angle between the vehicle's attitude and the companion's setpoint)
@@ -23,12 +23,12 @@ from __future__ import annotations
 
 import csv
 import math
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from gcs.manifests import RunManifests
 from gcs.plotting import pyplot, save
 from gcs.transport_report import enu_flu_to_ned_frd
 
@@ -63,22 +63,8 @@ def _euler(q: np.ndarray) -> np.ndarray:
     return np.column_stack([roll, pitch, yaw])
 
 
-def scenario_mission(doc: dict) -> dict | None:
-    mission = doc.get("companion", {}).get("mission", {})
-    return mission if mission.get("kind") == "manipulator" else None
-
-
-def default_method(doc: dict) -> str:
-    """The method the scenario itself flies (without --controller)."""
-    compensation = scenario_mission(doc).get("compensation", "filtered")
-    return {"off": "uncompensated", "unfiltered": "compensated_unfiltered"}.get(compensation, "compensated")
-
-
-def load_run(out_dir: Path, doc: dict, name: str) -> ManipulatorRun:
-    match = re.search(r"paper's t = 0 at t=([0-9.]+)", (out_dir / "companion.log").read_text())
-    if match is None:
-        raise RuntimeError(f"{out_dir}: the manipulator mission did not start (companion.log)")
-    t0, T = float(match.group(1)), float(scenario_mission(doc).get("duration_s", 100.0))
+def load_run(out_dir: Path, run: RunManifests) -> ManipulatorRun:
+    name, t0, T = run.method, run.trajectory_t0_s, float(run.mission["duration_s"])
     keys = ("t_s", "x_ned_m", "y_ned_m", "z_ned_m", "qw", "qx", "qy", "qz", "tau_x_frd_nm", "tau_y_frd_nm",
             "tau_z_frd_nm", "cog_x_frd_m", "cog_y_frd_m", "cog_z_frd_m", "comp_raw_x_nm", "comp_raw_y_nm",
             "comp_x_nm", "comp_y_nm")
@@ -100,7 +86,7 @@ def load_run(out_dir: Path, doc: dict, name: str) -> ManipulatorRun:
     q_sp = enu_flu_to_ned_frd(c[k, 7:11])
     dot = np.abs(np.sum(q_sp * v[:, 4:8], axis=1)) / np.linalg.norm(q_sp, axis=1)
     attitude_error = 2.0 * np.arccos(np.clip(dot, -1.0, 1.0))
-    dist = [float(d["t_s"]) - t0 for d in doc.get("disturbances", [])]
+    dist = [t - t0 for t in run.disturbance_starts_s]
     t_d = dist[0] if dist and 0.0 <= dist[0] <= T else 0.0
     return ManipulatorRun(name, v[:, 0] - t0, np.column_stack([v[:, 2], v[:, 1], -v[:, 3]]), _euler(v[:, 4:8]),
                           v[:, 8:11], v[:, 11:14], reference, cog_est, attitude_error, t_d, v[:, 14:18])

@@ -14,7 +14,6 @@ imports `sitl` or `flightstack`.
 from __future__ import annotations
 
 import json
-import re
 import subprocess
 import sys
 import time
@@ -24,18 +23,17 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from gcs import manipulator_report, swing_report
+from gcs.manifests import COMPANION_FILE, SITL_FILE, RunManifests
 from gcs.ports import sitl_port_bases
 from gcs.processes import PROGRESS_PERIOD_S, stop, wait_until_running
 from gcs.progress import FleetStatus, StatusLine
 from gcs.report import load_tracks, plot, vehicle_metrics
 from gcs.tlog import TlogRecorder
-from gcs.transport_report import (
-    load_payload_reference,
-    load_truth_table,
-    payload_sysid,
-    plot_transport,
-    transport_metrics,
-)
+from gcs.transport_report import load_payload_reference, load_truth_table, plot_transport, transport_metrics
+
+#: the report modules of the missions whose methods are compared (papers 001, 003), by kind,
+#: and their key in summary.json
+COMPARED = {"swing": (swing_report, "swing"), "manipulator": (manipulator_report, "manipulator")}
 
 
 
@@ -64,10 +62,9 @@ def _fly(companion: subprocess.Popen, sitl: subprocess.Popen, fleet: FleetStatus
     return code
 
 
-def _transport_report(doc: dict, tracks, out_dir: Path) -> dict:
+def _transport_report(run: RunManifests, tracks, out_dir: Path) -> dict:
     """The payload's part of the summary, and the transport plots (gcs.transport_report)."""
-    payload = payload_sysid(doc)
-    carriers = sorted({int(c["vehicle"]) + 1 for c in doc.get("cables", [])})
+    payload, carriers = run.payload_sysid, run.carriers
     truth = load_truth_table(out_dir / "truth.csv")
     ref_t, ref = load_payload_reference(out_dir / "companion.csv")
     metrics = transport_metrics(truth, payload, carriers, ref_t, ref)
@@ -85,9 +82,10 @@ def compare_controllers(config: Path, out_dir: Path, pace: str = "lockstep", tim
     results, runs, codes = {}, [], {}
     with open(config, "rb") as f:
         doc = tomllib.load(f)
-    report, key = _comparison(doc)
-    if report is None:
+    kind = doc.get("companion", {}).get("mission", {}).get("kind")
+    if kind not in COMPARED:
         raise ValueError(f"{config}: --compare needs [companion.mission] kind = \"swing\" or \"manipulator\"")
+    report, key = COMPARED[kind]
     status = status or StatusLine()
     for k, name in enumerate(report.METHODS):
         result = run_scenario(config, out_dir / name, pace, timeout_s, status, controller=name,
@@ -104,16 +102,6 @@ def compare_controllers(config: Path, out_dir: Path, pace: str = "lockstep", tim
                "exit_codes": {k: {"sitl": a, "companion": b} for k, (a, b) in codes.items()}, "table": text}
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
-
-
-def _comparison(doc: dict):
-    """The report module of a scenario whose methods are compared (papers 001, 003), and its
-    key in summary.json; (None, None) for the others."""
-    if swing_report.scenario_mission(doc) is not None:
-        return swing_report, "swing"
-    if manipulator_report.scenario_mission(doc) is not None:
-        return manipulator_report, "manipulator"
-    return None, None
 
 
 def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s: float = 600.0,
@@ -133,13 +121,14 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
     onboard_bind, onboard_remote, gcs_bind, gcs_remote, mocap_bind, mocap_remote = sitl_port_bases(n)
     sitl_cmd = [
         sys.executable, "-m", "sitl", "run", str(config), f"--{pace}",
-        "--truth-log", str(out_dir / "truth.csv"),
+        "--truth-log", str(out_dir / "truth.csv"), "--manifest", str(out_dir / SITL_FILE),
         "--onboard-bind-base", str(onboard_bind), "--onboard-remote-base", str(onboard_remote),
         "--gcs-bind-base", str(gcs_bind), "--gcs-remote-port", str(gcs_remote),
         "--mocap-bind-port", str(mocap_bind), "--mocap-remote-port", str(mocap_remote),
     ]
     companion_cmd = [
         sys.executable, "-m", "flightstack", "run", str(config), "--log", str(out_dir / "companion.csv"),
+        "--manifest", str(out_dir / COMPANION_FILE),
         "--mocap", f"udpin://127.0.0.1:{mocap_remote}", "--timeout", str(timeout_s),
         *[a for i in range(n) for a in ("--connect", f"udpin://127.0.0.1:{onboard_remote + i}")],
         *(["--controller", controller] if controller else []),
@@ -168,16 +157,15 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
         companion_log.close()
         frames = recorder.stop(out_dir / "flight.tlog")
     status.show(f"{label}report: summary and plots")
-    sitl_text = (out_dir / "sitl.log").read_text()
-    match = re.search(r"sitl: stopped at t = ([0-9.]+) s simulated", sitl_text)
-    sim_s = float(match.group(1)) if match else float("nan")
-    if not (out_dir / "companion.csv").exists():
+    if not (out_dir / "companion.csv").exists() or not (out_dir / COMPANION_FILE).exists():
         raise RuntimeError(f"the companion exited ({companion_code}) before flying:\n"
                            f"{(out_dir / 'companion.log').read_text()[-3000:]}")
+    run = RunManifests.load(out_dir)
+    sim_s = run.sim_time_s
     tracks = load_tracks(out_dir / "truth.csv", out_dir / "companion.csv")
     summary = {
-        "scenario": str(doc.get("name", config.stem)),
-        "seed": int(doc.get("sim", {}).get("seed", 0)),
+        "scenario": run.companion["name"],
+        "seed": run.sitl["seed"],
         "pace": pace,
         "start_time_unix_s": start_unix_us * 1e-6,
         "start_time_utc": datetime.fromtimestamp(start_unix_us * 1e-6, timezone.utc).isoformat(),
@@ -189,15 +177,14 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
         "tlog_frames": frames,
         "vehicles": [vehicle_metrics(t) for t in tracks],
     }
-    report, key = _comparison(doc)
     method_run = None
-    if report is not None:
-        name = controller or report.default_method(doc)
-        method_run = report.load_run(out_dir, doc, name)
-        summary[key] = {"controller": name, **report.metrics(method_run)}
+    if run.mission["kind"] in COMPARED:
+        report, key = COMPARED[run.mission["kind"]]
+        method_run = report.load_run(out_dir, run)
+        summary[key] = {"controller": run.method, **report.metrics(method_run)}
         report.plot([method_run], out_dir)
-    elif "payload" in doc:
-        summary["payload"] = _transport_report(doc, tracks, out_dir)
+    elif run.payload_sysid is not None:
+        summary["payload"] = _transport_report(run, tracks, out_dir)
     plot(tracks, out_dir)
     first = fleet.view().first_wall_s
     # wall seconds from the start of this run to each step (docs/performance.md, "Start-up")

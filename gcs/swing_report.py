@@ -3,8 +3,8 @@
 Inputs: `truth.csv` (the vehicle, sysid 1, and its payload, world NED; the rotors' collective
 thrust and body torques), `companion.csv` (sysid 1: the tracked reference ref_* (xi_D where
 the correction acts), the uncorrected xi_r in xr_*, the swing estimate and its covariance)
-and `companion.log` (when the paper's t = 0 was). The window is the paper's t from 0 to
-duration_s (the scenario's; ERRATA: 20 s, over which the RMS is taken).
+and the run manifests (when the paper's t = 0 was, the mission's resolved configuration). The
+window is the paper's t from 0 to duration_s (ERRATA: 20 s, over which the RMS is taken).
 
 The swing angles from the truth, z-up ENU (paper 001 §1): with d = payload - vehicle,
 theta_x = atan2(d_x, -d_z) (the cable's X-Z projection against -Z), theta_y = asin(d_y / |d|).
@@ -15,14 +15,13 @@ the angles' NEES (2 dof) of the companion's estimate against the truth, at the l
 from __future__ import annotations
 
 import csv
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from gcs.plotting import grid_and_legend, pyplot, save
-from gcs.transport_report import payload_sysid
+from gcs.manifests import RunManifests
 
 VEHICLE_SYSID = 1
 METHODS = ("sliding_mode", "hierarchical", "correction")  # the order of the paper's tables
@@ -49,12 +48,9 @@ def swing_angles_deg(d: np.ndarray) -> np.ndarray:
     return np.degrees(np.column_stack([np.arctan2(n[:, 0], -n[:, 2]), np.arcsin(np.clip(n[:, 1], -1.0, 1.0))]))
 
 
-def load_run(out_dir: Path, doc: dict, name: str) -> SwingRun:
-    mission, payload = scenario_mission(doc), payload_sysid(doc)
-    match = re.search(r"paper's t = 0 at t=([0-9.]+)", (out_dir / "companion.log").read_text())
-    if match is None:
-        raise RuntimeError(f"{out_dir}: the swing mission did not start (companion.log)")
-    t0, T = float(match.group(1)), float(mission.get("duration_s", 20.0))
+def load_run(out_dir: Path, run: RunManifests) -> SwingRun:
+    mission, payload, name = run.mission, run.payload_sysid, run.method
+    t0, T = run.trajectory_t0_s, float(mission["duration_s"])
     rows: dict[int, list] = {}
     with open(out_dir / "truth.csv") as f:
         for r in csv.DictReader(f):
@@ -163,15 +159,3 @@ def plot(runs: list[SwingRun], out_dir: Path) -> None:
             a.legend(fontsize=7, ncol=3)
         axes[2].set_xlabel("t [s] (paper's)")
         save(fig, out_dir / "swing_correction.png", 90)
-
-
-def scenario_mission(doc: dict) -> dict | None:
-    mission = doc.get("companion", {}).get("mission", {})
-    return mission if mission.get("kind") == "swing" else None
-
-
-def default_method(doc: dict) -> str:
-    """The method the scenario itself flies (without --controller)."""
-    if scenario_mission(doc).get("correction", True):
-        return "correction"
-    return doc.get("companion", {}).get("controller", {}).get("kind", "hierarchical")

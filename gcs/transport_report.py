@@ -34,11 +34,6 @@ class Truth:
     tension_n: dict[int, np.ndarray]  # sysid -> (K,)
 
 
-def payload_sysid(doc: dict) -> int:
-    """The payload's MAVLink system id in a scenario (its [payload] sys_id, else N + 1)."""
-    return int(doc.get("payload", {}).get("sys_id", 0)) or len(doc.get("vehicles", [])) + 1
-
-
 def load_truth_table(path: Path) -> Truth:
     cols: dict[int, list] = {}
     with open(path) as f:

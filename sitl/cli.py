@@ -18,7 +18,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from sitl.runtime import pacing
+from sitl.runtime import manifest, pacing
 from sitl.runtime.fleet import Fleet
 from sitl.runtime.kernels import compile_kernels
 from sitl.scenario import default_scenario, load_scenario
@@ -56,6 +56,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-mocap", action="store_true", help="no motion-capture stream")
     run.add_argument("--truth-log", type=Path, metavar="CSV", help="write true states here (for evaluation only)")
     run.add_argument("--truth-log-rate", type=float, default=50.0, metavar="HZ")
+    run.add_argument("--manifest", type=Path, metavar="JSON",
+                     help="write the run manifest here at the end (resolved scenario, times, why it stopped)")
     sub.add_parser("compile", help="compile the physics kernels now (80-90 s on a cold cache on 2 cores)")
     return parser
 
@@ -150,6 +152,9 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         wall = time.perf_counter() - wall0
         sim_s = fleet.t_us * 1e-6
+        if args.manifest is not None:
+            reason = "stopped by a signal" if stop["flag"] else "duration reached"
+            manifest.write(args.manifest, fleet, args.config, wall, reason)
         print(f"sitl: stopped at t = {sim_s:.3f} s simulated, {wall:.3f} s wall "
               f"(x{sim_s / wall if wall > 0 else 0:.2f})", flush=True)
         for ep in fleet.endpoints:
@@ -157,11 +162,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"sitl: sysid {ep.sys_id}: rejected {e.total} (malformed {e.malformed}, wrong target "
                   f"{e.wrong_target}, invalid {e.invalid_value}, unsupported {e.unsupported}); "
                   f"ignored {dict(ep.ignored)}", flush=True)
-            lat = sorted(ep.answer_latency_s)
+            lat = manifest.latency_ms(ep.answer_latency_s)
             if lat:
-                p50, p99 = lat[len(lat) // 2], lat[min(len(lat) - 1, int(0.99 * len(lat)))]
-                print(f"sitl: sysid {ep.sys_id}: telemetry-to-setpoint latency p50 {p50 * 1e3:.3f} ms "
-                      f"p99 {p99 * 1e3:.3f} ms over {len(lat)} answers", flush=True)
+                print(f"sitl: sysid {ep.sys_id}: telemetry-to-setpoint latency p50 {lat['p50']:.3f} ms "
+                      f"p99 {lat['p99']:.3f} ms over {lat['answers']} answers", flush=True)
         fleet.close()
     return 0
 

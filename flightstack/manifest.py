@@ -1,0 +1,55 @@
+"""The companion's run manifest (`flightstack run --manifest FILE`): what it flew and how it
+ended, as JSON.
+
+Ground tools read this instead of the process's printed output: the resolved configuration
+(every default filled in), the method, the mission's start and end and what the mission
+records (`Mission.manifest`), each vehicle's outcome, the link's counters, the exit code and
+reason, and the versions that ran.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+
+from flightstack import config
+from flightstack.node import Companion
+
+MANIFEST_FORMAT = 1
+
+
+def versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for package in ("mavbridge", "numpy", "scipy", "pymavlink", "filterpy", "osqp", "casadi", "pydantic"):
+        try:
+            out[package] = version(package)
+        except PackageNotFoundError:
+            out[package] = "not installed"
+    return out
+
+
+def write(path: Path, companion: Companion, config_path: Path, exit_code: int) -> None:
+    cfg = companion.cfg
+    manifest = {
+        "format": MANIFEST_FORMAT,
+        "process": "flightstack",
+        "config_file": str(config_path),
+        "name": cfg.name,
+        "seed": cfg.seed,
+        "connections": list(cfg.connections),
+        "mocap": cfg.mocap,
+        "companion": cfg.companion.model_dump(mode="json", by_alias=True),
+        "method": config.method_of(cfg),
+        "mission": {"kind": cfg.mission.kind, "started": companion.mission_started,
+                    "t0_s": companion.mission_t0_s, "end_s": companion.mission.end_s if companion.mission_started else None,
+                    **companion.mission.manifest()},
+        "vehicles": [{"index": a.index, "sysid": a.sys_id, "phase": a.phase.value, "failure": a.failure or None}
+                     for a in companion.agents],
+        "link": dict(sorted(companion.link.counters.items())),
+        "exit_code": exit_code,
+        "exit_reason": companion.exit_reason,
+        "versions": versions(),
+    }
+    path.write_text(json.dumps(manifest, indent=1) + "\n")
