@@ -85,6 +85,10 @@ def describe(exc: ValidationError, schema: dict, where: str, prefix: tuple = ())
             tag = err["ctx"]["discriminator"].strip("'")
             err, loc = {**err, "input": err["ctx"]["tag"]}, (*loc, tag)
         node, path = _walk(schema, schema, loc)
+        if err["type"] == "value_error" and node.get("type") == "object":  # a check across a table's fields
+            table = f"{_path(prefix + path)}: " if prefix + path else ""
+            lines.append(f"{where}: {table}{err['msg'].removeprefix('Value error, ')}")
+            continue
         lines.append(f"{where}: {_path(prefix + path)}{_problem(err, node)}")
     return "\n".join(lines)
 
@@ -143,9 +147,11 @@ def _allowed(node: dict) -> str:
     if items:
         inner = _allowed({**items[0], "unit": node.get("unit", "")})
         return f"a list of {len(items)} numbers{', each ' + inner if inner else ''}"
-    if node.get("type") == "array" and node.get("items"):
-        inner = _allowed({**node["items"], "unit": node.get("unit", "")})
-        return f"a list{', each ' + inner if inner else ''}"
+    if node.get("type") == "array":
+        size = (f" of {node.get('minItems', 0)} .. {node['maxItems']}" if "maxItems" in node else
+                f" of at least {node['minItems']}" if node.get("minItems") else "")
+        inner = _allowed({**node.get("items", {}), "unit": node.get("unit", "")})
+        return f"a list{size}{', each ' + inner if inner else ''}"
     if node.get("type") in ("string", "boolean", "integer", "number"):
         return {"string": "a string", "boolean": "true or false", "integer": "an integer",
                 "number": "a number"}[node["type"]] + unit
@@ -174,7 +180,7 @@ def _problem(err: dict, node: dict) -> str:
     if kind in ("too_long", "too_short"):
         return f" = {value!r}: wrong length{tail}"
     if kind in _TYPE_ERRORS:
-        return f" = {value!r}: {_TYPE_ERRORS[kind]}{tail}"
+        return f" = {value!r}: {_TYPE_ERRORS[kind]}{tail if kind != 'bool_type' else ''}"
     if kind == "value_error":
         return f" = {value!r}: {err['msg'].removeprefix('Value error, ')}"
     return f" = {value!r}: {err['msg'].lower()}{tail}"

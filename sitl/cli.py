@@ -22,7 +22,7 @@ from sitl.runtime import manifest, pacing
 from sitl.runtime.fleet import Fleet
 from sitl.runtime.kernels import compile_kernels
 from sitl.scenario import default_scenario, load_scenario
-from sitl.validate import ConfigError
+from sitl.schema import ConfigError
 
 
 COMPILING = ("sitl: loading the physics kernels (numba; the first run after an install or a change compiles "
@@ -72,34 +72,21 @@ def scenario_from_args(args):
     if args.speedup is not None:
         if not 0.01 <= args.speedup <= 1000.0:
             raise ConfigError(f"--speedup = {args.speedup:g} is out of range (allowed 0.01 .. 1000)")
-        pace = replace(pace, speedup=args.speedup, mode="lockstep" if args.lockstep else "speedup")
+        pace = pace.model_copy(update={"speedup": args.speedup, "mode": "lockstep" if args.lockstep else "speedup"})
     if args.lockstep_idle is not None:
-        pace = replace(pace, lockstep_idle=args.lockstep_idle)
-    if args.realtime:
-        pace = replace(pace, mode="realtime")
-    elif args.lockstep:
-        pace = replace(pace, mode="lockstep")
-    elif args.unpaced:
-        pace = replace(pace, mode="unpaced")
-    sim = scenario.sim
-    if args.duration is not None:
-        sim = replace(sim, duration_s=max(0.0, args.duration))
-    if args.seed is not None:
-        sim = replace(sim, seed=args.seed)
-    if args.preflight is not None:
-        sim = replace(sim, preflight_s=max(0.0, args.preflight))
-    net = scenario.network
-    for field in ("bind_host", "remote_host", "onboard_bind_base", "onboard_remote_base", "gcs_bind_base", "gcs_remote_port"):
-        value = getattr(args, field)
-        if value is not None:
-            net = replace(net, **{field: value})
-    mocap = scenario.mocap
-    if args.mocap_bind_port is not None:
-        mocap = replace(mocap, bind_port=args.mocap_bind_port)
-    if args.mocap_remote_port is not None:
-        mocap = replace(mocap, remote_port=args.mocap_remote_port)
-    if args.no_mocap:
-        mocap = replace(mocap, enabled=False)
+        pace = pace.model_copy(update={"lockstep_idle": args.lockstep_idle})
+    for flag in ("realtime", "lockstep", "unpaced"):
+        if getattr(args, flag):
+            pace = pace.model_copy(update={"mode": flag})
+    sim = scenario.sim.model_copy(update={k: v for k, v in (
+        ("duration_s", None if args.duration is None else max(0.0, args.duration)), ("seed", args.seed),
+        ("preflight_s", None if args.preflight is None else max(0.0, args.preflight))) if v is not None})
+    net = scenario.network.model_copy(update={k: getattr(args, k) for k in (
+        "bind_host", "remote_host", "onboard_bind_base", "onboard_remote_base", "gcs_bind_base", "gcs_remote_port")
+        if getattr(args, k) is not None})
+    mocap = scenario.mocap.model_copy(update={k: v for k, v in (
+        ("bind_port", args.mocap_bind_port), ("remote_port", args.mocap_remote_port),
+        ("enabled", False if args.no_mocap else None)) if v is not None})
     return replace(scenario, pace=pace, sim=sim, network=net, mocap=mocap)
 
 

@@ -8,21 +8,25 @@
                 gcs_bind_base, gcs_remote_port
     [sensors.imu]       accel/gyro noise density, bias random walk, initial bias
     [sensors.estimate]  the autopilot estimate's error sigmas and correlation times
+    [sensors.cable]     rate_hz, noise_deg     (cable direction, per cable)
+    [sensors.load_cell] enabled, rate_hz, noise_n
     [mocap]     enabled, rate_hz, position_noise_m, attitude_noise_deg, latency_s,
                 bind_port, remote_port
     [payload]   mass_kg, start_ned_m, drag_n_s_m, baumgarte_alpha, baumgarte_beta, sys_id
     [[cables]]  vehicle (index), length_m, attach_offset_frd_m
-    [sensors.cable]      rate_hz, noise_deg     (cable direction, per cable)
-    [sensors.load_cell]  enabled, rate_hz, noise_n
     [arm]       model (configs/arms), vehicle, landing_gear_m, initial_joints_rad, servo_kp_nm_rad,
                 servo_kd_nm_s_rad, servo_torque_max_nm, servo_rate_max_rad_s, telemetry_rate_hz
     [[arm.loads]]        t_s, mass_kg       (a grasped mass at the tool from t_s on)
     [[disturbances]]     vehicle, t_s, duration_s (0: to the end), torque_frd_nm
     [params]    parameter overrides for every vehicle, e.g. COM_OF_LOSS_T = 0.5
     [[vehicles]] model, start_ned_m, yaw_deg, [vehicles.params]
+    [companion] the companion's (validated by its own schema)
 
-Every field is validated on load; an error names the file, the field and the
-allowed range, and nothing starts.
+Each table is a model here (`ScenarioFile` and the settings it holds: a field's default,
+range and unit are declared once; `sitl schema` prints them as JSON Schema). A file is
+validated whole on load, then the checks across tables (vehicle indices, files named,
+parameters, where the payload starts); an error names the file, the field's path, the
+value and the allowed range, and nothing starts.
 """
 
 from __future__ import annotations
@@ -30,12 +34,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any, Literal
 
-from sitl import validate as v
-from sitl.autopilot.params import Parameters, default_specs
-from sitl.geo import GeoReference
+from pydantic import Field, ValidationError, model_validator
+
+from sitl.autopilot.params import Parameters, ParamType, default_specs
 from sitl.dynamics.manipulator import ServoLimits, load_arm
+from sitl.geo import GeoReference
 from sitl.runtime.simulation import ArmSetup, CableSetup, DisturbanceSetup, PayloadSetup, SensorSettings
+from sitl.schema import (ConfigError, Int, Real, Schema, Text, bounded, described, describe, integer, load_toml,
+                         real, vec3, vector)
 from sitl.sensors.cable_sensors import CableSensorSettings, LoadCellSettings
 from sitl.sensors.estimate_error import EstimateErrors
 from sitl.sensors.imu import ImuNoise
@@ -46,16 +54,24 @@ from sitl.vehicle_model import VehicleModel, load_vehicle_model
 CONFIGS_DIR = Path(__file__).resolve().parents[1] / "configs"
 DEFAULT_MODEL = "paper000_quad"
 GRID_SPACING_M = 2.0
-PACE_MODES = ("realtime", "speedup", "lockstep", "unpaced")
+_SERVO = ServoLimits()
 
 
-@dataclass(frozen=True)
-class SimSettings:
-    rate_hz: int = 1000
-    autopilot_rate_hz: int = 250
-    seed: int = 0
-    duration_s: float = 0.0  # 0: run until stopped
-    preflight_s: float = 1.0  # simulated time until the estimator reports ready
+class SimSettings(Schema):
+    """[sim]"""
+
+    rate_hz: Int = integer(1000, ge=100, le=10000, doc="physics steps per second; divides 1000000")
+    autopilot_rate_hz: Int = integer(250, ge=50, le=1000, doc="control periods per second; divides rate_hz")
+    seed: Int = integer(0, ge=0, le=2**63 - 1)
+    duration_s: Real = real(0.0, ge=0.0, le=1e7, unit="s", doc="simulated time to run (0: until stopped)")
+    preflight_s: Real = real(1.0, ge=0.0, le=1e6, unit="s", doc="until the estimator reports ready")
+
+    @model_validator(mode="after")
+    def _divides(self) -> "SimSettings":
+        if 1_000_000 % self.rate_hz or self.rate_hz % self.autopilot_rate_hz:
+            raise ValueError(f"rate_hz = {self.rate_hz} must divide 1000000 and be a multiple of "
+                             f"autopilot_rate_hz = {self.autopilot_rate_hz}")
+        return self
 
     @property
     def physics_dt_us(self) -> int:
@@ -66,12 +82,14 @@ class SimSettings:
         return self.rate_hz // self.autopilot_rate_hz
 
 
-@dataclass(frozen=True)
-class PaceSettings:
-    mode: str = "realtime"
-    speedup: float = 1.0
-    lockstep_timeout_s: float = 0.5  # wall time a lockstep companion may take to answer
-    lockstep_idle: str = "wait"  # no companion in lockstep: "wait" (time frozen) or "run" (at `speedup`)
+class PaceSettings(Schema):
+    """[pace]"""
+
+    mode: Literal["realtime", "speedup", "lockstep", "unpaced"] = described("realtime")
+    speedup: Real = real(1.0, ge=0.01, le=1000.0, doc="simulated seconds per wall second (speedup, lockstep)")
+    lockstep_timeout_s: Real = real(0.5, ge=0.001, le=60.0, unit="s", doc="wall time a lockstep companion may take to answer")
+    lockstep_idle: Literal["wait", "run"] = described(
+        "wait", doc="lockstep with no companion: time frozen (wait) or at `speedup` (run)")
 
     @property
     def wall_factor(self) -> float | None:
@@ -81,14 +99,120 @@ class PaceSettings:
         return 1.0 if self.mode == "realtime" else self.speedup
 
 
-@dataclass(frozen=True)
-class NetworkSettings:
-    bind_host: str = "127.0.0.1"
-    remote_host: str = "127.0.0.1"
-    onboard_bind_base: int = 14580
-    onboard_remote_base: int = 14540
-    gcs_bind_base: int = 18570
-    gcs_remote_port: int = 14550
+class HomeTable(Schema):
+    """[home]: the scenario's NED origin (PX4 SITL's default home)."""
+
+    lat_deg: Real = real(47.397742, ge=-89.0, le=89.0, unit="deg")
+    lon_deg: Real = real(8.545594, ge=-180.0, le=180.0, unit="deg")
+    alt_m: Real = real(488.0, ge=-400.0, le=9000.0, unit="m", doc="above mean sea level")
+
+    @property
+    def reference(self) -> GeoReference:
+        return GeoReference(self.lat_deg, self.lon_deg, self.alt_m)
+
+
+Port = Int
+
+
+class NetworkSettings(Schema):
+    """[network]: PX4's multi-instance ports; vehicle i binds BASE + i."""
+
+    bind_host: Text = described("127.0.0.1")
+    remote_host: Text = described("127.0.0.1")
+    onboard_bind_base: Port = integer(14580, ge=1, le=65535)
+    onboard_remote_base: Port = integer(14540, ge=1, le=65535)
+    gcs_bind_base: Port = integer(18570, ge=1, le=65535)
+    gcs_remote_port: Port = integer(14550, ge=1, le=65535)
+
+
+class SensorsTable(Schema):
+    """[sensors]"""
+
+    imu: ImuNoise = ImuNoise()
+    estimate: EstimateErrors = EstimateErrors()
+    cable: CableSensorSettings = CableSensorSettings()
+    load_cell: LoadCellSettings = LoadCellSettings()
+
+
+class VehicleTable(Schema):
+    """[[vehicles]]: one vehicle; its sysid is its place in the list plus one."""
+
+    model: Text = described(DEFAULT_MODEL, doc="configs/vehicles/<model>.toml, or a .toml path beside the scenario")
+    start_ned_m: vec3(-1e5, 1e5) = described((0.0, 0.0, 0.0), unit="m", doc="on the ground: z = 0")
+    yaw_deg: Real = real(0.0, ge=-180.0, le=180.0, unit="deg")
+    params: dict[str, Real] = described({}, doc="parameter overrides for this vehicle")
+
+
+class PayloadTable(Schema):
+    """[payload]: a point mass on [[cables]] (paper 000 §3.1); it starts at rest."""
+
+    mass_kg: Real = real(ge=0.001, le=1000.0, unit="kg")
+    start_ned_m: vec3(-1e5, 1e5) = described(unit="m", doc="z = 0 rests on the ground")
+    drag_n_s_m: Real = real(PayloadSetup.drag_n_s_m, ge=0.0, le=100.0, unit="N s/m")
+    baumgarte_alpha: Real = real(PayloadSetup.baumgarte_alpha, ge=0.0, le=1000.0, unit="1/s",
+                                 doc="paper 000 eq. 26 (not given in the paper)")
+    baumgarte_beta: Real = real(PayloadSetup.baumgarte_beta, ge=0.0, le=1000.0, unit="1/s")
+    sys_id: Int = integer(0, ge=0, le=254, doc="its MAVLink system id (0: the first after the vehicles)")
+
+
+class CableTable(Schema):
+    """[[cables]]"""
+
+    vehicle: Int = integer(ge=0, le=249, doc="index of the vehicle it hangs from")
+    length_m: Real = real(ge=0.05, le=100.0, unit="m")
+    attach_offset_frd_m: vec3(-2.0, 2.0) = described((0.0, 0.0, 0.0), unit="m", doc="from the vehicle's CoM")
+
+
+class LoadTable(Schema):
+    """[[arm.loads]]: a grasped mass at the tool from t_s on."""
+
+    t_s: Real = real(ge=0.0, le=1e7, unit="s")
+    mass_kg: Real = real(ge=0.0, le=100.0, unit="kg")
+
+
+class ArmTable(Schema):
+    """[arm]: an arm on one vehicle (paper 003)."""
+
+    model: Text = described(doc="configs/arms/<model>.toml")
+    vehicle: Int = integer(0, ge=0, le=249)
+    landing_gear_m: Real = real(ArmSetup.landing_gear_m, ge=0.0, le=10.0, unit="m",
+                                doc="the platform's origin above the ground when it rests")
+    initial_joints_rad: vector(-math.pi, math.pi) | None = described(None, unit="rad", doc="default: all 0")
+    servo_kp_nm_rad: Real = real(_SERVO.kp_nm_rad, ge=0.0, le=1000.0, unit="N m/rad")
+    servo_kd_nm_s_rad: Real = real(_SERVO.kd_nm_s_rad, ge=0.0, le=100.0, unit="N m s/rad")
+    servo_torque_max_nm: Real = real(_SERVO.torque_max_nm, ge=0.0, le=1000.0, unit="N m")
+    servo_rate_max_rad_s: Real = real(_SERVO.rate_max_rad_s, ge=0.01, le=100.0, unit="rad/s")
+    telemetry_rate_hz: Real = real(50.0, ge=1.0, le=1000.0, unit="Hz", doc="ACTUATOR_OUTPUT_STATUS")
+    loads: tuple[LoadTable, ...] = ()
+
+
+class DisturbanceTable(Schema):
+    """[[disturbances]]: an external torque on a vehicle's body (paper 003 §5.3)."""
+
+    vehicle: Int = integer(0, ge=0, le=249)
+    t_s: Real = real(ge=0.0, le=1e7, unit="s")
+    duration_s: Real = real(0.0, ge=0.0, le=1e7, unit="s", doc="0: to the end")
+    torque_frd_nm: vec3(-100.0, 100.0) = described(unit="N m")
+
+
+class ScenarioFile(Schema):
+    """A scenario file, as written."""
+
+    name: Text | None = described(None, doc="default: the file's name")
+    description: Text = described("")
+    sim: SimSettings = SimSettings()
+    pace: PaceSettings = PaceSettings()
+    home: HomeTable = HomeTable()
+    network: NetworkSettings = NetworkSettings()
+    sensors: SensorsTable = SensorsTable()
+    mocap: MocapSettings = MocapSettings()
+    params: dict[str, Real] = described({}, doc="parameter overrides for every vehicle")
+    vehicles: list[VehicleTable] = Field(min_length=1, max_length=250, description="1 .. 250 vehicles")
+    payload: PayloadTable | None = None
+    cables: tuple[CableTable, ...] = ()
+    arm: ArmTable | None = None
+    disturbances: tuple[DisturbanceTable, ...] = ()
+    companion: dict[str, Any] = described({}, doc="the companion's table (its own schema)")
 
 
 @dataclass(frozen=True)
@@ -125,9 +249,10 @@ class Scenario:
     def on_ports(self, onboard_bind: int, onboard_remote: int, gcs_bind: int, gcs_remote: int,
                  mocap_bind: int, mocap_remote: int) -> "Scenario":
         """The same scenario on other loopback ports (tests and benchmarks pick free ones)."""
-        net = replace(self.network, onboard_bind_base=onboard_bind, onboard_remote_base=onboard_remote,
-                      gcs_bind_base=gcs_bind, gcs_remote_port=gcs_remote)
-        return replace(self, network=net, mocap=replace(self.mocap, bind_port=mocap_bind, remote_port=mocap_remote))
+        net = self.network.model_copy(update=dict(onboard_bind_base=onboard_bind, onboard_remote_base=onboard_remote,
+                                                  gcs_bind_base=gcs_bind, gcs_remote_port=gcs_remote))
+        mocap = self.mocap.model_copy(update=dict(bind_port=mocap_bind, remote_port=mocap_remote))
+        return replace(self, network=net, mocap=mocap)
 
     def with_vehicle_count(self, n: int) -> "Scenario":
         """The same scenario with n copies of its first vehicle model on a grid."""
@@ -147,288 +272,65 @@ def default_scenario(n_vehicles: int = 1, configs_dir: Path = CONFIGS_DIR) -> Sc
         name="default",
         sim=SimSettings(),
         pace=PaceSettings(),
-        home=GeoReference(47.397742, 8.545594, 488.0),  # PX4 SITL's default home
+        home=HomeTable().reference,
         network=NetworkSettings(),
         vehicles=tuple(VehicleEntry(model, p) for p in grid_positions(n_vehicles)),
     )
 
 
 def load_scenario(path: Path) -> Scenario:
-    return parse_scenario(v.load_toml(path, "scenario"), str(path), path.parent)
+    return parse_scenario(load_toml(path, "scenario"), str(path), path.parent)
 
 
 def parse_scenario(table: dict, where: str, base_dir: Path) -> Scenario:
-    v.reject_unknown(
-        table, {"name", "description", "sim", "pace", "home", "network", "sensors", "mocap", "params", "vehicles",
-                "payload", "cables", "companion", "arm", "disturbances"}, where,
-    )
-    sim = _parse_sim(v.subtable(table, "sim", where), f"{where} [sim]")
-    pace = _parse_pace(v.subtable(table, "pace", where), f"{where} [pace]")
-    home = _parse_home(v.subtable(table, "home", where), f"{where} [home]")
-    network = _parse_network(v.subtable(table, "network", where), f"{where} [network]")
-    entries = table.get("vehicles", [])
-    if not isinstance(entries, list) or not 1 <= len(entries) <= 250:
-        raise v.ConfigError(f"{where}: [[vehicles]] must list 1 .. 250 vehicles")
-    vehicles = tuple(_parse_vehicle(e, f"{where} [[vehicles]][{i}]", base_dir) for i, e in enumerate(entries))
-    params = _parse_params(v.subtable(table, "params", where), f"{where} [params]", vehicles[0].model)
-    for i, ve in enumerate(vehicles):
-        _parse_params(ve.params, f"{where} [[vehicles]][{i}].params", ve.model)
-    sensors_t = v.subtable(table, "sensors", where)
-    v.reject_unknown(sensors_t, {"imu", "estimate", "cable", "load_cell"}, f"{where} [sensors]")
-    payload, payload_sys_id = _parse_payload(table, where, vehicles)
-    arm, arm_rate = _parse_arm(v.subtable(table, "arm", where), f"{where} [arm]", vehicles, base_dir)
-    if arm is not None and payload is not None:
-        raise v.ConfigError(f"{where}: an [arm] and a [payload] together are not modelled (one or the other)")
-    return Scenario(
-        name=v.text(table, "name", where, default=Path(where).stem),
-        sim=sim, pace=pace, home=home, network=network, vehicles=vehicles, params=params,
-        sensors=_parse_sensors({k: x for k, x in sensors_t.items() if k in ("imu", "estimate")}, f"{where} [sensors]"),
-        mocap=_parse_mocap(v.subtable(table, "mocap", where), f"{where} [mocap]"),
-        payload=payload,
-        payload_sys_id=payload_sys_id,
-        cable_sensor=_parse_cable_sensor(v.subtable(sensors_t, "cable", where), f"{where} [sensors.cable]"),
-        load_cell=_parse_load_cell(v.subtable(sensors_t, "load_cell", where), f"{where} [sensors.load_cell]"),
-        arm=arm,
-        arm_telemetry_rate_hz=arm_rate,
-        disturbances=_parse_disturbances(table.get("disturbances", []), where, len(vehicles)),
-    )
-
-
-def _parse_sim(t: dict, where: str) -> SimSettings:
-    v.reject_unknown(t, {"rate_hz", "autopilot_rate_hz", "seed", "duration_s", "preflight_s"}, where)
-    s = SimSettings(
-        rate_hz=v.integer(t, "rate_hz", where, 100, 10000, default=1000),
-        autopilot_rate_hz=v.integer(t, "autopilot_rate_hz", where, 50, 1000, default=250),
-        seed=v.integer(t, "seed", where, 0, 2**63 - 1, default=0),
-        duration_s=v.number(t, "duration_s", where, 0.0, 1e7, "s", default=0.0),
-        preflight_s=v.number(t, "preflight_s", where, 0.0, 1e6, "s", default=1.0),
-    )
-    if 1_000_000 % s.rate_hz or s.rate_hz % s.autopilot_rate_hz:
-        raise v.ConfigError(
-            f"{where}: rate_hz = {s.rate_hz} must divide 1000000 and be a multiple of "
-            f"autopilot_rate_hz = {s.autopilot_rate_hz}"
-        )
-    return s
-
-
-def _parse_pace(t: dict, where: str) -> PaceSettings:
-    v.reject_unknown(t, {"mode", "speedup", "lockstep_timeout_s", "lockstep_idle"}, where)
-    return PaceSettings(
-        mode=v.text(t, "mode", where, PACE_MODES, default="realtime"),
-        speedup=v.number(t, "speedup", where, 0.01, 1000.0, default=1.0),
-        lockstep_timeout_s=v.number(t, "lockstep_timeout_s", where, 0.001, 60.0, "s", default=0.5),
-        lockstep_idle=v.text(t, "lockstep_idle", where, ("wait", "run"), default="wait"),
-    )
-
-
-def _parse_home(t: dict, where: str) -> GeoReference:
-    v.reject_unknown(t, {"lat_deg", "lon_deg", "alt_m"}, where)
-    return GeoReference(
-        v.number(t, "lat_deg", where, -89.0, 89.0, "deg", default=47.397742),
-        v.number(t, "lon_deg", where, -180.0, 180.0, "deg", default=8.545594),
-        v.number(t, "alt_m", where, -400.0, 9000.0, "m", default=488.0),
-    )
-
-
-def _parse_network(t: dict, where: str) -> NetworkSettings:
-    keys = ("onboard_bind_base", "onboard_remote_base", "gcs_bind_base", "gcs_remote_port")
-    v.reject_unknown(t, {"bind_host", "remote_host", *keys}, where)
-    d = NetworkSettings()
-    ports = {k: v.integer(t, k, where, 1, 65535, default=getattr(d, k)) for k in keys}
-    return NetworkSettings(
-        bind_host=v.text(t, "bind_host", where, default=d.bind_host),
-        remote_host=v.text(t, "remote_host", where, default=d.remote_host),
-        **ports,
-    )
-
-
-def _parse_sensors(t: dict, where: str) -> SensorSettings:
-    imu_t, est_t = v.subtable(t, "imu", where), v.subtable(t, "estimate", where)
-    w_imu, w_est = f"{where[:-1]}.imu]", f"{where[:-1]}.estimate]"
-    d = ImuNoise()
-    imu_fields = {
-        "accel_noise_density": "m/s^2/sqrt(Hz)", "accel_bias_random_walk": "m/s^3/sqrt(Hz)",
-        "accel_bias_initial": "m/s^2", "gyro_noise_density": "rad/s/sqrt(Hz)",
-        "gyro_bias_random_walk": "rad/s^2/sqrt(Hz)", "gyro_bias_initial": "rad/s",
-    }
-    v.reject_unknown(imu_t, set(imu_fields), w_imu)
-    imu = ImuNoise(**{k: v.number(imu_t, k, w_imu, 0.0, 1.0, unit, default=getattr(d, k)) for k, unit in imu_fields.items()})
-    e = EstimateErrors()
-    est_fields = {
-        "position_sigma_m": (0.0, 10.0, "m"), "position_tau_s": (0.01, 1e4, "s"),
-        "velocity_sigma_m_s": (0.0, 10.0, "m/s"), "velocity_tau_s": (0.01, 1e4, "s"),
-        "tilt_sigma_deg": (0.0, 10.0, "deg"), "yaw_sigma_deg": (0.0, 30.0, "deg"),
-        "attitude_tau_s": (0.01, 1e4, "s"), "gyro_bias_residual_rad_s": (0.0, 0.1, "rad/s"),
-        "gyro_bias_tau_s": (0.01, 1e4, "s"),
-    }
-    v.reject_unknown(est_t, set(est_fields), w_est)
-    vals = {}
-    for k, (lo, hi, unit) in est_fields.items():
-        name = k.replace("_deg", "_rad")
-        default = getattr(e, name)
-        if unit == "deg":
-            vals[name] = math.radians(v.number(est_t, k, w_est, lo, hi, unit, default=math.degrees(default)))
-        else:
-            vals[name] = v.number(est_t, k, w_est, lo, hi, unit, default=default)
-    return SensorSettings(imu, EstimateErrors(**vals))
-
-
-def _parse_payload(table: dict, where: str, vehicles) -> tuple[PayloadSetup | None, int]:
-    t = v.subtable(table, "payload", where)
-    entries = table.get("cables", [])
-    if not t:
-        if entries:
-            raise v.ConfigError(f"{where}: [[cables]] given without a [payload]")
-        return None, 0
-    w = f"{where} [payload]"
-    v.reject_unknown(t, {"mass_kg", "start_ned_m", "drag_n_s_m", "baumgarte_alpha", "baumgarte_beta", "sys_id"}, w)
-    start = v.vector(t, "start_ned_m", w, 3, -1e5, 1e5, "m")
-    if start[2] > 0.0:
-        raise v.ConfigError(f"{w}: start_ned_m[2] = {start[2]:g} is below the ground (z down; 0 rests on it)")
-    if not isinstance(entries, list) or not entries:
-        raise v.ConfigError(f"{where}: a [payload] needs at least one [[cables]]")
-    cables = []
-    for k, c in enumerate(entries):
-        wc = f"{where} [[cables]][{k}]"
-        if not isinstance(c, dict):
-            raise v.ConfigError(f"{wc}: must be a table")
-        v.reject_unknown(c, {"vehicle", "length_m", "attach_offset_frd_m"}, wc)
-        cable = CableSetup(
-            vehicle=v.integer(c, "vehicle", wc, 0, len(vehicles) - 1),
-            length_m=v.number(c, "length_m", wc, 0.05, 100.0, "m"),
-            attach_offset_frd_m=v.vector(c, "attach_offset_frd_m", wc, 3, -2.0, 2.0, "m", default=(0.0, 0.0, 0.0)),
-        )
-        anchor = vehicles[cable.vehicle].start_ned_m
-        gap = math.dist(anchor, start)
-        if gap > cable.length_m + 1e-9:
-            raise v.ConfigError(f"{wc}: the payload starts {gap:.3f} m from vehicle {cable.vehicle}, farther than "
-                                f"length_m = {cable.length_m:g}")
-        cables.append(cable)
-    payload = PayloadSetup(
-        mass_kg=v.number(t, "mass_kg", w, 0.001, 1000.0, "kg"),
-        start_ned_m=start,
-        cables=tuple(cables),
-        drag_n_s_m=v.number(t, "drag_n_s_m", w, 0.0, 100.0, "N s/m", default=0.0),
-        baumgarte_alpha=v.number(t, "baumgarte_alpha", w, 0.0, 1000.0, "1/s", default=10.0),
-        baumgarte_beta=v.number(t, "baumgarte_beta", w, 0.0, 1000.0, "1/s", default=10.0),
-    )
-    sys_id = v.integer(t, "sys_id", w, 0, 254, default=0)
-    if 1 <= sys_id <= len(vehicles):
-        raise v.ConfigError(f"{w}: sys_id = {sys_id} is a vehicle's (they are 1 .. {len(vehicles)}); "
-                            f"0 (the default) gives {len(vehicles) + 1}")
-    return payload, sys_id
-
-
-def _parse_arm(t: dict, where: str, vehicles, base_dir: Path) -> tuple[ArmSetup | None, float]:
-    if not t:
-        return None, 50.0
-    v.reject_unknown(t, {"model", "vehicle", "landing_gear_m", "initial_joints_rad", "servo_kp_nm_rad",
-                         "servo_kd_nm_s_rad", "servo_torque_max_nm", "servo_rate_max_rad_s", "telemetry_rate_hz",
-                         "loads"}, where)
-    name = v.text(t, "model", where)
-    beside = base_dir.parent / "arms" / f"{name}.toml"
-    path = beside if beside.exists() else CONFIGS_DIR / "arms" / f"{name}.toml"
-    if not path.exists():
-        raise v.ConfigError(f"{where}: model = {name!r}: no such arm file {path}")
     try:
-        arm = load_arm(path)
-    except (KeyError, ValueError) as exc:
-        raise v.ConfigError(f"{where}: {path}: {exc}") from None
-    n_joints = sum(1 for link in arm.links if link.revolute)
-    d = ServoLimits()
-    servo = ServoLimits(
-        kp_nm_rad=v.number(t, "servo_kp_nm_rad", where, 0.0, 1000.0, "N m/rad", default=d.kp_nm_rad),
-        kd_nm_s_rad=v.number(t, "servo_kd_nm_s_rad", where, 0.0, 100.0, "N m s/rad", default=d.kd_nm_s_rad),
-        torque_max_nm=v.number(t, "servo_torque_max_nm", where, 0.0, 1000.0, "N m", default=d.torque_max_nm),
-        rate_max_rad_s=v.number(t, "servo_rate_max_rad_s", where, 0.01, 100.0, "rad/s", default=d.rate_max_rad_s),
-    )
-    loads = []
-    for k, load in enumerate(t.get("loads", [])):
-        wl = f"{where} [[arm.loads]][{k}]"
-        v.reject_unknown(load, {"t_s", "mass_kg"}, wl)
-        loads.append((int(round(1e6 * v.number(load, "t_s", wl, 0.0, 1e7, "s"))), v.number(load, "mass_kg", wl, 0.0, 100.0, "kg")))
-    setup = ArmSetup(
-        vehicle=v.integer(t, "vehicle", where, 0, len(vehicles) - 1, default=0),
+        f = ScenarioFile.model_validate(table)
+    except ValidationError as exc:
+        raise ConfigError(describe(exc, ScenarioFile.model_json_schema(), where)) from None
+    vehicles = tuple(_vehicle(t, f"{where}: vehicles[{i}]", base_dir) for i, t in enumerate(f.vehicles))
+    _check_params(f.params, f"{where}: params", vehicles[0].model)
+    for i, ve in enumerate(vehicles):
+        _check_params(ve.params, f"{where}: vehicles[{i}].params", ve.model)
+    payload = _payload(f, where, vehicles)
+    arm = _arm(f.arm, where, len(vehicles), base_dir) if f.arm is not None else None
+    if arm is not None and payload is not None:
+        raise ConfigError(f"{where}: arm, payload: an [arm] and a [payload] together are not modelled (one or the other)")
+    for k, d in enumerate(f.disturbances):
+        _index(d.vehicle, len(vehicles), f"{where}: disturbances[{k}].vehicle")
+    return Scenario(
+        name=f.name if f.name is not None else Path(where).stem,
+        sim=f.sim, pace=f.pace, home=f.home.reference, network=f.network, vehicles=vehicles, params=dict(f.params),
+        sensors=SensorSettings(f.sensors.imu, f.sensors.estimate),
+        mocap=f.mocap,
+        payload=payload,
+        payload_sys_id=f.payload.sys_id if f.payload is not None else 0,
+        cable_sensor=f.sensors.cable,
+        load_cell=f.sensors.load_cell,
         arm=arm,
-        servo=servo,
-        landing_gear_m=v.number(t, "landing_gear_m", where, 0.0, 10.0, "m", default=0.45),
-        initial_joints_rad=v.vector(t, "initial_joints_rad", where, n_joints, -math.pi, math.pi, "rad",
-                                    default=(0.0,) * n_joints),
-        loads=tuple(sorted(loads)),
-    )
-    return setup, v.number(t, "telemetry_rate_hz", where, 1.0, 1000.0, "Hz", default=50.0)
-
-
-def _parse_disturbances(entries, where: str, n_vehicles: int) -> tuple[DisturbanceSetup, ...]:
-    if not isinstance(entries, list):
-        raise v.ConfigError(f"{where}: [[disturbances]] must be a list of tables")
-    out = []
-    for k, t in enumerate(entries):
-        w = f"{where} [[disturbances]][{k}]"
-        v.reject_unknown(t, {"vehicle", "t_s", "duration_s", "torque_frd_nm"}, w)
-        start = int(round(1e6 * v.number(t, "t_s", w, 0.0, 1e7, "s")))
-        duration = v.number(t, "duration_s", w, 0.0, 1e7, "s", default=0.0)
-        out.append(DisturbanceSetup(v.integer(t, "vehicle", w, 0, n_vehicles - 1, default=0), start,
-                                    start + int(round(1e6 * duration)) if duration > 0 else 0,
-                                    v.vector(t, "torque_frd_nm", w, 3, -100.0, 100.0, "N m")))
-    return tuple(out)
-
-
-def _parse_cable_sensor(t: dict, where: str) -> CableSensorSettings:
-    v.reject_unknown(t, {"rate_hz", "noise_deg"}, where)
-    d = CableSensorSettings()
-    return CableSensorSettings(
-        rate_hz=v.number(t, "rate_hz", where, 1.0, 1000.0, "Hz", default=d.rate_hz),
-        noise_rad=math.radians(v.number(t, "noise_deg", where, 0.0, 30.0, "deg", default=math.degrees(d.noise_rad))),
+        arm_telemetry_rate_hz=f.arm.telemetry_rate_hz if f.arm is not None else ArmTable.model_fields[
+            "telemetry_rate_hz"].default,
+        disturbances=tuple(_disturbance(d) for d in f.disturbances),
     )
 
 
-def _parse_load_cell(t: dict, where: str) -> LoadCellSettings:
-    v.reject_unknown(t, {"enabled", "rate_hz", "noise_n"}, where)
-    d = LoadCellSettings()
-    enabled = v.boolean(t, "enabled", where, d.enabled)
-    return LoadCellSettings(
-        enabled=enabled,
-        rate_hz=v.number(t, "rate_hz", where, 1.0, 1000.0, "Hz", default=d.rate_hz),
-        noise_n=v.number(t, "noise_n", where, 0.0, 100.0, "N", default=d.noise_n),
-    )
+def _disturbance(d: DisturbanceTable) -> DisturbanceSetup:
+    start = int(round(1e6 * d.t_s))
+    return DisturbanceSetup(d.vehicle, start, start + int(round(1e6 * d.duration_s)) if d.duration_s > 0 else 0,
+                            d.torque_frd_nm)
 
 
-def _parse_mocap(t: dict, where: str) -> MocapSettings:
-    d = MocapSettings()
-    v.reject_unknown(t, {"enabled", "rate_hz", "position_noise_m", "attitude_noise_deg", "latency_s",
-                         "bind_port", "remote_port"}, where)
-    enabled = v.boolean(t, "enabled", where, d.enabled)
-    return MocapSettings(
-        enabled=enabled,
-        rate_hz=v.number(t, "rate_hz", where, 1.0, 1000.0, "Hz", default=d.rate_hz),
-        position_noise_m=v.number(t, "position_noise_m", where, 0.0, 1.0, "m", default=d.position_noise_m),
-        attitude_noise_rad=math.radians(
-            v.number(t, "attitude_noise_deg", where, 0.0, 10.0, "deg", default=math.degrees(d.attitude_noise_rad))
-        ),
-        latency_s=v.number(t, "latency_s", where, 0.0, 1.0, "s", default=d.latency_s),
-        bind_port=v.integer(t, "bind_port", where, 1, 65535, default=d.bind_port),
-        remote_port=v.integer(t, "remote_port", where, 1, 65535, default=d.remote_port),
-    )
+def _index(i: int, n: int, where: str) -> None:
+    if not 0 <= i < n:
+        raise ConfigError(f"{where} = {i}: out of range (allowed 0 .. {n - 1}: an index into [[vehicles]])")
 
 
-def _parse_vehicle(t, where: str, base_dir: Path) -> VehicleEntry:
-    if not isinstance(t, dict):
-        raise v.ConfigError(f"{where}: must be a table")
-    v.reject_unknown(t, {"model", "start_ned_m", "yaw_deg", "params"}, where)
-    name = v.text(t, "model", where, default=DEFAULT_MODEL)
-    path = (base_dir / name) if name.endswith(".toml") else _model_path(name, base_dir)
+def _vehicle(t: VehicleTable, where: str, base_dir: Path) -> VehicleEntry:
+    path = (base_dir / t.model) if t.model.endswith(".toml") else _model_path(t.model, base_dir)
     if not path.exists():
-        raise v.ConfigError(f"{where}: model = {name!r}: no such vehicle file {path}")
-    start = v.vector(t, "start_ned_m", where, 3, -1e5, 1e5, "m", default=(0.0, 0.0, 0.0))
-    if start[2] != 0.0:
-        raise v.ConfigError(f"{where}: start_ned_m[2] = {start[2]:g}: vehicles start on the ground (z = 0)")
-    return VehicleEntry(
-        model=load_vehicle_model(path),
-        start_ned_m=start,
-        yaw_deg=v.number(t, "yaw_deg", where, -180.0, 180.0, "deg", default=0.0),
-        params=dict(v.subtable(t, "params", where)),
-    )
+        raise ConfigError(f"{where}.model = {t.model!r}: no such vehicle file {path}")
+    if t.start_ned_m[2] != 0.0:
+        raise ConfigError(f"{where}.start_ned_m[2] = {t.start_ned_m[2]:g}: vehicles start on the ground (z = 0)")
+    return VehicleEntry(load_vehicle_model(path), t.start_ned_m, t.yaw_deg, dict(t.params))
 
 
 def _model_path(name: str, base_dir: Path) -> Path:
@@ -436,21 +338,64 @@ def _model_path(name: str, base_dir: Path) -> Path:
     return beside if beside.exists() else CONFIGS_DIR / "vehicles" / f"{name}.toml"
 
 
-def _parse_params(t: dict, where: str, model: VehicleModel) -> dict[str, float]:
-    """Check names and ranges against a vehicle's parameter table."""
+def _check_params(values: dict[str, float], where: str, model: VehicleModel) -> None:
+    """Names and ranges against a vehicle's parameter table."""
     table = Parameters(default_specs(model, 1))
-    out = {}
-    for name, value in t.items():
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise v.ConfigError(f"{where}: {name} = {value!r} is not a number")
+    for name, value in values.items():
+        if table.spec(name) is None:
+            raise ConfigError(f"{where}.{name} = {value!r}: unknown parameter")
         spec = table.spec(name)
-        if spec is None:
-            raise v.ConfigError(f"{where}: unknown parameter {name}")
         refusal = table.set(name, float(value))
         if refusal is not None:
-            raise v.ConfigError(f"{where}: {refusal}")
-        out[name] = float(value)
-    return out
+            kind = "an integer" if spec.kind == ParamType.INT32 else "a number"
+            unit = f" {spec.unit}" if spec.unit else ""
+            raise ConfigError(f"{where}.{name} = {value!r}: {refusal.split(': ')[-1] if ': ' in refusal else 'out of range'}"
+                              f" ({kind}, allowed {spec.lo:g} .. {spec.hi:g}{unit})")
+
+
+def _payload(f: ScenarioFile, where: str, vehicles: tuple[VehicleEntry, ...]) -> PayloadSetup | None:
+    t = f.payload
+    if t is None:
+        if f.cables:
+            raise ConfigError(f"{where}: cables: [[cables]] given without a [payload]")
+        return None
+    if t.start_ned_m[2] > 0.0:
+        raise ConfigError(f"{where}: payload.start_ned_m[2] = {t.start_ned_m[2]:g}: below the ground "
+                          "(z down; 0 rests on it)")
+    if not f.cables:
+        raise ConfigError(f"{where}: cables: a [payload] needs at least one [[cables]]")
+    for k, c in enumerate(f.cables):
+        _index(c.vehicle, len(vehicles), f"{where}: cables[{k}].vehicle")
+        gap = math.dist(vehicles[c.vehicle].start_ned_m, t.start_ned_m)
+        if gap > c.length_m + 1e-9:
+            raise ConfigError(f"{where}: cables[{k}].length_m = {c.length_m:g}: the payload starts {gap:.3f} m from "
+                              f"vehicle {c.vehicle}, farther than the cable reaches")
+    if 1 <= t.sys_id <= len(vehicles):
+        raise ConfigError(f"{where}: payload.sys_id = {t.sys_id}: a vehicle's (they are 1 .. {len(vehicles)}); "
+                          f"0 (the default) gives {len(vehicles) + 1}")
+    return PayloadSetup(t.mass_kg, t.start_ned_m, tuple(CableSetup(c.vehicle, c.length_m, c.attach_offset_frd_m)
+                                                        for c in f.cables),
+                        t.drag_n_s_m, t.baumgarte_alpha, t.baumgarte_beta)
+
+
+def _arm(t: ArmTable, where: str, n_vehicles: int, base_dir: Path) -> ArmSetup:
+    _index(t.vehicle, n_vehicles, f"{where}: arm.vehicle")
+    beside = base_dir.parent / "arms" / f"{t.model}.toml"
+    path = beside if beside.exists() else CONFIGS_DIR / "arms" / f"{t.model}.toml"
+    if not path.exists():
+        raise ConfigError(f"{where}: arm.model = {t.model!r}: no such arm file {path}")
+    try:
+        arm = load_arm(path)
+    except (KeyError, ValueError) as exc:
+        raise ConfigError(f"{where}: arm.model: {path}: {exc}") from None
+    n_joints = sum(1 for link in arm.links if link.revolute)
+    joints = t.initial_joints_rad if t.initial_joints_rad is not None else (0.0,) * n_joints
+    if len(joints) != n_joints:
+        raise ConfigError(f"{where}: arm.initial_joints_rad = {list(joints)}: must list {n_joints} angles "
+                          f"(one per joint of {t.model})")
+    servo = ServoLimits(t.servo_kp_nm_rad, t.servo_kd_nm_s_rad, t.servo_torque_max_nm, t.servo_rate_max_rad_s)
+    loads = tuple(sorted((int(round(1e6 * x.t_s)), x.mass_kg) for x in t.loads))
+    return ArmSetup(t.vehicle, arm, servo, t.landing_gear_m, tuple(joints), loads)
 
 
 def check_ports(s: Scenario) -> None:
@@ -462,6 +407,6 @@ def check_ports(s: Scenario) -> None:
     if s.mocap.enabled:
         ports.append(s.mocap.bind_port)
     if max(ports) > 65535 or len(set(ports)) != len(ports):
-        raise v.ConfigError(
+        raise ConfigError(
             f"{s.name}: with {n} vehicles the bound ports {min(ports)} .. {max(ports)} overlap or exceed 65535"
         )

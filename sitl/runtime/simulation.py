@@ -91,7 +91,7 @@ class SensorSettings:
 PERFECT_SENSORS = SensorSettings(
     ImuNoise(accel_noise_density=0.0, accel_bias_random_walk=0.0, accel_bias_initial=0.0,
              gyro_noise_density=0.0, gyro_bias_random_walk=0.0, gyro_bias_initial=0.0),
-    EstimateErrors(position_sigma_m=0.0, velocity_sigma_m_s=0.0, tilt_sigma_rad=0.0, yaw_sigma_rad=0.0,
+    EstimateErrors(position_sigma_m=0.0, velocity_sigma_m_s=0.0, tilt_sigma_deg=0.0, yaw_sigma_deg=0.0,
                    gyro_bias_residual_rad_s=0.0),
 )
 

@@ -11,24 +11,30 @@ white noise, for diagnostics. On the wire see docs/payload.md.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
+from sitl.schema import Bool, Real, Schema, described, real
 from sitl.rotation import Quat, Vec3, q_rotate_inv
 
 
-@dataclass(frozen=True)
-class CableSensorSettings:
-    rate_hz: float = 100.0
-    noise_rad: float = math.radians(0.5)
+class CableSensorSettings(Schema):
+    """[sensors.cable]: each cable's direction sensor."""
+
+    rate_hz: Real = real(100.0, ge=1.0, le=1000.0, unit="Hz")
+    noise_deg: Real = real(0.5, ge=0.0, le=30.0, unit="deg")
+
+    @property
+    def noise_rad(self) -> float:
+        return math.radians(self.noise_deg)
 
 
-@dataclass(frozen=True)
-class LoadCellSettings:
-    enabled: bool = False
-    rate_hz: float = 50.0
-    noise_n: float = 0.02
+class LoadCellSettings(Schema):
+    """[sensors.load_cell]"""
+
+    enabled: Bool = described(False)
+    rate_hz: Real = real(50.0, ge=1.0, le=1000.0, unit="Hz")
+    noise_n: Real = real(0.02, ge=0.0, le=100.0, unit="N")
 
 
 def cable_direction_frd(q_vehicle: Quat, attach_ned: Vec3, payload_ned: Vec3, noise_rad: float,

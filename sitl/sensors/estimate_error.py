@@ -17,25 +17,34 @@ what its own controllers fly on.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from sitl.autopilot.inputs import Estimate
 from sitl.rotation import Quat, Vec3, q_from_euler, q_mul, q_normalize
+from sitl.schema import Real, Schema, real
 
 
-@dataclass(frozen=True)
-class EstimateErrors:
-    position_sigma_m: float = 0.02
-    position_tau_s: float = 5.0
-    velocity_sigma_m_s: float = 0.02
-    velocity_tau_s: float = 1.0
-    tilt_sigma_rad: float = math.radians(0.2)
-    yaw_sigma_rad: float = math.radians(0.5)
-    attitude_tau_s: float = 5.0
-    gyro_bias_residual_rad_s: float = 5.0e-4
-    gyro_bias_tau_s: float = 20.0
+class EstimateErrors(Schema):
+    """[sensors.estimate]: stationary sigma and correlation time of each error."""
+
+    position_sigma_m: Real = real(0.02, ge=0.0, le=10.0, unit="m")
+    position_tau_s: Real = real(5.0, ge=0.01, le=1e4, unit="s")
+    velocity_sigma_m_s: Real = real(0.02, ge=0.0, le=10.0, unit="m/s")
+    velocity_tau_s: Real = real(1.0, ge=0.01, le=1e4, unit="s")
+    tilt_sigma_deg: Real = real(0.2, ge=0.0, le=10.0, unit="deg")
+    yaw_sigma_deg: Real = real(0.5, ge=0.0, le=30.0, unit="deg")
+    attitude_tau_s: Real = real(5.0, ge=0.01, le=1e4, unit="s")
+    gyro_bias_residual_rad_s: Real = real(5.0e-4, ge=0.0, le=0.1, unit="rad/s")
+    gyro_bias_tau_s: Real = real(20.0, ge=0.01, le=1e4, unit="s")
+
+    @property
+    def tilt_sigma_rad(self) -> float:
+        return math.radians(self.tilt_sigma_deg)
+
+    @property
+    def yaw_sigma_rad(self) -> float:
+        return math.radians(self.yaw_sigma_deg)
 
 
 class EstimateErrorProcess:

@@ -22,16 +22,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from sitl.rotation import Vec3
+from sitl.schema import Real, Schema, real
 
 
-@dataclass(frozen=True)
-class ImuNoise:
-    accel_noise_density: float = 2.0e-3  # m/s^2/sqrt(Hz)
-    accel_bias_random_walk: float = 3.0e-4  # m/s^3/sqrt(Hz)
-    accel_bias_initial: float = 0.02  # m/s^2, std of the bias at power-on
-    gyro_noise_density: float = 1.7e-4  # rad/s/sqrt(Hz)
-    gyro_bias_random_walk: float = 2.0e-5  # rad/s^2/sqrt(Hz)
-    gyro_bias_initial: float = 2.0e-3  # rad/s
+class ImuNoise(Schema):
+    """[sensors.imu]"""
+
+    accel_noise_density: Real = real(2.0e-3, ge=0.0, le=1.0, unit="m/s^2/sqrt(Hz)")
+    accel_bias_random_walk: Real = real(3.0e-4, ge=0.0, le=1.0, unit="m/s^3/sqrt(Hz)")
+    accel_bias_initial: Real = real(0.02, ge=0.0, le=1.0, unit="m/s^2", doc="std of the bias at power-on")
+    gyro_noise_density: Real = real(1.7e-4, ge=0.0, le=1.0, unit="rad/s/sqrt(Hz)")
+    gyro_bias_random_walk: Real = real(2.0e-5, ge=0.0, le=1.0, unit="rad/s^2/sqrt(Hz)")
+    gyro_bias_initial: Real = real(2.0e-3, ge=0.0, le=1.0, unit="rad/s", doc="std of the bias at power-on")
 
 
 @dataclass(frozen=True)

@@ -20,20 +20,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sitl.schema import Bool, Int, Real, Schema, described, integer, real
 from sitl.rotation import Quat, Vec3, q_mul, q_normalize
 
 COMPONENT_BASE = 25  # MAV_COMP_ID_USER1
 
 
-@dataclass(frozen=True)
-class MocapSettings:
-    enabled: bool = True
-    rate_hz: float = 100.0
-    position_noise_m: float = 0.001
-    attitude_noise_rad: float = math.radians(0.1)
-    latency_s: float = 0.01
-    bind_port: int = 14610
-    remote_port: int = 14620
+class MocapSettings(Schema):
+    """[mocap]"""
+
+    enabled: Bool = described(True)
+    rate_hz: Real = real(100.0, ge=1.0, le=1000.0, unit="Hz")
+    position_noise_m: Real = real(0.001, ge=0.0, le=1.0, unit="m")
+    attitude_noise_deg: Real = real(0.1, ge=0.0, le=10.0, unit="deg")
+    latency_s: Real = real(0.01, ge=0.0, le=1.0, unit="s")
+    bind_port: Int = integer(14610, ge=1, le=65535)
+    remote_port: Int = integer(14620, ge=1, le=65535)
+
+    @property
+    def attitude_noise_rad(self) -> float:
+        return math.radians(self.attitude_noise_deg)
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,5 @@
 """Invariants of the quadrotor truth dynamics (sitl.dynamics.quadrotor)."""
 
-import dataclasses
 
 import numpy as np
 import pytest
@@ -40,7 +39,7 @@ def test_hover_at_hover_rotor_speed_holds_altitude(model):
 
 
 def test_free_fall_matches_g(model):
-    no_drag = dataclasses.replace(model, linear_drag_n_s_m=(0.0, 0.0, 0.0), angular_drag_n_m_s=0.0)
+    no_drag = model.model_copy(update={"linear_drag_n_s_m": (0.0, 0.0, 0.0), "angular_drag_n_m_s": 0.0})
     p = quad.pack_params(no_drag)
     x = run(quad.initial_state((0.0, 0.0, -1000.0)), [0.0] * 4, p, 5.0)
     g = p[quad.P_G]
@@ -50,8 +49,8 @@ def test_free_fall_matches_g(model):
 
 
 def test_torque_free_rotation_conserves_angular_momentum_and_energy(model):
-    body = dataclasses.replace(
-        model, inertia_kg_m2=(0.002, 0.004, 0.005), linear_drag_n_s_m=(0.0, 0.0, 0.0), angular_drag_n_m_s=0.0
+    body = model.model_copy(
+        update={"inertia_kg_m2": (0.002, 0.004, 0.005), "linear_drag_n_s_m": (0.0, 0.0, 0.0), "angular_drag_n_m_s": 0.0}
     )
     p = quad.pack_params(body)
     I = np.diag(body.inertia_kg_m2)

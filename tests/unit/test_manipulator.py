@@ -2,7 +2,6 @@
 kinematics and against conservation laws."""
 
 import math
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -59,7 +58,7 @@ def test_the_arm_pushes_back_on_the_platform_momentum_is_kept():
     the other way, the system's linear and angular momentum (about its centre of mass) staying
     zero; the centre of mass stays where it was. (Swinging the arm by a radian moves links of
     ~0.1 kg m/s of momentum: 1e-6 is a tight bound.)"""
-    still = replace(VEHICLE, linear_drag_n_s_m=(0.0, 0.0, 0.0), angular_drag_n_m_s=0.0)
+    still = VEHICLE.model_copy(update={"linear_drag_n_s_m": (0.0, 0.0, 0.0), "angular_drag_n_m_s": 0.0})
     m = Manipulator(still, load_arm(ARM_FILE), ServoLimits(rate_max_rad_s=3.0), gravity_m_s2=0.0)
     q, v = m.neutral((0.0, 0.0, 0.0))
     com0 = m.centre_of_mass_ned(q)

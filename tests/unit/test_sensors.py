@@ -52,7 +52,7 @@ def test_estimate_errors_are_stationary_with_the_configured_sigma():
 
 
 def test_mocap_rate_latency_and_noise():
-    cfg = MocapSettings(rate_hz=100.0, position_noise_m=0.002, attitude_noise_rad=math.radians(0.5), latency_s=0.012)
+    cfg = MocapSettings(rate_hz=100.0, position_noise_m=0.002, attitude_noise_deg=0.5, latency_s=0.012)
     mocap = Mocap(cfg, np.random.default_rng(3))
     body = (BodyId(1), (1.0, 2.0, -3.0), (1.0, 0.0, 0.0, 0.0))
     released = []
