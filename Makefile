@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 KERNELS := $(VENV)/.kernels
 
-.PHONY: demo test bench clean
+.PHONY: demo test bench schema clean
 
 $(STAMP): pyproject.toml Makefile
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -30,6 +30,13 @@ test: $(KERNELS)
 
 bench: $(KERNELS)
 	$(PY) -m benchmarks.bench
+
+# The configuration schemas each process publishes, and the reference generated from them
+# (tests/unit/test_config_schema.py fails when they are stale).
+schema: $(STAMP)
+	$(VENV)/bin/sitl schema > configs/schema/sitl.schema.json
+	$(VENV)/bin/flightstack schema > configs/schema/flightstack.schema.json
+	$(VENV)/bin/gcs config-docs --out docs/configuration.md
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache .hypothesis

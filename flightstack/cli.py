@@ -5,6 +5,7 @@
     flightstack run x.toml --log runs/x/companion.csv
     flightstack run configs/scenarios/swing1.toml --controller sliding_mode
     flightstack wrench configs/scenarios/tether3.toml --out runs/wrench3
+    flightstack check x.toml                 validate a scenario file whole (exit 2 naming what is wrong)
     flightstack schema                       the [companion] table's JSON Schema
 
 Exit code 0 when every vehicle landed, 1 when one failed, 2 on a bad
@@ -41,11 +42,20 @@ def main(argv: list[str] | None = None) -> int:
     analysis.add_argument("config", type=Path)
     analysis.add_argument("--out", type=Path, metavar="DIR", help="write wrench_*.png and wrench.json there")
     sub.add_parser("schema", help="print the JSON Schema of the [companion] table")
+    check = sub.add_parser("check", help="validate a scenario file and exit (0: valid, 2: not)")
+    check.add_argument("config", type=Path)
     args = parser.parse_args(argv)
     if args.command == "wrench":
         return wrench_command(args.config, args.out)
     if args.command == "schema":
-        print(json.dumps(config.schema(), indent=2))
+        print(json.dumps(config.schema(), indent=1))
+        return 0
+    if args.command == "check":
+        try:
+            config.load(args.config)
+        except config.ConfigError as exc:
+            print(f"flightstack: configuration error: {exc}", file=sys.stderr)
+            return 2
         return 0
     try:
         cfg = config.load(args.config, args.connect, args.mocap)

@@ -23,7 +23,8 @@ method of that name (paper 001's "correction", "hierarchical", "sliding_mode"; p
 
 from __future__ import annotations
 
-import tomllib
+import json
+import math
 from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
@@ -34,10 +35,12 @@ from pydantic import Field, ValidationError, create_model, model_validator
 from flightstack.control import CONTROLLER_GAINS, PidGains
 from flightstack.estimation.eskf import EskfNoise
 from flightstack.missions import MissionRegistry, builtin_missions
-from flightstack.schema import ConfigError, Int, Real, Schema, Text, describe, described, integer, real
+from flightstack.schema import (ConfigError, Int, Real, Schema, Text, check_against, describe, described, integer,
+                                load_scenario_file, real)
 
 __all__ = ["CompanionConfig", "ConfigError", "load", "parse", "schema", "with_method"]
 
+WORLD_SCHEMA = Path(__file__).resolve().parents[1] / "configs" / "schema" / "sitl.schema.json"
 ControllerGains = Annotated[Union[CONTROLLER_GAINS], Field(discriminator="kind")]
 
 
@@ -105,14 +108,42 @@ class CompanionConfig:
 
 def load(path: Path, connections: list[str] | None = None, mocap: str | None = None,
          registry: MissionRegistry | None = None) -> CompanionConfig:
-    try:
-        with open(path, "rb") as f:
-            doc = tomllib.load(f)
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such scenario file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
-    return parse(doc, str(path), connections, mocap, registry, Path(path).parent)
+    """A scenario file, overlays resolved, validated whole: [companion] by its models here, the
+    rest against the schema the SITL publishes (configs/schema/sitl.schema.json)."""
+    path = Path(path)
+    doc = load_scenario_file(path)
+    check_against({k: v for k, v in doc.items() if k != "companion"}, json.loads(WORLD_SCHEMA.read_text()), str(path))
+    cfg = parse(doc, str(path), connections, mocap, registry, path.parent)
+    check_model_against_world(cfg.mission, doc, str(path))
+    return cfg
+
+
+def check_model_against_world(mission: Schema, doc: dict, where: str) -> None:
+    """What the mission assumes and the scenario's world states (the payload's mass, the cables'
+    lengths, the arm) must agree, unless the scenario lists the field in model_errors (a
+    model-error study). The SITL checks the same, and the vehicles' mass and thrust against
+    their files; the companion checks those against VEH_MASS and VEH_THR_MAX in flight."""
+    intended = set(doc.get("model_errors", ()))
+    cables = {}
+    for k, c in enumerate(doc.get("cables", [])):
+        cables.setdefault(c["vehicle"], (k, c["length_m"]))
+    pairs = []
+    if "payload" in doc and hasattr(mission, "payload_mass_kg"):
+        pairs.append(("payload_mass_kg", mission.payload_mass_kg, "payload.mass_kg", doc["payload"]["mass_kg"]))
+    for i, length in enumerate(getattr(mission, "cable_lengths_m", ())):
+        if i in cables:
+            pairs.append((f"cable_lengths_m[{i}]", length, f"cables[{cables[i][0]}].length_m", cables[i][1]))
+    if hasattr(mission, "cable_length_m") and 0 in cables:
+        pairs.append(("cable_length_m", mission.cable_length_m, f"cables[{cables[0][0]}].length_m", cables[0][1]))
+    if "arm" in doc and hasattr(mission, "arm_model"):
+        pairs.append(("arm_model", mission.arm_model, "arm.model", doc["arm"]["model"]))
+    for name, model, world_name, world in pairs:
+        field = name.split("[")[0]
+        same = model == world if isinstance(world, str) else math.isclose(model, world, rel_tol=1e-3)
+        if field not in intended and not same:
+            raise ConfigError(f"{where}: companion.mission.{name} = {model!r} but {world_name} = {world!r}: the "
+                              f"companion's model is not the world (list {field!r} in model_errors if the "
+                              "difference is meant)")
 
 
 def _table(doc: dict, key: str, where: str) -> dict:

@@ -10,6 +10,8 @@
         DIR/summary.json, DIR/table.md, overlaid plots); a lockstep tlog is
         stamped from the run's start (the wall clock, or --start-time, e.g.
         2026-01-01T00:00:00Z, for runs that must be byte-identical)
+    gcs config-docs [--out docs/configuration.md]
+        the configuration reference, from the schemas in configs/schema/
     gcs demo [--vehicles N] [--speedup K] [--report DIR]
         start the SITL and fly every vehicle with a scripted MAVSDK session
 """
@@ -37,6 +39,24 @@ def start_time(text: str) -> float:
     return when.timestamp()
 
 
+def run_command(args) -> int:
+    import json
+
+    from gcs.runner import compare_controllers, run_scenario
+
+    if args.compare:
+        summary = compare_controllers(args.config, args.out, args.pace or "lockstep", args.timeout,
+                                      start_unix_s=args.start_time)
+        print(summary["table"])
+        print(f"gcs run: comparison in {args.out}")
+        return 0 if all(c == {"sitl": 0, "companion": 0} for c in summary["exit_codes"].values()) else 1
+    result = run_scenario(args.config, args.out, args.pace or "lockstep", args.timeout, controller=args.controller,
+                          start_unix_s=args.start_time)
+    print(json.dumps(result.summary, indent=2))
+    print(f"gcs run: report in {args.out}")
+    return 0 if result.companion_exit_code == 0 and result.sitl_exit_code == 0 else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="gcs", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -48,34 +68,34 @@ def main(argv: list[str] | None = None) -> int:
     pace.add_argument("--realtime", dest="pace", action="store_const", const="realtime")
     run.add_argument("--timeout", type=float, default=600.0, metavar="S", help="wall seconds before giving up")
     method = run.add_mutually_exclusive_group()
-    method.add_argument("--controller", choices=("correction", "hierarchical", "sliding_mode", "compensated",
-                                                 "uncompensated", "compensated_unfiltered"),
-                        help="paper 001's method for a swing scenario, paper 003's for a manipulator one")
+    method.add_argument("--controller", metavar="METHOD",
+                        help="the mission's method (flightstack run --controller): paper 001's correction, "
+                             "hierarchical, sliding_mode; paper 003's compensated, uncompensated, "
+                             "compensated_unfiltered")
     method.add_argument("--compare", action="store_true", help="papers 001 and 003: fly every method and compare")
     run.add_argument("--start-time", type=start_time, metavar="UTC",
                      help="the instant a lockstep tlog counts simulated time from (ISO 8601, or Unix seconds); "
                           "default: the wall clock at the start")
+    docs = sub.add_parser("config-docs", help="write the configuration reference from configs/schema/")
+    docs.add_argument("--out", type=Path, default=Path("docs/configuration.md"))
     demo = sub.add_parser("demo", help="SITL + scripted MAVSDK flight of every vehicle")
     demo.add_argument("--vehicles", type=int, default=2)
     demo.add_argument("--speedup", type=float, default=1.0)
     demo.add_argument("--report", type=Path, default=Path("runs/demo"))
     args = parser.parse_args(argv)
     if args.command == "run":
-        import json
+        from gcs.processes import ConfigError
 
-        from gcs.runner import compare_controllers, run_scenario
+        try:
+            return run_command(args)
+        except ConfigError as exc:
+            print(f"gcs run: {args.config}: refused, nothing started:\n{exc}", file=sys.stderr)
+            return 2
+    if args.command == "config-docs":
+        from gcs.config_docs import write
 
-        if args.compare:
-            summary = compare_controllers(args.config, args.out, args.pace or "lockstep", args.timeout,
-                                          start_unix_s=args.start_time)
-            print(summary["table"])
-            print(f"gcs run: comparison in {args.out}")
-            return 0 if all(c == {"sitl": 0, "companion": 0} for c in summary["exit_codes"].values()) else 1
-        result = run_scenario(args.config, args.out, args.pace or "lockstep", args.timeout, controller=args.controller,
-                              start_unix_s=args.start_time)
-        print(json.dumps(result.summary, indent=2))
-        print(f"gcs run: report in {args.out}")
-        return 0 if result.companion_exit_code == 0 and result.sitl_exit_code == 0 else 1
+        write(args.out)
+        return 0
     if args.command == "demo":
         from gcs.demo import run_demo
 

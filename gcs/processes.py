@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -18,7 +19,27 @@ from gcs.progress import StatusLine
 #: physics kernels (80-90 s measured on 2 cores, more with the other core busy). A SITL that
 #: exits fails the run at once.
 STARTUP_TIMEOUT_S = 900.0
+
+
+class ConfigError(ValueError):
+    """The scenario file is refused (by the processes' own checks): nothing was started."""
+
+
 PROGRESS_PERIOD_S = 0.25
+
+
+def check_scenario(config: Path, status: StatusLine) -> None:
+    """The scenario as each process will read it, before anything starts: `sitl check` and
+    `flightstack check` (each validates the whole file, its own tables by its own models,
+    the other's against the schema that one publishes), run side by side; a ConfigError
+    with what they said if either refuses it."""
+    status.show(f"checking {config.name}")
+    checks = [subprocess.Popen([sys.executable, "-m", tool, "check", str(config)], stdout=subprocess.PIPE,
+                               stderr=subprocess.STDOUT, text=True) for tool in ("sitl", "flightstack")]
+    said = [(p.communicate()[0], p.returncode) for p in checks]
+    errors = [text.strip() for text, code in said if code != 0]
+    if errors:
+        raise ConfigError("\n".join(dict.fromkeys(errors)))  # both say the same of a table they share
 
 
 def stop(proc: subprocess.Popen, timeout_s: float = 10.0) -> int:

@@ -25,7 +25,7 @@ from pathlib import Path
 from gcs import manipulator_report, swing_report
 from gcs.manifests import COMPANION_FILE, SITL_FILE, RunManifests
 from gcs.ports import sitl_port_bases
-from gcs.processes import PROGRESS_PERIOD_S, stop, wait_until_running
+from gcs.processes import PROGRESS_PERIOD_S, check_scenario, stop, wait_until_running
 from gcs.progress import FleetStatus, StatusLine
 from gcs.report import load_tracks, plot, vehicle_metrics
 from gcs.tlog import TlogRecorder
@@ -80,16 +80,18 @@ def compare_controllers(config: Path, out_dir: Path, pace: str = "lockstep", tim
     method (out_dir/<method>/), then summary.json with every method's figures, table.md (tables
     1-3) and the overlaid plots."""
     results, runs, codes = {}, [], {}
+    status = status or StatusLine()
+    check_scenario(config, status)
     with open(config, "rb") as f:
         doc = tomllib.load(f)
     kind = doc.get("companion", {}).get("mission", {}).get("kind")
     if kind not in COMPARED:
         raise ValueError(f"{config}: --compare needs [companion.mission] kind = \"swing\" or \"manipulator\"")
     report, key = COMPARED[kind]
-    status = status or StatusLine()
     for k, name in enumerate(report.METHODS):
         result = run_scenario(config, out_dir / name, pace, timeout_s, status, controller=name,
-                              start_unix_s=start_unix_s, label=f"[{k + 1}/{len(report.METHODS)} {name}] ")
+                              start_unix_s=start_unix_s, label=f"[{k + 1}/{len(report.METHODS)} {name}] ",
+                              checked=True)
         results[name] = result.summary[key]
         codes[name] = (result.sitl_exit_code, result.companion_exit_code)
         runs.append(result.method_run)
@@ -106,14 +108,17 @@ def compare_controllers(config: Path, out_dir: Path, pace: str = "lockstep", tim
 
 def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s: float = 600.0,
                  status: StatusLine | None = None, controller: str | None = None,
-                 start_unix_s: float | None = None, label: str = "") -> RunResult:
+                 start_unix_s: float | None = None, label: str = "", checked: bool = False) -> RunResult:
     """One flight. controller: paper 001's or 003's method for a swing or manipulator scenario
     (`flightstack run --controller`); None keeps the scenario's. start_unix_s: the instant the
     lockstep tlog counts simulated time from (None: the wall clock now; give one for runs that
     must be byte-identical). status: where progress goes (a status line on stdout by default),
-    each line prefixed with label."""
+    each line prefixed with label. The scenario is checked first (`check_scenario`; checked:
+    the caller did): a bad file raises ConfigError and nothing is started or written."""
     status = status or StatusLine()
     run0 = time.monotonic()
+    if not checked:
+        check_scenario(config, status)
     out_dir.mkdir(parents=True, exist_ok=True)
     with open(config, "rb") as f:
         doc = tomllib.load(f)

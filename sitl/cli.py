@@ -5,6 +5,8 @@
     sitl run configs/scenarios/x.toml a scenario
     sitl run ... --speedup 5 | --lockstep | --unpaced | --realtime
     sitl compile                      compile the physics kernels into numba's cache
+    sitl check x.toml                 validate a scenario file whole (exit 2 naming what is wrong)
+    sitl schema                       print the JSON Schema of a scenario file's world
 
 Ctrl-C or SIGTERM stops cleanly (sockets closed, a summary printed).
 """
@@ -12,6 +14,7 @@ Ctrl-C or SIGTERM stops cleanly (sockets closed, a summary printed).
 from __future__ import annotations
 
 import argparse
+import json
 import signal
 import sys
 import time
@@ -21,7 +24,7 @@ from pathlib import Path
 from sitl.runtime import manifest, pacing
 from sitl.runtime.fleet import Fleet
 from sitl.runtime.kernels import compile_kernels
-from sitl.scenario import default_scenario, load_scenario
+from sitl.scenario import default_scenario, load_scenario, schema
 from sitl.schema import ConfigError
 
 
@@ -59,6 +62,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--manifest", type=Path, metavar="JSON",
                      help="write the run manifest here at the end (resolved scenario, times, why it stopped)")
     sub.add_parser("compile", help="compile the physics kernels now (80-90 s on a cold cache on 2 cores)")
+    check = sub.add_parser("check", help="validate a scenario file and exit (0: valid, 2: not)")
+    check.add_argument("config", type=Path)
+    sub.add_parser("schema", help="print the JSON Schema of a scenario file's world")
     return parser
 
 
@@ -92,6 +98,16 @@ def scenario_from_args(args):
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.command == "schema":
+        print(json.dumps(schema(), indent=1))
+        return 0
+    if args.command == "check":
+        try:
+            load_scenario(args.config)
+        except ConfigError as exc:
+            print(f"sitl: configuration error: {exc}", file=sys.stderr)
+            return 2
+        return 0
     if args.command == "compile":
         print(COMPILING, flush=True)
         print(f"sitl: {compile_kernels().describe()}", flush=True)

@@ -31,6 +31,7 @@ value and the allowed range, and nothing starts.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -42,8 +43,8 @@ from sitl.autopilot.params import Parameters, ParamType, default_specs
 from sitl.dynamics.manipulator import ServoLimits, load_arm
 from sitl.geo import GeoReference
 from sitl.runtime.simulation import ArmSetup, CableSetup, DisturbanceSetup, PayloadSetup, SensorSettings
-from sitl.schema import (ConfigError, Int, Real, Schema, Text, bounded, described, describe, integer, load_toml,
-                         real, vec3, vector)
+from sitl.schema import (ConfigError, Int, Real, Schema, Text, check_against, described, describe, integer,
+                         load_scenario_file, real, vec3, vector)
 from sitl.sensors.cable_sensors import CableSensorSettings, LoadCellSettings
 from sitl.sensors.estimate_error import EstimateErrors
 from sitl.sensors.imu import ImuNoise
@@ -54,6 +55,8 @@ from sitl.vehicle_model import VehicleModel, load_vehicle_model
 CONFIGS_DIR = Path(__file__).resolve().parents[1] / "configs"
 DEFAULT_MODEL = "paper000_quad"
 GRID_SPACING_M = 2.0
+MIN_START_SPACING_M = 0.3  # two vehicles closer than this at the start are inside each other
+COMPANION_SCHEMA = CONFIGS_DIR / "schema" / "flightstack.schema.json"
 _SERVO = ServoLimits()
 
 
@@ -207,12 +210,15 @@ class ScenarioFile(Schema):
     sensors: SensorsTable = SensorsTable()
     mocap: MocapSettings = MocapSettings()
     params: dict[str, Real] = described({}, doc="parameter overrides for every vehicle")
-    vehicles: list[VehicleTable] = Field(min_length=1, max_length=250, description="1 .. 250 vehicles")
+    vehicles: list[VehicleTable] = Field(min_length=1, max_length=250, description="1 .. 250 vehicles",
+                                         json_schema_extra={"uniqueItems": True})
     payload: PayloadTable | None = None
     cables: tuple[CableTable, ...] = ()
     arm: ArmTable | None = None
     disturbances: tuple[DisturbanceTable, ...] = ()
-    companion: dict[str, Any] = described({}, doc="the companion's table (its own schema)")
+    companion: dict[str, Any] = described({}, doc="the companion's table: configs/schema/flightstack.schema.json")
+    model_errors: tuple[Text, ...] = described(
+        (), doc="companion.mission fields meant to differ from the world (a model-error study), e.g. payload_mass_kg")
 
 
 @dataclass(frozen=True)
@@ -278,16 +284,29 @@ def default_scenario(n_vehicles: int = 1, configs_dir: Path = CONFIGS_DIR) -> Sc
     )
 
 
+def schema() -> dict:
+    """JSON Schema of a scenario file's world (`sitl schema`; configs/schema/sitl.schema.json)."""
+    return ScenarioFile.model_json_schema()
+
+
 def load_scenario(path: Path) -> Scenario:
-    return parse_scenario(load_toml(path, "scenario"), str(path), path.parent)
+    """A scenario file, overlays resolved, validated whole: the world by its models here, the
+    companion's table against the schema the companion publishes (configs/schema/)."""
+    return parse_scenario(load_scenario_file(path), str(path), path.parent)
 
 
 def parse_scenario(table: dict, where: str, base_dir: Path) -> Scenario:
     try:
         f = ScenarioFile.model_validate(table)
     except ValidationError as exc:
-        raise ConfigError(describe(exc, ScenarioFile.model_json_schema(), where)) from None
+        raise ConfigError(describe(exc, schema(), where)) from None
+    check_against(f.companion, json.loads(COMPANION_SCHEMA.read_text()), where, ("companion",))
     vehicles = tuple(_vehicle(t, f"{where}: vehicles[{i}]", base_dir) for i, t in enumerate(f.vehicles))
+    for i, ve in enumerate(vehicles):
+        for j in range(i):
+            if math.dist(ve.start_ned_m, vehicles[j].start_ned_m) < MIN_START_SPACING_M:
+                raise ConfigError(f"{where}: vehicles[{i}].start_ned_m = {list(ve.start_ned_m)}: within "
+                                  f"{MIN_START_SPACING_M:g} m of vehicles[{j}]'s (a duplicate vehicle?)")
     _check_params(f.params, f"{where}: params", vehicles[0].model)
     for i, ve in enumerate(vehicles):
         _check_params(ve.params, f"{where}: vehicles[{i}].params", ve.model)
@@ -297,6 +316,7 @@ def parse_scenario(table: dict, where: str, base_dir: Path) -> Scenario:
         raise ConfigError(f"{where}: arm, payload: an [arm] and a [payload] together are not modelled (one or the other)")
     for k, d in enumerate(f.disturbances):
         _index(d.vehicle, len(vehicles), f"{where}: disturbances[{k}].vehicle")
+    _check_companion_model(f, vehicles, where)
     return Scenario(
         name=f.name if f.name is not None else Path(where).stem,
         sim=f.sim, pace=f.pace, home=f.home.reference, network=f.network, vehicles=vehicles, params=dict(f.params),
@@ -311,6 +331,45 @@ def parse_scenario(table: dict, where: str, base_dir: Path) -> Scenario:
             "telemetry_rate_hz"].default,
         disturbances=tuple(_disturbance(d) for d in f.disturbances),
     )
+
+
+def _check_companion_model(f: ScenarioFile, vehicles: tuple[VehicleEntry, ...], where: str) -> None:
+    """What the companion's mission assumes of the world (its payload's mass, its cables'
+    lengths, the vehicles' mass and thrust, the arm) must be the world's, unless the scenario
+    lists the field in model_errors. The companion's defaults are read from its schema."""
+    mission = f.companion.get("mission", {})
+    kind = mission.get("kind", "square")
+    defaults = next((d["properties"] for d in json.loads(COMPANION_SCHEMA.read_text())["$defs"].values()
+                     if d.get("properties", {}).get("kind", {}).get("const") == kind), {})
+
+    def assumed(name: str):
+        return mission.get(name, defaults.get(name, {}).get("default"))
+
+    pairs = []  # (the mission's field, its value, the world's field, its value)
+    if f.payload is not None and assumed("payload_mass_kg") is not None:
+        pairs.append(("payload_mass_kg", assumed("payload_mass_kg"), "payload.mass_kg", f.payload.mass_kg))
+    cable_of = {c.vehicle: (k, c) for k, c in reversed(list(enumerate(f.cables)))}  # the first on each vehicle
+    for i, length in enumerate(assumed("cable_lengths_m") or ()):
+        if i in cable_of:
+            pairs.append((f"cable_lengths_m[{i}]", length, f"cables[{cable_of[i][0]}].length_m", cable_of[i][1].length_m))
+    if assumed("cable_length_m") is not None and 0 in cable_of:
+        pairs.append(("cable_length_m", assumed("cable_length_m"), f"cables[{cable_of[0][0]}].length_m",
+                      cable_of[0][1].length_m))
+    if kind == "transport":
+        for i, ve in enumerate(vehicles):
+            pairs.append(("vehicle_mass_kg", assumed("vehicle_mass_kg"), f"vehicles[{i}].model.mass_kg", ve.model.mass_kg))
+            pairs.append(("thrust_max_n", assumed("thrust_max_n"), f"vehicles[{i}].model (thrust at full speed)",
+                          ve.model.max_thrust_n))
+    if f.arm is not None and assumed("arm_model") is not None:
+        pairs.append(("arm_model", assumed("arm_model"), "arm.model", f.arm.model))
+    for name, model, world_name, world in pairs:
+        if name.split("[")[0] in f.model_errors:
+            continue
+        same = model == world if isinstance(world, str) else math.isclose(model, world, rel_tol=1e-3)
+        if not same:
+            raise ConfigError(f"{where}: companion.mission.{name} = {model!r} but {world_name} = {world!r}: the "
+                              f"companion's model is not the world (list {name.split('[')[0]!r} in model_errors "
+                              "if the difference is meant)")
 
 
 def _disturbance(d: DisturbanceTable) -> DisturbanceSetup:

@@ -7,6 +7,9 @@ full path, the value, the allowed range and the unit) and `sitl schema` (from
 which docs/configuration.md is generated). msgspec was the other candidate; it is
 faster, which configuration does not need, and its errors carry no range.
 
+The same module is in `flightstack` (flightstack/schema.py), word for word but this paragraph: the two
+processes never import each other, and their errors must read alike.
+
 Conventions: unknown keys are refused; numbers are finite and never booleans or strings
 (TOML gives native types: no coercion); ranges are closed; a field's unit is in its JSON
 Schema as "unit".
@@ -14,10 +17,13 @@ Schema as "unit".
 
 from __future__ import annotations
 
+import math
 import tomllib
 from pathlib import Path
 from typing import Annotated, Any
 
+from jsonschema import Draft202012Validator
+from jsonschema.exceptions import ValidationError as JsonSchemaError
 from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError
 
 REQUIRED: Any = ...
@@ -36,6 +42,30 @@ def load_toml(path: Path, what: str) -> dict[str, Any]:
         raise ConfigError(f"{path}: no such {what} file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+
+
+def load_scenario_file(path: Path, _seen: tuple[Path, ...] = ()) -> dict[str, Any]:
+    """A scenario file with its overlay resolved: `extends = "other.toml"` (beside it) takes that
+    file and replaces what this one gives (tables merged key by key, any other value replaced
+    whole). No NaN or infinity anywhere."""
+    doc = load_toml(path, "scenario")
+    base = doc.pop("extends", None)
+    if base is not None:
+        if not isinstance(base, str):
+            raise ConfigError(f"{path}: extends = {base!r}: not a file name")
+        base_path = (path.parent / base).resolve()
+        if base_path in _seen or base_path == path.resolve():
+            raise ConfigError(f"{path}: extends = {base!r}: a cycle of overlays")
+        doc = _merge(load_scenario_file(base_path, (*_seen, path.resolve())), doc)
+    check_finite(doc, str(path))
+    return doc
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
 
 
 class Schema(BaseModel):
@@ -88,7 +118,7 @@ def vector(ge: float, le: float) -> Any:
 # ------------------------------------------------------------------ error messages
 def describe(exc: ValidationError, schema: dict, where: str, prefix: tuple = ()) -> str:
     """One line per error: `where: path = value: problem (allowed lo .. hi unit)`, with the
-    range and unit read from the model's JSON Schema (what `sitl schema` prints)."""
+    range and unit read from the model's JSON Schema (what the `schema` command prints)."""
     lines = []
     for err in exc.errors(include_url=False):
         loc = err["loc"]
@@ -197,3 +227,61 @@ def _problem(err: dict, node: dict) -> str:
     if kind == "value_error":
         return f" = {value!r}: {err['msg'].removeprefix('Value error, ')}"
     return f" = {value!r}: {err['msg'].lower()}{tail}"
+
+
+# ------------------------------------------------------------------ the other process's tables
+def check_finite(doc: Any, where: str, path: tuple = ()) -> None:
+    """No NaN or infinity anywhere in a file (TOML allows them; no field does)."""
+    if isinstance(doc, dict):
+        for k, v in doc.items():
+            check_finite(v, where, (*path, k))
+    elif isinstance(doc, list):
+        for k, v in enumerate(doc):
+            check_finite(v, where, (*path, k))
+    elif isinstance(doc, float) and not math.isfinite(doc):
+        raise ConfigError(f"{where}: {_path(path)} = {doc!r}: not a finite number")
+
+
+def check_against(doc: Any, schema: dict, where: str, prefix: tuple = ()) -> None:
+    """Validate tables another process owns against the JSON Schema it publishes (configs/schema/),
+    with errors worded as the owner's (path = value: problem (allowed ...))."""
+    errors = sorted(Draft202012Validator(schema).iter_errors(doc), key=lambda e: [str(p) for p in e.absolute_path])
+    if errors:
+        raise ConfigError("\n".join(_json_error(e, schema, where, prefix) for e in errors[:10]))
+
+
+def _json_error(e: JsonSchemaError, root: dict, where: str, prefix: tuple) -> str:
+    path = (*prefix, *e.absolute_path)
+    node = _resolve(root, e.schema) if isinstance(e.schema, dict) else {}
+    if e.validator in ("oneOf", "anyOf"):  # a tagged union (by kind), or a table that may be absent
+        branches = [(i, _resolve(root, b)) for i, b in enumerate(e.validator_value)]
+        match = [i for i, b in branches if b.get("type") != "null"]
+        if isinstance(e.instance, dict) and "kind" in e.instance:
+            match = [i for i, b in branches if b.get("properties", {}).get("kind", {}).get("const") == e.instance["kind"]]
+            if not match:
+                kinds = ", ".join(repr(b["properties"]["kind"]["const"]) for _, b in branches
+                                  if "kind" in b.get("properties", {}))
+                return f"{where}: {_path((*path, 'kind'))} = {e.instance['kind']!r}: must be one of {kinds}"
+        inner = [c for c in e.context if len(match) == 1 and c.schema_path and c.schema_path[0] == match[0]]
+        if inner:
+            return _json_error(min(inner, key=lambda c: len(c.absolute_path)), root, where, prefix)
+    if e.validator == "additionalProperties":
+        known = set(node.get("properties", {}))
+        extra = next(k for k in e.instance if k not in known)
+        return f"{where}: {_path((*path, extra))} = {e.instance[extra]!r}: unknown field"
+    if e.validator == "required":
+        missing = next(k for k in e.validator_value if k not in e.instance)
+        field = _resolve(root, node.get("properties", {}).get(missing, {}))
+        allowed = _allowed(field)
+        return f"{where}: {_path((*path, missing))}: missing{f' ({allowed})' if allowed else ''}"
+    kind = {"minimum": "greater_than_equal", "maximum": "less_than_equal", "exclusiveMinimum": "greater_than",
+            "exclusiveMaximum": "less_than", "enum": "enum", "const": "literal_error", "minItems": "too_short",
+            "maxItems": "too_long", "type": f"{node.get('type', '')}_type".replace("number_", "float_").replace(
+                "integer_", "int_").replace("boolean_", "bool_").replace("array_", "list_").replace("object_", "dict_")
+            }.get(e.validator)
+    if e.validator == "uniqueItems":
+        return f"{where}: {_path(path)}: two entries are the same (a duplicate)"
+    if kind is None:
+        return f"{where}: {_path(path)} = {e.instance!r}: {e.message}"
+    expected = ", ".join(repr(v) for v in node.get("enum", [node.get("const")])) if kind in ("enum", "literal_error") else ""
+    return f"{where}: {_path(path)}{_problem({'type': kind, 'input': e.instance, 'ctx': {'expected': expected}}, node)}"

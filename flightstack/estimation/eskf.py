@@ -34,7 +34,6 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
-from filterpy.kalman import KalmanFilter
 
 from flightstack.link.frames import quat_conj, quat_mul
 from flightstack.schema import Real, Schema, real
@@ -189,6 +188,8 @@ class Eskf:
     def __init__(self, noise: EskfNoise = EskfNoise(), delay_s: float = 0.012):
         self.noise = noise
         self.delay_s = delay_s
+        from filterpy.kalman import KalmanFilter  # here: it imports scipy.stats (~1 s), which checks do not need
+
         self.kf = KalmanFilter(dim_x=15, dim_z=6)
         self.x: _Nominal | None = None  # the filter state, at the delayed horizon; None until a pose
         self._buffer: deque[ImuSample] = deque()  # IMU samples newer than the filter state

@@ -1,4 +1,5 @@
-"""`gcs run` and its child processes: a SITL that exits before it runs fails the run at once."""
+"""`gcs run` and its child processes: a file the processes refuse starts nothing; a SITL that
+exits before it runs fails the run at once, with its log."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from gcs.processes import ConfigError
 from gcs.progress import StatusLine
 from gcs.runner import run_scenario
 
@@ -14,12 +16,24 @@ pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def test_a_sitl_that_exits_at_start_fails_the_run_with_its_log(tmp_path, capsys):
+def broken(tmp_path: Path) -> Path:
     text = (ROOT / "configs" / "scenarios" / "formation3.toml").read_text()
     config = tmp_path / "broken.toml"
     config.write_text(re.sub(r"rate_hz = [0-9]+", "rate_hz = -5", text, count=1))
+    return config
+
+
+def test_a_refused_file_starts_nothing_and_writes_nothing(tmp_path):
+    with pytest.raises(ConfigError, match=r"sim\.rate_hz = -5: out of range \(allowed 100 \.\. 10000\)"):
+        run_scenario(broken(tmp_path), tmp_path / "out", "lockstep", timeout_s=60, status=StatusLine(tty=False))
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_sitl_that_exits_at_start_fails_the_run_with_its_log(tmp_path):
+    """Past the checks (checked=True says the caller made them), the SITL refuses the file itself."""
     with pytest.raises(RuntimeError) as exc:
-        run_scenario(config, tmp_path / "out", "lockstep", timeout_s=60, status=StatusLine(tty=False))
+        run_scenario(broken(tmp_path), tmp_path / "out", "lockstep", timeout_s=60, status=StatusLine(tty=False),
+                     checked=True)
     assert "sitl exited with 2 before it ran" in str(exc.value)
-    assert "rate_hz" in str(exc.value)  # the SITL's own log, naming the field
+    assert "sim.rate_hz = -5" in str(exc.value)  # the SITL's own log, naming the field
     assert not (tmp_path / "out" / "companion.csv").exists()  # no companion was started
