@@ -157,7 +157,10 @@ def main(argv: list[str] | None = None) -> int:
         sim_s = fleet.t_us * 1e-6
         if args.manifest is not None:
             reason = "stopped by a signal" if stop["flag"] else "duration reached"
-            manifest.write(args.manifest, fleet, args.config, wall, reason)
+            try:
+                manifest.write(args.manifest, fleet, args.config, wall, reason)
+            except (OSError, TypeError, ValueError) as exc:  # the links still close, the log still ends
+                print(f"sitl: could not write the manifest {args.manifest}: {exc}", file=sys.stderr, flush=True)
         print(f"sitl: stopped at t = {sim_s:.3f} s simulated, {wall:.3f} s wall "
               f"(x{sim_s / wall if wall > 0 else 0:.2f})", flush=True)
         for ep in fleet.endpoints:

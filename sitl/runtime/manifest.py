@@ -33,7 +33,9 @@ def versions() -> dict[str, str]:
 
 
 def plain(x):
-    """A JSON-able copy of a scenario's dataclasses, tuples, arrays and paths."""
+    """A JSON-able copy of a scenario's models, dataclasses, tuples, arrays and paths."""
+    if hasattr(x, "model_dump"):  # a configuration model
+        return x.model_dump(mode="json")
     if dataclasses.is_dataclass(x) and not isinstance(x, type):
         return {f.name: plain(getattr(x, f.name)) for f in dataclasses.fields(x)}
     if isinstance(x, dict):

@@ -3,6 +3,7 @@ exits before it runs fails the run at once, with its log."""
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -37,3 +38,17 @@ def test_a_sitl_that_exits_at_start_fails_the_run_with_its_log(tmp_path):
     assert "sitl exited with 2 before it ran" in str(exc.value)
     assert "sim.rate_hz = -5" in str(exc.value)  # the SITL's own log, naming the field
     assert not (tmp_path / "out" / "companion.csv").exists()  # no companion was started
+
+
+def test_the_sitl_manifest_records_the_resolved_scenario_and_the_stop(sitl, tmp_path):
+    """What gcs reads instead of the SITL's printed output: the scenario with its defaults, the
+    simulated time reached and why it stopped."""
+    manifest = tmp_path / "sitl.run.json"
+    proc = sitl(str(ROOT / "configs" / "scenarios" / "tether3.toml"), "--unpaced", "--duration", "0.5",
+                "--manifest", str(manifest), n=3)
+    proc.proc.wait(60)
+    m = json.loads(manifest.read_text())
+    assert (m["process"], m["sim_time_s"], m["exit_reason"], m["seed"]) == ("sitl", 0.5, "duration reached", 11)
+    assert m["payload_sysid"] == 4 and [c["vehicle"] for c in m["scenario"]["payload"]["cables"]] == [0, 1, 2]
+    assert m["scenario"]["mocap"]["attitude_noise_deg"] == 0.1 and m["scenario"]["sim"]["rate_hz"] == 1000
+    assert [v["sysid"] for v in m["vehicles"]] == [1, 2, 3] and m["versions"]["mavbridge"]

@@ -99,7 +99,7 @@ def test_companion_config_errors_name_the_field(tmp_path):
     p.write_text("[[vehicles]]\n[companion]\ncontrol_rate_hz = 5000\n")
     with pytest.raises(config.ConfigError, match=r"companion.control_rate_hz = 5000: out of range \(allowed 10 .. 1000 Hz\)"):
         config.load(p)
-    p.write_text("[[vehicles]]\n[[vehicles]]\n[network]\nonboard_remote_base = 15000\n")
+    p.write_text("[[vehicles]]\n[[vehicles]]\nstart_ned_m = [0, 2, 0]\n[network]\nonboard_remote_base = 15000\n")
     cfg = config.load(p)
     assert cfg.connections == ("udpin://127.0.0.1:15000", "udpin://127.0.0.1:15001")
     assert cfg.mocap == "udpin://127.0.0.1:14620"

@@ -11,8 +11,11 @@ from flightstack.planning import wrench
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "configs" / "scenarios"
 MISSION = """[[vehicles]]
+start_ned_m = [0.0, 0.0, 0.0]
 [[vehicles]]
+start_ned_m = [0.0, 2.0, 0.0]
 [[vehicles]]
+start_ned_m = [2.0, 0.0, 0.0]
 [companion.controller]
 kind = "fixed_time_smc"
 {controller}
@@ -117,7 +120,7 @@ rate_per_s2 = [0.4, 0.4, 0.4]
 
 
 @pytest.mark.parametrize("second, extra, message", [
-    ("[[vehicles]]", "", r"flies one vehicle \(\[\[vehicles\]\] lists 2\)"),
+    ("[[vehicles]]\nstart_ned_m = [0.0, 2.0, 0.0]", "", r"flies one vehicle \(\[\[vehicles\]\] lists 2\)"),
     ("", "correction = 1", "companion.mission.correction = 1: not true or false"),
     ("", "rate_per_s2 = [0.4, 0.4]", "rate_per_s2"),
     ("", "gamma_x = 0.0", r"gamma_x = 0.0: out of range \(allowed 0.01 .. 100\)"),
