@@ -43,6 +43,8 @@ def build_parser() -> argparse.ArgumentParser:
     pace.add_argument("--lockstep", action="store_true", help="advance only when lockstep companions answered")
     pace.add_argument("--unpaced", action="store_true", help="as fast as possible")
     run.add_argument("--speedup", type=float, metavar="K", help="K times real time")
+    run.add_argument("--lockstep-timeout", type=float, metavar="S",
+                     help="wall seconds a lockstep companion may take to answer before it leaves lockstep")
     run.add_argument("--lockstep-idle", choices=("wait", "run"),
                      help="lockstep with no companion: wait (time frozen, default) or run at the speedup pace")
     run.add_argument("--duration", type=float, metavar="S", help="stop after S simulated seconds")
@@ -81,6 +83,10 @@ def scenario_from_args(args):
         pace = pace.model_copy(update={"speedup": args.speedup, "mode": "lockstep" if args.lockstep else "speedup"})
     if args.lockstep_idle is not None:
         pace = pace.model_copy(update={"lockstep_idle": args.lockstep_idle})
+    if args.lockstep_timeout is not None:
+        if not 0.001 <= args.lockstep_timeout <= 60.0:
+            raise ConfigError(f"--lockstep-timeout = {args.lockstep_timeout:g} is out of range (allowed 0.001 .. 60 s)")
+        pace = pace.model_copy(update={"lockstep_timeout_s": args.lockstep_timeout})
     for flag in ("realtime", "lockstep", "unpaced"):
         if getattr(args, flag):
             pace = pace.model_copy(update={"mode": flag})
@@ -168,7 +174,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"sitl: sysid {ep.sys_id}: rejected {e.total} (malformed {e.malformed}, wrong target "
                   f"{e.wrong_target}, invalid {e.invalid_value}, unsupported {e.unsupported}); "
                   f"ignored {dict(ep.ignored)}", flush=True)
-            lat = manifest.latency_ms(ep.answer_latency_s)
+            lat = manifest.latency_ms(ep.answers.latency_s)
             if lat:
                 print(f"sitl: sysid {ep.sys_id}: telemetry-to-setpoint latency p50 {lat['p50']:.3f} ms "
                       f"p99 {lat['p99']:.3f} ms over {lat['answers']} answers", flush=True)

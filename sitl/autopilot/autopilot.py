@@ -34,14 +34,14 @@ from sitl.autopilot import modes
 from sitl.autopilot.allocation import AirframeModel, allocate
 from sitl.autopilot.attitude_control import (
     AttitudeGains,
-    RateController,
     RateGains,
     attitude_rate_setpoint,
     torque_from_acceleration,
 )
-from sitl.autopilot.fixed_time_attitude import FixedTimeAttitude, FixedTimeAttitudeGains
-from sitl.autopilot.backstepping_attitude import BacksteppingAttitude, BacksteppingGains
-from sitl.autopilot.geometric_attitude import GeometricAttitudeGains, geometric_attitude
+from sitl.autopilot.attitude_laws import NO_TORQUE, AttitudeControl, AttitudeInputs, attitude_laws
+from sitl.autopilot.fixed_time_attitude import FixedTimeAttitudeGains
+from sitl.autopilot.backstepping_attitude import BacksteppingGains
+from sitl.autopilot.geometric_attitude import GeometricAttitudeGains
 from sitl.autopilot.inputs import Estimate, OffboardAttitude, OffboardPosition
 from sitl.autopilot.land_detector import LandDetector
 from sitl.autopilot.modes import FlightMode
@@ -112,9 +112,9 @@ class Autopilot:
         self.attitude_target = AttitudeTarget(IDENTITY, (0.0, 0.0, 0.0), 0.0)
         self.position_target: PositionSetpoint | None = None
         self._pos_ctrl = PositionController()
-        self._rate_ctrl = RateController()
-        self._fxt_ctrl = FixedTimeAttitude()
-        self._bst_ctrl = BacksteppingAttitude(control_dt_s)
+        self._laws = attitude_laws(control_dt_s)
+        self._rate_law = self._laws[AttitudeControl.PX4]
+        self._bst_ctrl = self._laws[AttitudeControl.BACKSTEPPING].ctrl  # its compensation, for telemetry
         self._limited = (False, False, False)  # allocation saturation of the last tick, per axis
         self._params_version = -1
         self._est: Estimate | None = None
@@ -179,7 +179,7 @@ class Autopilot:
         self._in_air_since_arming = not self.land.landed
         self._landed_since_us = None
         self._pos_ctrl.reset()
-        self._rate_ctrl.reset()
+        self._rate_law.reset()
         if self.mode == modes.AUTO_TAKEOFF:
             self._start_takeoff(None)
         elif self.mode in (modes.AUTO_LOITER, modes.POSCTL, modes.ALTCTL):
@@ -210,7 +210,7 @@ class Autopilot:
     def _disarm(self, text: str) -> None:
         self.armed = False
         self._pos_ctrl.reset()
-        self._rate_ctrl.reset()
+        self._rate_law.reset()
         self._say(SEV_INFO, text)
 
     def set_mode(self, mode: FlightMode) -> CommandOutcome:
@@ -310,21 +310,13 @@ class Autopilot:
             return allocate(0.0, (0.0, 0.0, 0.0), self._airframe).w_cmd
 
         rates_sp, thrust, q_sp = self._inner_setpoint(est)
-        law = 0 if self._body_rate_setpoint() else self.params["MC_ATT_CTRL"]
-        if law == 1:
-            alpha = self._fxt_ctrl.update(est.q, est.rates_frd_rad_s, q_sp, self._fxt_g, self.dt)
-        elif law == 2:
-            alpha = geometric_attitude(est.q, est.rates_frd_rad_s, q_sp, self._so3_g)
-        elif law == 3:
-            alpha, compensation = self._bst_ctrl.update(est.q, est.rates_frd_rad_s, q_sp,
-                                                        thrust * self.params["VEH_THR_MAX"], est.t_us, self._bst_g)
-        else:
-            alpha = self._rate_ctrl.update(
-                est.rates_frd_rad_s, rates_sp, self._rate_g, self.dt, integrate=not landed, limited=self._limited
-            )
+        law = self._rate_law if self._body_rate_setpoint() else self._laws[AttitudeControl(self.params["MC_ATT_CTRL"])]
+        alpha, extra = law.update(AttitudeInputs(est.q, est.rates_frd_rad_s, q_sp, rates_sp,
+                                                 thrust * self.params["VEH_THR_MAX"], est.t_us, not landed,
+                                                 self._limited))
         torque = torque_from_acceleration(alpha, est.rates_frd_rad_s, self._rate_g.inertia)
-        if law == 3:
-            torque = tuple(t + c for t, c in zip(torque, compensation))
+        if extra is not NO_TORQUE:
+            torque = tuple(t + c for t, c in zip(torque, extra))
         self.attitude_target = AttitudeTarget(q_sp, rates_sp, thrust)
         out = allocate(thrust, torque, self._airframe)
         self._limited = out.limited
@@ -341,9 +333,8 @@ class Autopilot:
 
     def _reset_loops(self) -> None:
         self._pos_ctrl.reset()
-        self._rate_ctrl.reset()
-        self._fxt_ctrl.reset()
-        self._bst_ctrl.reset()
+        for law in self._laws.values():
+            law.reset()
 
     @property
     def compensation_nm(self) -> tuple[float, float, float, float]:
@@ -467,22 +458,22 @@ class Autopilot:
             yaw_weight=P["MC_YAW_WEIGHT"],
             rate_max=tuple(math.radians(P[n]) for n in ("MC_ROLLRATE_MAX", "MC_PITCHRATE_MAX", "MC_YAWRATE_MAX")),
         )
-        self._fxt_g = FixedTimeAttitudeGains(
+        self._laws[AttitudeControl.FIXED_TIME].gains = FixedTimeAttitudeGains(
             kp=P["FXT_ATT_KP"], kd=P["FXT_ATT_KD"], alpha1=P["FXT_ATT_A1"], beta1=P["FXT_ATT_B1"],
             filter_wn_rad_s=P["FXT_ATT_WN"], filter_zeta=P["FXT_ATT_ZETA"],
             filter_acc_max=tuple(P["FXT_ATT_ACC"] * a for a in self._hover_angular_acceleration()),
             filter_rate_max=tuple(math.radians(P[n]) for n in ("MC_ROLLRATE_MAX", "MC_PITCHRATE_MAX", "MC_YAWRATE_MAX")),
         )
-        self._bst_g = BacksteppingGains(
+        self._laws[AttitudeControl.BACKSTEPPING].gains = BacksteppingGains(
             beta=tuple(P[f"BST_B{i}"] for i in range(1, 7)), filter_wn_rad_s=P["BST_FILT_WN"],
             compensation=int(P["BST_COMP"]), inertia=(P["VEH_IXX"], P["VEH_IYY"], P["VEH_IZZ"]),
         )
-        self._so3_g = GeometricAttitudeGains(
+        self._laws[AttitudeControl.GEOMETRIC].gains = GeometricAttitudeGains(
             k_R=(P["SO3_KR_X"], P["SO3_KR_Y"], P["SO3_KR_Z"]),
             k_Omega=(P["SO3_KW_X"], P["SO3_KW_Y"], P["SO3_KW_Z"]),
             inertia=(P["VEH_IXX"], P["VEH_IYY"], P["VEH_IZZ"]),
         )
-        self._rate_g = RateGains(
+        self._rate_g = self._rate_law.gains = RateGains(
             p=(P["MC_ROLLRATE_P"], P["MC_PITCHRATE_P"], P["MC_YAWRATE_P"]),
             i=(P["MC_ROLLRATE_I"], P["MC_PITCHRATE_I"], P["MC_YAWRATE_I"]),
             d=(P["MC_ROLLRATE_D"], P["MC_PITCHRATE_D"], P["MC_YAWRATE_D"]),

@@ -68,6 +68,7 @@ from sitl.dynamics import quadrotor as quad
 
 # payload state: position (3), velocity (3), world NED
 PAYLOAD_STATE_SIZE = 6
+PAYLOAD_POS, PAYLOAD_VEL = slice(0, 3), slice(3, 6)  # the payload state's parts (position, velocity NED)
 # payload parameters
 PP_MASS, PP_DRAG, PP_GROUND_Z, PP_G, PP_FRICTION, PP_ALPHA, PP_BETA = 0, 1, 2, 3, 4, 5, 6
 PAYLOAD_PARAM_SIZE = 7

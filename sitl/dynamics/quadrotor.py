@@ -53,6 +53,8 @@ import numpy as np
 from numba import njit
 
 STATE_SIZE = 17
+# the state's parts, for code outside the kernels: X[i, QUAT] is vehicle i's attitude
+POS, VEL, QUAT, RATES, ROTORS = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13), slice(13, 17)
 
 # Parameter vector layout (see `pack_params`).
 P_MASS, P_IXX, P_IYY, P_IZZ, P_D, P_B, P_K, P_TAU_M = 0, 1, 2, 3, 4, 5, 6, 7

@@ -5,51 +5,34 @@ Inbound: every datagram is decoded (`DatagramDecoder`), every message validated
 parameter table or the stream schedule. Outbound: periodic streams by schedule,
 replies (COMMAND_ACK, PARAM_VALUE, TIMESYNC, MISSION_COUNT), STATUSTEXT.
 
-Lockstep bookkeeping also lives here (see `sitl.runtime.pacing`): the newest
-time stamp sent on the onboard link, and per companion the newest stamp its
-setpoints have answered.
+Commands are in `sitl.mavlink.commands`, the parameter protocol in
+`sitl.mavlink.param_protocol`, the answers to stamped telemetry (lockstep peers,
+latency) in `sitl.mavlink.lockstep`; the newest stamp sent on each link is here.
 """
 
 from __future__ import annotations
 
 import math
-import struct
 import sys
-import time
 import traceback
 from collections import Counter
 from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from sitl.autopilot import modes
-from sitl.autopilot.autopilot import ACCEPTED, DENIED, Autopilot, CommandOutcome
-from sitl.autopilot.params import Parameters, ParamType
+from sitl.autopilot.autopilot import Autopilot
+from sitl.autopilot.params import Parameters
 from sitl.mavlink import inbound, streams
+from sitl.mavlink.commands import UNSUPPORTED, Commands
 from sitl.mavlink.decoder import DatagramDecoder
 from sitl.mavlink.inbound import Rejected, Rejection
 from sitl.mavlink.link import Address, UdpLink
+from sitl.mavlink.lockstep import Answers
+from sitl.mavlink.param_protocol import ParameterProtocol
 from sitl.mavlink.rates import LinkKind, StreamSchedule
 from sitl.mavlink.snapshot import LinkErrors, VehicleSnapshot
 
-UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
-FORCE_MAGIC = 21196
 STATUSTEXT_CHUNK = 50
-MIN_TAKEOFF_M, MAX_TAKEOFF_M = 0.5, 1000.0  # NAV_TAKEOFF altitude above home
-
-_INT_PARAM_TYPES = {
-    mavlink.MAV_PARAM_TYPE_UINT8, mavlink.MAV_PARAM_TYPE_INT8, mavlink.MAV_PARAM_TYPE_UINT16,
-    mavlink.MAV_PARAM_TYPE_INT16, mavlink.MAV_PARAM_TYPE_UINT32, mavlink.MAV_PARAM_TYPE_INT32,
-}
-
-
-def int_to_bytewise_float(value: int) -> float:
-    """PX4's bytewise parameter encoding: the int32's bytes read as a float32."""
-    return struct.unpack("<f", struct.pack("<i", int(value)))[0]
-
-
-def bytewise_float_to_int(value: float) -> int:
-    return struct.unpack("<i", struct.pack("<f", value))[0]
 
 
 class VehicleLink:
@@ -85,16 +68,15 @@ class VehicleEndpoint:
         self.params: Parameters = autopilot.params
         self.links = (VehicleLink(LinkKind.ONBOARD, onboard, sys_id), VehicleLink(LinkKind.GCS, gcs, sys_id))
         self.onboard = self.links[0]
-        self.home_alt_amsl_m = home_alt_amsl_m
         self.lockstep = lockstep
-        self.lockstep_peers: dict[Address, int] = {}  # companion -> newest time_boot_ms answered
+        self.answers = Answers(lockstep)
         self.errors = Counter()  # by Rejection value, plus "malformed"
         self.ignored = Counter()  # valid messages this autopilot does not act on, by name
         self._text_id = 0
         self._beacon_mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=inbound.AUTOPILOT_COMPONENT)
-        # telemetry -> setpoint latency: wall time each stamp left, and the answers' delays
-        self._stamp_sent_s: dict[int, float] = {}
-        self.answer_latency_s: list[float] = []
+        self.commands = Commands(sys_id, autopilot, home_alt_amsl_m, snapshot_fn,
+                                 lambda: self.errors.update((Rejection.INVALID_VALUE.value,)))
+        self.param_protocol = ParameterProtocol(sys_id, self.params, self._reject, self._statustext)
         self.arm: tuple[int, Callable[[tuple[float, ...]], None]] | None = None  # (joints, command) if it has one
 
     # ----------------------------------------------------------------- inbound
@@ -173,26 +155,13 @@ class VehicleEndpoint:
         self._answered(link, addr, m.time_boot_ms)
 
     def _answered(self, link: VehicleLink, addr: Address, time_boot_ms: int) -> None:
-        """A setpoint stamped with a telemetry time: measure the answer's latency; in lockstep,
-        one stamped with the newest telemetry time makes its sender a lockstep peer."""
-        if link is not self.onboard:
-            return
-        sent = self._stamp_sent_s.pop(time_boot_ms, None)
-        if sent is not None:
-            self.answer_latency_s.append(time.perf_counter() - sent)
-        if not self.lockstep:
-            return
-        answered = self.lockstep_peers.get(addr)
-        if answered is None:
-            if time_boot_ms == link.last_stamp_ms:
-                self.lockstep_peers[addr] = time_boot_ms
-        elif time_boot_ms > answered:
-            self.lockstep_peers[addr] = time_boot_ms
+        """A setpoint stamped with a telemetry time (on the onboard link): `sitl.mavlink.lockstep`."""
+        if link is self.onboard:
+            self.answers.answered(addr, time_boot_ms, link.last_stamp_ms)
 
     def lockstep_pending(self) -> list[Address]:
         """Lockstep companions that have not yet answered the newest stamped telemetry."""
-        stamp = self.onboard.last_stamp_ms
-        return [addr for addr, answered in self.lockstep_peers.items() if answered < stamp]
+        return self.answers.pending(self.onboard.last_stamp_ms)
 
     def _on_command(self, link, m, addr, t_us):
         if not inbound.targets_us(m.target_system, m.target_component, self.sys_id):
@@ -201,122 +170,12 @@ class VehicleEndpoint:
             p = (m.param1, m.param2, m.param3, m.param4, float(m.x), float(m.y), m.z)
         else:
             p = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
-        outcome, reply = self._execute(link, m.command, p, t_us)
+        outcome, reply = self.commands.execute(link.schedule, m.command, p, t_us)
         if outcome.result == UNSUPPORTED:
             self.errors["unsupported"] += 1
         link.send(mavlink.MAVLink_command_ack_message(m.command, outcome.result, 0, 0, m.get_srcSystem(), m.get_srcComponent()))
         if reply is not None:
             link.send(reply)
-
-    def _execute(self, link: VehicleLink, command: int, p: tuple, t_us: int) -> tuple[CommandOutcome, object]:
-        """Run one command; returns its outcome and an optional message to send after the ACK."""
-        C = mavlink
-        if command in (C.MAV_CMD_REQUEST_MESSAGE, C.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
-                       C.MAV_CMD_REQUEST_PROTOCOL_VERSION, C.MAV_CMD_GET_HOME_POSITION):
-            msg_id = {
-                C.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: C.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
-                C.MAV_CMD_REQUEST_PROTOCOL_VERSION: streams.MSG_ID_PROTOCOL_VERSION,
-                C.MAV_CMD_GET_HOME_POSITION: C.MAVLINK_MSG_ID_HOME_POSITION,
-            }.get(command, p[0])
-            reply = self._one_shot(msg_id)
-            if reply is None:
-                return self._invalid(f"cannot send message {p[0]!r}"), None
-            return CommandOutcome(ACCEPTED), reply
-        # unused parameters may be NaN (MAVSDK sends them so); each command checks what it reads
-        if command == C.MAV_CMD_SET_MESSAGE_INTERVAL:
-            if not (math.isfinite(p[0]) and math.isfinite(p[1])) or p[0] not in streams.STREAMS:
-                return self._invalid(f"no stream for message {p[0]:g}"), None
-            link.schedule.set_interval(int(p[0]), p[1], t_us)
-            return CommandOutcome(ACCEPTED), None
-        if command == C.MAV_CMD_COMPONENT_ARM_DISARM:
-            force = p[1] == FORCE_MAGIC
-            if p[0] == 1.0:
-                return self.ap.arm(force), None
-            if p[0] == 0.0:
-                return self.ap.disarm(force), None
-            return self._invalid(f"arm value {p[0]:g}"), None
-        if command == C.MAV_CMD_DO_SET_MODE:
-            if not all(math.isfinite(x) for x in p[:3]):
-                return self._invalid("mode not finite"), None
-            if not int(p[0]) & C.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-                return self._invalid("only PX4 custom modes are supported"), None
-            mode = modes.decode_custom_mode(p[1], p[2])
-            if mode is None:
-                return self._invalid(f"mode {p[1]:g}.{p[2]:g}"), None
-            return self.ap.set_mode(mode), None
-        if command == C.MAV_CMD_NAV_TAKEOFF:
-            alt_amsl = p[6]
-            if math.isnan(alt_amsl):
-                return self.ap.takeoff(None), None
-            above_home = alt_amsl - self.home_alt_amsl_m
-            if not MIN_TAKEOFF_M <= above_home <= MAX_TAKEOFF_M:  # also false for inf
-                return self._invalid(f"takeoff altitude {above_home:g} m above home"), None
-            return self.ap.takeoff(above_home), None
-        if command == C.MAV_CMD_NAV_LAND:
-            return self.ap.land_now(), None
-        if command == C.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            return self.ap.return_to_launch(), None
-        return CommandOutcome(UNSUPPORTED, f"command {command} not supported"), None
-
-    def _invalid(self, reason: str) -> CommandOutcome:
-        self.errors[Rejection.INVALID_VALUE.value] += 1
-        return CommandOutcome(DENIED, reason)
-
-    def _one_shot(self, msg_id: float):
-        """The message MAV_CMD_REQUEST_MESSAGE asks for, or None if we cannot send it."""
-        if not math.isfinite(msg_id) or msg_id != int(msg_id):
-            return None
-        msg_id = int(msg_id)
-        if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            return streams.autopilot_version(self.sys_id)
-        if msg_id == streams.MSG_ID_PROTOCOL_VERSION:
-            return streams.protocol_version()
-        encoder = streams.STREAMS.get(msg_id)
-        return None if encoder is None else encoder(self._snapshot_fn())
-
-    # ---------------------------------------------------------------- params
-    def _param_value(self, name: str) -> mavlink.MAVLink_message:
-        spec = self.params.spec(name)
-        value = self.params[name]
-        wire = int_to_bytewise_float(value) if spec.kind == ParamType.INT32 else float(value)
-        return mavlink.MAVLink_param_value_message(
-            name.encode(), wire, int(spec.kind), len(self.params), self.params.index(name)
-        )
-
-    def _on_param_request_list(self, link, m, addr, t_us):
-        if not inbound.targets_us(m.target_system, m.target_component, self.sys_id):
-            return self._reject(Rejected(Rejection.WRONG_TARGET, "param list"))
-        for name in self.params.names:
-            link.send(self._param_value(name))
-
-    def _on_param_request_read(self, link, m, addr, t_us):
-        if not inbound.targets_us(m.target_system, m.target_component, self.sys_id):
-            return self._reject(Rejected(Rejection.WRONG_TARGET, "param read"))
-        if m.param_index >= 0:
-            if m.param_index >= len(self.params):
-                return self._reject(Rejected(Rejection.INVALID_VALUE, "param index"))
-            name = self.params.names[m.param_index]
-        else:
-            name = _param_name(m.param_id)
-            if self.params.spec(name) is None:
-                return self._reject(Rejected(Rejection.INVALID_VALUE, f"unknown param {name}"))
-        link.send(self._param_value(name))
-
-    def _on_param_set(self, link, m, addr, t_us):
-        if not inbound.targets_us(m.target_system, m.target_component, self.sys_id):
-            return self._reject(Rejected(Rejection.WRONG_TARGET, "param set"))
-        name = _param_name(m.param_id)
-        if self.params.spec(name) is None:
-            self._reject(Rejected(Rejection.INVALID_VALUE, f"unknown param {name}"))
-            return self._statustext(mavlink.MAV_SEVERITY_WARNING, f"Unknown parameter {name}")
-        value = bytewise_float_to_int(m.param_value) if m.param_type in _INT_PARAM_TYPES else m.param_value
-        refusal = self.params.set(name, value)
-        if refusal is not None:
-            self._reject(Rejected(Rejection.INVALID_VALUE, refusal))
-            self._statustext(mavlink.MAV_SEVERITY_WARNING, refusal)
-        # PX4 answers with the (possibly unchanged) value on every link
-        for lk in self.links:
-            lk.send(self._param_value(name))
 
     # --------------------------------------------------------------- others
     def _on_timesync(self, link, m, addr, t_us):
@@ -340,9 +199,9 @@ class VehicleEndpoint:
         mavlink.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: _on_named_value_float,
         mavlink.MAVLINK_MSG_ID_COMMAND_LONG: _on_command,
         mavlink.MAVLINK_MSG_ID_COMMAND_INT: _on_command,
-        mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: _on_param_request_list,
-        mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_READ: _on_param_request_read,
-        mavlink.MAVLINK_MSG_ID_PARAM_SET: _on_param_set,
+        mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: lambda ep, link, m, addr, t_us: ep.param_protocol.request_list(link, m),
+        mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_READ: lambda ep, link, m, addr, t_us: ep.param_protocol.request_read(link, m),
+        mavlink.MAVLINK_MSG_ID_PARAM_SET: lambda ep, link, m, addr, t_us: ep.param_protocol.set(ep.links, m),
         mavlink.MAVLINK_MSG_ID_TIMESYNC: _on_timesync,
         mavlink.MAVLINK_MSG_ID_MISSION_REQUEST_LIST: _on_mission_request_list,
         mavlink.MAVLINK_MSG_ID_PING: _on_ping,
@@ -397,11 +256,8 @@ class VehicleEndpoint:
             self.onboard.send(streams.system_time(t_us))
             self.onboard.last_stamp_ms = t_us // 1000
         self._flush()
-        stamp = self.onboard.last_stamp_ms
-        if stamp == t_us // 1000:
-            self._stamp_sent_s[stamp] = time.perf_counter()
-            if len(self._stamp_sent_s) > 64:
-                self._stamp_sent_s.pop(next(iter(self._stamp_sent_s)))
+        if self.onboard.last_stamp_ms == t_us // 1000:
+            self.answers.sent(self.onboard.last_stamp_ms)
 
     def _flush(self) -> None:
         """Send the autopilot's queued STATUSTEXTs, then everything queued on both links."""
@@ -410,9 +266,3 @@ class VehicleEndpoint:
         self.ap.messages.clear()
         for lk in self.links:
             lk.udp.flush()
-
-
-def _param_name(raw) -> str:
-    if isinstance(raw, bytes):
-        raw = raw.decode("ascii", "replace")
-    return raw.split("\x00", 1)[0]

@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from sitl.dynamics import cables
 from sitl.dynamics import quadrotor as quad
 from sitl.geo import GeoReference
 from sitl.mavlink.link import UdpLink
@@ -77,11 +78,11 @@ class PayloadTelemetry:
                 int(round(-d * 1000)), int(round(vn * 100)), int(round(ve * 100)), int(round(vd * 100)), 65535))
         self.link.flush()
         if self._direction.due(t_us):
-            p = tuple(sim.Xp[0:3].tolist())
+            p = tuple(sim.Xp[cables.PAYLOAD_POS].tolist())
             for k, cable in enumerate(sim.payload.cables):
                 x = sim.X[cable.vehicle]
-                attach = x[0:3] + quad.rotation_matrix(x[6:10]) @ np.asarray(cable.attach_offset_frd_m)
-                u = cable_direction_frd(tuple(x[6:10].tolist()), tuple(attach.tolist()), p,
+                attach = x[quad.POS] + quad.rotation_matrix(x[quad.QUAT]) @ np.asarray(cable.attach_offset_frd_m)
+                u = cable_direction_frd(tuple(x[quad.QUAT].tolist()), tuple(attach.tolist()), p,
                                         self.cable_sensor.noise_rad, self._dir_rng[k])
                 endpoints[cable.vehicle].onboard.send(mavlink.MAVLink_debug_vect_message(f"CABLE{k}".encode(), t_us, *u))
         if self.load_cell.enabled and self._cell.due(t_us):

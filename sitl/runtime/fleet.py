@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from sitl.dynamics import cables
 from sitl.dynamics import quadrotor as quad
 from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.params import Parameters, default_specs
@@ -140,9 +141,9 @@ class Fleet:
 
     def _tracked_bodies(self):
         X = self.sim.X
-        bodies = [(BodyId(i + 1), tuple(X[i, 0:3].tolist()), tuple(X[i, 6:10].tolist())) for i in range(len(X))]
+        bodies = [(BodyId(i + 1), tuple(X[i, quad.POS].tolist()), tuple(X[i, quad.QUAT].tolist())) for i in range(len(X))]
         if self.sim.payload is not None:
-            bodies.append((BodyId(self.scenario.payload_system), tuple(self.sim.Xp[0:3].tolist()), (1.0, 0.0, 0.0, 0.0)))
+            bodies.append((BodyId(self.scenario.payload_system), tuple(self.sim.Xp[cables.PAYLOAD_POS].tolist()), (1.0, 0.0, 0.0, 0.0)))
         return bodies
 
     def _send_mocap(self, poses: list[MocapPose]) -> None:
@@ -175,11 +176,11 @@ class Fleet:
             for k, cable in enumerate(sim.payload.cables):
                 tension[cable.vehicle] += float(sim.tensions[k])
         for i, x in enumerate(sim.X.tolist()):
-            wrench = quad.rotor_wrench(sim.X[i, 13:17], sim.P[i])
+            wrench = quad.rotor_wrench(sim.X[i, quad.ROTORS], sim.P[i])
             arm = [""] * 8
             if sim.arm is not None and sim.arm.vehicle == i:
-                R = quad.rotation_matrix(sim.X[i, 6:10])
-                r_G = R.T @ (sim.manipulator.centre_of_mass_ned(sim.arm_q) - sim.X[i, 0:3])
+                R = quad.rotation_matrix(sim.X[i, quad.QUAT])
+                r_G = R.T @ (sim.manipulator.centre_of_mass_ned(sim.arm_q) - sim.X[i, quad.POS])
                 comp = self.autopilots[i].compensation_nm
                 arm = [*(repr(float(c)) for c in (*r_G, sim.Tau_ext[i, 0], *comp))]
             self._truth.writerow([t, i + 1, *(repr(v) for v in x[0:10]), repr(tension[i]),

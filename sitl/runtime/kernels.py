@@ -47,7 +47,7 @@ def compile_kernels() -> KernelReport:
     payload = PayloadSetup(0.5, (0.0, 0.0, 0.0), (CableSetup(0, 1.0),))
     sim = Simulation([VehicleSetup(model, (0.0, 0.0, 0.0))], [autopilot], sim_cfg.physics_dt_us,
                      sim_cfg.physics_steps_per_tick, payload=payload)
-    quad.rotor_wrench(sim.X[0, 13:17], sim.P[0])
+    quad.rotor_wrench(sim.X[0, quad.ROTORS], sim.P[0])
     return KernelReport(time.perf_counter() - t0, sum(sum(k.stats.cache_misses.values()) for k in KERNELS),
                         sum(sum(k.stats.cache_hits.values()) for k in KERNELS), KERNELS[0].stats.cache_path)
 

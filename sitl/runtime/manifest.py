@@ -70,7 +70,7 @@ def write(path: Path, fleet: Fleet, config_path: Path | None, wall_s: float, exi
         vehicles.append({"sysid": ep.sys_id, "rejected": {"total": e.total, "malformed": e.malformed,
                                                           "wrong_target": e.wrong_target, "invalid": e.invalid_value,
                                                           "unsupported": e.unsupported},
-                         "ignored": dict(ep.ignored), "latency_ms": latency_ms(ep.answer_latency_s)})
+                         "ignored": dict(ep.ignored), "latency_ms": latency_ms(ep.answers.latency_s)})
     manifest = {
         "format": MANIFEST_FORMAT,
         "process": "sitl",

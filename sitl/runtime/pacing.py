@@ -50,7 +50,7 @@ def run(
     wall0, sim0 = clock(), fleet.t_us
     next_beacon = wall0
     while not should_stop() and (end_us is None or fleet.t_us < end_us):
-        joined = [bool(ep.lockstep_peers) for ep in fleet.endpoints] if lockstep else []
+        joined = [bool(ep.answers.peers) for ep in fleet.endpoints] if lockstep else []
         if lockstep and (all(joined) if pace.lockstep_idle == "wait" else any(joined)):
             fleet.step()
             _wait_for_lockstep(fleet, pace.lockstep_timeout_s, clock, should_stop)
@@ -86,7 +86,7 @@ def _wait_for_lockstep(fleet: Fleet, timeout_s: float, clock, should_stop) -> No
         remaining = start + timeout_s - clock()
         if remaining <= 0.0:
             for ep, addr in pending:
-                del ep.lockstep_peers[addr]
+                del ep.answers.peers[addr]
                 ep.ap.messages.append(
                     (mavlink.MAV_SEVERITY_WARNING, f"Lockstep: {addr[0]}:{addr[1]} did not answer in {timeout_s:g} s, left lockstep")
                 )

@@ -146,14 +146,14 @@ class Simulation:
 
     def _init_payload(self, p: PayloadSetup) -> None:
         self.Xp = np.zeros(cables.PAYLOAD_STATE_SIZE)
-        self.Xp[0:3] = p.start_ned_m
+        self.Xp[cables.PAYLOAD_POS] = p.start_ned_m
         self.Pp = cables.pack_payload_params(p.mass_kg, p.drag_n_s_m, 0.0, GRAVITY_M_S2,
                                              p.baumgarte_alpha, p.baumgarte_beta)
         self.cable_vehicle = np.array([c.vehicle for c in p.cables], dtype=np.int64)
         self.cable_length = np.array([c.length_m for c in p.cables])
         self.cable_offset = np.array([c.attach_offset_frd_m for c in p.cables], dtype=float).reshape(-1, 3)
-        d = [np.linalg.norm(self.X[c.vehicle, 0:3] + quad.rotation_matrix(self.X[c.vehicle, 6:10]) @ np.asarray(c.attach_offset_frd_m)
-                            - self.Xp[0:3]) for c in p.cables]
+        d = [np.linalg.norm(self.X[c.vehicle, quad.POS] + quad.rotation_matrix(self.X[c.vehicle, quad.QUAT]) @ np.asarray(c.attach_offset_frd_m)
+                            - self.Xp[cables.PAYLOAD_POS]) for c in p.cables]
         self.cable_taut = np.array([di >= c.length_m - 1e-9 for di, c in zip(d, p.cables)], dtype=np.bool_)
         self.payload_on_ground = np.array([self.Xp[2] >= 0.0])
         self.tensions = np.zeros(len(p.cables) + 1)  # per cable [N], then the ground's normal force
@@ -231,12 +231,12 @@ class Simulation:
         for i, ap in enumerate(self.autopilots):
             self.W_cmd[i] = ap.tick(self.estimates[i])
         self._apply_schedules()
-        v_before = self.X[:, 3:6].copy()
-        q_before = self.X[:, 6:10].tolist()
+        v_before = self.X[:, quad.VEL].copy()
+        q_before = self.X[:, quad.QUAT].tolist()
         self._step_physics(self.steps)
         self.t_us += self.tick_us
         dt_s = self.tick_us * 1e-6
-        accel = (self.X[:, 3:6] - v_before) / dt_s
+        accel = (self.X[:, quad.VEL] - v_before) / dt_s
         for i, v in enumerate(self.vehicles):
             a = accel[i]
             x = self.X[i]
@@ -253,6 +253,6 @@ class Simulation:
             self.estimates[i] = self._estimate(i, (g[0] - b[0], g[1] - b[1], g[2] - b[2]))
             m = v.model
             self.batteries[i] = battery_step(
-                self.batteries[i], x[13:17].tolist(), m.hover_rotor_speed_rad_s,
+                self.batteries[i], x[quad.ROTORS].tolist(), m.hover_rotor_speed_rad_s,
                 m.hover_current_a, m.battery_cells, m.battery_capacity_mah, dt_s,
             )

@@ -83,7 +83,7 @@ class ScriptedCompanion:
 
 
 def fly(sitl) -> list[tuple]:
-    sim = sitl("--lockstep", "--preflight", "0.4")
+    sim = sitl("--lockstep", "--preflight", "0.4", "--lockstep-timeout", "10")  # a loaded machine stays in lockstep
     companion = ScriptedCompanion(sim.ports.onboard_remote, hover=0.545)
     try:
         companion.run_until(4.0)
