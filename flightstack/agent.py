@@ -176,10 +176,10 @@ class Agent:
             return
         self.answered_ms = stamp_ms
         msg = self._setpoint_message(stamp_ms)
+        for m in self.mission.messages(self):  # before the answer: the SITL handles them before its next period
+            self._send(m)
         if msg is not None:
             self._send(msg)
-        for m in self.mission.messages(self):
-            self._send(m)
 
     def _setpoint_message(self, stamp_ms: int):
         in_offboard = self.status is not None and self.status.main_mode == encode.PX4_OFFBOARD

@@ -7,6 +7,12 @@ stamped with that telemetry's time (in lockstep this is the answer the SITL
 waits for; in real time it is the setpoint stream). When every vehicle still
 flying is holding in OFFBOARD, the node starts the mission for all of them at
 once. It ends when every vehicle has landed or failed.
+
+In lockstep the same scenario gives the same run bit for bit, however the datagrams of a
+period are split between passes: within a pass the motion capture's poses are taken
+before the vehicles' telemetry (the SITL sends them first), and the mission's fleet update
+runs once every vehicle still flying has reached the same stamp, after the answers, so
+that every answer of period k uses the fleet state of period k - 1.
 """
 
 from __future__ import annotations
@@ -89,6 +95,7 @@ class Companion:
     def step(self, timeout_s: float) -> None:
         """One pass: route what arrived, then advance and answer each vehicle whose telemetry advanced."""
         received = self.link.poll(timeout_s)
+        received.sort(key=lambda r: r.endpoint != self.mocap_endpoint)  # poses first (stable)
         for r in received:
             if r.endpoint == self.mocap_endpoint:
                 if isinstance(r.topic, PoseMeasurement) and r.topic.part == 0:
@@ -109,11 +116,12 @@ class Companion:
             if stamp >= 0:
                 agent.advance(stamp * 1e-3, fleet_now)
         self._start_mission_when_ready()
-        self.mission.fleet_update(fleet_now, self.agents)
         for agent, stamp in zip(self.agents, stamps):
             if stamp > agent.answered_ms:
                 agent.answer(stamp)
                 self._write_log(agent, stamp)
+        if all(a.now == fleet_now for a in self.agents if not a.finished):
+            self.mission.fleet_update(fleet_now, self.agents)
 
     def _start_mission_when_ready(self) -> None:
         if self.mission_started:
