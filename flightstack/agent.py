@@ -26,7 +26,8 @@ import numpy as np
 from flightstack.config import CompanionConfig
 from flightstack.control import Controller
 from flightstack.control.base import Reference, VehicleParameters
-from flightstack.estimation.eskf import Eskf, StateEstimate, rotation
+from flightstack.estimation.eskf import Eskf, StateEstimate
+from flightstack.geometry import heading, rotation
 from flightstack.link import encode
 from flightstack.missions import Mission
 from flightstack.topics import (
@@ -339,9 +340,3 @@ class Agent:
                     raise VehicleFailed(f"parameter {name}: set to {value:g} refused, it is {self.params[name]:g}")
                 return
         raise VehicleFailed(f"parameter {name}: no answer")
-
-
-def heading(q_enu_flu: np.ndarray) -> float:
-    """ENU yaw of an attitude (0 east, pi/2 north)."""
-    R = rotation(q_enu_flu)
-    return math.atan2(R[1, 0], R[0, 0])

@@ -10,6 +10,9 @@
         DIR/summary.json, DIR/table.md, overlaid plots); a lockstep tlog is
         stamped from the run's start (the wall clock, or --start-time, e.g.
         2026-01-01T00:00:00Z, for runs that must be byte-identical)
+    gcs report DIR
+        evaluate a flown run's folder again (its logs and manifests): print the
+        figures summary.json holds, redraw the plots
     gcs config-docs [--out docs/configuration.md]
         the configuration reference, from the schemas in configs/schema/
     gcs demo [--vehicles N] [--speedup K] [--report DIR]
@@ -76,6 +79,8 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--start-time", type=start_time, metavar="UTC",
                      help="the instant a lockstep tlog counts simulated time from (ISO 8601, or Unix seconds); "
                           "default: the wall clock at the start")
+    report = sub.add_parser("report", help="evaluate a flown run's folder again and print its figures")
+    report.add_argument("dir", type=Path)
     docs = sub.add_parser("config-docs", help="write the configuration reference from configs/schema/")
     docs.add_argument("--out", type=Path, default=Path("docs/configuration.md"))
     demo = sub.add_parser("demo", help="SITL + scripted MAVSDK flight of every vehicle")
@@ -91,6 +96,13 @@ def main(argv: list[str] | None = None) -> int:
         except ConfigError as exc:
             print(f"gcs run: {args.config}: refused, nothing started:\n{exc}", file=sys.stderr)
             return 2
+    if args.command == "report":
+        import json
+
+        from gcs.runner import evaluate
+
+        print(json.dumps(evaluate(args.dir)[0], indent=2))
+        return 0
     if args.command == "config-docs":
         from gcs.config_docs import write
 

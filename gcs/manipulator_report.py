@@ -21,16 +21,15 @@ DIVERGED_TILT_DEG: diverged and diverged_t_s (paper's t).
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from gcs.logs import columns, enu_flu_to_ned_frd, euler_zyx, ned_to_enu, rows_by_sysid
 from gcs.manifests import RunManifests
 from gcs.plotting import pyplot, save
-from gcs.transport_report import enu_flu_to_ned_frd
 
 VEHICLE_SYSID = 1
 METHODS = ("uncompensated", "compensated", "compensated_unfiltered")
@@ -55,29 +54,17 @@ class ManipulatorRun:
     compensation_nm: np.ndarray  # (K, 4): roll, pitch before Q(s), then as applied
 
 
-def _euler(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = q.T
-    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
-    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return np.column_stack([roll, pitch, yaw])
-
-
 def load_run(out_dir: Path, run: RunManifests) -> ManipulatorRun:
     name, t0, T = run.method, run.trajectory_t0_s, float(run.mission["duration_s"])
     keys = ("t_s", "x_ned_m", "y_ned_m", "z_ned_m", "qw", "qx", "qy", "qz", "tau_x_frd_nm", "tau_y_frd_nm",
             "tau_z_frd_nm", "cog_x_frd_m", "cog_y_frd_m", "cog_z_frd_m", "comp_raw_x_nm", "comp_raw_y_nm",
             "comp_x_nm", "comp_y_nm")
-    with open(out_dir / "truth.csv") as f:
-        v = np.array([[float(r[k]) for k in keys] for r in csv.DictReader(f) if int(r["sysid"]) == VEHICLE_SYSID])
+    v = columns(rows_by_sysid(out_dir / "truth.csv")[VEHICLE_SYSID], *keys)
     keep = (v[:, 0] >= t0) & (v[:, 0] <= t0 + T)
     v = v[keep]
-    cols = ("t_s", "ref_x_m", "ref_y_m", "ref_z_m", "cog_x_flu_m", "cog_y_flu_m", "cog_z_flu_m",
-            "sp_qw", "sp_qx", "sp_qy", "sp_qz")
-    with open(out_dir / "companion.csv") as f:
-        c = np.array([[float(r[k]) for k in cols]
-                      for r in csv.DictReader(f) if int(r["sysid"]) == VEHICLE_SYSID and r["phase"] == "mission"])
-    c = c.reshape(-1, len(cols))
+    flown = [r for r in rows_by_sysid(out_dir / "companion.csv")[VEHICLE_SYSID] if r["phase"] == "mission"]
+    c = columns(flown, "t_s", "ref_x_m", "ref_y_m", "ref_z_m", "cog_x_flu_m", "cog_y_flu_m", "cog_z_flu_m",
+                "sp_qw", "sp_qx", "sp_qy", "sp_qz")
     interp = lambda col: np.interp(v[:, 0], c[:, 0], c[:, col])  # noqa: E731
     reference = np.column_stack([interp(1), interp(2), interp(3)])
     cog_est = np.column_stack([interp(4), -interp(5), -interp(6)])  # FLU -> FRD
@@ -88,7 +75,7 @@ def load_run(out_dir: Path, run: RunManifests) -> ManipulatorRun:
     attitude_error = 2.0 * np.arccos(np.clip(dot, -1.0, 1.0))
     dist = [t - t0 for t in run.disturbance_starts_s]
     t_d = dist[0] if dist and 0.0 <= dist[0] <= T else 0.0
-    return ManipulatorRun(name, v[:, 0] - t0, np.column_stack([v[:, 2], v[:, 1], -v[:, 3]]), _euler(v[:, 4:8]),
+    return ManipulatorRun(name, v[:, 0] - t0, ned_to_enu(v[:, 1:4]), euler_zyx(v[:, 4:8]),
                           v[:, 8:11], v[:, 11:14], reference, cog_est, attitude_error, t_d, v[:, 14:18])
 
 

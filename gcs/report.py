@@ -13,13 +13,13 @@ mission flies; estimation error: truth minus estimate whenever an estimate exist
 
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from gcs.logs import columns, ned_to_enu, rows_by_sysid
 from gcs.plotting import grid_and_legend, pyplot, save
 from scipy.stats import chi2
 
@@ -45,39 +45,30 @@ class VehicleTrack:
 
 def load_truth(path: Path) -> dict[int, tuple[np.ndarray, np.ndarray]]:
     """sysid -> (t_s, positions ENU)."""
-    rows: dict[int, list] = {}
-    with open(path) as f:
-        for r in csv.DictReader(f):
-            rows.setdefault(int(r["sysid"]), []).append(
-                (float(r["t_s"]), float(r["y_ned_m"]), float(r["x_ned_m"]), -float(r["z_ned_m"]))
-            )
-    return {s: (np.array(v)[:, 0], np.array(v)[:, 1:4]) for s, v in rows.items()}
+    arrays = {s: columns(rows, "t_s", "x_ned_m", "y_ned_m", "z_ned_m") for s, rows in rows_by_sysid(path).items()}
+    return {s: (a[:, 0], ned_to_enu(a[:, 1:4])) for s, a in arrays.items()}
 
 
 def load_tracks(truth_path: Path, companion_path: Path) -> list[VehicleTrack]:
     truth = load_truth(truth_path)
-    rows: dict[int, list] = {}
-    with open(companion_path) as f:
-        for r in csv.DictReader(f):
-            rows.setdefault(int(r["sysid"]), []).append(r)
+    rows = rows_by_sysid(companion_path)
     tracks = []
     for sysid in sorted(rows):
         if sysid not in truth:
             continue
         rs = rows[sysid]
-        t = np.array([float(r["t_s"]) for r in rs])
+        t = columns(rs, "t_s")[:, 0]
         tt, tp = truth[sysid]
-        col = lambda *keys: np.array([[float(r[k]) for k in keys] for r in rs])  # noqa: E731
         tracks.append(VehicleTrack(
             sysid=sysid,
             t_s=t,
             phase=np.array([r["phase"] for r in rs]),
             truth_enu=np.column_stack([np.interp(t, tt, tp[:, k]) for k in range(3)]),
-            estimate_enu=col("est_x_m", "est_y_m", "est_z_m"),
-            reference_enu=col("ref_x_m", "ref_y_m", "ref_z_m"),
-            position_var_m2=col("var_x_m2", "var_y_m2", "var_z_m2"),
-            nis=col("nis")[:, 0],
-            setpoint_q_enu_flu=col("sp_qw", "sp_qx", "sp_qy", "sp_qz"),
+            estimate_enu=columns(rs, "est_x_m", "est_y_m", "est_z_m"),
+            reference_enu=columns(rs, "ref_x_m", "ref_y_m", "ref_z_m"),
+            position_var_m2=columns(rs, "var_x_m2", "var_y_m2", "var_z_m2"),
+            nis=columns(rs, "nis")[:, 0],
+            setpoint_q_enu_flu=columns(rs, "sp_qw", "sp_qx", "sp_qy", "sp_qz"),
         ))
     return tracks
 

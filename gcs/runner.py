@@ -74,6 +74,25 @@ def _transport_report(run: RunManifests, tracks, out_dir: Path) -> dict:
     return metrics
 
 
+def evaluate(out_dir: Path, run: RunManifests | None = None) -> tuple[dict, object]:
+    """What a flown run's folder gives: each vehicle's tracking and estimate figures, the
+    mission's own (payload, swing or manipulator), the plots; and, for a compared mission, its
+    loaded run (for --compare's overlays). From the logs and manifests alone: `gcs report DIR`."""
+    run = run or RunManifests.load(out_dir)
+    tracks = load_tracks(out_dir / "truth.csv", out_dir / "companion.csv")
+    out: dict = {"vehicles": [vehicle_metrics(t) for t in tracks]}
+    method_run = None
+    if run.mission["kind"] in COMPARED:
+        report, key = COMPARED[run.mission["kind"]]
+        method_run = report.load_run(out_dir, run)
+        out[key] = {"controller": run.method, **report.metrics(method_run)}
+        report.plot([method_run], out_dir)
+    elif run.payload_sysid is not None:
+        out["payload"] = _transport_report(run, tracks, out_dir)
+    plot(tracks, out_dir)
+    return out, method_run
+
+
 def compare_controllers(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s: float = 600.0,
                         status: StatusLine | None = None, start_unix_s: float | None = None) -> dict:
     """The comparison of paper 001 (swing) or paper 003 (manipulator): the scenario flown by each
@@ -167,7 +186,6 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
                            f"{(out_dir / 'companion.log').read_text()[-3000:]}")
     run = RunManifests.load(out_dir)
     sim_s = run.sim_time_s
-    tracks = load_tracks(out_dir / "truth.csv", out_dir / "companion.csv")
     summary = {
         "scenario": run.companion["name"],
         "seed": run.sitl["seed"],
@@ -180,17 +198,9 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
         "companion_exit_code": companion_code,
         "sitl_exit_code": sitl_code,
         "tlog_frames": frames,
-        "vehicles": [vehicle_metrics(t) for t in tracks],
     }
-    method_run = None
-    if run.mission["kind"] in COMPARED:
-        report, key = COMPARED[run.mission["kind"]]
-        method_run = report.load_run(out_dir, run)
-        summary[key] = {"controller": run.method, **report.metrics(method_run)}
-        report.plot([method_run], out_dir)
-    elif run.payload_sysid is not None:
-        summary["payload"] = _transport_report(run, tracks, out_dir)
-    plot(tracks, out_dir)
+    evaluation, method_run = evaluate(out_dir, run)
+    summary.update(evaluation)
     first = fleet.view().first_wall_s
     # wall seconds from the start of this run to each step (docs/performance.md, "Start-up")
     summary["wall_timeline_s"] = {name: round(t - run0, 3) for name, t in (

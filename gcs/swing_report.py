@@ -14,13 +14,13 @@ the angles' NEES (2 dof) of the companion's estimate against the truth, at the l
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from gcs.plotting import grid_and_legend, pyplot, save
+from gcs.logs import columns, ned_to_enu, rows_by_sysid
 from gcs.manifests import RunManifests
 
 VEHICLE_SYSID = 1
@@ -51,27 +51,16 @@ def swing_angles_deg(d: np.ndarray) -> np.ndarray:
 def load_run(out_dir: Path, run: RunManifests) -> SwingRun:
     mission, payload, name = run.mission, run.payload_sysid, run.method
     t0, T = run.trajectory_t0_s, float(mission["duration_s"])
-    rows: dict[int, list] = {}
-    with open(out_dir / "truth.csv") as f:
-        for r in csv.DictReader(f):
-            s = int(r["sysid"])
-            if s in (VEHICLE_SYSID, payload):
-                rows.setdefault(s, []).append([float(r[k] or "nan") for k in (
-                    "t_s", "x_ned_m", "y_ned_m", "z_ned_m", "thrust_n", "tau_x_frd_nm", "tau_y_frd_nm", "tau_z_frd_nm")])
-    v, p = (np.array(rows[s]) for s in (VEHICLE_SYSID, payload))
+    truth = rows_by_sysid(out_dir / "truth.csv")
+    v, p = (columns(truth[s], "t_s", "x_ned_m", "y_ned_m", "z_ned_m", "thrust_n", "tau_x_frd_nm", "tau_y_frd_nm",
+                    "tau_z_frd_nm") for s in (VEHICLE_SYSID, payload))
     n = min(len(v), len(p))
     v, p = v[:n], p[:n]
     window = (v[:, 0] >= t0) & (v[:, 0] <= t0 + T)
-    enu = lambda a: np.column_stack([a[:, 2], a[:, 1], -a[:, 3]])  # noqa: E731
-    xi, payload = enu(v)[window], enu(p)[window]
-    log = []
-    with open(out_dir / "companion.csv") as f:
-        for r in csv.DictReader(f):
-            if int(r["sysid"]) == VEHICLE_SYSID and r["phase"] == "mission":
-                log.append([float(r[k]) for k in (
-                    "t_s", "xr_x_m", "xr_y_m", "xr_z_m", "ref_x_m", "ref_y_m", "ref_z_m", "theta_x_rad", "theta_y_rad",
-                    "var_theta_x_rad2", "var_theta_y_rad2", "cov_theta_xy_rad2")])
-    log = np.array(log).reshape(-1, 12)
+    xi, payload = ned_to_enu(v[:, 1:4])[window], ned_to_enu(p[:, 1:4])[window]
+    flown = [r for r in rows_by_sysid(out_dir / "companion.csv")[VEHICLE_SYSID] if r["phase"] == "mission"]
+    log = columns(flown, "t_s", "xr_x_m", "xr_y_m", "xr_z_m", "ref_x_m", "ref_y_m", "ref_z_m", "theta_x_rad",
+                  "theta_y_rad", "var_theta_x_rad2", "var_theta_y_rad2", "cov_theta_xy_rad2")
     log = log[(log[:, 0] >= t0) & (log[:, 0] <= t0 + T)]
     truth_theta = np.radians(swing_angles_deg(payload - xi))
     t_truth = v[window, 0]

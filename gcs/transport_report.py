@@ -13,13 +13,12 @@ put_down_t_s are when the payload left and touched the ground.
 
 from __future__ import annotations
 
-import csv
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from gcs.logs import columns, enu_flu_to_ned_frd, euler_zyx, ned_to_enu, rows_by_sysid
 from gcs.plotting import grid_and_legend, pyplot, save
 
 SETTLE_S = 2.0
@@ -35,47 +34,22 @@ class Truth:
 
 
 def load_truth_table(path: Path) -> Truth:
-    cols: dict[int, list] = {}
-    with open(path) as f:
-        for r in csv.DictReader(f):
-            cols.setdefault(int(r["sysid"]), []).append([float(r[k]) for k in (
-                "t_s", "x_ned_m", "y_ned_m", "z_ned_m", "qw", "qx", "qy", "qz", "tension_n")])
-    arrays = {s: np.array(v) for s, v in cols.items()}
+    arrays = {s: columns(rows, "t_s", "x_ned_m", "y_ned_m", "z_ned_m", "qw", "qx", "qy", "qz", "tension_n")
+              for s, rows in rows_by_sysid(path).items()}
     t = next(iter(arrays.values()))[:, 0]
     n = min(len(a) for a in arrays.values())
-    return Truth(t[:n], {s: np.column_stack([a[:n, 2], a[:n, 1], -a[:n, 3]]) for s, a in arrays.items()},
+    return Truth(t[:n], {s: ned_to_enu(a[:n, 1:4]) for s, a in arrays.items()},
                  {s: a[:n, 4:8] for s, a in arrays.items()}, {s: a[:n, 8] for s, a in arrays.items()})
 
 
 def load_payload_reference(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    rows = []
-    with open(path) as f:
-        for r in csv.DictReader(f):
-            if int(r["sysid"]) == PAYLOAD_REFERENCE_SYSID:
-                rows.append([float(r[k]) for k in ("t_s", "ref_x_m", "ref_y_m", "ref_z_m")])
-    a = np.array(rows).reshape(-1, 4)
+    a = columns(rows_by_sysid(path).get(PAYLOAD_REFERENCE_SYSID, []), "t_s", "ref_x_m", "ref_y_m", "ref_z_m")
     return a[:, 0], a[:, 1:4]
 
 
 def roll_pitch_deg(q: np.ndarray) -> np.ndarray:
     """(K, 2) roll and pitch (ZYX) of quaternions (K, 4) of body FRD in NED."""
-    w, x, y, z = q.T
-    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
-    return np.degrees(np.column_stack([roll, pitch]))
-
-
-def enu_flu_to_ned_frd(q: np.ndarray) -> np.ndarray:
-    """q_ned_frd = q_ned_enu (x) q_enu_flu (x) q_flu_frd, for (K, 4) arrays."""
-    def mul(a, b):
-        aw, ax, ay, az = a.T
-        bw, bx, by, bz = b.T
-        return np.column_stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                                aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
-    s = math.sqrt(0.5)
-    q_ned_enu = np.tile([0.0, s, s, 0.0], (len(q), 1))  # NED <- ENU: swap x, y; flip z
-    q_flu_frd = np.tile([0.0, 1.0, 0.0, 0.0], (len(q), 1))  # 180 deg about x
-    return mul(mul(q_ned_enu, q), q_flu_frd)
+    return np.degrees(euler_zyx(q)[:, 0:2])
 
 
 def transport_metrics(truth: Truth, payload_sysid: int, vehicle_sysids: list[int], ref_t: np.ndarray,

@@ -29,15 +29,3 @@ class GeoReference:
         lat = math.asin(cos_c * math.sin(lat0) + x * sin_c * math.cos(lat0) / c)
         lon = lon0 + math.atan2(y * sin_c, c * math.cos(lat0) * cos_c - x * math.sin(lat0) * sin_c)
         return math.degrees(lat), math.degrees(lon)
-
-    def to_local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
-        """(north_m, east_m) of a global point."""
-        lat0, lon0 = math.radians(self.lat_deg), math.radians(self.lon_deg)
-        lat, lon = math.radians(lat_deg), math.radians(lon_deg)
-        cos_d_lon = math.cos(lon - lon0)
-        arg = max(-1.0, min(1.0, math.sin(lat0) * math.sin(lat) + math.cos(lat0) * math.cos(lat) * cos_d_lon))
-        c = math.acos(arg)
-        k = c / math.sin(c) if abs(c) > 1e-12 else 1.0
-        north = k * (math.cos(lat0) * math.sin(lat) - math.sin(lat0) * math.cos(lat) * cos_d_lon) * EARTH_RADIUS_M
-        east = k * math.cos(lat) * math.sin(lon - lon0) * EARTH_RADIUS_M
-        return north, east

@@ -25,7 +25,8 @@ import numpy as np
 from flightstack.schema import Real, Schema, described, real, vec3
 from flightstack.control.base import GRAVITY_M_S2, Reference, VehicleParameters
 from flightstack.control.thrust_vector import attitude_thrust, limit_tilt
-from flightstack.estimation.eskf import StateEstimate, rotation
+from flightstack.estimation.eskf import StateEstimate
+from flightstack.geometry import rotation
 from flightstack.topics import AttitudeThrust
 
 E3 = np.array([0.0, 0.0, 1.0])

@@ -33,7 +33,7 @@ import math
 
 import numpy as np
 
-from flightstack.estimation.eskf import rotation
+from flightstack.geometry import rotation
 
 E3 = np.array([0.0, 0.0, 1.0])
 

@@ -19,20 +19,8 @@ import math
 import numpy as np
 
 from flightstack.control.base import VehicleParameters
+from flightstack.geometry import quat_from_euler_zyx
 from flightstack.topics import AttitudeThrust
-
-
-def quat_from_euler_zyx(phi: float, theta: float, psi: float) -> np.ndarray:
-    """q of Rz(psi) Ry(theta) Rx(phi), (w, x, y, z)."""
-    cr, sr = math.cos(0.5 * phi), math.sin(0.5 * phi)
-    cp, sp = math.cos(0.5 * theta), math.sin(0.5 * theta)
-    cy, sy = math.cos(0.5 * psi), math.sin(0.5 * psi)
-    return np.array([
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    ])
 
 
 def limit_tilt(u: np.ndarray, tilt_max_rad: float, u_z_min: float) -> np.ndarray:

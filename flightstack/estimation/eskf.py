@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flightstack.link.frames import quat_conj, quat_mul
+from flightstack.geometry import quat_conj, quat_exp, quat_log, quat_mul, rotation, rotation_of_vector, skew
 from flightstack.schema import Real, Schema, real
 from flightstack.topics import ImuSample, PoseMeasurement
 
@@ -116,57 +116,9 @@ def _output_predictor(x: "_Nominal", samples) -> "_Nominal":
     return _Nominal(t, np.array([px, py, pz]), np.array([vx, vy, vz]), np.array([qw, qx, qy, qz]), x.ba, x.bg)
 
 
-def _rotation_of_vector(x: float, y: float, z: float) -> np.ndarray:
-    """R(Exp(theta)) for a rotation vector theta = (x, y, z) (Rodrigues)."""
-    a2 = x * x + y * y + z * z
-    if a2 < 1e-16:
-        return np.array([[1.0, -z, y], [z, 1.0, -x], [-y, x, 1.0]])
-    a = math.sqrt(a2)
-    s, c = math.sin(a) / a, (1.0 - math.cos(a)) / a2
-    return np.array([
-        [1.0 - c * (y * y + z * z), -s * z + c * x * y, s * y + c * x * z],
-        [s * z + c * x * y, 1.0 - c * (x * x + z * z), -s * x + c * y * z],
-        [-s * y + c * x * z, s * x + c * y * z, 1.0 - c * (x * x + y * y)],
-    ])
-
-
-def skew(v: np.ndarray) -> np.ndarray:
-    x, y, z = v
-    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-
-
 def acceleration_enu(est: StateEstimate, imu: ImuSample) -> np.ndarray:
     """The vehicle's acceleration (z-up world) from an IMU sample and the estimate: R (f - b_a) - g e3."""
     return rotation(est.q_enu_flu) @ (imu.accel_flu_m_s2 - est.accel_bias_flu) + GRAVITY_ENU
-
-
-def rotation(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
-
-
-def quat_exp(theta: np.ndarray) -> np.ndarray:
-    """Exp: rotation vector -> unit quaternion."""
-    a = math.sqrt(float(theta @ theta))
-    if a < 1e-12:
-        return np.array([1.0, 0.5 * theta[0], 0.5 * theta[1], 0.5 * theta[2]])
-    s = math.sin(0.5 * a) / a
-    return np.array([math.cos(0.5 * a), s * theta[0], s * theta[1], s * theta[2]])
-
-
-def quat_log(q: np.ndarray) -> np.ndarray:
-    """Log: unit quaternion -> rotation vector (shortest)."""
-    if q[0] < 0.0:
-        q = -q
-    v = q[1:]
-    n = math.sqrt(float(v @ v))
-    if n < 1e-12:
-        return 2.0 * v
-    return 2.0 * math.atan2(n, q[0]) / n * v
 
 
 @dataclass
@@ -275,7 +227,7 @@ class Eskf:
             [-dt * (r[1] * fz - r[2] * fy), -dt * (r[2] * fx - r[0] * fz), -dt * (r[0] * fy - r[1] * fx)] for r in R
         ]
         F[3:6, 9:12] = [[-dt * c for c in r] for r in R]
-        F[6:9, 6:9] = _rotation_of_vector(wx, wy, wz).T  # Exp(w dt)^T
+        F[6:9, 6:9] = rotation_of_vector(wx, wy, wz).T  # Exp(w dt)^T
         self.kf.F = F
         self.kf.predict()
 

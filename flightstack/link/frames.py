@@ -21,24 +21,11 @@ import math
 
 import numpy as np
 
+from flightstack.geometry import quat_conj, quat_mul
+
 _S = math.sqrt(0.5)
 Q_ENU_NED = np.array([0.0, _S, _S, 0.0])  # rotation taking NED coordinates to ENU
 Q_FRD_FLU = np.array([0.0, 1.0, 0.0, 0.0])  # rotation taking FLU coordinates to FRD
-
-
-def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return np.array([
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    ])
-
-
-def quat_conj(q: np.ndarray) -> np.ndarray:
-    return np.array([q[0], -q[1], -q[2], -q[3]])
 
 
 def ned_to_enu(v) -> np.ndarray:

@@ -23,8 +23,7 @@ the companion, which estimates it from the arm's joint angles: DEBUG_VECT "COG" 
 FRD, metres), the latest one younger than COG_TIMEOUT_US (else no compensation).
 
 Q(s) is discretised by Tustin at the loop's period (ERRATA: the printed eq. 31 has DC gain
-0); the companion's copy of the same filter is in flightstack/control/lowpass.py (the two
-processes share no code).
+0).
 """
 
 from __future__ import annotations

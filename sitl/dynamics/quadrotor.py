@@ -211,14 +211,6 @@ def _rk4_into(x, w_cmd, p, f_ext_ned, tau_ext_frd, dt, contact, scratch):
 
 
 @njit(cache=True, error_model="numpy")
-def rk4_step(x, w_cmd, p, f_ext_ned, tau_ext_frd, dt, contact):
-    """One RK4 step of `derivative`, quaternion renormalised, then ground contact (new array)."""
-    xn = x.copy()
-    _rk4_into(xn, w_cmd, p, f_ext_ned, tau_ext_frd, dt, contact, np.empty((5, STATE_SIZE)))
-    return xn
-
-
-@njit(cache=True, error_model="numpy")
 def step_fleet(X, W_cmd, P, F_ext, Tau_ext, dt, n_steps):
     """Advance every vehicle (rows of X) by n_steps RK4 steps of dt, in place.
 

@@ -12,7 +12,7 @@ import time
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs.link import MavlinkUdp
+from tests.system.mavlink_udp import MavlinkUdp
 
 pytestmark = pytest.mark.slow
 

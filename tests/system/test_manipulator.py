@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs.link import MavlinkUdp
+from tests.system.mavlink_udp import MavlinkUdp
 
 pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parents[2]

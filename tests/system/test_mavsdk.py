@@ -13,7 +13,7 @@ from mavsdk.plugins.offboard import Attitude, Offboard
 from mavsdk.plugins.param import Param
 from mavsdk.plugins.telemetry import FlightMode, LandedState, Telemetry
 
-from gcs.link import MavlinkUdp
+from tests.system.mavlink_udp import MavlinkUdp
 
 pytestmark = pytest.mark.slow
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs.link import MavlinkUdp
+from tests.system.mavlink_udp import MavlinkUdp
 
 pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parents[2]

@@ -10,7 +10,8 @@ from flightstack.control.fixed_time_smc import FixedTimeGains, FixedTimeSmc
 from flightstack.control.hierarchical import FeedForwardPd, HierarchicalGains, SlidingModeGains
 from flightstack.control.position_pid import PidGains, PositionPid
 from flightstack.control.thrust_vector import attitude_thrust
-from flightstack.estimation.eskf import StateEstimate, rotation
+from flightstack.estimation.eskf import StateEstimate
+from flightstack.geometry import rotation
 
 VEHICLE = VehicleParameters(mass_kg=1.0, thrust_max_n=18.0, hover_thrust=9.80665 / 18.0)
 CONTROLLERS = {"position_pid": lambda: PositionPid(PidGains(), VEHICLE),

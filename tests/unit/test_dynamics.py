@@ -16,14 +16,9 @@ def model(configs_dir):
     return load_vehicle_model(configs_dir / "vehicles" / "paper000_quad.toml")
 
 
-def run(x, w_cmd, p, seconds, f_ext=ZERO3, contact=True):
+def run(x, w_cmd, p, seconds, f_ext=ZERO3):
     X, W = x[None, :].copy(), np.asarray(w_cmd, float)[None, :]
-    n = int(round(seconds / DT))
-    if contact:
-        quad.step_fleet(X, W, p[None, :], f_ext[None, :], ZERO3[None, :], DT, n)
-    else:
-        for _ in range(n):
-            X[0] = quad.rk4_step(X[0], W[0], p, f_ext, ZERO3, DT, False)
+    quad.step_fleet(X, W, p[None, :], f_ext[None, :], ZERO3[None, :], DT, int(round(seconds / DT)))
     return X[0]
 
 

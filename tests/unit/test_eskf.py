@@ -14,8 +14,8 @@ import math
 import numpy as np
 from scipy.stats import chi2
 
-from flightstack.estimation.eskf import GRAVITY_ENU, Eskf, EskfNoise, quat_exp, quat_log, rotation
-from flightstack.link.frames import quat_conj, quat_mul
+from flightstack.estimation.eskf import GRAVITY_ENU, Eskf, EskfNoise
+from flightstack.geometry import quat_conj, quat_exp, quat_log, quat_mul, rotation
 from flightstack.topics import ImuSample, PoseMeasurement
 
 DT = 0.004

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from flightstack.control.load_sharing import LoadSharing, cable_force_enu, internal_projector
-from flightstack.estimation.eskf import rotation
+from flightstack.geometry import rotation
 
 G = 9.80665
 

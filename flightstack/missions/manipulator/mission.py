@@ -31,7 +31,8 @@ from flightstack.control import Controller, make_controller
 from flightstack.control.base import Reference, VehicleParameters
 from flightstack.control.cog_compensated import CogCompensatedPd, CogPdGains
 from flightstack.estimation import cog
-from flightstack.estimation.eskf import StateEstimate, acceleration_enu, rotation
+from flightstack.estimation.eskf import StateEstimate, acceleration_enu
+from flightstack.geometry import rotation
 from flightstack.link import encode
 from flightstack.missions.base import FleetSettings, FlyingVehicle, MissionBase, ParamSetting
 from flightstack.missions.manipulator.config import COMPENSATION, ManipulatorConfig, arm_path

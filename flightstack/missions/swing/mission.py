@@ -29,7 +29,8 @@ from flightstack.control import Controller, make_controller
 from flightstack.control.base import Reference, VehicleParameters
 from flightstack.control.hierarchical import FeedForwardPd, HierarchicalGains, SlidingModeGains
 from flightstack.control.trajectory_correction import TrajectoryCorrection
-from flightstack.estimation.eskf import StateEstimate, acceleration_enu, rotation
+from flightstack.estimation.eskf import StateEstimate, acceleration_enu
+from flightstack.geometry import rotation
 from flightstack.estimation.swing_ekf import SwingEkf
 from flightstack.missions.base import FleetSettings, FlyingVehicle, MissionBase
 from flightstack.missions.swing.config import SwingConfig

@@ -1,4 +1,5 @@
-"""A small MAVLink-over-UDP link for ground tools: our socket, pymavlink's codec.
+"""A small MAVLink-over-UDP peer for the tests (a ground tool or a scripted companion): our
+socket, pymavlink's codec.
 
 `send(msg)` packs and sends to the peer (the address given, or the last one
 heard from); `poll(timeout)` returns every message that arrived, in order,
