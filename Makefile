@@ -24,8 +24,10 @@ $(KERNELS): $(STAMP) sitl/dynamics/quadrotor.py sitl/dynamics/cables.py
 demo: $(KERNELS)
 	$(VENV)/bin/gcs run configs/scenarios/tether3.toml --out runs/demo --lockstep
 
-# Both cores; tests that share one flight are in one xdist_group, so that it is flown once.
+# The architecture contracts (pyproject.toml, [tool.importlinter]), then the suite on both
+# cores; tests that share one flight are in one xdist_group, so that it is flown once.
 test: $(KERNELS)
+	$(VENV)/bin/lint-imports
 	$(PY) -m pytest -n 2 --dist loadgroup
 
 bench: $(KERNELS)

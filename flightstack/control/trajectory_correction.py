@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flightstack.control import swing_dynamics as sd
+from flightstack.estimation import swing_dynamics as sd
 from flightstack.control.base import Reference
 
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from flightstack.control import swing_dynamics as sd
+from flightstack.estimation import swing_dynamics as sd
 
 
 @dataclass(frozen=True)

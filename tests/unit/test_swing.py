@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from flightstack.control import swing_dynamics as sd
+from flightstack.estimation import swing_dynamics as sd
 from flightstack.control.base import Reference
 from flightstack.control.trajectory_correction import CorrectionGains, TrajectoryCorrection
 from flightstack.estimation.swing_ekf import SwingEkf, SwingNoise
