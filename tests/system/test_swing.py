@@ -6,10 +6,11 @@ from pathlib import Path
 
 import pytest
 
-from gcs.runner import compare_controllers
+from gcs.runner import compare_controllers, run_scenario
 
 pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parents[2]
+START_UNIX_S = 1_798_761_600.0  # a fixed start: the tlogs byte-identical
 
 
 def test_swing1_the_correction_suppresses_the_swing_and_every_method_arrives(tmp_path):
@@ -19,7 +20,8 @@ def test_swing1_the_correction_suppresses_the_swing_and_every_method_arrives(tmp
     0.03 N side force, a quarter degree of thrust tilt, holds it 3 cm off). Bounds: the
     correction below both baselines on every figure, every method within 5 cm of xi_d, the
     swing estimate's error under 0.5 deg RMS and its NEES (2 dof) on average inside 0.5 .. 4."""
-    s = compare_controllers(ROOT / "configs" / "scenarios" / "swing1.toml", tmp_path, timeout_s=300)
+    s = compare_controllers(ROOT / "configs" / "scenarios" / "swing1.toml", tmp_path, timeout_s=300,
+                            start_unix_s=START_UNIX_S)
     assert all(codes == {"sitl": 0, "companion": 0} for codes in s["exit_codes"].values()), s["exit_codes"]
     c = s["controllers"]
     for name in ("hierarchical", "sliding_mode"):
@@ -34,3 +36,11 @@ def test_swing1_the_correction_suppresses_the_swing_and_every_method_arrives(tmp
     for name in ("swing_position_angles.png", "swing_inputs.png", "swing_correction.png", "table.md",
                  "correction/flight.tlog", "sliding_mode/summary.json"):
         assert (tmp_path / name).stat().st_size > 100
+
+    # lockstep is deterministic here too (it was not: a vehicle's telemetry and its motion
+    # capture poses were taken in the order they happened to arrive): the correction again
+    again = run_scenario(ROOT / "configs" / "scenarios" / "swing1.toml", tmp_path / "again", "lockstep", 300,
+                         controller="correction", start_unix_s=START_UNIX_S)
+    for name in ("truth.csv", "companion.csv", "flight.tlog"):
+        assert (tmp_path / "again" / name).read_bytes() == (tmp_path / "correction" / name).read_bytes(), name
+    assert again.summary["swing"] == c["correction"] | {"controller": "correction"}
