@@ -7,6 +7,7 @@ with its log.
 
 from __future__ import annotations
 
+import json
 import signal
 import subprocess
 import sys
@@ -28,18 +29,21 @@ class ConfigError(ValueError):
 PROGRESS_PERIOD_S = 0.25
 
 
-def check_scenario(config: Path, status: StatusLine) -> None:
+def check_scenario(config: Path, status: StatusLine) -> dict:
     """The scenario as each process will read it, before anything starts: `sitl check` and
     `flightstack check` (each validates the whole file, its own tables by its own models,
     the other's against the schema that one publishes), run side by side; a ConfigError
-    with what they said if either refuses it."""
+    with what they said if either refuses it. Returns the file as read, its overlays
+    (`extends`) resolved (what `sitl check --resolved` prints)."""
     status.show(f"checking {config.name}")
-    checks = [subprocess.Popen([sys.executable, "-m", tool, "check", str(config)], stdout=subprocess.PIPE,
-                               stderr=subprocess.STDOUT, text=True) for tool in ("sitl", "flightstack")]
-    said = [(p.communicate()[0], p.returncode) for p in checks]
-    errors = [text.strip() for text, code in said if code != 0]
+    checks = [subprocess.Popen([sys.executable, "-m", *args, str(config)], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+              for args in (("sitl", "check", "--resolved"), ("flightstack", "check"))]
+    said = [(*p.communicate(), p.returncode) for p in checks]
+    errors = [err.strip() for _, err, code in said if code != 0]
     if errors:
         raise ConfigError("\n".join(dict.fromkeys(errors)))  # both say the same of a table they share
+    return json.loads(said[0][0])
 
 
 def stop(proc: subprocess.Popen, timeout_s: float = 10.0) -> int:

@@ -17,7 +17,6 @@ import json
 import subprocess
 import sys
 import time
-import tomllib
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -100,9 +99,7 @@ def compare_controllers(config: Path, out_dir: Path, pace: str = "lockstep", tim
     1-3) and the overlaid plots."""
     results, runs, codes = {}, [], {}
     status = status or StatusLine()
-    check_scenario(config, status)
-    with open(config, "rb") as f:
-        doc = tomllib.load(f)
+    doc = check_scenario(config, status)
     kind = doc.get("companion", {}).get("mission", {}).get("kind")
     if kind not in COMPARED:
         raise ValueError(f"{config}: --compare needs [companion.mission] kind = \"swing\" or \"manipulator\"")
@@ -110,7 +107,7 @@ def compare_controllers(config: Path, out_dir: Path, pace: str = "lockstep", tim
     for k, name in enumerate(report.METHODS):
         result = run_scenario(config, out_dir / name, pace, timeout_s, status, controller=name,
                               start_unix_s=start_unix_s, label=f"[{k + 1}/{len(report.METHODS)} {name}] ",
-                              checked=True)
+                              checked=doc)
         results[name] = result.summary[key]
         codes[name] = (result.sitl_exit_code, result.companion_exit_code)
         runs.append(result.method_run)
@@ -127,21 +124,19 @@ def compare_controllers(config: Path, out_dir: Path, pace: str = "lockstep", tim
 
 def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s: float = 600.0,
                  status: StatusLine | None = None, controller: str | None = None,
-                 start_unix_s: float | None = None, label: str = "", checked: bool = False) -> RunResult:
+                 start_unix_s: float | None = None, label: str = "", checked: dict | None = None) -> RunResult:
     """One flight. controller: paper 001's or 003's method for a swing or manipulator scenario
     (`flightstack run --controller`); None keeps the scenario's. start_unix_s: the instant the
     lockstep tlog counts simulated time from (None: the wall clock now; give one for runs that
     must be byte-identical). status: where progress goes (a status line on stdout by default),
     each line prefixed with label. The scenario is checked first (`check_scenario`; checked:
-    the caller did): a bad file raises ConfigError and nothing is started or written."""
+    the file as the caller's check resolved it): a bad file raises ConfigError and nothing is
+    started or written."""
     status = status or StatusLine()
     run0 = time.monotonic()
-    if not checked:
-        check_scenario(config, status)
+    doc = checked if checked else check_scenario(config, status)
     out_dir.mkdir(parents=True, exist_ok=True)
-    with open(config, "rb") as f:
-        doc = tomllib.load(f)
-    n = len(doc.get("vehicles", []))
+    n = len(doc["vehicles"])
     onboard_bind, onboard_remote, gcs_bind, gcs_remote, mocap_bind, mocap_remote = sitl_port_bases(n)
     sitl_cmd = [
         sys.executable, "-m", "sitl", "run", str(config), f"--{pace}",

@@ -25,7 +25,7 @@ from sitl.runtime import manifest, pacing
 from sitl.runtime.fleet import Fleet
 from sitl.runtime.kernels import compile_kernels
 from sitl.scenario import default_scenario, load_scenario, schema
-from sitl.schema import ConfigError
+from sitl.schema import ConfigError, load_scenario_file
 
 
 COMPILING = ("sitl: loading the physics kernels (numba; the first run after an install or a change compiles "
@@ -66,6 +66,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("compile", help="compile the physics kernels now (80-90 s on a cold cache on 2 cores)")
     check = sub.add_parser("check", help="validate a scenario file and exit (0: valid, 2: not)")
     check.add_argument("config", type=Path)
+    check.add_argument("--resolved", action="store_true",
+                       help="print the file as read, its overlays resolved (JSON), when it is valid")
     sub.add_parser("schema", help="print the JSON Schema of a scenario file's world")
     return parser
 
@@ -113,6 +115,8 @@ def main(argv: list[str] | None = None) -> int:
         except ConfigError as exc:
             print(f"sitl: configuration error: {exc}", file=sys.stderr)
             return 2
+        if args.resolved:
+            print(json.dumps(load_scenario_file(args.config)))
         return 0
     if args.command == "compile":
         print(COMPILING, flush=True)

@@ -3,12 +3,13 @@ lockstep, and §5.2's beta = 0.5 reported as diverged rather than crashing the t
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 from pymavlink import mavutil
 
+from gcs.logs import columns, rows_by_sysid
 from gcs.runner import run_scenario
 
 pytestmark = pytest.mark.slow
@@ -16,10 +17,10 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def shortened(tmp_path: Path, name: str, seconds: float) -> Path:
-    text = (ROOT / "configs" / "scenarios" / f"{name}.toml").read_text()
-    text = re.sub(r"^duration_s = [0-9.]+", f"duration_s = {seconds}", text, flags=re.M)
+    """The scenario with its mission (eq. 29-30) cut to `seconds` of the paper's time: an overlay."""
     path = tmp_path / f"{name}_{int(seconds)}.toml"
-    path.write_text(text)
+    path.write_text(f'extends = "{ROOT / "configs" / "scenarios" / f"{name}.toml"}"\n'
+                    f"[companion.mission]\nduration_s = {seconds}\n")
     return path
 
 
@@ -55,6 +56,25 @@ def test_compensation_holds_the_attitude_the_uncompensated_loop_cannot(tmp_path)
         if m.get_srcSystem() == 245:
             seen.add(m.name)
     assert {"COG", "COG_SIG", "MD_KG", "MD_SIG_KG"} <= seen
+
+
+def test_the_compensation_goes_through_q_of_s_only_when_asked(tmp_path):
+    """compensated and compensated_unfiltered are two flights: the autopilot applies r_G x (0, 0,
+    -T) through Q(s) in the first (BST_COMP 1: the applied torque lags the raw one where r_G
+    steps, when its estimate first arrives and at 50 Hz after), unchanged in the second (BST_COMP
+    2). On eq. 29's slow joints they fly almost alike (docs/manipulator.md); this checks the
+    paths, in the truth log the SITL keeps of the autopilot's compensation."""
+    config = shortened(tmp_path, "manipulator_stiff", 10.0)
+    applied_minus_raw = {}
+    for name in ("compensated", "compensated_unfiltered"):
+        run = run_scenario(config, tmp_path / name, "lockstep", 300, controller=name)
+        assert run.companion_exit_code == 0, (tmp_path / name / "companion.log").read_text()
+        a = columns(rows_by_sysid(tmp_path / name / "truth.csv")[1], "comp_raw_x_nm", "comp_raw_y_nm", "comp_x_nm",
+                    "comp_y_nm")
+        assert np.abs(a[:, 0:2]).max() > 0.1  # the compensation acts (the arm stretched out)
+        applied_minus_raw[name] = np.abs(a[:, 2:4] - a[:, 0:2]).max()
+    assert applied_minus_raw["compensated_unfiltered"] == 0.0
+    assert applied_minus_raw["compensated"] > 0.01
 
 
 def test_the_papers_soft_gains_are_reported_as_diverged(tmp_path):

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import re
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -31,10 +32,11 @@ def test_a_refused_file_starts_nothing_and_writes_nothing(tmp_path):
 
 
 def test_a_sitl_that_exits_at_start_fails_the_run_with_its_log(tmp_path):
-    """Past the checks (checked=True says the caller made them), the SITL refuses the file itself."""
+    """Past the checks (`checked` says the caller made them), the SITL refuses the file itself."""
+    config = broken(tmp_path)
     with pytest.raises(RuntimeError) as exc:
-        run_scenario(broken(tmp_path), tmp_path / "out", "lockstep", timeout_s=60, status=StatusLine(tty=False),
-                     checked=True)
+        run_scenario(config, tmp_path / "out", "lockstep", timeout_s=60, status=StatusLine(tty=False),
+                     checked=tomllib.loads(config.read_text()))
     assert "sitl exited with 2 before it ran" in str(exc.value)
     assert "sim.rate_hz = -5" in str(exc.value)  # the SITL's own log, naming the field
     assert not (tmp_path / "out" / "companion.csv").exists()  # no companion was started
