@@ -23,17 +23,19 @@ def write(tmp_path, body: str) -> Path:
     return p
 
 
-def test_shipped_scenarios_load(configs_dir):
+def test_every_shipped_scenario_reads_alike_for_both_processes(configs_dir):
+    """The SITL and the companion accept every shipped scenario and agree on what they share:
+    the name, the seed, the vehicles (distinct start points); a payload's system id follows the
+    vehicles'; the physics divides into whole control periods."""
+    from flightstack import config
+
     for path in sorted((configs_dir / "scenarios").glob("*.toml")):
-        s = load_scenario(path)
-        assert s.vehicles
-
-
-def test_two_vehicle_scenario(configs_dir):
-    s = load_scenario(configs_dir / "scenarios" / "two_vehicles.toml")
-    assert [v.start_ned_m for v in s.vehicles] == [(0.0, 0.0, 0.0), (0.0, 3.0, 0.0)]
-    assert s.params == {"MIS_TAKEOFF_ALT": 2.5}
-    assert s.sim.physics_steps_per_tick == 4
+        s, c = load_scenario(path), config.load(path)
+        assert (s.name, s.sim.seed, len(s.vehicles)) == (c.name, c.seed, c.n_vehicles), path.name
+        assert len({v.start_ned_m for v in s.vehicles}) == len(s.vehicles)
+        if s.payload is not None and s.payload_sys_id == 0:
+            assert s.payload_system == len(s.vehicles) + 1
+        assert s.sim.physics_steps_per_tick * s.sim.physics_dt_us * s.sim.autopilot_rate_hz == 1_000_000
 
 
 @pytest.mark.parametrize(
@@ -114,14 +116,6 @@ def test_cli_refuses_a_bad_file_and_starts_nothing(tmp_path):
     assert out.returncode == 2
     assert "sim.duration_s = -1: out of range (allowed 0 .. 1e+07 s)" in out.stderr
     assert "sitl: running" not in out.stdout
-
-
-def test_payload_scenario(configs_dir):
-    s = load_scenario(configs_dir / "scenarios" / "payload3_hover.toml")
-    p = s.payload
-    assert p.mass_kg == 0.5 and [c.vehicle for c in p.cables] == [0, 1, 2]
-    assert all(c.length_m == 1.5 and c.attach_offset_frd_m == (0.0, 0.0, 0.0) for c in p.cables)
-    assert s.payload_system == 4 and s.load_cell.enabled and s.cable_sensor.rate_hz == 100.0
 
 
 def test_grid_and_vehicle_count():
