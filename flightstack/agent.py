@@ -254,7 +254,7 @@ class Agent:
         self.phase = Phase.OFFBOARD
         est = self.estimate()
         self.hold = Reference(est.position_enu_m, np.zeros(3), np.zeros(3), heading(est.q_enu_flu))
-        # bumpless: the controller starts with the thrust vector the autopilot flies with (a payload's share)
+        # bumpless: the controller starts with the thrust vector the autopilot flies with (a load's share too)
         thrust = self.autopilot_thrust
         self.controller.reset(None if thrust is None else
                               thrust.thrust * self.params["VEH_THR_MAX"] * rotation(est.q_enu_flu)[:, 2])

@@ -32,7 +32,7 @@ from flightstack.topics import PoseMeasurement, VehicleStatus
 
 MISSION_LEAD_S = 0.5
 # one row per vehicle and log period, then the mission's columns; a mission may add rows of
-# its own (sysid 0, phase its name, only the ref columns: e.g. the transport's payload reference)
+# its own (sysid 0, phase its name, only the ref columns: a reference the mission also tracks)
 VEHICLE_FIELDS = ("t_s", "sysid", "phase", "est_x_m", "est_y_m", "est_z_m", "est_vx_m_s", "est_vy_m_s", "est_vz_m_s",
                   "ref_x_m", "ref_y_m", "ref_z_m", "var_x_m2", "var_y_m2", "var_z_m2", "thrust", "nis",
                   "sp_qw", "sp_qx", "sp_qy", "sp_qz")
