@@ -61,6 +61,16 @@ def q_rotate_inv(q: Quat, v: Vec3) -> Vec3:
     return q_rotate(q_conj(q), v)
 
 
+def dcm(q: Quat) -> tuple[Vec3, Vec3, Vec3]:
+    """The rotation matrix of q (w, x, y, z), rows."""
+    w, x, y, z = q
+    return (
+        (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)),
+        (2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)),
+        (2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)),
+    )
+
+
 def dcm_z(q: Quat) -> Vec3:
     """Third column of R(q): the body z axis in NED (thrust acts along its negative)."""
     w, x, y, z = q

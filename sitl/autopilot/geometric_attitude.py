@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from sitl.rotation import Quat, Vec3
+from sitl.rotation import Quat, Vec3, dcm
 
 
 @dataclass(frozen=True)
@@ -29,16 +29,6 @@ class GeometricAttitudeGains:
     k_R: Vec3  # SO3_KR_X/Y/Z [N m/rad]
     k_Omega: Vec3  # SO3_KW_X/Y/Z [N m s/rad]
     inertia: Vec3  # VEH_IXX/IYY/IZZ [kg m^2]
-
-
-def dcm(q: Quat) -> tuple[Vec3, Vec3, Vec3]:
-    """The rotation matrix of q (w, x, y, z), rows."""
-    w, x, y, z = q
-    return (
-        (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)),
-        (2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)),
-        (2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)),
-    )
 
 
 def attitude_error(q: Quat, q_d: Quat) -> Vec3:
