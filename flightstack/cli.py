@@ -20,8 +20,7 @@ import signal
 import sys
 from pathlib import Path
 
-from flightstack import config, manifest
-from flightstack.node import Companion
+from flightstack import config
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -57,6 +56,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"flightstack: configuration error: {exc}", file=sys.stderr)
             return 2
         return 0
+    from flightstack import manifest  # the loop (and its link, filter, missions) only for a run
+    from flightstack.node import Companion
+
     try:
         cfg = config.load(args.config, args.connect, args.mocap)
         if args.controller:

@@ -21,9 +21,6 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from sitl.runtime import manifest, pacing
-from sitl.runtime.fleet import Fleet
-from sitl.runtime.kernels import compile_kernels
 from sitl.scenario import default_scenario, load_scenario, schema
 from sitl.schema import ConfigError, load_scenario_file
 
@@ -118,10 +115,21 @@ def main(argv: list[str] | None = None) -> int:
         if args.resolved:
             print(json.dumps(load_scenario_file(args.config)))
         return 0
+    # the runtime (numba, pymavlink, Pinocchio: ~1 s of imports) only for what runs it
+    from sitl.runtime.kernels import compile_kernels
+
     if args.command == "compile":
         print(COMPILING, flush=True)
         print(f"sitl: {compile_kernels().describe()}", flush=True)
         return 0
+    return run(args)
+
+
+def run(args) -> int:
+    from sitl.runtime import manifest, pacing
+    from sitl.runtime.fleet import Fleet
+    from sitl.runtime.kernels import compile_kernels
+
     try:
         scenario = scenario_from_args(args)
         if not 1.0 <= args.truth_log_rate <= 1000.0:

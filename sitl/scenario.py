@@ -40,9 +40,9 @@ from typing import Any, Literal
 from pydantic import Field, ValidationError, model_validator
 
 from sitl.autopilot.params import Parameters, ParamType, default_specs
-from sitl.dynamics.manipulator import ServoLimits, load_arm
+from sitl.dynamics.arm import ServoLimits, load_arm
 from sitl.geo import GeoReference
-from sitl.runtime.simulation import ArmSetup, CableSetup, DisturbanceSetup, PayloadSetup, SensorSettings
+from sitl.runtime.setup import ArmSetup, CableSetup, DisturbanceSetup, PayloadSetup, SensorSettings
 from sitl.schema import (ConfigError, Int, Real, Schema, Text, check_against, described, describe, integer,
                          load_scenario_file, real, vec3, vector)
 from sitl.sensors.cable_sensors import CableSensorSettings, LoadCellSettings

@@ -32,7 +32,8 @@ from sitl.mavlink.endpoint import VehicleEndpoint
 from sitl.mavlink.link import UdpLink
 from sitl.mavlink.payload_telemetry import PayloadTelemetry
 from sitl.mavlink.snapshot import Home, VehicleSnapshot
-from sitl.runtime.simulation import Simulation, VehicleSetup
+from sitl.runtime.setup import VehicleSetup
+from sitl.runtime.simulation import Simulation
 from sitl.scenario import Scenario, check_ports
 from sitl.sensors.mocap import BodyId, Mocap, MocapPose
 

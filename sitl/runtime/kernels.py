@@ -17,7 +17,8 @@ from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.params import Parameters, default_specs
 from sitl.dynamics import cables
 from sitl.dynamics import quadrotor as quad
-from sitl.runtime.simulation import CableSetup, PayloadSetup, Simulation, VehicleSetup
+from sitl.runtime.setup import CableSetup, PayloadSetup, VehicleSetup
+from sitl.runtime.simulation import Simulation
 from sitl.scenario import SimSettings, default_scenario
 
 KERNELS = (quad.step_fleet, quad.rotation_matrix, quad.rotor_wrench, cables.step_coupled)

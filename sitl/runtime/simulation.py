@@ -16,7 +16,6 @@ live in `sitl.runtime.fleet`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -25,75 +24,12 @@ from sitl.autopilot.inputs import Estimate
 from sitl.dynamics import cables
 from sitl.dynamics import quadrotor as quad
 from sitl.dynamics.battery import CELL_FULL_V, BatteryState, battery_step
-from sitl.dynamics.manipulator import Arm, Manipulator, ServoLimits
+from sitl.dynamics.manipulator import Manipulator
 from sitl.rotation import q_conj, q_log, q_mul, q_normalize, q_rotate_inv
-from sitl.sensors.estimate_error import EstimateErrorProcess, EstimateErrors
-from sitl.sensors.imu import Imu, ImuNoise, ImuSample
-from sitl.vehicle_model import GRAVITY_M_S2, VehicleModel
-
-
-@dataclass(frozen=True)
-class VehicleSetup:
-    model: VehicleModel
-    start_ned_m: tuple[float, float, float]  # world NED, on the ground (z = 0)
-    yaw_rad: float = 0.0
-
-
-@dataclass(frozen=True)
-class CableSetup:
-    vehicle: int  # index of the vehicle it hangs from
-    length_m: float
-    attach_offset_frd_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # from the vehicle's CoM
-
-
-@dataclass(frozen=True)
-class PayloadSetup:
-    """A point-mass payload on cables (paper 000 §3.1); it starts at rest."""
-
-    mass_kg: float
-    start_ned_m: tuple[float, float, float]  # world NED; z = 0 rests on the ground
-    cables: tuple[CableSetup, ...]
-    drag_n_s_m: float = 0.0
-    baumgarte_alpha: float = 10.0  # [1/s], paper 000 eq. 26 (not given in the paper)
-    baumgarte_beta: float = 10.0  # [1/s]
-
-
-@dataclass(frozen=True)
-class ArmSetup:
-    """An arm on one vehicle (paper 003): that vehicle's physics is the floating-base multibody
-    of `sitl.dynamics.manipulator` instead of the quadrotor kernel."""
-
-    vehicle: int
-    arm: Arm
-    servo: ServoLimits = field(default_factory=ServoLimits)
-    landing_gear_m: float = 0.45  # the platform's origin above the ground when it rests
-    initial_joints_rad: tuple[float, ...] = ()
-    loads: tuple[tuple[int, float], ...] = ()  # (t_us, grasped mass [kg] from then on)
-
-
-@dataclass(frozen=True)
-class DisturbanceSetup:
-    """An external torque on a vehicle's body (paper 003 §5.3), from start_us to end_us."""
-
-    vehicle: int
-    start_us: int
-    end_us: int  # 0: to the end
-    torque_frd_nm: tuple[float, float, float]
-
-
-@dataclass(frozen=True)
-class SensorSettings:
-    imu: ImuNoise = field(default_factory=ImuNoise)
-    estimate: EstimateErrors = field(default_factory=EstimateErrors)
-
-
-#: Noise-free IMU and an estimate equal to truth (for tests of the control laws alone).
-PERFECT_SENSORS = SensorSettings(
-    ImuNoise(accel_noise_density=0.0, accel_bias_random_walk=0.0, accel_bias_initial=0.0,
-             gyro_noise_density=0.0, gyro_bias_random_walk=0.0, gyro_bias_initial=0.0),
-    EstimateErrors(position_sigma_m=0.0, velocity_sigma_m_s=0.0, tilt_sigma_deg=0.0, yaw_sigma_deg=0.0,
-                   gyro_bias_residual_rad_s=0.0),
-)
+from sitl.runtime.setup import ArmSetup, DisturbanceSetup, PayloadSetup, SensorSettings, VehicleSetup
+from sitl.sensors.estimate_error import EstimateErrorProcess
+from sitl.sensors.imu import Imu, ImuSample
+from sitl.vehicle_model import GRAVITY_M_S2
 
 
 class Simulation:

@@ -9,7 +9,8 @@ from sitl.autopilot.autopilot import ACCEPTED, DENIED, TEMPORARILY_REJECTED, Aut
 from sitl.autopilot.inputs import OffboardAttitude, OffboardPosition
 from sitl.autopilot.params import Parameters, default_specs
 from sitl.rotation import q_from_euler, q_to_euler
-from sitl.runtime.simulation import PERFECT_SENSORS, SensorSettings, Simulation, VehicleSetup
+from sitl.runtime.setup import PERFECT_SENSORS, SensorSettings, VehicleSetup
+from sitl.runtime.simulation import Simulation
 from sitl.vehicle_model import GRAVITY_M_S2, load_vehicle_model
 
 TICK_S = 0.004

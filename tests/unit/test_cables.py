@@ -11,8 +11,8 @@ from sitl.autopilot.inputs import OffboardPosition
 from sitl.autopilot.params import Parameters, default_specs
 from sitl.dynamics import cables
 from sitl.dynamics import quadrotor as quad
-from sitl.runtime.simulation import (PERFECT_SENSORS, CableSetup, PayloadSetup, SensorSettings, Simulation,
-                                    VehicleSetup)
+from sitl.runtime.setup import PERFECT_SENSORS, CableSetup, PayloadSetup, SensorSettings, VehicleSetup
+from sitl.runtime.simulation import Simulation
 from sitl.vehicle_model import GRAVITY_M_S2, load_vehicle_model
 
 G = GRAVITY_M_S2

@@ -10,7 +10,8 @@ import pytest
 
 from flightstack.estimation import cog
 from sitl.dynamics import quadrotor as quad
-from sitl.dynamics.manipulator import Manipulator, ServoLimits, load_arm
+from sitl.dynamics.arm import ServoLimits, load_arm
+from sitl.dynamics.manipulator import Manipulator
 from sitl.vehicle_model import GRAVITY_M_S2, load_vehicle_model
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs"
@@ -86,7 +87,8 @@ def test_the_autopilot_flies_the_platform_with_its_arm_moving():
     from sitl.autopilot import modes
     from sitl.autopilot.autopilot import Autopilot
     from sitl.autopilot.params import Parameters, default_specs
-    from sitl.runtime.simulation import PERFECT_SENSORS, ArmSetup, Simulation, VehicleSetup
+    from sitl.runtime.setup import PERFECT_SENSORS, ArmSetup, VehicleSetup
+    from sitl.runtime.simulation import Simulation
 
     arm = load_arm(ARM_FILE)
     params = Parameters(default_specs(VEHICLE, 1))
@@ -135,7 +137,8 @@ def test_backstepping_with_cog_compensation_holds_the_arm_system(comp, beta):
     from sitl.autopilot.params import Parameters, default_specs
     from sitl.autopilot import modes
     from sitl.rotation import q_to_euler
-    from sitl.runtime.simulation import PERFECT_SENSORS, ArmSetup, Simulation, VehicleSetup
+    from sitl.runtime.setup import PERFECT_SENSORS, ArmSetup, VehicleSetup
+    from sitl.runtime.simulation import Simulation
 
     arm = load_arm(ARM_FILE)
     params = Parameters(default_specs(VEHICLE, 1))
