@@ -2,16 +2,26 @@
 
 Behaves as PX4 does towards MAVLink clients (README, "What each vehicle does"):
 
-* Arming is refused (TEMPORARILY_REJECTED plus a STATUSTEXT reason) until the
-  estimator is ready, in AUTO.LAND/AUTO.RTL, and in OFFBOARD without a setpoint
-  stream. Disarming in the air needs the force flag.
-* Modes: POSCTL, ALTCTL, OFFBOARD, AUTO.TAKEOFF, AUTO.LOITER, AUTO.RTL,
-  AUTO.LAND. Others are DENIED (no RC for MANUAL/STABILIZED/ACRO, no mission).
+* Every mode switch is ACCEPTED, as PX4 v1.16 does (measured): on the ground and
+  disarmed the heartbeat shows the mode asked for; a mode that cannot run now (a stick
+  mode without MANUAL_CONTROL, AUTO.MISSION without a mission, OFFBOARD without a
+  setpoint stream) is not entered in the air (the vehicle keeps its mode, and a
+  STATUSTEXT says why) and is not armable: arming is refused (TEMPORARILY_REJECTED plus
+  a STATUSTEXT reason) there, in AUTO.LAND/AUTO.RTL and until the estimator is ready;
+  the heartbeat's system_status is then UNINIT instead of STANDBY. Disarming in the
+  air needs the force flag.
+* Stick modes fly MANUAL_CONTROL as velocity (MPC_VEL_MANUAL horizontally, climb rate
+  from the throttle, yaw rate MPC_MAN_Y_MAX): POSCTL holds its position when the sticks
+  are centred, the others (ALTCTL, and STABILIZED, ACRO, MANUAL, which PX4 flies as tilt,
+  rates or direct thrust) only their altitude. When the sticks stop for COM_RC_LOSS_T:
+  "manual control lost" and AUTO.LOITER.
 * OFFBOARD is entered only while setpoints stream at >= 2 Hz, i.e. the last
   one is at most 0.5 s old (simulated time; PX4 likewise accepts the switch
   right after the first setpoint, which MAVSDK's Offboard.start() relies on);
   when none arrives for COM_OF_LOSS_T the COM_OBL_RC_ACT failsafe takes over
   and is announced.
+* AUTO.MISSION flies the uploaded mission (`sitl.autopilot.mission`); DO_REPOSITION
+  moves the hold point of AUTO.LOITER, DO_CHANGE_SPEED the speed of automatic moves.
 * After landing the vehicle disarms itself after COM_DISARM_LAND; if it was
   armed and never took off, after COM_DISARM_PRFLT.
 
@@ -42,7 +52,8 @@ from sitl.autopilot.attitude_laws import NO_TORQUE, AttitudeControl, AttitudeInp
 from sitl.autopilot.fixed_time_attitude import FixedTimeAttitudeGains
 from sitl.autopilot.backstepping_attitude import BacksteppingGains
 from sitl.autopilot.geometric_attitude import GeometricAttitudeGains
-from sitl.autopilot.inputs import Estimate, OffboardAttitude, OffboardPosition
+from sitl.autopilot.inputs import Estimate, ManualControl, OffboardAttitude, OffboardPosition
+from sitl.autopilot.mission import MissionItem, MissionRun, Step
 from sitl.autopilot.land_detector import LandDetector
 from sitl.autopilot.modes import FlightMode
 from sitl.autopilot.params import Parameters
@@ -67,6 +78,7 @@ SEV_CRITICAL = mavlink.MAV_SEVERITY_CRITICAL
 OFFBOARD_SIGNAL_WINDOW_S = 0.5
 TAKEOFF_ACCEPT_M = 0.15
 RTL_ARRIVED_M = 0.5
+STICK_DEADZONE = 0.05
 
 _LOSS_ACTIONS = {
     0: ("Position", modes.POSCTL),
@@ -110,6 +122,7 @@ class Autopilot:
         self.land = LandDetector()
         self.messages: list[tuple[int, str]] = []  # STATUSTEXT queue (severity, text)
         self.attitude_target = AttitudeTarget(IDENTITY, (0.0, 0.0, 0.0), 0.0)
+        self.motor_outputs: tuple[float, ...] | None = None  # rotor speed commands / VEH_W_MAX; None disarmed
         self.position_target: PositionSetpoint | None = None
         self._pos_ctrl = PositionController()
         self._laws = attitude_laws(control_dt_s)
@@ -127,6 +140,15 @@ class Autopilot:
         self._offboard_thrust = 0.0
         self._yaw_hold: float | None = None  # heading held while offboard setpoints ignore yaw
         self._last_sp_us: int | None = None  # arrival time of the last valid setpoint
+        self._sticks: ManualControl | None = None
+        self._sticks_us: int | None = None  # arrival time of the last MANUAL_CONTROL
+        self.mission: tuple[MissionItem, ...] = ()
+        self.mission_seq = 0  # the current item (MISSION_CURRENT)
+        self._run: MissionRun | None = None
+        self._mission_land = False  # a NAV_LAND item is descending
+        self.reached: list[int] = []  # mission items reached, for MISSION_ITEM_REACHED
+        self._speed_m_s: float | None = None  # DO_CHANGE_SPEED for automatic moves
+        self._takeoff_alt_m: float | None = None  # asked for by NAV_TAKEOFF (None: MIS_TAKEOFF_ALT)
         self._rebuild_gains()
 
     # ------------------------------------------------------------------ status
@@ -143,7 +165,9 @@ class Autopilot:
             return mavlink.MAV_STATE_BOOT
         if self.failsafe:
             return mavlink.MAV_STATE_CRITICAL
-        return mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
+        if self.armed:
+            return mavlink.MAV_STATE_ACTIVE
+        return mavlink.MAV_STATE_STANDBY if self._arming_refusal() is None else mavlink.MAV_STATE_UNINIT
 
     @property
     def landed_state(self) -> int:
@@ -151,7 +175,7 @@ class Autopilot:
             return mavlink.MAV_LANDED_STATE_ON_GROUND
         if self.mode == modes.AUTO_TAKEOFF:
             return mavlink.MAV_LANDED_STATE_TAKEOFF
-        if self.mode == modes.AUTO_LAND or (self.mode == modes.AUTO_RTL and self._rtl_landing()):
+        if self._descending():
             return mavlink.MAV_LANDED_STATE_LANDING
         return mavlink.MAV_LANDED_STATE_IN_AIR
 
@@ -159,6 +183,16 @@ class Autopilot:
     def yaw_rad(self) -> float:
         """Current estimated heading (0 before the first estimate)."""
         return yaw_of(self._est.q) if self._est is not None else 0.0
+
+    @property
+    def offboard_attitude(self) -> bool:
+        """In OFFBOARD, a live setpoint stream controls the attitude (PX4's base_mode STABILIZE)."""
+        return self.offboard_signal() and not (isinstance(self._offboard_sp, OffboardAttitude)
+                                               and self._offboard_sp.q is None)
+
+    def stick_input(self) -> bool:
+        """MANUAL_CONTROL has arrived within COM_RC_LOSS_T (simulated time)."""
+        return self._sticks_us is not None and self.t_us - self._sticks_us <= self.params["COM_RC_LOSS_T"] * 1e6
 
     def offboard_signal(self) -> bool:
         """Setpoints are streaming at >= 2 Hz (simulated time)."""
@@ -181,8 +215,10 @@ class Autopilot:
         self._pos_ctrl.reset()
         self._rate_law.reset()
         if self.mode == modes.AUTO_TAKEOFF:
-            self._start_takeoff(None)
-        elif self.mode in (modes.AUTO_LOITER, modes.POSCTL, modes.ALTCTL):
+            self._start_takeoff(self._takeoff_alt_m)
+        elif self.mode == modes.AUTO_MISSION:
+            self._enter(modes.AUTO_MISSION)
+        elif self.mode in (modes.AUTO_LOITER, *modes.STICK_MODES):
             self._hold_here()
         self._say(SEV_INFO, "Armed by external command")
         return CommandOutcome(ACCEPTED)
@@ -194,7 +230,15 @@ class Autopilot:
             return "system not ready (estimator initialising)"
         if self.mode in (modes.AUTO_LAND, modes.AUTO_RTL):
             return f"not possible in {self.mode.name}"
-        if self.mode == modes.OFFBOARD and not self.offboard_signal():
+        return self._unavailable(self.mode)
+
+    def _unavailable(self, mode: FlightMode) -> str | None:
+        """Why `mode` cannot run now, or None."""
+        if mode in modes.STICK_MODES and not self.stick_input():
+            return "no manual control input"
+        if mode == modes.AUTO_MISSION and not self.mission:
+            return "no valid mission"
+        if mode == modes.OFFBOARD and not self.offboard_signal():
             return "no offboard setpoints"
         return None
 
@@ -214,26 +258,65 @@ class Autopilot:
         self._say(SEV_INFO, text)
 
     def set_mode(self, mode: FlightMode) -> CommandOutcome:
-        if mode not in modes.SUPPORTED_MODES:
-            reason = f"{mode.name} not available (no RC input or mission in this SITL)"
-            self._say(SEV_CRITICAL, f"Switching to {mode.name} denied: {reason}")
-            return CommandOutcome(DENIED, reason)
-        if mode == modes.OFFBOARD and not self.offboard_signal():
-            self._say(SEV_CRITICAL, "Switching to Offboard denied: no setpoints streaming")
-            return CommandOutcome(TEMPORARILY_REJECTED, "no offboard setpoints")
-        if mode == self.mode and not self.failsafe:
+        """ACCEPTED whatever the mode, as PX4: see the module docstring for what follows."""
+        if mode == modes.AUTO_READY or (mode == self.mode and not self.failsafe):
             return CommandOutcome(ACCEPTED)
+        reason = self._unavailable(mode) if self.armed else None
+        if reason is not None:
+            self._say(SEV_CRITICAL, f"Switching to {mode.name} is currently not possible: {reason}")
+            return CommandOutcome(ACCEPTED, reason)
         self._enter(mode)
         return CommandOutcome(ACCEPTED)
 
     def takeoff(self, altitude_above_home_m: float | None) -> CommandOutcome:
-        if not self.armed:
-            self._say(SEV_CRITICAL, "Takeoff denied: disarmed")
-            return CommandOutcome(TEMPORARILY_REJECTED, "disarmed")
-        self.mode = modes.AUTO_TAKEOFF
-        self.failsafe = False
-        self._start_takeoff(altitude_above_home_m)
+        """NAV_TAKEOFF as PX4: AUTO.TAKEOFF (which an arm then flies); the altitude is at least
+        MIS_TAKEOFF_ALT above home (NaN: MIS_TAKEOFF_ALT), and never below where it is."""
+        if self.mode != modes.AUTO_TAKEOFF or self.failsafe:
+            self._enter(modes.AUTO_TAKEOFF, takeoff_alt_m=altitude_above_home_m)
+        elif self.armed:
+            self._start_takeoff(altitude_above_home_m)
         return CommandOutcome(ACCEPTED)
+
+    def reposition(self, position_ned_m: tuple[float | None, float | None, float | None],
+                   yaw_rad: float | None, speed_m_s: float | None) -> CommandOutcome:
+        """DO_REPOSITION: hold at a new point (None: where it is on that axis) in AUTO.LOITER."""
+        est = self._est
+        if not self.armed or est is None or self.land.landed:
+            self._say(SEV_CRITICAL, "Reposition denied: not flying")
+            return CommandOutcome(TEMPORARILY_REJECTED, "not flying")
+        here = est.position_ned_m
+        target = tuple(h if p is None else p for p, h in zip(position_ned_m, here))
+        self._enter(modes.AUTO_LOITER)
+        self._hold = PositionSetpoint(target, None, None, yaw_of(est.q) if yaw_rad is None else yaw_rad)
+        if speed_m_s is not None:
+            self._speed_m_s = speed_m_s
+        return CommandOutcome(ACCEPTED)
+
+    def change_speed(self, speed_m_s: float | None) -> CommandOutcome:
+        """DO_CHANGE_SPEED (ground speed) for automatic moves: mission, RTL, reposition; None:
+        back to MPC_XY_CRUISE."""
+        self._speed_m_s = speed_m_s
+        return CommandOutcome(ACCEPTED)
+
+    def load_mission(self, items: tuple[MissionItem, ...]) -> None:
+        """A newly uploaded (or cleared) mission; flying one restarts from its first item."""
+        self.mission = items
+        self.mission_seq = 0
+        self._run = None
+        if self.mode == modes.AUTO_MISSION and self.armed:
+            self._enter(modes.AUTO_LOITER)
+
+    def set_mission_current(self, seq: int) -> bool:
+        if not 0 <= seq < len(self.mission):
+            return False
+        self.mission_seq = seq
+        if self._run is not None:
+            self._run.set_current(seq)
+        return True
+
+    def manual_control(self, sticks: ManualControl) -> None:
+        self._sticks = sticks
+        self._sticks_us = self.t_us
 
     def land_now(self) -> CommandOutcome:
         return self.set_mode(modes.AUTO_LAND)
@@ -241,12 +324,19 @@ class Autopilot:
     def return_to_launch(self) -> CommandOutcome:
         return self.set_mode(modes.AUTO_RTL)
 
-    def _enter(self, mode: FlightMode) -> None:
+    def _enter(self, mode: FlightMode, takeoff_alt_m: float | None = None) -> None:
         self.mode = mode
         self.failsafe = False
+        self._mission_land = False
         if mode == modes.AUTO_TAKEOFF:
+            self._takeoff_alt_m = takeoff_alt_m
             if self.armed:
-                self._start_takeoff(None)
+                self._start_takeoff(takeoff_alt_m)
+        elif mode == modes.AUTO_MISSION:
+            self._hold_here()
+            self._run = MissionRun(self.mission, self.mission_seq)
+            if self.armed and self.land.landed:
+                self._start_mission_on_ground()
         elif mode == modes.OFFBOARD:
             self._pos_ctrl.reset()
             self._yaw_hold = None
@@ -266,12 +356,28 @@ class Autopilot:
         self._hold = PositionSetpoint((x, y, z), None, None, yaw_of(est.q))
 
     def _start_takeoff(self, altitude_above_home_m: float | None) -> None:
-        alt = self.params["MIS_TAKEOFF_ALT"] if altitude_above_home_m is None else altitude_above_home_m
-        self._takeoff_z = -alt
+        minimum = self.params["MIS_TAKEOFF_ALT"]
+        if altitude_above_home_m is None:
+            self._say(SEV_INFO, f"Using default takeoff altitude: {minimum:.2f} m")
+            alt = minimum
+        elif altitude_above_home_m < minimum - 0.1:
+            self._say(SEV_CRITICAL, f"Using minimum takeoff altitude: {minimum:.2f} m")
+            alt = minimum
+        else:
+            alt = max(altitude_above_home_m, minimum)
+        z = -alt
         est = self._est
         if est is not None:
-            x, y, _ = est.position_ned_m
-            self._hold = PositionSetpoint((x, y, -alt), None, None, yaw_of(est.q))
+            x, y, z_now = est.position_ned_m
+            if z_now < z:
+                self._say(SEV_CRITICAL, "Already higher than takeoff altitude")
+                z = z_now
+            self._hold = PositionSetpoint((x, y, z), None, None, yaw_of(est.q))
+        self._takeoff_z = z
+
+    def _start_mission_on_ground(self) -> None:
+        here = self._est.position_ned_m if self._est is not None else (0.0, 0.0, 0.0)
+        self._run.start_on_ground(here, self.params["MIS_TAKEOFF_ALT"], 0.0)
 
     # --------------------------------------------------------------- setpoints
     def offboard_setpoint(self, sp: OffboardAttitude | OffboardPosition) -> None:
@@ -297,17 +403,21 @@ class Autopilot:
             self._in_air_since_arming = self._in_air_since_arming or self.armed
         self._auto_disarm(landed)
         self._advance_automatic_modes(est, landed)
+        self.motor_outputs = None
         if not self.armed or self.terminated:
             self._reset_loops()
             self.attitude_target = AttitudeTarget(est.q, (0.0, 0.0, 0.0), 0.0)
             return (0.0, 0.0, 0.0, 0.0)
 
-        idle = landed and self.mode not in (modes.OFFBOARD, modes.AUTO_TAKEOFF)
+        idle = landed and not (self.mode in (modes.OFFBOARD, modes.AUTO_TAKEOFF)
+                               or (self.mode == modes.AUTO_MISSION and not self._mission_land))
         if idle:
             # armed on the ground outside OFFBOARD/TAKEOFF: rotors at idle, loops reset
             self._reset_loops()
             self.attitude_target = AttitudeTarget(est.q, (0.0, 0.0, 0.0), 0.0)
-            return allocate(0.0, (0.0, 0.0, 0.0), self._airframe).w_cmd
+            w_idle = allocate(0.0, (0.0, 0.0, 0.0), self._airframe).w_cmd
+            self.motor_outputs = tuple(w / self._airframe.w_max for w in w_idle)
+            return w_idle
 
         rates_sp, thrust, q_sp = self._inner_setpoint(est)
         law = self._rate_law if self._body_rate_setpoint() else self._laws[AttitudeControl(self.params["MC_ATT_CTRL"])]
@@ -320,6 +430,7 @@ class Autopilot:
         self.attitude_target = AttitudeTarget(q_sp, rates_sp, thrust)
         out = allocate(thrust, torque, self._airframe)
         self._limited = out.limited
+        self.motor_outputs = tuple(w / self._airframe.w_max for w in out.w_cmd)
         return out.w_cmd
 
     def _hover_angular_acceleration(self) -> Vec3:
@@ -379,19 +490,44 @@ class Autopilot:
                 sp.position_ned_m, sp.velocity_ned_m_s, sp.acceleration_ned_m_s2, yaw, sp.yawspeed_rad_s or 0.0
             )
         hold = self._hold
-        if self.mode == modes.AUTO_LAND or (self.mode == modes.AUTO_RTL and self._rtl_landing()):
+        if self._descending():
             x, y, _ = hold.position_ned
             return PositionSetpoint((x, y, None), (0.0, 0.0, self.params["MPC_LAND_SPEED"]), None, hold.yaw)
-        if self.mode == modes.ALTCTL:
-            return PositionSetpoint((None, None, hold.position_ned[2]), (0.0, 0.0, 0.0), None, hold.yaw)
+        if self.mode in modes.STICK_MODES:
+            return self._stick_velocity(est, hold, hold_xy=self.mode == modes.POSCTL)
         return hold
+
+    def _stick_velocity(self, est: Estimate, hold: PositionSetpoint, hold_xy: bool) -> PositionSetpoint:
+        """Sticks are velocity (MPC_VEL_MANUAL, MPC_Z_VEL_MAX_UP/DN) in the heading frame and yaw
+        rate (MPC_MAN_Y_MAX); released, the vehicle holds its altitude and (POSCTL, `hold_xy`)
+        where it is, else brakes to a stop and drifts."""
+        s, P = self._sticks or ManualControl(0.0, 0.0, 0.5, 0.0), self.params
+        x, y, z = hold.position_ned
+        yaw = hold.yaw
+        fwd, right = _deadzone(s.x), _deadzone(s.y)
+        climb = _deadzone(2.0 * s.z - 1.0)
+        vel = [0.0, 0.0, 0.0]
+        if fwd or right or not hold_xy:
+            c, sn = math.cos(yaw), math.sin(yaw)
+            v = P["MPC_VEL_MANUAL"]
+            vel[0], vel[1] = v * (c * fwd - sn * right), v * (sn * fwd + c * right)
+            x = y = None
+        if climb:
+            vel[2] = -climb * (P["MPC_Z_VEL_MAX_UP"] if climb > 0 else P["MPC_Z_VEL_MAX_DN"])
+            z = None
+        yaw_rate = _deadzone(s.r) * math.radians(P["MPC_MAN_Y_MAX"])
+        yaw = yaw + yaw_rate * self.dt
+        e = est.position_ned_m
+        self._hold = PositionSetpoint((e[0] if x is None else x, e[1] if y is None else y, e[2] if z is None else z),
+                                      None, None, yaw)
+        return PositionSetpoint((x, y, z), tuple(vel), None, yaw, yaw_rate)
 
     def _position_control(self, est: Estimate, sp: PositionSetpoint) -> AttitudeSetpoint:
         g = self._pos_g
         if self.mode == modes.AUTO_TAKEOFF:
             g = self._takeoff_g
-        elif self.mode == modes.AUTO_RTL:
-            g = self._rtl_g
+        elif self.mode in (modes.AUTO_RTL, modes.AUTO_MISSION, modes.AUTO_LOITER):
+            g = self._cruise_g if self._speed_m_s is None else replace(self._cruise_g, vel_max_xy=self._speed_m_s)
         self.position_target = sp
         att, _ = self._pos_ctrl.update(est.position_ned_m, est.velocity_ned_m_s, sp, g, self.dt)
         return att
@@ -408,9 +544,32 @@ class Autopilot:
             if math.hypot(x, y) < RTL_ARRIVED_M:
                 self._rtl_land = True
                 self._hold = PositionSetpoint((0.0, 0.0, z), None, None, self._hold.yaw)
+        elif self.mode == modes.AUTO_MISSION and self.armed and self._run is not None and not landed:
+            self._fly_mission(est)
+        if self.mode in modes.STICK_MODES and self.armed and not self.stick_input():
+            self._say(SEV_CRITICAL, "Failsafe activated: manual control lost, action: Hold")
+            self._enter(modes.AUTO_LOITER)
+            self.failsafe = True
 
-    def _rtl_landing(self) -> bool:
-        return self._rtl_land and self.mode == modes.AUTO_RTL
+    def _fly_mission(self, est: Estimate) -> None:
+        run = self._run
+        target = run.step(est.t_us, est.position_ned_m, yaw_of(est.q), self.params["NAV_ACC_RAD"],
+                          self.params["NAV_MC_ALT_RAD"])
+        self.reached += run.take_reached()
+        self.mission_seq = run.current
+        if run.speed_m_s is not None:
+            self._speed_m_s = run.speed_m_s
+        if target.step == Step.RETURN:
+            self._enter(modes.AUTO_RTL)
+        elif target.step in (Step.GO, Step.LAND):
+            yaw = self._hold.yaw if target.yaw_rad is None else target.yaw_rad
+            self._hold = PositionSetpoint(target.position_ned_m, None, None, yaw)
+            self._mission_land = target.step == Step.LAND
+
+    def _descending(self) -> bool:
+        """AUTO.LAND, AUTO.RTL above home, or a mission's NAV_LAND: descending at MPC_LAND_SPEED."""
+        return (self.mode == modes.AUTO_LAND or (self.mode == modes.AUTO_RTL and self._rtl_land)
+                or (self.mode == modes.AUTO_MISSION and self._mission_land))
 
     def _check_offboard_loss(self) -> None:
         if self.mode != modes.OFFBOARD or self._last_sp_us is None:
@@ -446,7 +605,7 @@ class Autopilot:
             text = "Disarmed by auto preflight disarming"
         if delay > 0.0 and self.t_us - self._landed_since_us >= delay * 1e6:
             self._disarm(text)
-            if self.mode in (modes.AUTO_LAND, modes.AUTO_RTL):
+            if self.mode in (modes.AUTO_LAND, modes.AUTO_RTL, modes.AUTO_MISSION):
                 self._enter(modes.AUTO_LOITER)
 
     # ------------------------------------------------------------------- gains
@@ -495,8 +654,12 @@ class Autopilot:
             tilt_max_rad=math.radians(P["MPC_TILTMAX_AIR"]),
         )
         self._takeoff_g = replace(self._pos_g, vel_max_up=P["MPC_TKO_SPEED"])
-        self._rtl_g = replace(self._pos_g, vel_max_xy=P["MPC_XY_CRUISE"])
+        self._cruise_g = replace(self._pos_g, vel_max_xy=P["MPC_XY_CRUISE"])
         self._airframe = AirframeModel(
             b=P["VEH_KF"], k=P["VEH_KM"], d=P["VEH_ARM_LEN"],
             w_min=P["VEH_W_MIN"], w_max=P["VEH_W_MAX"], thrust_max_n=P["VEH_THR_MAX"],
         )
+
+
+def _deadzone(v: float) -> float:
+    return 0.0 if abs(v) < STICK_DEADZONE else v

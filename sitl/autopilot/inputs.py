@@ -47,3 +47,14 @@ class OffboardPosition:
     acceleration_ned_m_s2: Vec3 | None
     yaw_rad: float | None
     yawspeed_rad_s: float | None
+
+
+@dataclass(frozen=True)
+class ManualControl:
+    """MANUAL_CONTROL sticks, normalised: x pitch (forward +), y roll (right +), r yaw (right +)
+    in -1..1; z throttle 0..1 (0.5 is the centre: hold altitude in ALTCTL and POSCTL)."""
+
+    x: float
+    y: float
+    z: float
+    r: float

@@ -1,9 +1,12 @@
 """PX4 flight modes and their encoding in HEARTBEAT.custom_mode / base_mode.
 
-PX4 (`px4_custom_mode.h`): custom_mode = (sub_mode << 24) | (main_mode << 16).
-In OFFBOARD and AUTO modes PX4 also sets MAV_MODE_FLAG_AUTO_ENABLED |
-GUIDED_ENABLED | STABILIZE_ENABLED in base_mode; pymavlink's
-`interpret_px4_mode` (used by MAVProxy) needs those flags to name the mode.
+PX4 (`px4_custom_mode.h`): custom_mode = (sub_mode << 24) | (main_mode << 16). base_mode
+as PX4 v1.16 sends it (measured, `tests/conformance`): CUSTOM_MODE_ENABLED, SAFETY_ARMED
+when armed, and the flags of what the mode controls: AUTO | GUIDED | STABILIZE in AUTO
+modes (0x1d), MANUAL_INPUT | STABILIZE in MANUAL, STABILIZED, ALTCTL, POSCTL (0x51),
+MANUAL_INPUT in ACRO (0x41), and in OFFBOARD only STABILIZE, once a setpoint stream
+controls the attitude (0x01 disarmed, 0x91 armed). pymavlink's `interpret_px4_mode`
+therefore names OFFBOARD "UNKNOWN" on real PX4 and here alike.
 """
 
 from __future__ import annotations
@@ -49,17 +52,22 @@ class FlightMode:
         return (self.sub << 24) | (int(self.main) << 16)
 
 
+MANUAL = FlightMode(MainMode.MANUAL)
+STABILIZED = FlightMode(MainMode.STABILIZED)
+ACRO = FlightMode(MainMode.ACRO)
 POSCTL = FlightMode(MainMode.POSCTL)
 ALTCTL = FlightMode(MainMode.ALTCTL)
 OFFBOARD = FlightMode(MainMode.OFFBOARD)
+AUTO_READY = FlightMode(MainMode.AUTO, AutoSubMode.READY)
 AUTO_TAKEOFF = FlightMode(MainMode.AUTO, AutoSubMode.TAKEOFF)
 AUTO_LOITER = FlightMode(MainMode.AUTO, AutoSubMode.LOITER)
+AUTO_MISSION = FlightMode(MainMode.AUTO, AutoSubMode.MISSION)
 AUTO_RTL = FlightMode(MainMode.AUTO, AutoSubMode.RTL)
 AUTO_LAND = FlightMode(MainMode.AUTO, AutoSubMode.LAND)
 
-#: Modes this autopilot flies. MANUAL, STABILIZED, ACRO need RC sticks, which a
-#: SITL with no RC input does not have; AUTO.MISSION needs a mission.
-SUPPORTED_MODES = (POSCTL, ALTCTL, OFFBOARD, AUTO_TAKEOFF, AUTO_LOITER, AUTO_RTL, AUTO_LAND)
+#: Modes flown from the pilot's sticks (MANUAL_CONTROL): not armable, and not entered in the
+#: air, without them.
+STICK_MODES = (MANUAL, STABILIZED, ACRO, ALTCTL, POSCTL)
 
 
 def decode_custom_mode(main_mode: int, sub_mode: int) -> FlightMode | None:
@@ -76,18 +84,19 @@ def decode_custom_mode(main_mode: int, sub_mode: int) -> FlightMode | None:
     return FlightMode(main)
 
 
-def base_mode(mode: FlightMode, armed: bool) -> int:
-    flags = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+def base_mode(mode: FlightMode, armed: bool, offboard_attitude: bool = False) -> int:
+    """HEARTBEAT.base_mode as PX4 v1.16 sends it; `offboard_attitude`: in OFFBOARD, a setpoint
+    stream that controls the attitude (position, velocity or attitude setpoints) is alive."""
+    M = mavlink
+    flags = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     if armed:
-        flags |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-    if mode.main in (MainMode.OFFBOARD, MainMode.AUTO):
-        flags |= (
-            mavlink.MAV_MODE_FLAG_AUTO_ENABLED
-            | mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
-            | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
-        )
-    elif mode.main in (MainMode.POSCTL, MainMode.ALTCTL, MainMode.STABILIZED):
-        flags |= mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED | mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
-        if mode.main == MainMode.POSCTL:
-            flags |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
+        flags |= M.MAV_MODE_FLAG_SAFETY_ARMED
+    if mode.main == MainMode.AUTO:
+        flags |= M.MAV_MODE_FLAG_AUTO_ENABLED | M.MAV_MODE_FLAG_GUIDED_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+    elif mode.main == MainMode.ACRO:
+        flags |= M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+    elif mode.main == MainMode.OFFBOARD:
+        flags |= M.MAV_MODE_FLAG_STABILIZE_ENABLED if offboard_attitude else 0
+    else:
+        flags |= M.MAV_MODE_FLAG_STABILIZE_ENABLED | M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
     return flags

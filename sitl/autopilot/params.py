@@ -66,7 +66,10 @@ def default_specs(model: VehicleModel, sys_id: int) -> list[ParamSpec]:
            "4 land, 5 hold, 6 terminate, 7 disarm"),
         _f("COM_DISARM_LAND", 2.0, -1.0, 20.0, "s", "auto-disarm delay after landing (<= 0: off)"),
         _f("COM_DISARM_PRFLT", 10.0, -1.0, 20.0, "s", "auto-disarm if armed and not taken off (<= 0: off)"),
-        _f("MIS_TAKEOFF_ALT", 2.5, 0.5, 80.0, "m", "takeoff altitude above home"),
+        _f("COM_RC_LOSS_T", 0.5, 0.0, 35.0, "s", "manual control (MANUAL_CONTROL) loss timeout"),
+        _f("MIS_TAKEOFF_ALT", 2.5, 0.5, 80.0, "m", "takeoff altitude above home (the minimum of NAV_TAKEOFF)"),
+        _f("NAV_ACC_RAD", 2.0, 0.05, 200.0, "m", "mission waypoint acceptance radius (PX4: 10; see README)"),
+        _f("NAV_MC_ALT_RAD", 0.8, 0.05, 200.0, "m", "mission waypoint altitude acceptance"),
         _f("RTL_RETURN_ALT", 10.0, 0.0, 150.0, "m", "minimum altitude above home while returning"),
         # position control
         _f("MPC_THR_HOVER", model.hover_thrust, 0.1, 0.9, "", "normalised hover thrust"),
@@ -87,6 +90,8 @@ def default_specs(model: VehicleModel, sys_id: int) -> list[ParamSpec]:
         _f("MPC_TKO_SPEED", 1.5, 0.5, 5.0, "m/s"),
         _f("MPC_LAND_SPEED", 0.7, 0.2, 3.0, "m/s"),
         _f("MPC_TILTMAX_AIR", 45.0, 20.0, 89.0, "deg"),
+        _f("MPC_VEL_MANUAL", 10.0, 3.0, 20.0, "m/s", "horizontal speed at full stick"),
+        _f("MPC_MAN_Y_MAX", 150.0, 0.0, 400.0, "deg/s", "yaw rate at full stick"),
         # attitude control
         _f("MC_ROLL_P", 6.5, 0.0, 20.0, "1/s"),
         _f("MC_PITCH_P", 6.5, 0.0, 20.0, "1/s"),

@@ -6,7 +6,8 @@ parameter table or the stream schedule. Outbound: periodic streams by schedule,
 replies (COMMAND_ACK, PARAM_VALUE, TIMESYNC, MISSION_COUNT), STATUSTEXT.
 
 Commands are in `sitl.mavlink.commands`, the parameter protocol in
-`sitl.mavlink.param_protocol`, the answers to stamped telemetry (lockstep peers,
+`sitl.mavlink.param_protocol`, the mission protocol in `sitl.mavlink.mission_protocol`,
+FTP in `sitl.mavlink.ftp`, the answers to stamped telemetry (lockstep peers,
 latency) in `sitl.mavlink.lockstep`; the newest stamp sent on each link is here.
 """
 
@@ -22,12 +23,14 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.params import Parameters
-from sitl.mavlink import inbound, streams
+from sitl.geo import LocalFrame
+from sitl.mavlink import ftp, inbound, streams
 from sitl.mavlink.commands import UNSUPPORTED, Commands
 from sitl.mavlink.decoder import DatagramDecoder
 from sitl.mavlink.inbound import Rejected, Rejection
 from sitl.mavlink.link import Address, UdpLink
 from sitl.mavlink.lockstep import Answers
+from sitl.mavlink.mission_protocol import MissionProtocol
 from sitl.mavlink.param_protocol import ParameterProtocol
 from sitl.mavlink.rates import LinkKind, StreamSchedule
 from sitl.mavlink.snapshot import LinkErrors, VehicleSnapshot
@@ -51,6 +54,14 @@ class VehicleLink:
         self.mav.seq = (self.mav.seq + 1) % 256
 
 
+def _mission(handler_name: str, timed: bool = False) -> Callable:
+    """A dispatch-table entry that hands a mission-protocol message to `MissionProtocol`."""
+    def handle(ep, link, m, addr, t_us):
+        handler = getattr(ep.mission_protocol, handler_name)
+        handler(link, m, t_us) if timed else handler(link, m)
+    return handle
+
+
 class VehicleEndpoint:
     def __init__(
         self,
@@ -58,7 +69,7 @@ class VehicleEndpoint:
         autopilot: Autopilot,
         onboard: UdpLink,
         gcs: UdpLink,
-        home_alt_amsl_m: float,
+        frame: LocalFrame,
         snapshot_fn: Callable[[], VehicleSnapshot],
         lockstep: bool = False,
     ):
@@ -74,9 +85,10 @@ class VehicleEndpoint:
         self.ignored = Counter()  # valid messages this autopilot does not act on, by name
         self._text_id = 0
         self._beacon_mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=inbound.AUTOPILOT_COMPONENT)
-        self.commands = Commands(sys_id, autopilot, home_alt_amsl_m, snapshot_fn,
-                                 lambda: self.errors.update((Rejection.INVALID_VALUE.value,)))
         self.param_protocol = ParameterProtocol(sys_id, self.params, self._reject, self._statustext)
+        self.mission_protocol = MissionProtocol(sys_id, autopilot, frame, self._reject, self._statustext)
+        self.commands = Commands(sys_id, autopilot, frame, snapshot_fn, self.mission_protocol.current,
+                                 lambda: self.errors.update((Rejection.INVALID_VALUE.value,)))
         self.arm: tuple[int, Callable[[tuple[float, ...]], None]] | None = None  # (joints, command) if it has one
 
     # ----------------------------------------------------------------- inbound
@@ -170,10 +182,13 @@ class VehicleEndpoint:
             p = (m.param1, m.param2, m.param3, m.param4, float(m.x), float(m.y), m.z)
         else:
             p = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
-        outcome, reply = self.commands.execute(link.schedule, m.command, p, t_us)
+        self._run_command(link, m, m.command, p, t_us)
+
+    def _run_command(self, link, m, command: int, p: tuple, t_us: int) -> None:
+        outcome, reply = self.commands.execute(link.schedule, command, p, t_us)
         if outcome.result == UNSUPPORTED:
             self.errors["unsupported"] += 1
-        link.send(mavlink.MAVLink_command_ack_message(m.command, outcome.result, 0, 0, m.get_srcSystem(), m.get_srcComponent()))
+        link.send(mavlink.MAVLink_command_ack_message(command, outcome.result, 0, 0, m.get_srcSystem(), m.get_srcComponent()))
         if reply is not None:
             link.send(reply)
 
@@ -186,10 +201,29 @@ class VehicleEndpoint:
         if m.target_system == 0 and m.target_component == 0:  # a request: answer as PX4 does
             link.send(mavlink.MAVLink_ping_message(m.time_usec, m.seq, m.get_srcSystem(), m.get_srcComponent()))
 
-    def _on_mission_request_list(self, link, m, addr, t_us):
+    def _on_set_mode(self, link, m, addr, t_us):
+        """The legacy SET_MODE (QGroundControl's PX4 plugin): as DO_SET_MODE, and PX4 answers it
+        with a COMMAND_ACK for MAV_CMD_DO_SET_MODE."""
+        if m.target_system != self.sys_id:
+            return self._reject(Rejected(Rejection.WRONG_TARGET, "set mode"))
+        main, sub = (m.custom_mode >> 16) & 0xFF, (m.custom_mode >> 24) & 0xFF
+        self._run_command(link, m, mavlink.MAV_CMD_DO_SET_MODE, (float(m.base_mode), float(main), float(sub),
+                                                                 0.0, 0.0, 0.0, 0.0), t_us)
+
+    def _on_manual_control(self, link, m, addr, t_us):
+        sticks = inbound.manual_control(m, self.sys_id)
+        if isinstance(sticks, Rejected):
+            return self._reject(sticks)
+        self.ap.manual_control(sticks)
+
+    def _on_file_transfer(self, link, m, addr, t_us):
         if not inbound.targets_us(m.target_system, m.target_component, self.sys_id):
-            return self._reject(Rejected(Rejection.WRONG_TARGET, "mission"))
-        link.send(mavlink.MAVLink_mission_count_message(m.get_srcSystem(), m.get_srcComponent(), 0, m.mission_type))
+            return self._reject(Rejected(Rejection.WRONG_TARGET, "ftp"))
+        reply = ftp.answer(bytes(m.payload))
+        if reply is None:
+            return self._reject(Rejected(Rejection.INVALID_VALUE, "ftp payload"))
+        link.send(ftp.reply_message(m, reply))
+
 
     _HANDLERS: dict[int, Callable] = {
         mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET: _on_set_attitude_target,
@@ -203,8 +237,18 @@ class VehicleEndpoint:
         mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_READ: lambda ep, link, m, addr, t_us: ep.param_protocol.request_read(link, m),
         mavlink.MAVLINK_MSG_ID_PARAM_SET: lambda ep, link, m, addr, t_us: ep.param_protocol.set(ep.links, m),
         mavlink.MAVLINK_MSG_ID_TIMESYNC: _on_timesync,
-        mavlink.MAVLINK_MSG_ID_MISSION_REQUEST_LIST: _on_mission_request_list,
         mavlink.MAVLINK_MSG_ID_PING: _on_ping,
+        mavlink.MAVLINK_MSG_ID_SET_MODE: _on_set_mode,
+        mavlink.MAVLINK_MSG_ID_MANUAL_CONTROL: _on_manual_control,
+        mavlink.MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL: _on_file_transfer,
+        mavlink.MAVLINK_MSG_ID_MISSION_COUNT: _mission("count", timed=True),
+        mavlink.MAVLINK_MSG_ID_MISSION_ITEM_INT: _mission("item_int", timed=True),
+        mavlink.MAVLINK_MSG_ID_MISSION_REQUEST_LIST: _mission("request_list"),
+        mavlink.MAVLINK_MSG_ID_MISSION_REQUEST_INT: _mission("request_int"),
+        mavlink.MAVLINK_MSG_ID_MISSION_REQUEST: _mission("request_float"),
+        mavlink.MAVLINK_MSG_ID_MISSION_CLEAR_ALL: _mission("clear_all"),
+        mavlink.MAVLINK_MSG_ID_MISSION_SET_CURRENT: _mission("set_current"),
+        mavlink.MAVLINK_MSG_ID_MISSION_ACK: lambda ep, link, m, addr, t_us: None,  # the end of a download
     }
 
     # ---------------------------------------------------------------- outbound
@@ -239,6 +283,7 @@ class VehicleEndpoint:
 
     def send_periodic(self, t_us: int) -> None:
         """Send what is due this period, the autopilot's STATUSTEXTs, and flush both links."""
+        self.mission_protocol.tick(t_us)
         snapshot = None
         for lk in self.links:
             due = lk.schedule.due(t_us)
@@ -264,5 +309,9 @@ class VehicleEndpoint:
         for severity, text in self.ap.messages:
             self._statustext(severity, text)
         self.ap.messages.clear()
+        for seq in self.ap.reached:
+            for lk in self.links:
+                lk.send(mavlink.MAVLink_mission_item_reached_message(seq))
+        self.ap.reached.clear()
         for lk in self.links:
             lk.udp.flush()

@@ -13,7 +13,7 @@ from enum import Enum
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from sitl.autopilot.inputs import OffboardAttitude, OffboardPosition
+from sitl.autopilot.inputs import ManualControl, OffboardAttitude, OffboardPosition
 from sitl.rotation import q_normalize
 
 AUTOPILOT_COMPONENT = 1
@@ -167,3 +167,16 @@ def cog_vector(m) -> tuple[float, float, float] | Rejected | None:
     if not _finite(*r) or max(abs(c) for c in r) > MAX_COG_M:
         return Rejected(Rejection.INVALID_VALUE, "COG not finite or out of range")
     return r
+
+
+def manual_control(m, sys_id: int) -> ManualControl | Rejected:
+    """MANUAL_CONTROL: x, y, r in -1000..1000, z (throttle) in 0..1000, as QGroundControl's
+    virtual joystick and MAVSDK's ManualControl send them; the sticks unused (0x7fff) centred."""
+    if m.target not in (0, sys_id):
+        return Rejected(Rejection.WRONG_TARGET, "manual control")
+    unused = 0x7FFF
+    x, y, r = (0 if v == unused else v for v in (m.x, m.y, m.r))
+    z = 500 if m.z == unused else m.z
+    if not (all(-1000 <= v <= 1000 for v in (x, y, r)) and 0 <= z <= 1000):
+        return Rejected(Rejection.INVALID_VALUE, "manual control out of range")
+    return ManualControl(x / 1000.0, y / 1000.0, z / 1000.0, r / 1000.0)

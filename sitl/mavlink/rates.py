@@ -36,20 +36,30 @@ DEFAULT_RATES_HZ: dict[LinkKind, dict[int, float]] = {
         M.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5,
         M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
     },
+    # PX4's SITL start script (px4-rc.mavlink) raises the GCS link's position, attitude, target
+    # and servo streams to 50 Hz (and RC_CHANNELS, OPTICAL_FLOW_RAD, which a vehicle without
+    # RC or flow does not have); the rest are mavlink_main's NORMAL-mode defaults. Measured on
+    # PX4 v1.16 SIH over 10 s (tests/conformance).
     LinkKind.GCS: {
         M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
-        M.MAVLINK_MSG_ID_ATTITUDE: 15.0,
-        M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 10.0,
-        M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 5.0,
-        M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 1.0,
-        M.MAVLINK_MSG_ID_ALTITUDE: 1.0,
-        M.MAVLINK_MSG_ID_ATTITUDE_TARGET: 2.0,
-        M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 1.5,
+        M.MAVLINK_MSG_ID_ATTITUDE: 50.0,
+        M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 50.0,
+        M.MAVLINK_MSG_ID_ATTITUDE_TARGET: 50.0,
+        M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 50.0,
+        M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 50.0,
+        M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 50.0,
+        M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 50.0,
+        M.MAVLINK_MSG_ID_GPS_RAW_INT: 5.0,
         M.MAVLINK_MSG_ID_VFR_HUD: 4.0,
+        M.MAVLINK_MSG_ID_ALTITUDE: 1.0,
         M.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
         M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
+        M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
+        M.MAVLINK_MSG_ID_SCALED_PRESSURE: 1.0,
         M.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5,
+        M.MAVLINK_MSG_ID_ESTIMATOR_STATUS: 0.5,
         M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
+        M.MAVLINK_MSG_ID_VIBRATION: 0.1,
     },
 }
 

@@ -73,6 +73,10 @@ class VehicleSnapshot:
         self.mode = autopilot.mode
         self.attitude_target = autopilot.attitude_target
         self.position_target = autopilot.position_target
+        self.offboard_attitude = autopilot.offboard_attitude
+        self.motor_outputs = autopilot.motor_outputs
+        self.mission_seq = autopilot.mission_seq
+        self.mission_total = len(autopilot.mission)
         self._ap = autopilot
 
     @property

@@ -17,37 +17,36 @@ from sitl.autopilot.modes import base_mode
 from sitl.mavlink.snapshot import VehicleSnapshot
 from sitl.rotation import q_rotate_inv
 
-SENSORS = (
-    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
-    | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-    | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
-    | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-    | mavlink.MAV_SYS_STATUS_SENSOR_GPS
-    | mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
-    | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
-    | mavlink.MAV_SYS_STATUS_SENSOR_YAW_POSITION
-    | mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
-    | mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
-    | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-    | mavlink.MAV_SYS_STATUS_AHRS
-    | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
-    | mavlink.MAV_SYS_STATUS_PREARM_CHECK
+_S = mavlink
+#: SYS_STATUS sensor bits as PX4 v1.16 SIH sends them (measured): present 0x0300402f,
+#: enabled the same plus the RC receiver (enabled, never present without RC), health 0x1320c83f
+#: once the estimator has converged.
+SENSORS_PRESENT = (
+    _S.MAV_SYS_STATUS_SENSOR_3D_GYRO | _S.MAV_SYS_STATUS_SENSOR_3D_ACCEL | _S.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | _S.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE | _S.MAV_SYS_STATUS_SENSOR_GPS
+    | _S.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL | _S.MAV_SYS_STATUS_LOGGING | _S.MAV_SYS_STATUS_SENSOR_BATTERY
+)
+SENSORS_ENABLED = SENSORS_PRESENT | _S.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
+SENSORS_HEALTHY = (
+    SENSORS_PRESENT | _S.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE | _S.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | _S.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | _S.MAV_SYS_STATUS_AHRS | _S.MAV_SYS_STATUS_PREARM_CHECK
 )
 #: Unhealthy until the estimator is ready (PX4 reports these after EKF convergence).
-NEEDS_CONVERGENCE = (
-    mavlink.MAV_SYS_STATUS_SENSOR_GPS | mavlink.MAV_SYS_STATUS_AHRS | mavlink.MAV_SYS_STATUS_PREARM_CHECK
-)
+NEEDS_CONVERGENCE = _S.MAV_SYS_STATUS_SENSOR_GPS | _S.MAV_SYS_STATUS_AHRS | _S.MAV_SYS_STATUS_PREARM_CHECK
 
+#: AUTOPILOT_VERSION.capabilities, PX4 v1.16's 0xe8ff: MISSION_FLOAT, PARAM_FLOAT, MISSION_INT,
+#: COMMAND_INT, PARAM_ENCODE_BYTEWISE, FTP, SET_ATTITUDE_TARGET, SET_POSITION_TARGET_LOCAL_NED,
+#: FLIGHT_TERMINATION, MAVLINK2, MISSION_FENCE, MISSION_RALLY.
 CAPABILITIES = (
-    mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-    | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
-    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
-    | mavlink.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
-    | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    _S.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | _S.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    | _S.MAV_PROTOCOL_CAPABILITY_MISSION_INT | _S.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | _S.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE | _S.MAV_PROTOCOL_CAPABILITY_FTP
+    | _S.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET | _S.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | _S.MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION | _S.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | _S.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | _S.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
 )
 #: PX4's version encoding: major << 24 | minor << 16 | patch << 8 | type (255 = release).
-FLIGHT_SW_VERSION = (1 << 24) | (15 << 16) | (0 << 8) | 255
+FLIGHT_SW_VERSION = (1 << 24) | (16 << 16) | (0 << 8) | 255
 MAVLINK_VERSION = 3
 NAN = float("nan")
 
@@ -58,7 +57,7 @@ def heartbeat(s: VehicleSnapshot) -> mavlink.MAVLink_message:
     return mavlink.MAVLink_heartbeat_message(
         mavlink.MAV_TYPE_QUADROTOR,
         mavlink.MAV_AUTOPILOT_PX4,
-        base_mode(s.mode, s.armed),
+        base_mode(s.mode, s.armed, s.offboard_attitude),
         s.mode.custom_mode,
         s.system_status,
         MAVLINK_VERSION,
@@ -66,10 +65,10 @@ def heartbeat(s: VehicleSnapshot) -> mavlink.MAVLink_message:
 
 
 def sys_status(s: VehicleSnapshot) -> mavlink.MAVLink_message:
-    health = SENSORS if s.ready else SENSORS & ~NEEDS_CONVERGENCE
+    health = SENSORS_HEALTHY if s.ready else SENSORS_HEALTHY & ~NEEDS_CONVERGENCE
     e = s.errors
     return mavlink.MAVLink_sys_status_message(
-        SENSORS, SENSORS, health,
+        SENSORS_PRESENT, SENSORS_ENABLED, health,
         150,  # load, per mille
         int(s.battery.voltage_v * 1000.0),
         int(s.battery.current_a * 100.0),
@@ -125,6 +124,59 @@ def global_position_int(s: VehicleSnapshot) -> mavlink.MAVLink_message:
         int(round(vd * 100.0)),
         heading_cdeg,
     )
+
+
+def gps_raw_int(s: VehicleSnapshot) -> mavlink.MAVLink_message:
+    """A 3D fix at the estimated position, with the accuracies PX4 SIH's simulated GPS reports."""
+    vn, ve, _ = s.est.velocity_ned_m_s
+    ground = math.hypot(vn, ve)
+    cog_cdeg = int(round(math.degrees(math.atan2(ve, vn)) * 100.0)) % 36000
+    alt_mm = int(round(s.alt_amsl_m * 1000.0))
+    return mavlink.MAVLink_gps_raw_int_message(
+        s.t_us, mavlink.GPS_FIX_TYPE_3D_FIX, int(round(s.lat_deg * 1e7)), int(round(s.lon_deg * 1e7)), alt_mm,
+        70, 110, int(round(ground * 100.0)), cog_cdeg, 10, alt_mm, 900, 1780, 400, 0, 0,
+    )
+
+
+ESTIMATOR_OK = 0x3FF  # PX4 SIH's ESTIMATOR_STATUS.flags once converged (attitude .. predicted position)
+
+
+def estimator_status(s: VehicleSnapshot) -> mavlink.MAVLink_message:
+    return mavlink.MAVLink_estimator_status_message(
+        s.t_us, ESTIMATOR_OK if s.ready else 0, 0.03, 0.03, 0.01, 0.06, 0.0, NAN, 0.29, 0.29,
+    )
+
+
+def scaled_pressure(s: VehicleSnapshot) -> mavlink.MAVLink_message:
+    return mavlink.MAVLink_scaled_pressure_message(s.time_boot_ms, s.pressure_hpa, 0.0,
+                                                   int(round(s.temperature_c * 100.0)), 0)
+
+
+def vibration(s: VehicleSnapshot) -> mavlink.MAVLink_message:
+    """No vibration in the simulated airframe: zero levels, no clipping."""
+    return mavlink.MAVLink_vibration_message(s.t_us, 0.0, 0.0, 0.0, 0, 0, 0)
+
+
+PWM_DISARMED, PWM_MIN, PWM_MAX = 900, 1000, 2000
+
+
+def servo_output_raw(s: VehicleSnapshot) -> mavlink.MAVLink_message:
+    """The rotor commands as PWM (rotor speed / VEH_W_MAX over 1000..2000 us), 900 disarmed."""
+    out = s.motor_outputs
+    pwm = [PWM_DISARMED] * 4 if out is None else [int(round(PWM_MIN + (PWM_MAX - PWM_MIN) * u)) for u in out]
+    return mavlink.MAVLink_servo_output_raw_message(s.t_us & 0xFFFFFFFF, 0, *pwm[:4], *([0] * 12))
+
+
+def mission_current(seq: int, total: int, mode_name: str) -> mavlink.MAVLink_message:
+    """MISSION_CURRENT: the current item, how many, whether a mission runs (AUTO.MISSION)."""
+    flying = mode_name == "AUTO.MISSION"
+    if total == 0:
+        state = mavlink.MISSION_STATE_NO_MISSION
+    elif flying:
+        state = mavlink.MISSION_STATE_ACTIVE
+    else:
+        state = mavlink.MISSION_STATE_NOT_STARTED if seq == 0 else mavlink.MISSION_STATE_PAUSED
+    return mavlink.MAVLink_mission_current_message(seq, total, state, int(flying))
 
 
 def local_position_ned(s: VehicleSnapshot) -> mavlink.MAVLink_message:
@@ -286,6 +338,12 @@ STREAMS: dict[int, Encoder] = {
     mavlink.MAVLINK_MSG_ID_BATTERY_STATUS: battery_status,
     mavlink.MAVLINK_MSG_ID_HOME_POSITION: home_position,
     mavlink.MAVLINK_MSG_ID_TIMESYNC: timesync_request,
+    mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: gps_raw_int,
+    mavlink.MAVLINK_MSG_ID_ESTIMATOR_STATUS: estimator_status,
+    mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE: scaled_pressure,
+    mavlink.MAVLINK_MSG_ID_VIBRATION: vibration,
+    mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: servo_output_raw,
+    mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: lambda s: mission_current(s.mission_seq, s.mission_total, s.mode.name),
 }
 
 #: Messages whose time field the lockstep handshake keys on (they carry time_boot_ms or time_usec).

@@ -28,6 +28,7 @@ from sitl.dynamics import quadrotor as quad
 from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.params import Parameters, default_specs
 from sitl.mavlink.arm_telemetry import ArmTelemetry
+from sitl.geo import LocalFrame
 from sitl.mavlink.endpoint import VehicleEndpoint
 from sitl.mavlink.link import UdpLink
 from sitl.mavlink.payload_telemetry import PayloadTelemetry
@@ -84,9 +85,8 @@ class Fleet:
             for i, ap in enumerate(self.autopilots):
                 onboard = UdpLink((net.bind_host, net.onboard_bind_base + i), (net.remote_host, net.onboard_remote_base + i))
                 gcs = UdpLink((net.bind_host, net.gcs_bind_base + i), (net.remote_host, net.gcs_remote_port))
-                ep = VehicleEndpoint(
-                    i + 1, ap, onboard, gcs, scenario.home.alt_amsl_m, lambda i=i: self.snapshot(i), lockstep
-                )
+                frame = LocalFrame(scenario.home, tuple(self.sim.origins[i]), self.homes[i].alt_amsl_m)
+                ep = VehicleEndpoint(i + 1, ap, onboard, gcs, frame, lambda i=i: self.snapshot(i), lockstep)
                 if scenario.arm is not None and scenario.arm.vehicle == i:
                     ep.arm = (self.sim.manipulator.n_joints, self.sim.command_arm)
                 self.endpoints.append(ep)

@@ -72,6 +72,14 @@ def invalid_messages(draw):
                 (mavlink.MAVLink_param_set_message(1, 1, b"NO_SUCH_PARAM", 1.0, mavlink.MAV_PARAM_TYPE_REAL32), "invalid_value"),
                 (mavlink.MAVLink_param_set_message(other, 1, b"MPC_THR_HOVER", 0.2, mavlink.MAV_PARAM_TYPE_REAL32), "wrong_target"),
                 (mavlink.MAVLink_param_request_read_message(1, 1, b"", 9999), "invalid_value"),
+                (mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_DO_REPOSITION, 0, -1, 1, 0, NAN, bad if not math.isnan(bad) else INF, 8.5, 500), "invalid_value"),
+                (mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_DO_CHANGE_SPEED, 0, 1, bad, -1, 0, 0, 0, 0), "invalid_value"),
+                (mavlink.MAVLink_manual_control_message(1, draw(st.sampled_from([-1001, 1001, 5000])), 0, 500, 0, 0), "invalid_value"),
+                (mavlink.MAVLink_manual_control_message(other, 0, 0, 500, 0, 0), "wrong_target"),
+                (mavlink.MAVLink_mission_count_message(other, 1, 3, 0), "wrong_target"),
+                (mavlink.MAVLink_mission_request_int_message(1, 1, 7, 0), "invalid_value"),
+                (mavlink.MAVLink_set_mode_message(other, 1, 3 << 16), "wrong_target"),
+                (mavlink.MAVLink_file_transfer_protocol_message(0, other, 1, [0] * 251), "wrong_target"),
             ]
         )
     )

@@ -121,11 +121,11 @@ def test_connect_handshake_as_qgroundcontrol_does(sitl, gcs_for):
     gcs.poll(0.0)
     assert not any(m.get_type() == "ATTITUDE" for m in gcs.collect(0.5))
 
-    # an unknown command is UNSUPPORTED; an unsupported mode is DENIED
+    # an unknown command is UNSUPPORTED; an unknown mode is DENIED
     gcs.send(mavlink.MAVLink_command_long_message(1, 1, 31337, 0, 0, 0, 0, 0, 0, 0, 0))
     ack = gcs.wait_for(lambda m: m.get_type() == "COMMAND_ACK" and m.command == 31337, 2.0)
     assert ack.result == mavlink.MAV_RESULT_UNSUPPORTED
-    gcs.send(mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, 1, 1, 0, 0, 0, 0, 0))
+    gcs.send(mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, 1, 42, 0, 0, 0, 0, 0))
     ack = gcs.wait_for(lambda m: m.get_type() == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_DO_SET_MODE, 2.0)
     assert ack.result == mavlink.MAV_RESULT_DENIED
 

@@ -5,8 +5,10 @@ import math
 import pytest
 
 from sitl.autopilot import modes
-from sitl.autopilot.autopilot import ACCEPTED, DENIED, TEMPORARILY_REJECTED, Autopilot
-from sitl.autopilot.inputs import OffboardAttitude, OffboardPosition
+from sitl.autopilot.autopilot import ACCEPTED, TEMPORARILY_REJECTED, Autopilot
+from pymavlink.dialects.v20 import common as mavlink
+
+from sitl.autopilot.inputs import ManualControl, OffboardAttitude, OffboardPosition
 from sitl.autopilot.params import Parameters, default_specs
 from sitl.rotation import q_from_euler, q_to_euler
 from sitl.runtime.setup import PERFECT_SENSORS, SensorSettings, VehicleSetup
@@ -95,16 +97,22 @@ def test_takeoff_altitude_parameter_changes_behaviour_at_once(model):
 
 
 def test_offboard_needs_a_setpoint_stream(model):
+    """As PX4 v1.16: on the ground OFFBOARD is shown but not armable without setpoints; in the
+    air the switch is ACCEPTED but not made until setpoints stream at >= 2 Hz."""
     h = Harness(model)
     h.run(0.6)
-    out = h.ap.set_mode(modes.OFFBOARD)
-    assert out.result == TEMPORARILY_REJECTED
-    hover = OffboardAttitude(q_from_euler(0, 0, 0), (None, None, None), 0.0)
+    assert h.ap.set_mode(modes.OFFBOARD).result == ACCEPTED and h.ap.mode == modes.OFFBOARD
+    assert h.ap.system_status == mavlink.MAV_STATE_UNINIT
+    assert h.ap.arm().result == TEMPORARILY_REJECTED
+    h.ap.set_mode(modes.AUTO_LOITER)
+    h.fly_to_hover()
+    hover = OffboardAttitude(q_from_euler(0, 0, 0), (None, None, None), model.hover_thrust)
+    assert h.ap.set_mode(modes.OFFBOARD).result == ACCEPTED and h.ap.mode == modes.AUTO_LOITER
     h.ap.offboard_setpoint(hover)
     h.run(0.6)  # the last setpoint is older than a 2 Hz stream allows
-    assert h.ap.set_mode(modes.OFFBOARD).result == TEMPORARILY_REJECTED
+    assert h.ap.set_mode(modes.OFFBOARD).result == ACCEPTED and h.ap.mode == modes.AUTO_LOITER
     h.ap.offboard_setpoint(hover)  # as MAVSDK: set a setpoint, then start offboard
-    assert h.ap.set_mode(modes.OFFBOARD).result == ACCEPTED
+    assert h.ap.set_mode(modes.OFFBOARD).result == ACCEPTED and h.ap.mode == modes.OFFBOARD
 
 
 def test_offboard_attitude_tilts_and_lifts_as_commanded(model):
@@ -165,11 +173,37 @@ def test_disarm_in_air_needs_force(model):
     assert h.ap.disarm(force=True).result == ACCEPTED and not h.ap.armed
 
 
-def test_unsupported_modes_are_denied(model):
+def test_modes_that_cannot_run_are_shown_on_the_ground_and_kept_out_of_in_the_air(model):
     h = Harness(model)
-    for mode in (modes.FlightMode(modes.MainMode.MANUAL), modes.FlightMode(modes.MainMode.AUTO, modes.AutoSubMode.MISSION)):
-        assert h.ap.set_mode(mode).result == DENIED
-    assert h.ap.mode == modes.AUTO_LOITER
+    h.run(0.6)
+    for mode in (modes.MANUAL, modes.STABILIZED, modes.ACRO, modes.ALTCTL, modes.POSCTL, modes.AUTO_MISSION,
+                 modes.AUTO_RTL, modes.AUTO_LAND):
+        assert h.ap.set_mode(mode).result == ACCEPTED and h.ap.mode == mode
+        assert h.ap.system_status == mavlink.MAV_STATE_UNINIT  # not armable
+        assert h.ap.arm().result == TEMPORARILY_REJECTED
+    assert h.ap.set_mode(modes.AUTO_LOITER).result == ACCEPTED
+    assert h.ap.system_status == mavlink.MAV_STATE_STANDBY
+    h.fly_to_hover()
+    for mode in (modes.POSCTL, modes.ALTCTL, modes.MANUAL, modes.AUTO_MISSION):
+        assert h.ap.set_mode(mode).result == ACCEPTED and h.ap.mode == modes.AUTO_LOITER
+    assert "currently not possible" in h.ap.messages[-1][1]
+
+
+def test_posctl_flies_the_sticks_and_holds_when_they_stop(model):
+    h = Harness(model)
+    h.fly_to_hover()
+    forward = ManualControl(0.8, 0.0, 0.5, 0.0)
+    h.ap.manual_control(forward)
+    assert h.ap.set_mode(modes.POSCTL).result == ACCEPTED and h.ap.mode == modes.POSCTL
+    x0, z0 = h.pos[0], h.pos[2]
+    for _ in range(40):  # 4 s of sticks at 10 Hz
+        h.ap.manual_control(forward)
+        h.run(0.1)
+    assert h.pos[0] - x0 > 8.0 and abs(h.pos[2] - z0) < 0.5  # north at up to 8 m/s, same altitude
+    assert h.run(2.0, until=lambda: h.ap.mode == modes.AUTO_LOITER)  # sticks lost: Hold
+    assert "manual control lost" in h.ap.messages[-1][1]
+    h.run(12.0)
+    assert abs(h.sim.X[0, 3]) < 0.1 and abs(h.pos[2] - z0) < 0.5  # stopped, at its altitude
 
 
 def test_offboard_position_setpoint_is_reached(model):

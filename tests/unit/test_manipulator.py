@@ -93,6 +93,7 @@ def test_the_autopilot_flies_the_platform_with_its_arm_moving():
     arm = load_arm(ARM_FILE)
     params = Parameters(default_specs(VEHICLE, 1))
     params.set("VEH_MASS", 0.813)
+    params.set("MIS_TAKEOFF_ALT", 2.0)  # NAV_TAKEOFF raises lower altitudes to it, as PX4
     params.set("MPC_THR_HOVER", 0.813 * GRAVITY_M_S2 / (4 * VEHICLE.thrust_coef_n_s2 * VEHICLE.rotor_speed_max_rad_s ** 2))
     ap = Autopilot(params, 0.004, 0.5)
     setup = ArmSetup(0, arm, loads=((12_000_000, 0.1),))
@@ -143,6 +144,7 @@ def test_backstepping_with_cog_compensation_holds_the_arm_system(comp, beta):
     arm = load_arm(ARM_FILE)
     params = Parameters(default_specs(VEHICLE, 1))
     params.set("VEH_MASS", 0.813)
+    params.set("MIS_TAKEOFF_ALT", 2.0)  # NAV_TAKEOFF raises lower altitudes to it, as PX4
     params.set("MPC_THR_HOVER", 0.813 * GRAVITY_M_S2 / (4 * VEHICLE.thrust_coef_n_s2 * VEHICLE.rotor_speed_max_rad_s ** 2))
     ap = Autopilot(params, 0.004, 0.5)
     joints = (1.2, 0.0, -1.0, 0.0)

@@ -35,20 +35,22 @@ def test_protocol_version_frame_is_valid_mavlink2():
     assert struct.unpack("<H", frame[10 + length : 12 + length])[0] == crc.crc
 
 
-def test_heartbeat_names_px4_modes_for_pymavlink():
+def test_heartbeat_base_mode_is_px4_v1_16s():
+    """The values measured on PX4 v1.16 SIH (the conformance suite compares them live); pymavlink
+    names every mode but OFFBOARD, which lacks the AUTO flag on real PX4 too."""
     from pymavlink import mavutil
 
-    for mode, name in [(modes.OFFBOARD, "OFFBOARD"), (modes.AUTO_LOITER, "LOITER"), (modes.AUTO_LAND, "LAND"),
-                       (modes.POSCTL, "POSCTL"), (modes.AUTO_TAKEOFF, "TAKEOFF"), (modes.AUTO_RTL, "RTL")]:
-        bm = modes.base_mode(mode, armed=True)
-        assert mavutil.interpret_px4_mode(bm, mode.custom_mode) == name
-        assert bm & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    measured = {modes.MANUAL: 0x51, modes.STABILIZED: 0x51, modes.ALTCTL: 0x51, modes.POSCTL: 0x51,
+                modes.ACRO: 0x41, modes.AUTO_TAKEOFF: 0x1D, modes.AUTO_LOITER: 0x1D, modes.AUTO_MISSION: 0x1D,
+                modes.AUTO_RTL: 0x1D, modes.AUTO_LAND: 0x1D, modes.OFFBOARD: 0x01}
+    for mode, disarmed in measured.items():
+        assert modes.base_mode(mode, armed=False) == disarmed, mode.name
+        assert modes.base_mode(mode, armed=True) == disarmed | mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        if mode != modes.OFFBOARD:
+            assert mavutil.interpret_px4_mode(disarmed, mode.custom_mode) == mode.name.removeprefix("AUTO.")
+    assert modes.base_mode(modes.OFFBOARD, armed=True, offboard_attitude=True) == 0x91
     assert modes.OFFBOARD.custom_mode == 6 << 16
     assert modes.AUTO_LAND.custom_mode == (6 << 24) | (4 << 16)
-    bm = modes.base_mode(modes.OFFBOARD, armed=False)
-    for flag in ("CUSTOM_MODE_ENABLED", "AUTO_ENABLED", "GUIDED_ENABLED", "STABILIZE_ENABLED"):
-        assert bm & getattr(mavlink, f"MAV_MODE_FLAG_{flag}")
-    assert not bm & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
 
 @pytest.mark.parametrize("kind", list(LinkKind))
