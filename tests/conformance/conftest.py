@@ -1,0 +1,53 @@
+"""Real PX4 v1.16 SITL (SIH) and the project's SITL side by side, each behind a ground station.
+
+PX4 comes from `$PX4_DIR` or `../shared/px4/`; without it every test here is skipped with
+that reason. PX4's ports are fixed by its instance number, so these tests run on one xdist
+worker (group "px4") and every test gets fresh processes (PX4 keeps the first client of a
+link for its lifetime); every process is stopped at teardown.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from gcs.px4 import Px4Instance, find_px4
+from tests.conformance.ground_station import GroundStation
+from tests.system.conftest import SitlProcess
+
+PX4_DIR = find_px4()
+PX4_INSTANCE = 7  # ports 18577, 14587, ...: away from a PX4 a user may be running (0, 1, ...)
+
+pytestmark = pytest.mark.xdist_group("px4")
+
+
+def pytest_collection_modifyitems(items):
+    for item in items:
+        if "conformance" in str(item.fspath):
+            item.add_marker(pytest.mark.xdist_group("px4"))
+            if PX4_DIR is None:
+                item.add_marker(pytest.mark.skip(reason="real PX4 not found: neither $PX4_DIR nor ../shared/px4/ "
+                                                        "holds run-sih.sh"))
+
+
+@pytest.fixture
+def vehicles(tmp_path):
+    """{"px4": GroundStation, "sitl": GroundStation}, both connected and ready to arm."""
+    px4 = Px4Instance(PX4_DIR, PX4_INSTANCE, log_dir=tmp_path)
+    sitl = None
+    stations = {}
+    try:
+        sitl = SitlProcess(["--preflight", "1.0"], 1, tmp_path)
+        px4.wait_ready()
+        stations["px4"] = GroundStation(px4.ports.gcs, px4.ports.sys_id)
+        stations["sitl"] = GroundStation(("127.0.0.1", sitl.ports.gcs_bind), 1)
+        for gs in stations.values():
+            gs.connect()
+            assert gs.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.system_status == 3, 20.0), \
+                "not ready to arm"
+        yield stations
+    finally:
+        for gs in stations.values():
+            gs.close()
+        px4.stop()
+        if sitl is not None:
+            sitl.stop()

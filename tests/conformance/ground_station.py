@@ -1,0 +1,201 @@
+"""pymavlink as a ground station on one vehicle's GCS link: what QGroundControl sends, by script.
+
+One instance per vehicle and per process lifetime: PX4 answers on a UDP link only to the
+first address it heard from, so a client keeps its socket. PX4's GCS link sends ~400
+datagrams a second: a client that stops reading for a second fills its socket buffer, and
+the answer to its next request is dropped by the kernel. So the buffer is large, and every
+request first reads what is waiting.
+"""
+
+from __future__ import annotations
+
+import math
+import socket
+import time
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from tests.system.mavlink_udp import MavlinkUdp
+
+M = mavlink
+NAN = float("nan")
+
+
+@dataclass(frozen=True)
+class Beat:
+    """What a ground station reads from a HEARTBEAT."""
+
+    base_mode: int
+    main_mode: int
+    sub_mode: int
+    system_status: int
+
+    @property
+    def armed(self) -> bool:
+        return bool(self.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+
+
+class GroundStation:
+    def __init__(self, gcs_address: tuple[str, int], sys_id: int):
+        self.link = MavlinkUdp(peer=gcs_address, sys_id=255, comp_id=M.MAV_COMP_ID_MISSIONPLANNER)
+        self.link.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
+        self.sys_id = sys_id
+        self.texts: list[str] = []  # every STATUSTEXT seen
+        self.seen: list = []
+        self._last_beat = 0.0
+
+    def close(self) -> None:
+        self.link.close()
+
+    # ------------------------------------------------------------------ wire
+    def heartbeat(self) -> None:
+        self.link.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+        self._last_beat = time.monotonic()
+
+    def poll(self, timeout_s: float = 0.0) -> list:
+        if time.monotonic() - self._last_beat > 1.0:  # as QGC: 1 Hz, so that the vehicle keeps us
+            self.heartbeat()
+        msgs = self.link.poll(timeout_s)
+        for m in msgs:
+            if m.get_type() == "STATUSTEXT":
+                self.texts.append(m.text)
+        self.seen += msgs
+        return msgs
+
+    def collect(self, seconds: float) -> list:
+        end = time.monotonic() + seconds
+        out = []
+        while (left := end - time.monotonic()) > 0:
+            out += self.poll(min(left, 0.2))
+        return out
+
+    def wait_for(self, predicate, timeout_s: float, since: int | None = None):
+        """The first message matching: among those seen from index `since` on (if given), else
+        the next to arrive within timeout_s."""
+        if since is not None:
+            for m in self.seen[since:]:
+                if predicate(m):
+                    return m
+        end = time.monotonic() + timeout_s
+        while (left := end - time.monotonic()) > 0:
+            for m in self.poll(min(left, 0.2)):
+                if predicate(m):
+                    return m
+        return None
+
+    def wait_type(self, name: str, timeout_s: float = 3.0, since: int | None = None, **fields):
+        return self.wait_for(lambda m: m.get_type() == name and all(getattr(m, k) == v for k, v in fields.items()),
+                             timeout_s, since)
+
+    def mark(self) -> int:
+        """An index into `seen`: wait_type(..., since=mark) also finds what came meanwhile."""
+        self.poll(0.0)
+        return len(self.seen)
+
+    def send(self, msg) -> None:
+        self.poll(0.0)
+        self.link.send(msg)
+
+    def connect(self, timeout_s: float = 60.0) -> Beat:
+        self.heartbeat()
+        beat = self.wait_for(self._is_autopilot_beat, timeout_s)
+        assert beat is not None, "no heartbeat from the vehicle"
+        return self.beat()
+
+    def _is_autopilot_beat(self, m) -> bool:
+        return m.get_type() == "HEARTBEAT" and m.get_srcSystem() == self.sys_id and m.get_srcComponent() == 1
+
+    # -------------------------------------------------------------- requests
+    def command(self, command: int, *params: float, timeout_s: float = 3.0) -> int | None:
+        """COMMAND_LONG; the MAV_RESULT of its COMMAND_ACK (None: no answer)."""
+        p = list(params) + [0.0] * (7 - len(params))
+        self.last_command_mark = self.mark()
+        self.send(M.MAVLink_command_long_message(self.sys_id, 1, command, 0, *p))
+        ack = self.wait_type("COMMAND_ACK", timeout_s, command=command)
+        return None if ack is None else ack.result
+
+    def set_mode(self, main: int, sub: int = 0) -> int | None:
+        return self.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub)
+
+    def beat(self, timeout_s: float = 3.0) -> Beat:
+        """The next heartbeat (after whatever was already queued)."""
+        self.poll(0.0)
+        m = self.wait_for(self._is_autopilot_beat, timeout_s)
+        assert m is not None, "heartbeat lost"
+        return Beat(m.base_mode, (m.custom_mode >> 16) & 0xFF, (m.custom_mode >> 24) & 0xFF, m.system_status)
+
+    def settle_beat(self, delay_s: float = 0.3) -> Beat:
+        """The heartbeat after a change has had time to show (PX4 sends one at 1 Hz)."""
+        self.collect(delay_s)
+        self.beat()
+        return self.beat()
+
+    def param(self, name: str, timeout_s: float = 3.0):
+        self.send(M.MAVLink_param_request_read_message(self.sys_id, 1, name.encode(), -1))
+        return self.wait_type("PARAM_VALUE", timeout_s, param_id=name)
+
+    def set_param(self, name: str, value: float, timeout_s: float = 3.0):
+        self.send(M.MAVLink_param_set_message(self.sys_id, 1, name.encode(), value, M.MAV_PARAM_TYPE_REAL32))
+        return self.wait_type("PARAM_VALUE", timeout_s, param_id=name)
+
+    def position(self, timeout_s: float = 2.0):
+        return self.wait_type("LOCAL_POSITION_NED", timeout_s)
+
+    def global_position(self, timeout_s: float = 2.0):
+        return self.wait_type("GLOBAL_POSITION_INT", timeout_s)
+
+    def wait_mode(self, main: int, sub: int, timeout_s: float) -> float | None:
+        """Seconds until the heartbeat shows main.sub, or None."""
+        t0 = time.monotonic()
+        m = self.wait_for(lambda m: self._is_autopilot_beat(m) and (m.custom_mode >> 16) & 0xFF == main
+                          and (m.custom_mode >> 24) & 0xFF == sub, timeout_s)
+        return None if m is None else time.monotonic() - t0
+
+    def wait_disarmed(self, timeout_s: float) -> float | None:
+        t0 = time.monotonic()
+        m = self.wait_for(lambda m: self._is_autopilot_beat(m) and not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED,
+                          timeout_s)
+        return None if m is None else time.monotonic() - t0
+
+    # --------------------------------------------------------------- missions
+    def upload(self, items: list, mission_type: int = M.MAV_MISSION_TYPE_MISSION, timeout_s: float = 5.0):
+        """MISSION_COUNT, then every item asked for; (the seqs asked for, the MISSION_ACK type)."""
+        self.send(M.MAVLink_mission_count_message(self.sys_id, 1, len(items), mission_type))
+        asked = []
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            m = self.wait_for(lambda m: m.get_type() in ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK")
+                              and m.mission_type == mission_type, end - time.monotonic())
+            if m is None:
+                break
+            if m.get_type() == "MISSION_ACK":
+                return asked, m.type
+            if not asked or asked[-1] != m.seq:
+                asked.append(m.seq)
+            self.send(items[m.seq])
+        return asked, None
+
+    def download(self, mission_type: int = M.MAV_MISSION_TYPE_MISSION) -> list | None:
+        self.send(M.MAVLink_mission_request_list_message(self.sys_id, 1, mission_type))
+        count = self.wait_type("MISSION_COUNT", 3.0, mission_type=mission_type)
+        if count is None:
+            return None
+        items = []
+        for seq in range(count.count):
+            self.send(M.MAVLink_mission_request_int_message(self.sys_id, 1, seq, mission_type))
+            items.append(self.wait_type("MISSION_ITEM_INT", 3.0, seq=seq, mission_type=mission_type))
+        self.send(M.MAVLink_mission_ack_message(self.sys_id, 1, M.MAV_MISSION_ACCEPTED, mission_type))
+        return items
+
+    def waypoint(self, seq: int, lat_deg: float, lon_deg: float, rel_alt_m: float,
+                 command: int = M.MAV_CMD_NAV_WAYPOINT, params=(0.0, 0.0, 0.0, NAN)):
+        return M.MAVLink_mission_item_int_message(
+            self.sys_id, 1, seq, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command, int(seq == 0), 1, *params,
+            int(round(lat_deg * 1e7)), int(round(lon_deg * 1e7)), rel_alt_m, M.MAV_MISSION_TYPE_MISSION)
+
+
+def metres_to_degrees(lat_deg: float, north_m: float, east_m: float) -> tuple[float, float]:
+    """A small offset in degrees of latitude and longitude (spherical Earth, as PX4)."""
+    r = 6371000.0
+    return math.degrees(north_m / r), math.degrees(east_m / (r * math.cos(math.radians(lat_deg))))

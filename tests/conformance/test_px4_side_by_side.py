@@ -1,0 +1,235 @@
+"""The same ground-station scripts against real PX4 v1.16 and against the SITL: a client must see
+the same. Where the SITL differs on purpose (README, "Differences from PX4") the test names the
+difference and leaves it out of the comparison."""
+
+from __future__ import annotations
+
+import struct
+import time
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from tests.conformance.ground_station import NAN, GroundStation, metres_to_degrees
+
+M = mavlink
+POSCTL, ALTCTL, MANUAL, STABILIZED, ACRO, OFFBOARD, AUTO = 3, 2, 1, 7, 5, 6, 4
+READY, TAKEOFF, LOITER, MISSION, RTL, LAND = 1, 2, 3, 4, 5, 6
+
+#: Message ids PX4 SIH streams on its GCS link that the SITL does not, each for a reason named in
+#: the README ("Differences from PX4"): no Remote ID, no distance sensor, no PX4 PING requests.
+NOT_STREAMED_ON_PURPOSE = {"OPEN_DRONE_ID_LOCATION", "OPEN_DRONE_ID_SYSTEM", "DISTANCE_SENSOR", "PING"}
+
+
+def both(vehicles, script):
+    """script(gs) on each: {"px4": result, "sitl": result}."""
+    return {name: script(gs) for name, gs in vehicles.items()}
+
+
+def test_identity_and_capabilities(vehicles):
+    def identity(gs: GroundStation):
+        beat = next(m for m in gs.seen if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1)
+        assert gs.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == M.MAV_RESULT_ACCEPTED
+        version = gs.wait_type("AUTOPILOT_VERSION", since=gs.last_command_mark)
+        assert gs.command(M.MAV_CMD_REQUEST_MESSAGE, 300) == M.MAV_RESULT_ACCEPTED  # PROTOCOL_VERSION
+        return (beat.type, beat.autopilot, beat.mavlink_version, hex(version.capabilities),
+                version.flight_sw_version >> 16)
+
+    seen = both(vehicles, identity)
+    assert seen["sitl"] == seen["px4"] == (M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4, 3, "0xe8ff", (1 << 8) | 16)
+
+
+def test_mode_switches_on_the_ground(vehicles):
+    """DO_SET_MODE to every mode, disarmed on the ground, and QGroundControl's SET_MODE: the
+    answer and the heartbeat after it (base_mode, main/sub mode, system_status)."""
+    asked = [(MANUAL, 0), (ALTCTL, 0), (POSCTL, 0), (AUTO, READY), (AUTO, TAKEOFF), (AUTO, LOITER),
+             (AUTO, MISSION), (AUTO, RTL), (AUTO, LAND), (ACRO, 0), (OFFBOARD, 0), (STABILIZED, 0), (AUTO, LOITER)]
+
+    def switch(gs: GroundStation):
+        out = [(main, sub, gs.set_mode(main, sub), gs.settle_beat()) for main, sub in asked]
+        gs.send(M.MAVLink_set_mode_message(gs.sys_id, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, POSCTL << 16))
+        ack = gs.wait_type("COMMAND_ACK", command=M.MAV_CMD_DO_SET_MODE)
+        out.append(("SET_MODE", POSCTL, ack and ack.result, gs.settle_beat()))
+        return out
+
+    seen = both(vehicles, switch)
+    assert seen["sitl"] == seen["px4"]
+
+
+def test_arming_rules(vehicles):
+    """Arming in each mode with no sticks and no setpoints; disarming on the ground."""
+    def arming(gs: GroundStation):
+        out = []
+        for main, sub in [(POSCTL, 0), (ALTCTL, 0), (AUTO, LAND), (AUTO, RTL), (AUTO, MISSION), (OFFBOARD, 0)]:
+            gs.set_mode(main, sub)
+            out.append((main, sub, gs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1), gs.settle_beat().system_status))
+        gs.set_mode(AUTO, LOITER)
+        out.append(("arm", gs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1), gs.settle_beat()))
+        out.append(("disarm", gs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0), gs.settle_beat()))
+        refused = [t for t in gs.texts if t.startswith("Arming denied")]
+        return out, bool(refused)
+
+    seen = both(vehicles, arming)
+    assert seen["sitl"] == seen["px4"]
+
+
+def test_default_ground_station_streams(vehicles):
+    def streams(gs: GroundStation):
+        gs.collect(1.0)
+        t0 = time.monotonic()
+        msgs = gs.collect(5.0)
+        span = time.monotonic() - t0
+        counts = {}
+        for m in msgs:
+            if m.get_srcComponent() == 1:
+                counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
+        return {name: n / span for name, n in counts.items()}
+
+    rates = both(vehicles, streams)
+    px4, sitl = rates["px4"], rates["sitl"]
+    missing = {n for n, hz in px4.items() if hz >= 0.3} - set(sitl) - NOT_STREAMED_ON_PURPOSE  # > 1 in 5 s
+    assert not missing, f"PX4 streams these, the SITL does not: {sorted(missing)}"
+    for name, hz in px4.items():
+        if name in sitl and hz >= 0.9:
+            assert sitl[name] == pytest.approx(hz, rel=0.3), name
+
+
+def ftp_request(gs: GroundStation, opcode: int, path: bytes = b"", seq: int = 1) -> tuple[int, int, int]:
+    """(reply opcode, request opcode echoed, NAK error code or 0) of one MAVLink FTP request."""
+    payload = struct.pack("<HBBBBBxI", seq, 0, opcode, len(path), 0, 0, 0) + path
+    gs.send(M.MAVLink_file_transfer_protocol_message(0, gs.sys_id, 1, list(payload.ljust(251, b"\0"))))
+    r = gs.wait_type("FILE_TRANSFER_PROTOCOL")
+    assert r is not None, f"no FTP answer to opcode {opcode}"
+    b = bytes(r.payload)
+    rseq, _, op, size, req = struct.unpack("<HBBBB", b[:6])
+    assert rseq == seq + 1
+    return op, req, b[12] if op == 129 and size else 0
+
+
+def test_ftp_answers_what_is_not_there(vehicles):
+    """MAVProxy fetches parameters as @PARAM/param.pck first, MAVSDK lists directories: both
+    must get PX4's NAK at once. (Listing "/" differs on purpose: PX4 lists its rootfs, the SITL
+    has no files and answers EOF.)"""
+    def ftp(gs: GroundStation):
+        return [ftp_request(gs, 4, b"@PARAM/param.pck\0", seq=10), ftp_request(gs, 4, b"/nonexistent\0", seq=20),
+                ftp_request(gs, 1, seq=30), ftp_request(gs, 99, seq=40)]
+
+    seen = both(vehicles, ftp)
+    assert seen["sitl"] == seen["px4"] == [(129, 4, 10), (129, 4, 10), (129, 1, 4), (129, 99, 7)]
+
+
+def test_parameter_protocol(vehicles):
+    def params(gs: GroundStation):
+        gs.send(M.MAVLink_param_request_list_message(gs.sys_id, 1))
+        first = gs.wait_type("PARAM_VALUE")
+        gs.collect(3.0)
+        default = gs.param("MPC_XY_VEL_MAX")
+        in_range = gs.set_param("MPC_XY_VEL_MAX", 8.0)
+        out_of_range = gs.set_param("MPC_XY_VEL_MAX", 1e6)  # PX4 stores what it is sent
+        gs.collect(0.5)
+        gs.send(M.MAVLink_param_set_message(gs.sys_id, 1, b"NO_SUCH_PARAM", 1.0, M.MAV_PARAM_TYPE_REAL32))
+        unknown = gs.wait_type("PARAM_VALUE", 1.5, param_id="NO_SUCH_PARAM")
+        return (first is not None, default.param_value, default.param_type, in_range.param_value,
+                out_of_range.param_value, unknown)
+
+    seen = both(vehicles, params)
+    assert seen["sitl"] == seen["px4"]
+
+
+def square(gs: GroundStation, side_m: float, alt_m: float) -> list:
+    """Three waypoints of a square with one corner at home (QGroundControl's plan, relative altitudes)."""
+    home = gs.wait_type("HOME_POSITION", 5.0)
+    if home is None:
+        gs.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_HOME_POSITION)
+        home = gs.wait_type("HOME_POSITION", 3.0)
+    lat, lon = home.latitude * 1e-7, home.longitude * 1e-7
+    corners = [(side_m, 0.0), (side_m, side_m), (0.0, side_m)]
+    out = []
+    for seq, (n, e) in enumerate(corners):
+        d_lat, d_lon = metres_to_degrees(lat, n, e)
+        out.append(gs.waypoint(seq, lat + d_lat, lon + d_lon, alt_m))
+    return out
+
+
+def test_mission_protocol(vehicles):
+    def protocol(gs: GroundStation):
+        out = []
+        for mission_type in (M.MAV_MISSION_TYPE_MISSION, M.MAV_MISSION_TYPE_FENCE, M.MAV_MISSION_TYPE_RALLY):
+            gs.send(M.MAVLink_mission_clear_all_message(gs.sys_id, 1, mission_type))
+            out.append(gs.wait_type("MISSION_ACK", mission_type=mission_type).type)
+            gs.send(M.MAVLink_mission_request_list_message(gs.sys_id, 1, mission_type))
+            out.append(gs.wait_type("MISSION_COUNT", mission_type=mission_type).count)
+        items = square(gs, 10.0, 5.0)
+        out.append(gs.upload(items))
+        back = gs.download()
+        out.append([(m.seq, m.command, m.frame, m.x, m.y, m.z) == (i.seq, i.command, i.frame, i.x, i.y, i.z)
+                    for m, i in zip(back, items)])
+        gs.send(M.MAVLink_mission_request_message(gs.sys_id, 1, 0, M.MAV_MISSION_TYPE_MISSION))  # legacy, float
+        out.append(gs.wait_type("MISSION_ACK").type)
+        gs.send(M.MAVLink_mission_set_current_message(gs.sys_id, 1, 1))
+        current = gs.wait_type("MISSION_CURRENT", seq=1)
+        out.append((current.seq, current.total))
+        return out
+
+    seen = both(vehicles, protocol)
+    assert seen["sitl"] == seen["px4"]
+    assert seen["px4"][6] == ([0, 1, 2], M.MAV_MISSION_ACCEPTED)
+
+
+@pytest.mark.slow
+def test_takeoff_hold_land_and_disarm(vehicles):
+    """MAVSDK's and QGroundControl's takeoff (NAV_TAKEOFF, altitude NaN: MIS_TAKEOFF_ALT), then land:
+    the modes a client sees, the altitude held, and how long each phase takes."""
+    def flight(gs: GroundStation):
+        assert gs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
+        assert gs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, NAN) == M.MAV_RESULT_ACCEPTED
+        t_takeoff = gs.wait_mode(AUTO, LOITER, 30.0)
+        gs.collect(3.0)
+        held = -gs.position().z
+        assert gs.command(M.MAV_CMD_NAV_LAND) == M.MAV_RESULT_ACCEPTED
+        t_land = gs.wait_disarmed(40.0)
+        after = gs.settle_beat()
+        return t_takeoff, held, t_land, (after.main_mode, after.sub_mode, after.system_status)
+
+    seen = both(vehicles, flight)
+    (tk_px4, h_px4, land_px4, end_px4), (tk, h, land, end) = seen["px4"], seen["sitl"]
+    assert end == end_px4 == (AUTO, LOITER, 3)
+    assert h == pytest.approx(h_px4, abs=0.3)
+    assert tk == pytest.approx(tk_px4, rel=0.4)
+    assert land == pytest.approx(land_px4, rel=0.4)
+
+
+@pytest.mark.slow
+def test_a_ground_station_session_flies_the_same(vehicles):
+    """What QGroundControl does: parameters, SET_MODE, takeoff, a 3-waypoint mission, RTL, land."""
+    def session(gs: GroundStation):
+        log = []
+        gs.send(M.MAVLink_param_request_list_message(gs.sys_id, 1))
+        gs.collect(2.0)
+        gs.send(M.MAVLink_set_mode_message(gs.sys_id, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, (LOITER << 24) | (AUTO << 16)))
+        log.append(gs.wait_type("COMMAND_ACK", command=M.MAV_CMD_DO_SET_MODE).result)
+        assert gs.upload(square(gs, 15.0, 5.0))[1] == M.MAV_MISSION_ACCEPTED
+        log.append(gs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1))
+        log.append(gs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, NAN))
+        log.append(gs.wait_mode(AUTO, LOITER, 30.0) is not None)
+        t0 = time.monotonic()
+        gs.send(M.MAVLink_set_mode_message(gs.sys_id, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, (MISSION << 24) | (AUTO << 16)))
+        reached = []
+        while len(reached) < 3 and time.monotonic() - t0 < 60.0:
+            m = gs.wait_type("MISSION_ITEM_REACHED", 60.0 - (time.monotonic() - t0))
+            if m is not None and m.seq not in reached:
+                reached.append((m.seq, time.monotonic() - t0))
+        log.append([seq for seq, _ in reached])
+        log.append(gs.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH))
+        log.append(gs.wait_mode(AUTO, RTL, 5.0) is not None)
+        log.append(gs.wait_disarmed(90.0) is not None)
+        here = gs.position()
+        log.append(abs(here.x) < 1.5 and abs(here.y) < 1.5)
+        return log, [t for _, t in reached]
+
+    seen = both(vehicles, session)
+    (log_px4, t_px4), (log, t) = seen["px4"], seen["sitl"]
+    assert log == log_px4
+    assert log_px4[4] == [0, 1, 2]
+    for a, b in zip(t, t_px4):
+        assert a == pytest.approx(b, rel=0.5)
