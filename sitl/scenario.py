@@ -39,7 +39,7 @@ from typing import Any, Literal
 
 from pydantic import Field, ValidationError, model_validator
 
-from sitl.autopilot.params import Parameters, ParamType, default_specs
+from sitl.autopilot.params import Parameters, ParamType, default_specs, outside_range
 from sitl.dynamics.arm import ServoLimits, load_arm
 from sitl.geo import GeoReference
 from sitl.runtime.setup import ArmSetup, CableSetup, DisturbanceSetup, PayloadSetup, SensorSettings
@@ -405,6 +405,8 @@ def _check_params(values: dict[str, float], where: str, model: VehicleModel) -> 
             raise ConfigError(f"{where}.{name} = {value!r}: unknown parameter")
         spec = table.spec(name)
         refusal = table.set(name, float(value))
+        if refusal is None and outside_range(spec, float(value)) is not None:  # a file keeps to the range
+            refusal = "out of range"
         if refusal is not None:
             kind = "an integer" if spec.kind == ParamType.INT32 else "a number"
             unit = f" {spec.unit}" if spec.unit else ""

@@ -5,6 +5,14 @@ bytewise encoding (the int32 bits copied into the float field). Setting a
 parameter takes effect at the next control tick: the autopilot rebuilds its
 gains from the table after every accepted set.
 
+Ranges: PX4 publishes a range for each parameter but stores whatever a PARAM_SET sends
+(measured: MPC_XY_VEL_MAX = 1e6 is stored and echoed). So do the PX4-named real parameters
+here (`advisory` ranges): a value outside the range is stored and echoed, with a STATUSTEXT
+warning, as long as it is finite and keeps the sign the range implies (a negative value of
+a parameter whose range starts at 0 is refused). Integers (modes, actions, enumerations),
+the thrust and tilt limits, and the parameters this SITL adds (VEH_*, FXT_*, SO3_*, BST_*,
+MC_ATT_CTRL) keep hard ranges: outside them the old value is echoed with the reason.
+
 Two deliberate differences from PX4, documented here and in the README:
 
 * Rate-loop gains (MC_*RATE_P/I/D) and MC_RR_INT_LIM are inertia-normalised:
@@ -43,6 +51,14 @@ class ParamSpec:
     kind: ParamType = ParamType.REAL32
     unit: str = ""
     doc: str = ""
+
+    @property
+    def advisory(self) -> bool:
+        """The range is PX4's advice, not enforced (see the module docstring)."""
+        return self.kind == ParamType.REAL32 and not self.name.startswith(_HARD_RANGE_PREFIXES)
+
+
+_HARD_RANGE_PREFIXES = ("VEH_", "FXT_", "SO3_", "BST_", "MPC_THR_", "MPC_TILTMAX", "MC_DTERM")
 
 
 def _f(name, default, lo, hi, unit="", doc=""):
@@ -148,6 +164,13 @@ def default_specs(model: VehicleModel, sys_id: int) -> list[ParamSpec]:
     ]
 
 
+def outside_range(spec: ParamSpec, value: float) -> str | None:
+    """A warning for a value stored outside its advisory range, or None."""
+    if spec.lo <= value <= spec.hi:
+        return None
+    return f"{spec.name}={value:g} outside its range {spec.lo:g}..{spec.hi:g}: stored"
+
+
 class Parameters:
     """An ordered parameter table (PX4 sorts by name) with range-checked setting."""
 
@@ -170,7 +193,8 @@ class Parameters:
         return self.names.index(name)
 
     def set(self, name: str, value: float) -> str | None:
-        """Set a parameter; returns None on success or the reason it was refused."""
+        """Set a parameter; returns None on success or the reason it was refused (an advisory
+        range is only checked by `outside_range`)."""
         spec = self._specs.get(name)
         if spec is None:
             return f"unknown parameter {name}"
@@ -180,7 +204,10 @@ class Parameters:
             if value != int(value):
                 return f"{name}: integer parameter"
             value = int(value)
-        if not spec.lo <= value <= spec.hi:
+        if spec.advisory:
+            if spec.lo >= 0.0 > value:
+                return f"{name}={value:g}: must not be negative"
+        elif not spec.lo <= value <= spec.hi:
             return f"{name}={value:g} outside {spec.lo:g}..{spec.hi:g}"
         if self._values[name] != value:
             self._values[name] = value

@@ -56,7 +56,6 @@ class Commands:
             C.MAV_CMD_NAV_RETURN_TO_LAUNCH: lambda schedule, p, t_us: (self.ap.return_to_launch(), None),
             C.MAV_CMD_DO_REPOSITION: self._reposition,
             C.MAV_CMD_DO_CHANGE_SPEED: self._change_speed,
-            C.MAV_CMD_DO_SET_MISSION_CURRENT: self._set_mission_current,
             C.MAV_CMD_MISSION_START: self._mission_start,
         }
 
@@ -157,12 +156,6 @@ class Commands:
         if kind in (0.0, 1.0) and speed != -1:
             return self.ap.change_speed(None if speed == -2 else speed), None
         return CommandOutcome(ACCEPTED), None
-
-    def _set_mission_current(self, schedule: StreamSchedule, p: tuple, t_us: int) -> Result:
-        seq = p[0]
-        if not math.isfinite(seq) or seq != int(seq) or not self.ap.set_mission_current(int(seq)):
-            return self._invalid(f"mission item {seq:g}")
-        return CommandOutcome(ACCEPTED), self._mission_current()
 
     def _mission_start(self, schedule: StreamSchedule, p: tuple, t_us: int) -> Result:
         """MISSION_START: AUTO.MISSION from item param1 (if finite and in the mission)."""

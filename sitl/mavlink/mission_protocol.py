@@ -226,4 +226,4 @@ class MissionProtocol:
         link.send(self.current())
 
     def current(self) -> mavlink.MAVLink_message:
-        return streams.mission_current(self.ap.mission_seq, len(self.ap.mission), self.ap.mode.name)
+        return streams.mission_current(self.ap.mission_seq, len(self.ap.mission))

@@ -2,7 +2,8 @@
 
 Integers go as PX4 sends them, bytewise (the int32's bytes in the float field). A set is
 answered with the value the table holds (the old one if refused, with a STATUSTEXT saying
-why) on every link, as PX4 does.
+why; a value stored outside its advisory range with a STATUSTEXT warning) on every link, as
+PX4 does. A set of a parameter that does not exist gets no PARAM_VALUE, as on PX4.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from typing import Callable, Sequence
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from sitl.autopilot.params import Parameters, ParamType
+from sitl.autopilot.params import Parameters, ParamType, outside_range
 from sitl.mavlink import inbound
 from sitl.mavlink.inbound import Rejected, Rejection
 
@@ -91,5 +92,7 @@ class ParameterProtocol:
         if refusal is not None:
             self._reject(Rejected(Rejection.INVALID_VALUE, refusal))
             self._say(mavlink.MAV_SEVERITY_WARNING, refusal)
+        elif (warning := outside_range(self.params.spec(name), value)) is not None:
+            self._say(mavlink.MAV_SEVERITY_WARNING, warning)
         for lk in links:  # PX4 answers with the (possibly unchanged) value on every link
             lk.send(self.value(name))

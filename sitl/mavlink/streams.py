@@ -167,16 +167,13 @@ def servo_output_raw(s: VehicleSnapshot) -> mavlink.MAVLink_message:
     return mavlink.MAVLink_servo_output_raw_message(s.t_us & 0xFFFFFFFF, 0, *pwm[:4], *([0] * 12))
 
 
-def mission_current(seq: int, total: int, mode_name: str) -> mavlink.MAVLink_message:
-    """MISSION_CURRENT: the current item, how many, whether a mission runs (AUTO.MISSION)."""
-    flying = mode_name == "AUTO.MISSION"
-    if total == 0:
-        state = mavlink.MISSION_STATE_NO_MISSION
-    elif flying:
-        state = mavlink.MISSION_STATE_ACTIVE
-    else:
-        state = mavlink.MISSION_STATE_NOT_STARTED if seq == 0 else mavlink.MISSION_STATE_PAUSED
-    return mavlink.MAVLink_mission_current_message(seq, total, state, int(flying))
+NO_MISSION_TOTAL = 65535
+
+
+def mission_current(seq: int, total: int) -> mavlink.MAVLink_message:
+    """MISSION_CURRENT as PX4 v1.16 sends it (measured): the current item, the count (65535
+    before any mission), mission_state and mission_mode left 0 (unknown)."""
+    return mavlink.MAVLink_mission_current_message(seq, total or NO_MISSION_TOTAL, 0, 0)
 
 
 def local_position_ned(s: VehicleSnapshot) -> mavlink.MAVLink_message:
@@ -343,7 +340,7 @@ STREAMS: dict[int, Encoder] = {
     mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE: scaled_pressure,
     mavlink.MAVLINK_MSG_ID_VIBRATION: vibration,
     mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: servo_output_raw,
-    mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: lambda s: mission_current(s.mission_seq, s.mission_total, s.mode.name),
+    mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: lambda s: mission_current(s.mission_seq, s.mission_total),
 }
 
 #: Messages whose time field the lockstep handshake keys on (they carry time_boot_ms or time_usec).

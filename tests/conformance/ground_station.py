@@ -176,6 +176,16 @@ class GroundStation:
             self.send(items[m.seq])
         return asked, None
 
+    def clear(self, mission_type: int, tries: int = 4):
+        """MISSION_CLEAR_ALL, resent after 1 s as QGroundControl does (PX4 ignores it while its
+        mission manager is busy, e.g. just after boot: "WPM: IGN CLEAR CMD: Busy")."""
+        for _ in range(tries):
+            self.send(M.MAVLink_mission_clear_all_message(self.sys_id, 1, mission_type))
+            ack = self.wait_type("MISSION_ACK", 1.0, mission_type=mission_type)
+            if ack is not None:
+                return ack
+        return None
+
     def download(self, mission_type: int = M.MAV_MISSION_TYPE_MISSION) -> list | None:
         self.send(M.MAVLink_mission_request_list_message(self.sys_id, 1, mission_type))
         count = self.wait_type("MISSION_COUNT", 3.0, mission_type=mission_type)

@@ -155,20 +155,19 @@ def test_mission_protocol(vehicles):
     def protocol(gs: GroundStation):
         out = []
         for mission_type in (M.MAV_MISSION_TYPE_MISSION, M.MAV_MISSION_TYPE_FENCE, M.MAV_MISSION_TYPE_RALLY):
-            gs.send(M.MAVLink_mission_clear_all_message(gs.sys_id, 1, mission_type))
-            out.append(gs.wait_type("MISSION_ACK", mission_type=mission_type).type)
-            gs.send(M.MAVLink_mission_request_list_message(gs.sys_id, 1, mission_type))
-            out.append(gs.wait_type("MISSION_COUNT", mission_type=mission_type).count)
+            out.append(gs.clear(mission_type).type)
+            out.append(len(gs.download(mission_type)))  # an empty list, acknowledged as the protocol asks
         items = square(gs, 10.0, 5.0)
         out.append(gs.upload(items))
         back = gs.download()
         out.append([(m.seq, m.command, m.frame, m.x, m.y, m.z) == (i.seq, i.command, i.frame, i.x, i.y, i.z)
                     for m, i in zip(back, items)])
-        gs.send(M.MAVLink_mission_request_message(gs.sys_id, 1, 0, M.MAV_MISSION_TYPE_MISSION))  # legacy, float
-        out.append(gs.wait_type("MISSION_ACK").type)
+        gs.collect(1.0)  # PX4 ignores MISSION_SET_CURRENT in the moment after a download
         gs.send(M.MAVLink_mission_set_current_message(gs.sys_id, 1, 1))
-        current = gs.wait_type("MISSION_CURRENT", seq=1)
-        out.append((current.seq, current.total))
+        current = gs.wait_type("MISSION_CURRENT", 4.0, seq=1)
+        assert current is not None
+        out.append((current.seq, current.total, current.mission_state))
+        out.append(gs.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 2))  # UNSUPPORTED on PX4 v1.16
         return out
 
     seen = both(vehicles, protocol)
