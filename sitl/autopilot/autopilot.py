@@ -76,7 +76,8 @@ SEV_CRITICAL = mavlink.MAV_SEVERITY_CRITICAL
 
 #: A setpoint stream counts as alive ("at least 2 Hz") while its last setpoint is this recent.
 OFFBOARD_SIGNAL_WINDOW_S = 0.5
-TAKEOFF_ACCEPT_M = 0.15
+#: AUTO.TAKEOFF is over this close to its altitude (then AUTO.LOITER holds the takeoff altitude).
+TAKEOFF_ACCEPT_M = 0.3
 RTL_ARRIVED_M = 0.5
 STICK_DEADZONE = 0.05
 
@@ -149,6 +150,8 @@ class Autopilot:
         self.reached: list[int] = []  # mission items reached, for MISSION_ITEM_REACHED
         self._speed_m_s: float | None = None  # DO_CHANGE_SPEED for automatic moves
         self._takeoff_alt_m: float | None = None  # asked for by NAV_TAKEOFF (None: MIS_TAKEOFF_ALT)
+        self._takeoff_us = 0  # when the current takeoff began
+        self._armed_us = 0
         self._rebuild_gains()
 
     # ------------------------------------------------------------------ status
@@ -210,6 +213,7 @@ class Autopilot:
             self._say(SEV_CRITICAL, f"Arming denied: {reason}")
             return CommandOutcome(TEMPORARILY_REJECTED, reason)
         self.armed = True
+        self._armed_us = self.t_us
         self._in_air_since_arming = not self.land.landed
         self._landed_since_us = None
         self._pos_ctrl.reset()
@@ -374,6 +378,7 @@ class Autopilot:
                 z = z_now
             self._hold = PositionSetpoint((x, y, z), None, None, yaw_of(est.q))
         self._takeoff_z = z
+        self._takeoff_us = self.t_us
 
     def _start_mission_on_ground(self) -> None:
         here = self._est.position_ned_m if self._est is not None else (0.0, 0.0, 0.0)
@@ -492,7 +497,7 @@ class Autopilot:
         hold = self._hold
         if self._descending():
             x, y, _ = hold.position_ned
-            return PositionSetpoint((x, y, None), (0.0, 0.0, self.params["MPC_LAND_SPEED"]), None, hold.yaw)
+            return PositionSetpoint((x, y, None), (0.0, 0.0, self._land_speed(est)), None, hold.yaw)
         if self.mode in modes.STICK_MODES:
             return self._stick_velocity(est, hold, hold_xy=self.mode == modes.POSCTL)
         return hold
@@ -525,7 +530,7 @@ class Autopilot:
     def _position_control(self, est: Estimate, sp: PositionSetpoint) -> AttitudeSetpoint:
         g = self._pos_g
         if self.mode == modes.AUTO_TAKEOFF:
-            g = self._takeoff_g
+            g = self._takeoff_ramp()
         elif self.mode in (modes.AUTO_RTL, modes.AUTO_MISSION, modes.AUTO_LOITER):
             g = self._cruise_g if self._speed_m_s is None else replace(self._cruise_g, vel_max_xy=self._speed_m_s)
         self.position_target = sp
@@ -565,6 +570,25 @@ class Autopilot:
             yaw = self._hold.yaw if target.yaw_rad is None else target.yaw_rad
             self._hold = PositionSetpoint(target.position_ned_m, None, None, yaw)
             self._mission_land = target.step == Step.LAND
+
+    def _takeoff_ramp(self) -> PositionGains:
+        """PX4's takeoff: rotors at idle for COM_SPOOLUP_TIME after arming, then the climb rate
+        limit ramps from 0 to MPC_TKO_SPEED over MPC_TKO_RAMP_T."""
+        P = self.params
+        t = (self.t_us - self._takeoff_us) * 1e-6 - max(0.0, P["COM_SPOOLUP_TIME"] - self._armed_for_s())
+        ramp = P["MPC_TKO_RAMP_T"]
+        share = 1.0 if ramp <= 0.0 else min(1.0, max(0.0, t / ramp))
+        return replace(self._takeoff_g, vel_max_up=max(0.05, share) * P["MPC_TKO_SPEED"])
+
+    def _armed_for_s(self) -> float:
+        """Seconds since arming when the takeoff began."""
+        return (self._takeoff_us - self._armed_us) * 1e-6
+
+    def _land_speed(self, est: Estimate) -> float:
+        """MPC_LAND_SPEED, and MPC_LAND_CRWL below MPC_LAND_ALT3 above home (PX4 with a distance
+        sensor, as PX4 SIH has)."""
+        P = self.params
+        return P["MPC_LAND_CRWL"] if -est.position_ned_m[2] < P["MPC_LAND_ALT3"] else P["MPC_LAND_SPEED"]
 
     def _descending(self) -> bool:
         """AUTO.LAND, AUTO.RTL above home, or a mission's NAV_LAND: descending at MPC_LAND_SPEED."""

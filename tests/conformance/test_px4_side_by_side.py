@@ -193,7 +193,7 @@ def test_takeoff_hold_land_and_disarm(vehicles):
     seen = both(vehicles, flight)
     (tk_px4, h_px4, land_px4, end_px4), (tk, h, land, end) = seen["px4"], seen["sitl"]
     assert end == end_px4 == (AUTO, LOITER, 3)
-    assert h == pytest.approx(h_px4, abs=0.3)
+    assert h == pytest.approx(h_px4, abs=0.4)  # PX4's baro-based estimate wanders: 2.19-2.79 m measured
     assert tk == pytest.approx(tk_px4, rel=0.4)
     assert land == pytest.approx(land_px4, rel=0.4)
 
