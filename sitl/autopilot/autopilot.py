@@ -54,6 +54,7 @@ from sitl.autopilot.backstepping_attitude import BacksteppingGains
 from sitl.autopilot.geometric_attitude import GeometricAttitudeGains
 from sitl.autopilot.inputs import Estimate, ManualControl, OffboardAttitude, OffboardPosition
 from sitl.autopilot.mission import MissionItem, MissionRun, Step
+from sitl.autopilot.trajectory import StraightMove
 from sitl.autopilot.land_detector import LandDetector
 from sitl.autopilot.modes import FlightMode
 from sitl.autopilot.params import Parameters
@@ -149,6 +150,8 @@ class Autopilot:
         self._mission_land = False  # a NAV_LAND item is descending
         self.reached: list[int] = []  # mission items reached, for MISSION_ITEM_REACHED
         self._speed_m_s: float | None = None  # DO_CHANGE_SPEED for automatic moves
+        self._move: StraightMove | None = None  # a mission leg or a reposition under way
+        self._move_us = 0  # when it began
         self._takeoff_alt_m: float | None = None  # asked for by NAV_TAKEOFF (None: MIS_TAKEOFF_ALT)
         self._takeoff_us = 0  # when the current takeoff began
         self._armed_us = 0
@@ -291,9 +294,9 @@ class Autopilot:
         here = est.position_ned_m
         target = tuple(h if p is None else p for p, h in zip(position_ned_m, here))
         self._enter(modes.AUTO_LOITER)
-        self._hold = PositionSetpoint(target, None, None, yaw_of(est.q) if yaw_rad is None else yaw_rad)
         if speed_m_s is not None:
             self._speed_m_s = speed_m_s
+        self._move_to(target, yaw_of(est.q) if yaw_rad is None else yaw_rad)
         return CommandOutcome(ACCEPTED)
 
     def change_speed(self, speed_m_s: float | None) -> CommandOutcome:
@@ -332,6 +335,7 @@ class Autopilot:
         self.mode = mode
         self.failsafe = False
         self._mission_land = False
+        self._move = None
         if mode == modes.AUTO_TAKEOFF:
             self._takeoff_alt_m = takeoff_alt_m
             if self.armed:
@@ -500,6 +504,9 @@ class Autopilot:
             return PositionSetpoint((x, y, None), (0.0, 0.0, self._land_speed(est)), None, hold.yaw)
         if self.mode in modes.STICK_MODES:
             return self._stick_velocity(est, hold, hold_xy=self.mode == modes.POSCTL)
+        if self._move is not None and self.mode in (modes.AUTO_MISSION, modes.AUTO_LOITER):
+            pos, vel = self._move.setpoint((self.t_us - self._move_us) * 1e-6)
+            return PositionSetpoint(pos, vel, None, hold.yaw)
         return hold
 
     def _stick_velocity(self, est: Estimate, hold: PositionSetpoint, hold_xy: bool) -> PositionSetpoint:
@@ -558,18 +565,32 @@ class Autopilot:
 
     def _fly_mission(self, est: Estimate) -> None:
         run = self._run
+        under_way = self._move is not None and (self.t_us - self._move_us) * 1e-6 < self._move.duration_s()
         target = run.step(est.t_us, est.position_ned_m, yaw_of(est.q), self.params["NAV_ACC_RAD"],
-                          self.params["NAV_MC_ALT_RAD"])
+                          self.params["NAV_MC_ALT_RAD"], under_way)
         self.reached += run.take_reached()
         self.mission_seq = run.current
         if run.speed_m_s is not None:
             self._speed_m_s = run.speed_m_s
         if target.step == Step.RETURN:
             self._enter(modes.AUTO_RTL)
-        elif target.step in (Step.GO, Step.LAND):
-            yaw = self._hold.yaw if target.yaw_rad is None else target.yaw_rad
-            self._hold = PositionSetpoint(target.position_ned_m, None, None, yaw)
-            self._mission_land = target.step == Step.LAND
+        elif target.step == Step.GO:
+            self._move_to(target.position_ned_m, self._hold.yaw if target.yaw_rad is None else target.yaw_rad)
+        elif target.step == Step.LAND:
+            self._move = None
+            self._hold = PositionSetpoint(target.position_ned_m, None, None,
+                                          self._hold.yaw if target.yaw_rad is None else target.yaw_rad)
+            self._mission_land = True
+
+    def _move_to(self, goal_ned_m, yaw: float) -> None:
+        """Hold `goal_ned_m`, reached along a straight line (`sitl.autopilot.trajectory`)."""
+        goal = tuple(goal_ned_m)
+        if self._move is None or self._move.goal_ned_m != goal:
+            here = self._est.position_ned_m
+            speed = self._speed_m_s if self._speed_m_s is not None else self.params["MPC_XY_CRUISE"]
+            self._move = StraightMove(tuple(here), goal, max(speed, 0.1), self.params["MPC_ACC_HOR"])
+            self._move_us = self.t_us
+        self._hold = PositionSetpoint(goal, None, None, yaw)
 
     def _takeoff_ramp(self) -> PositionGains:
         """PX4's takeoff: rotors at idle for COM_SPOOLUP_TIME after arming, then the climb rate

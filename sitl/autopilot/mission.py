@@ -5,7 +5,8 @@ What PX4's navigator does with each item a multicopter flies (`navigator/mission
 
 * NAV_WAYPOINT: fly there at the cruise speed (MPC_XY_CRUISE, or a DO_CHANGE_SPEED
   value); reached within the item's acceptance radius (param2, else NAV_ACC_RAD)
-  horizontally and NAV_MC_ALT_RAD vertically, then held for param1 seconds.
+  horizontally and NAV_MC_ALT_RAD vertically once the straight move there
+  (`sitl.autopilot.trajectory`) has run its course, then held for param1 seconds.
 * NAV_TAKEOFF: climb to the item's altitude above where the vehicle is; on the ground,
   a mission that starts with another item gets such a takeoff inserted, to the first
   item's altitude (at least MIS_TAKEOFF_ALT).
@@ -102,8 +103,11 @@ class MissionRun:
         z_min = home_z_ned_m - min_takeoff_alt_m
         self._takeoff_z = z_min if z_item is None else min(z_item, z_min)
 
-    def step(self, t_us: int, here_ned_m: Vec3, yaw_rad: float, acc_rad_m: float, alt_rad_m: float) -> Target:
-        """Advance over the items reached and return what to do now."""
+    def step(self, t_us: int, here_ned_m: Vec3, yaw_rad: float, acc_rad_m: float, alt_rad_m: float,
+             under_way: bool = False) -> Target:
+        """Advance over the items reached and return what to do now; `under_way`: the move to
+        the current item's position has not run its course yet (a multicopter arrives there
+        nearly stopped, as PX4's trajectory slows down for a sharp corner)."""
         x, y, z = here_ned_m
         if self._takeoff_z is not None:
             if abs(z - self._takeoff_z) > alt_rad_m:
@@ -130,7 +134,7 @@ class MissionRun:
                 return Target(Step.LAND, (goal[0], goal[1], z), item.yaw_rad)
             radius = item.acceptance_m if item.acceptance_m > 0 else acc_rad_m
             if self._arrived_us is None:
-                if math.hypot(goal[0] - x, goal[1] - y) > radius or abs(goal[2] - z) > alt_rad_m:
+                if under_way or math.hypot(goal[0] - x, goal[1] - y) > radius or abs(goal[2] - z) > alt_rad_m:
                     return Target(Step.GO, goal, item.yaw_rad)
                 self._arrived_us = t_us
                 self._reached.append(self.current)

@@ -216,7 +216,7 @@ def test_a_ground_station_session_flies_the_same(vehicles):
         reached = []
         while len(reached) < 3 and time.monotonic() - t0 < 60.0:
             m = gs.wait_type("MISSION_ITEM_REACHED", 60.0 - (time.monotonic() - t0))
-            if m is not None and m.seq not in reached:
+            if m is not None and m.seq not in [seq for seq, _ in reached]:
                 reached.append((m.seq, time.monotonic() - t0))
         log.append([seq for seq, _ in reached])
         log.append(gs.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH))
