@@ -136,6 +136,7 @@ class Autopilot:
         self._hold: PositionSetpoint | None = None  # target of the current automatic mode
         self._takeoff_z: float | None = None
         self._rtl_land = False  # AUTO.RTL has arrived above home and descends
+        self._rtl_climb = False  # AUTO.RTL climbs to RTL_RETURN_ALT before it flies home
         self._in_air_since_arming = False
         self._landed_since_us: int | None = None
         self._offboard_sp: OffboardAttitude | OffboardPosition | None = None
@@ -351,9 +352,11 @@ class Autopilot:
         else:
             self._hold_here()
         if mode == modes.AUTO_RTL and self._hold is not None:
+            # PX4: climb to RTL_RETURN_ALT where it is, fly home at that altitude, descend there
             self._rtl_land = False
-            z = min(self._hold.position_ned[2], -self.params["RTL_RETURN_ALT"])
-            self._hold = PositionSetpoint((0.0, 0.0, z), None, None, self._hold.yaw)
+            self._rtl_climb = True
+            x, y, z = self._hold.position_ned
+            self._hold = PositionSetpoint((x, y, min(z, -self.params["RTL_RETURN_ALT"])), None, None, self._hold.yaw)
 
     def _hold_here(self) -> None:
         est = self._est
@@ -504,7 +507,7 @@ class Autopilot:
             return PositionSetpoint((x, y, None), (0.0, 0.0, self._land_speed(est)), None, hold.yaw)
         if self.mode in modes.STICK_MODES:
             return self._stick_velocity(est, hold, hold_xy=self.mode == modes.POSCTL)
-        if self._move is not None and self.mode in (modes.AUTO_MISSION, modes.AUTO_LOITER):
+        if self._move is not None and self.mode in (modes.AUTO_MISSION, modes.AUTO_LOITER, modes.AUTO_RTL):
             pos, vel = self._move.setpoint((self.t_us - self._move_us) * 1e-6)
             return PositionSetpoint(pos, vel, None, hold.yaw)
         return hold
@@ -553,10 +556,17 @@ class Autopilot:
                 self._takeoff_z = None
         elif self.mode == modes.AUTO_RTL and self.armed and not self._rtl_land:
             x, y, z = est.position_ned_m
-            if math.hypot(x, y) < RTL_ARRIVED_M:
+            z_return = self._hold.position_ned[2]
+            if self._rtl_climb:
+                if abs(z - z_return) < self.params["NAV_MC_ALT_RAD"]:
+                    self._rtl_climb = False
+                    self._move_to((0.0, 0.0, z_return), self._hold.yaw)
+            elif math.hypot(x, y) < RTL_ARRIVED_M:
                 self._rtl_land = True
+                self._move = None
                 self._hold = PositionSetpoint((0.0, 0.0, z), None, None, self._hold.yaw)
-        elif self.mode == modes.AUTO_MISSION and self.armed and self._run is not None and not landed:
+        elif self.mode == modes.AUTO_MISSION and self.armed and self._run is not None and not (
+                landed and self._mission_land):
             self._fly_mission(est)
         if self.mode in modes.STICK_MODES and self.armed and not self.stick_input():
             self._say(SEV_CRITICAL, "Failsafe activated: manual control lost, action: Hold")
@@ -606,10 +616,18 @@ class Autopilot:
         return (self._takeoff_us - self._armed_us) * 1e-6
 
     def _land_speed(self, est: Estimate) -> float:
-        """MPC_LAND_SPEED, and MPC_LAND_CRWL below MPC_LAND_ALT3 above home (PX4 with a distance
-        sensor, as PX4 SIH has)."""
+        """PX4's landing speeds by height above home: MPC_Z_V_AUTO_DN above MPC_LAND_ALT1, down to
+        MPC_LAND_SPEED at MPC_LAND_ALT2 (linearly), MPC_LAND_CRWL below MPC_LAND_ALT3 (PX4 with
+        a distance sensor, as PX4 SIH has)."""
         P = self.params
-        return P["MPC_LAND_CRWL"] if -est.position_ned_m[2] < P["MPC_LAND_ALT3"] else P["MPC_LAND_SPEED"]
+        h = -est.position_ned_m[2]
+        if h < P["MPC_LAND_ALT3"]:
+            return P["MPC_LAND_CRWL"]
+        alt1, alt2 = P["MPC_LAND_ALT1"], P["MPC_LAND_ALT2"]
+        if h <= alt2 or alt1 <= alt2:
+            return P["MPC_LAND_SPEED"] if h <= alt2 else P["MPC_Z_V_AUTO_DN"]
+        share = min(1.0, (h - alt2) / (alt1 - alt2))
+        return P["MPC_LAND_SPEED"] + share * (P["MPC_Z_V_AUTO_DN"] - P["MPC_LAND_SPEED"])
 
     def _descending(self) -> bool:
         """AUTO.LAND, AUTO.RTL above home, or a mission's NAV_LAND: descending at MPC_LAND_SPEED."""

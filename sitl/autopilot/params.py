@@ -86,7 +86,7 @@ def default_specs(model: VehicleModel, sys_id: int) -> list[ParamSpec]:
         _f("MIS_TAKEOFF_ALT", 2.5, 0.5, 80.0, "m", "takeoff altitude above home (the minimum of NAV_TAKEOFF)"),
         _f("NAV_ACC_RAD", 2.0, 0.05, 200.0, "m", "mission waypoint acceptance radius (PX4: 10; see README)"),
         _f("NAV_MC_ALT_RAD", 0.8, 0.05, 200.0, "m", "mission waypoint altitude acceptance"),
-        _f("RTL_RETURN_ALT", 10.0, 0.0, 150.0, "m", "minimum altitude above home while returning"),
+        _f("RTL_RETURN_ALT", 30.0, 0.0, 150.0, "m", "AUTO.RTL climbs to this above home before returning"),
         # position control
         _f("MPC_THR_HOVER", model.hover_thrust, 0.1, 0.9, "", "normalised hover thrust"),
         _f("MPC_THR_MIN", 0.08, 0.02, 0.5, "", "minimum collective thrust in flight"),
@@ -109,6 +109,9 @@ def default_specs(model: VehicleModel, sys_id: int) -> list[ParamSpec]:
         _f("COM_SPOOLUP_TIME", 1.0, 0.0, 5.0, "s", "rotors at idle after arming before a takeoff climbs"),
         _f("MPC_LAND_SPEED", 0.7, 0.2, 3.0, "m/s"),
         _f("MPC_LAND_CRWL", 0.3, 0.1, 1.0, "m/s", "landing speed below MPC_LAND_ALT3"),
+        _f("MPC_Z_V_AUTO_DN", 1.5, 0.5, 4.0, "m/s", "descent speed of automatic modes (landing above MPC_LAND_ALT1)"),
+        _f("MPC_LAND_ALT1", 10.0, 0.0, 122.0, "m", "landing: below this the descent slows towards MPC_LAND_SPEED"),
+        _f("MPC_LAND_ALT2", 5.0, 0.0, 122.0, "m", "landing: below this at MPC_LAND_SPEED"),
         _f("MPC_LAND_ALT3", 1.0, 0.0, 122.0, "m", "below this height above home, land at MPC_LAND_CRWL"),
         _f("MPC_TILTMAX_AIR", 45.0, 20.0, 89.0, "deg"),
         _f("MPC_VEL_MANUAL", 10.0, 3.0, 20.0, "m/s", "horizontal speed at full stick"),

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import struct
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
@@ -22,8 +23,11 @@ NOT_STREAMED_ON_PURPOSE = {"OPEN_DRONE_ID_LOCATION", "OPEN_DRONE_ID_SYSTEM", "DI
 
 
 def both(vehicles, script):
-    """script(gs) on each: {"px4": result, "sitl": result}."""
-    return {name: script(gs) for name, gs in vehicles.items()}
+    """script(gs) on each, side by side (one thread each, so that a flight takes its time once):
+    {"px4": result, "sitl": result}."""
+    with ThreadPoolExecutor(len(vehicles)) as pool:
+        futures = {name: pool.submit(script, gs) for name, gs in vehicles.items()}
+        return {name: f.result() for name, f in futures.items()}
 
 
 def test_identity_and_capabilities(vehicles):
@@ -176,31 +180,11 @@ def test_mission_protocol(vehicles):
 
 
 @pytest.mark.slow
-def test_takeoff_hold_land_and_disarm(vehicles):
-    """MAVSDK's and QGroundControl's takeoff (NAV_TAKEOFF, altitude NaN: MIS_TAKEOFF_ALT), then land:
-    the modes a client sees, the altitude held, and how long each phase takes."""
-    def flight(gs: GroundStation):
-        assert gs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED
-        assert gs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, NAN) == M.MAV_RESULT_ACCEPTED
-        t_takeoff = gs.wait_mode(AUTO, LOITER, 30.0)
-        gs.collect(3.0)
-        held = -gs.position().z
-        assert gs.command(M.MAV_CMD_NAV_LAND) == M.MAV_RESULT_ACCEPTED
-        t_land = gs.wait_disarmed(40.0)
-        after = gs.settle_beat()
-        return t_takeoff, held, t_land, (after.main_mode, after.sub_mode, after.system_status)
-
-    seen = both(vehicles, flight)
-    (tk_px4, h_px4, land_px4, end_px4), (tk, h, land, end) = seen["px4"], seen["sitl"]
-    assert end == end_px4 == (AUTO, LOITER, 3)
-    assert h == pytest.approx(h_px4, abs=0.4)  # PX4's baro-based estimate wanders: 2.19-2.79 m measured
-    assert tk == pytest.approx(tk_px4, rel=0.4)
-    assert land == pytest.approx(land_px4, rel=0.4)
-
-
-@pytest.mark.slow
 def test_a_ground_station_session_flies_the_same(vehicles):
-    """What QGroundControl does: parameters, SET_MODE, takeoff, a 3-waypoint mission, RTL, land."""
+    """What QGroundControl does: parameters, SET_MODE, upload a plan, arm, takeoff (NAV_TAKEOFF with
+    NaN altitude: MIS_TAKEOFF_ALT, as MAVSDK's takeoff() too), a 3-waypoint mission, RTL, landing
+    and auto-disarm. The same answers and modes in the same order, the takeoff altitude held,
+    and the phases' durations alike (PX4's mission legs are slower: it also limits jerk)."""
     def session(gs: GroundStation):
         log = []
         gs.send(M.MAVLink_param_request_list_message(gs.sys_id, 1))
@@ -210,7 +194,10 @@ def test_a_ground_station_session_flies_the_same(vehicles):
         assert gs.upload(square(gs, 15.0, 5.0))[1] == M.MAV_MISSION_ACCEPTED
         log.append(gs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1))
         log.append(gs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, NAN))
-        log.append(gs.wait_mode(AUTO, LOITER, 30.0) is not None)
+        t_takeoff = gs.wait_mode(AUTO, LOITER, 30.0)
+        log.append(t_takeoff is not None)
+        gs.collect(2.0)
+        held_m = -gs.position().z
         t0 = time.monotonic()
         gs.send(M.MAVLink_set_mode_message(gs.sys_id, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, (MISSION << 24) | (AUTO << 16)))
         reached = []
@@ -221,14 +208,21 @@ def test_a_ground_station_session_flies_the_same(vehicles):
         log.append([seq for seq, _ in reached])
         log.append(gs.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH))
         log.append(gs.wait_mode(AUTO, RTL, 5.0) is not None)
-        log.append(gs.wait_disarmed(90.0) is not None)
+        t_return = gs.wait_disarmed(90.0)
+        log.append(t_return is not None)
         here = gs.position()
         log.append(abs(here.x) < 1.5 and abs(here.y) < 1.5)
-        return log, [t for _, t in reached]
+        after = gs.settle_beat()
+        log.append((after.main_mode, after.sub_mode, after.system_status))
+        return log, (t_takeoff, held_m, *[t for _, t in reached], t_return)
 
     seen = both(vehicles, session)
-    (log_px4, t_px4), (log, t) = seen["px4"], seen["sitl"]
+    (log_px4, times_px4), (log, times) = seen["px4"], seen["sitl"]
     assert log == log_px4
-    assert log_px4[4] == [0, 1, 2]
-    for a, b in zip(t, t_px4):
+    assert log_px4[4] == [0, 1, 2] and log_px4[-1] == (AUTO, LOITER, 3)
+    (takeoff_px4, held_px4, *legs_px4, back_px4), (takeoff, held, *legs, back) = times_px4, times
+    assert held == pytest.approx(held_px4, abs=0.4)  # PX4's baro-based estimate wanders: 2.19-2.79 m measured
+    assert takeoff == pytest.approx(takeoff_px4, rel=0.4)
+    for a, b in zip(legs, legs_px4):
         assert a == pytest.approx(b, rel=0.5)
+    assert back == pytest.approx(back_px4, rel=0.4)

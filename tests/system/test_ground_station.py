@@ -78,15 +78,25 @@ def test_parameter_download_set_and_read_back(sitl, gcs_for):
     back = gcs.wait_for(lambda m: m.get_type() == "PARAM_VALUE" and m.param_index == index, 2.0)
     assert param_value(back) == 5
 
-    # out of range: refused, the old value echoed, the reason announced
+    # outside PX4's advisory range: stored, as PX4 does, with a warning
     seen = []
     gcs.send(mavlink.MAVLink_param_set_message(1, 1, b"MIS_TAKEOFF_ALT", 500.0, mavlink.MAV_PARAM_TYPE_REAL32))
     echo = gcs.wait_for(lambda m: m.get_type() == "PARAM_VALUE" and name_of(m) == "MIS_TAKEOFF_ALT", 2.0, seen)
-    assert param_value(echo) == pytest.approx(4.25)
+    assert param_value(echo) == pytest.approx(500.0)
     text = next((m for m in seen if m.get_type() == "STATUSTEXT"), None) or gcs.wait_for(
         lambda m: m.get_type() == "STATUSTEXT", 2.0
     )
-    assert text is not None and text.text == "MIS_TAKEOFF_ALT=500 outside 0.5..80"
+    assert text is not None and text.text.startswith("MIS_TAKEOFF_ALT=500 outside its range 0.5..80")
+
+    # a hard range (the SITL's own airframe model): refused, the old value echoed, the reason announced
+    seen = []
+    gcs.send(mavlink.MAVLink_param_set_message(1, 1, b"VEH_MASS", -3.0, mavlink.MAV_PARAM_TYPE_REAL32))
+    echo = gcs.wait_for(lambda m: m.get_type() == "PARAM_VALUE" and name_of(m) == "VEH_MASS", 2.0, seen)
+    assert param_value(echo) == pytest.approx(1.0)
+    text = next((m for m in seen if m.get_type() == "STATUSTEXT"), None) or gcs.wait_for(
+        lambda m: m.get_type() == "STATUSTEXT", 2.0
+    )
+    assert text is not None and text.text == "VEH_MASS=-3 outside 0.01..1000"
 
 
 def test_connect_handshake_as_qgroundcontrol_does(sitl, gcs_for):
