@@ -223,7 +223,7 @@ class Autopilot:
         self._pos_ctrl.reset()
         self._rate_law.reset()
         if self.mode == modes.AUTO_TAKEOFF:
-            self._start_takeoff(self._takeoff_alt_m)
+            self._start_takeoff(self._takeoff_alt_m, announce=False)
         elif self.mode == modes.AUTO_MISSION:
             self._enter(modes.AUTO_MISSION)
         elif self.mode in (modes.AUTO_LOITER, *modes.STICK_MODES):
@@ -366,25 +366,29 @@ class Autopilot:
         x, y, z = est.position_ned_m
         self._hold = PositionSetpoint((x, y, z), None, None, yaw_of(est.q))
 
-    def _start_takeoff(self, altitude_above_home_m: float | None) -> None:
+    def _start_takeoff(self, altitude_above_home_m: float | None, announce: bool = True) -> None:
+        """PX4's order (measured on v1.16 with MAVProxy's `takeoff 2.5`, i.e. 2.5 m AMSL): an
+        altitude below the vehicle is "already higher" and the vehicle stays; one between the
+        vehicle and MIS_TAKEOFF_ALT is raised to MIS_TAKEOFF_ALT; none (NaN) means MIS_TAKEOFF_ALT."""
         minimum = self.params["MIS_TAKEOFF_ALT"]
-        if altitude_above_home_m is None:
-            self._say(SEV_INFO, f"Using default takeoff altitude: {minimum:.2f} m")
-            alt = minimum
-        elif altitude_above_home_m < minimum - 0.1:
-            self._say(SEV_CRITICAL, f"Using minimum takeoff altitude: {minimum:.2f} m")
-            alt = minimum
-        else:
-            alt = max(altitude_above_home_m, minimum)
-        z = -alt
         est = self._est
+        z_now = est.position_ned_m[2] if est is not None else 0.0
+        say = self._say if announce else (lambda severity, text: None)  # an arm in AUTO.TAKEOFF: quiet, as PX4
+        if altitude_above_home_m is None:
+            say(SEV_INFO, f"Using default takeoff altitude: {minimum:.2f} m")
+            z = -minimum
+        elif -altitude_above_home_m > z_now:
+            say(SEV_CRITICAL, "Already higher than takeoff altitude")
+            z = z_now
+        elif altitude_above_home_m < minimum - 0.1:
+            say(SEV_CRITICAL, f"Using minimum takeoff altitude: {minimum:.2f} m")
+            z = -minimum
+        else:
+            z = -max(altitude_above_home_m, minimum)
         if est is not None:
-            x, y, z_now = est.position_ned_m
-            if z_now < z:
-                self._say(SEV_CRITICAL, "Already higher than takeoff altitude")
-                z = z_now
-            self._hold = PositionSetpoint((x, y, z), None, None, yaw_of(est.q))
-        self._takeoff_z = z
+            x, y, _ = est.position_ned_m
+            self._hold = PositionSetpoint((x, y, min(z, z_now)), None, None, yaw_of(est.q))
+        self._takeoff_z = min(z, z_now)
         self._takeoff_us = self.t_us
 
     def _start_mission_on_ground(self) -> None:
@@ -421,7 +425,9 @@ class Autopilot:
             self.attitude_target = AttitudeTarget(est.q, (0.0, 0.0, 0.0), 0.0)
             return (0.0, 0.0, 0.0, 0.0)
 
-        idle = landed and not (self.mode in (modes.OFFBOARD, modes.AUTO_TAKEOFF)
+        climbing = (self.mode == modes.AUTO_TAKEOFF and self._takeoff_z is not None
+                    and self._takeoff_z < est.position_ned_m[2] - TAKEOFF_ACCEPT_M)
+        idle = landed and not (self.mode == modes.OFFBOARD or climbing
                                or (self.mode == modes.AUTO_MISSION and not self._mission_land))
         if idle:
             # armed on the ground outside OFFBOARD/TAKEOFF: rotors at idle, loops reset
@@ -549,7 +555,7 @@ class Autopilot:
 
     # ------------------------------------------------------ automatic behaviour
     def _advance_automatic_modes(self, est: Estimate, landed: bool) -> None:
-        if self.mode == modes.AUTO_TAKEOFF and self.armed and self._takeoff_z is not None:
+        if self.mode == modes.AUTO_TAKEOFF and self.armed and self._takeoff_z is not None and not landed:
             if abs(est.position_ned_m[2] - self._takeoff_z) < TAKEOFF_ACCEPT_M:
                 self._say(SEV_INFO, "Takeoff complete, holding")
                 self.mode = modes.AUTO_LOITER  # keeps the takeoff target as hold point

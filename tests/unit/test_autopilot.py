@@ -328,3 +328,20 @@ def test_geometric_attitude_loop_flies_takeoff_and_tracks_offboard_attitude(name
     errors = attitude_step_errors(h, model, 2.0)
     assert max(errors[-125:]) < 0.2  # settled within the last half second
     assert max(errors) < 21.0  # the step was 20 deg of yaw: no overshoot past it
+
+
+def test_takeoff_altitudes_as_px4_reads_them(model):
+    """NAV_TAKEOFF below the vehicle stays (on the ground until the preflight auto-disarm), one
+    below MIS_TAKEOFF_ALT is raised to it, none (NaN) is MIS_TAKEOFF_ALT."""
+    h = Harness(model, COM_DISARM_PRFLT=3.0)
+    h.run(0.6)
+    assert h.ap.arm().result == ACCEPTED
+    assert h.ap.takeoff(-5.0).result == ACCEPTED and h.ap.mode == modes.AUTO_TAKEOFF
+    assert h.ap.messages[-1][1] == "Already higher than takeoff altitude"
+    assert h.run(5.0, until=lambda: not h.ap.armed)
+    assert h.ap.mode == modes.AUTO_TAKEOFF and h.pos[2] == 0.0
+    assert h.ap.arm().result == ACCEPTED and h.ap.takeoff(1.0).result == ACCEPTED
+    assert h.ap.messages[-1][1] == "Using minimum takeoff altitude: 2.50 m"
+    assert h.run(15.0, until=lambda: h.ap.mode == modes.AUTO_LOITER)
+    h.run(3.0)
+    assert h.pos[2] == pytest.approx(-2.5, abs=0.15)
