@@ -47,6 +47,9 @@ LEVEL = np.array([1.0, 0.0, 0.0, 0.0])
 PARAMS = ("VEH_MASS", "VEH_THR_MAX", "MPC_THR_HOVER")
 
 
+OFFBOARD_LOSS_HOLD = 5  # COM_OBL_RC_ACT: Hold
+
+
 class Phase(Enum):
     CONNECT = "connect"
     CONFIGURE = "configure"
@@ -241,6 +244,9 @@ class Agent:
         self.log(f"mass {self.params['VEH_MASS']:g} kg, thrust scale {self.params['VEH_THR_MAX']:g} N, "
                   f"hover thrust {self.params['MPC_THR_HOVER']:.3f}")
         yield from self._wait(lambda: self.estimator.initialised, 10.0, "motion capture")
+        # if this companion stops, the autopilot holds (AUTO.LOITER): PX4's default (0, Position)
+        # without RC sticks descends and lands
+        yield from self._set_param("COM_OBL_RC_ACT", OFFBOARD_LOSS_HOLD, encode.param_set_int)
         airborne = self.status.armed and self.landed is not None and not self.landed.on_ground
         if airborne:
             self.log("already flying: taking over")

@@ -149,6 +149,7 @@ class Autopilot:
         self.mission_seq = 0  # the current item (MISSION_CURRENT)
         self._run: MissionRun | None = None
         self._mission_land = False  # a NAV_LAND item is descending
+        self._descend = False  # a failsafe into a stick mode without sticks: PX4 lands where it is
         self.reached: list[int] = []  # mission items reached, for MISSION_ITEM_REACHED
         self._speed_m_s: float | None = None  # DO_CHANGE_SPEED for automatic moves
         self._move: StraightMove | None = None  # a mission leg or a reposition under way
@@ -337,6 +338,7 @@ class Autopilot:
         self.failsafe = False
         self._mission_land = False
         self._move = None
+        self._descend = False
         if mode == modes.AUTO_TAKEOFF:
             self._takeoff_alt_m = takeoff_alt_m
             if self.armed:
@@ -511,7 +513,7 @@ class Autopilot:
         if self._descending():
             x, y, _ = hold.position_ned
             return PositionSetpoint((x, y, None), (0.0, 0.0, self._land_speed(est)), None, hold.yaw)
-        if self.mode in modes.STICK_MODES:
+        if self.mode in modes.STICK_MODES and self._sticks is not None:
             return self._stick_velocity(est, hold, hold_xy=self.mode == modes.POSCTL)
         if self._move is not None and self.mode in (modes.AUTO_MISSION, modes.AUTO_LOITER, modes.AUTO_RTL):
             pos, vel = self._move.setpoint((self.t_us - self._move_us) * 1e-6)
@@ -574,7 +576,8 @@ class Autopilot:
         elif self.mode == modes.AUTO_MISSION and self.armed and self._run is not None and not (
                 landed and self._mission_land):
             self._fly_mission(est)
-        if self.mode in modes.STICK_MODES and self.armed and not self.stick_input():
+        if (self.mode in modes.STICK_MODES and self.armed and self._sticks_us is not None
+                and not self.stick_input() and not self._descend):
             self._say(SEV_CRITICAL, "Failsafe activated: manual control lost, action: Hold")
             self._enter(modes.AUTO_LOITER)
             self.failsafe = True
@@ -637,7 +640,7 @@ class Autopilot:
 
     def _descending(self) -> bool:
         """AUTO.LAND, AUTO.RTL above home, or a mission's NAV_LAND: descending at MPC_LAND_SPEED."""
-        return (self.mode == modes.AUTO_LAND or (self.mode == modes.AUTO_RTL and self._rtl_land)
+        return (self.mode == modes.AUTO_LAND or self._descend or (self.mode == modes.AUTO_RTL and self._rtl_land)
                 or (self.mode == modes.AUTO_MISSION and self._mission_land))
 
     def _check_offboard_loss(self) -> None:
@@ -650,6 +653,8 @@ class Autopilot:
         self._say(SEV_CRITICAL, f"Failsafe activated: offboard signal lost, action: {label}")
         if mode is not None:
             self._enter(mode)
+            # PX4 v1.16 without RC: the heartbeat shows the stick mode, the vehicle descends and lands
+            self._descend = mode in modes.STICK_MODES and not self.stick_input()
         elif action == 6:
             self.terminated = True
             self.mode = modes.AUTO_LOITER

@@ -345,3 +345,18 @@ def test_takeoff_altitudes_as_px4_reads_them(model):
     assert h.run(15.0, until=lambda: h.ap.mode == modes.AUTO_LOITER)
     h.run(3.0)
     assert h.pos[2] == pytest.approx(-2.5, abs=0.15)
+
+
+def test_offboard_loss_into_position_mode_without_sticks_lands_as_px4(model):
+    """PX4 v1.16's default COM_OBL_RC_ACT 0 with no RC: the heartbeat shows POSCTL (failsafe), the
+    vehicle descends, lands and disarms (10.7 s measured on PX4 SIH from ~2.5 m)."""
+    h = Harness(model, COM_OF_LOSS_T=0.5)
+    h.fly_to_hover()
+    sp = OffboardPosition((0.0, 0.0, -2.5), None, None, 0.0, None)
+    h.run(0.1, setpoint=sp)
+    assert h.ap.set_mode(modes.OFFBOARD).result == ACCEPTED
+    h.run(2.0, setpoint=sp)
+    t_lost = h.t
+    assert h.run(30.0, until=lambda: not h.ap.armed)
+    assert h.ap.mode == modes.POSCTL and h.pos[2] == 0.0
+    assert 6.0 < h.t - t_lost < 16.0
