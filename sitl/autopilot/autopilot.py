@@ -148,6 +148,7 @@ class Autopilot:
         self.mission: tuple[MissionItem, ...] = ()
         self.mission_seq = 0  # the current item (MISSION_CURRENT)
         self._run: MissionRun | None = None
+        self._mission_done_said = False
         self._mission_land = False  # a NAV_LAND item is descending
         self._descend = False  # a failsafe into a stick mode without sticks: PX4 lands where it is
         self.reached: list[int] = []  # mission items reached, for MISSION_ITEM_REACHED
@@ -346,6 +347,9 @@ class Autopilot:
         elif mode == modes.AUTO_MISSION:
             self._hold_here()
             self._run = MissionRun(self.mission, self.mission_seq)
+            self._mission_done_said = False
+            if self.mission:
+                self._say(SEV_INFO, "Executing Mission")
             if self.armed and self.land.landed:
                 self._start_mission_on_ground()
         elif mode == modes.OFFBOARD:
@@ -591,6 +595,9 @@ class Autopilot:
         self.mission_seq = run.current
         if run.speed_m_s is not None:
             self._speed_m_s = run.speed_m_s
+        if target.step == Step.DONE and not self._mission_done_said:
+            self._say(SEV_INFO, "Mission finished, loitering")
+            self._mission_done_said = True
         if target.step == Step.RETURN:
             self._enter(modes.AUTO_RTL)
         elif target.step == Step.GO:

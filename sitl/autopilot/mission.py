@@ -80,7 +80,8 @@ class MissionRun:
         self.current = min(max(start, 0), max(len(items) - 1, 0))
         self.speed_m_s: float | None = None
         self._arrived_us: int | None = None
-        self._takeoff_z: float | None = None  # an inserted takeoff's altitude, while it climbs
+        self._takeoff: Vec3 | None = None  # an inserted takeoff's target, while it climbs
+        self._goal: Vec3 | None = None  # the current item's target, fixed when it became current
         self._reached: list[int] = []
         self.finished = not items
 
@@ -91,6 +92,7 @@ class MissionRun:
     def set_current(self, seq: int) -> None:
         self.current = seq
         self._arrived_us = None
+        self._goal = None
         self.finished = False
 
     def start_on_ground(self, here_ned_m: Vec3, min_takeoff_alt_m: float, home_z_ned_m: float) -> None:
@@ -101,7 +103,7 @@ class MissionRun:
         z_item = next((it.position_ned_m[2] for it in self.items[self.current:] if it.position_ned_m[2] is not None),
                       None)
         z_min = home_z_ned_m - min_takeoff_alt_m
-        self._takeoff_z = z_min if z_item is None else min(z_item, z_min)
+        self._takeoff = (here_ned_m[0], here_ned_m[1], z_min if z_item is None else min(z_item, z_min))
 
     def step(self, t_us: int, here_ned_m: Vec3, yaw_rad: float, acc_rad_m: float, alt_rad_m: float,
              under_way: bool = False) -> Target:
@@ -109,25 +111,28 @@ class MissionRun:
         the current item's position has not run its course yet (a multicopter arrives there
         nearly stopped, as PX4's trajectory slows down for a sharp corner)."""
         x, y, z = here_ned_m
-        if self._takeoff_z is not None:
-            if abs(z - self._takeoff_z) > alt_rad_m:
-                return Target(Step.GO, (x, y, self._takeoff_z), yaw_rad)
-            self._takeoff_z = None
+        if self._takeoff is not None:
+            if abs(z - self._takeoff[2]) > alt_rad_m:
+                return Target(Step.GO, self._takeoff, yaw_rad)
+            self._takeoff = None
         while not self.finished:
             item = self.items[self.current]
-            if item.kind == ItemKind.CHANGE_SPEED:
+            if item.kind == ItemKind.CHANGE_SPEED:  # done at once, and reported reached, as PX4
                 if item.speed_m_s > 0:
                     self.speed_m_s = item.speed_m_s
+                self._reached.append(self.current)
                 self._advance()
                 continue
             if item.kind == ItemKind.RETURN_TO_LAUNCH:
                 self._reached.append(self.current)
                 self.finished = True
                 return Target(Step.RETURN)
-            px, py, pz = item.position_ned_m
-            goal = (x if px is None else px, y if py is None else py, z if pz is None else pz)
-            if item.kind == ItemKind.TAKEOFF:
-                goal = (x, y, goal[2])
+            if self._goal is None:  # what the item leaves open is where the vehicle is as it begins
+                px, py, pz = item.position_ned_m
+                self._goal = (x if px is None else px, y if py is None else py, z if pz is None else pz)
+                if item.kind == ItemKind.TAKEOFF:
+                    self._goal = (x, y, self._goal[2])
+            goal = self._goal
             if item.kind == ItemKind.LAND:
                 if math.hypot(goal[0] - x, goal[1] - y) > (item.acceptance_m or acc_rad_m):
                     return Target(Step.GO, (goal[0], goal[1], z), item.yaw_rad)
@@ -145,6 +150,7 @@ class MissionRun:
 
     def _advance(self) -> None:
         self._arrived_us = None
+        self._goal = None
         if self.current + 1 < len(self.items):
             self.current += 1
         else:

@@ -41,7 +41,6 @@ MAX_RETRIES = 5
 MAX_ITEMS = 500
 _AMSL_FRAMES = (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT)
 _RELATIVE_FRAMES = (M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
-_INT_FRAMES = (M.MAV_FRAME_GLOBAL_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
 
 
 def targets_mission_manager(m, sys_id: int) -> bool:
@@ -65,16 +64,20 @@ def to_mission_item(m, frame: LocalFrame) -> MissionItem | int:
     if m.command not in FLOWN:
         return M.MAV_MISSION_UNSUPPORTED
     kind = ItemKind(m.command)
-    if not all(math.isfinite(v) for v in (m.param1, m.param2, m.z)):
-        return M.MAV_MISSION_INVALID_PARAM1 if not math.isfinite(m.param1) else M.MAV_MISSION_INVALID_PARAM7
+    # NaN in params 1-4 means "the default" (MAVSDK sends them so); infinities are refused
+    if any(math.isinf(v) for v in (m.param1, m.param2, m.param3, m.param4)):
+        return M.MAV_MISSION_INVALID_PARAM1
+    hold_s = m.param1 if math.isfinite(m.param1) else 0.0
+    accept_m = m.param2 if math.isfinite(m.param2) else 0.0
     if kind == ItemKind.CHANGE_SPEED:
-        return MissionItem(kind, speed_m_s=float(m.param2))
+        return MissionItem(kind, speed_m_s=float(m.param2) if math.isfinite(m.param2) else -1.0)
     if kind == ItemKind.RETURN_TO_LAUNCH:
         return MissionItem(kind)
     if m.frame not in _AMSL_FRAMES + _RELATIVE_FRAMES:
         return M.MAV_MISSION_UNSUPPORTED_FRAME
-    scale = 1e-7 if m.frame in _INT_FRAMES else 1.0
-    lat, lon = m.x * scale, m.y * scale
+    if not math.isfinite(m.z):
+        return M.MAV_MISSION_INVALID_PARAM7
+    lat, lon = m.x * 1e-7, m.y * 1e-7  # MISSION_ITEM_INT: degE7 whatever the frame (MAVSDK sends frame 3)
     alt_amsl = m.z + (frame.home_alt_amsl_m if m.frame in _RELATIVE_FRAMES else 0.0)
     if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
         return M.MAV_MISSION_INVALID_PARAM5_X
@@ -84,8 +87,8 @@ def to_mission_item(m, frame: LocalFrame) -> MissionItem | int:
     if kind == ItemKind.LAND:
         position = (position[0], position[1], None)
     yaw = math.radians(m.param4) if math.isfinite(m.param4) and kind == ItemKind.WAYPOINT else None
-    return MissionItem(kind, position, hold_s=max(0.0, m.param1) if kind == ItemKind.WAYPOINT else 0.0,
-                       acceptance_m=max(0.0, m.param2) if kind == ItemKind.WAYPOINT else 0.0, yaw_rad=yaw)
+    return MissionItem(kind, position, hold_s=max(0.0, hold_s) if kind == ItemKind.WAYPOINT else 0.0,
+                       acceptance_m=max(0.0, accept_m) if kind == ItemKind.WAYPOINT else 0.0, yaw_rad=yaw)
 
 
 class MissionProtocol:
@@ -160,7 +163,8 @@ class MissionProtocol:
             for it in items:
                 flown = to_mission_item(it, self.frame)
                 if isinstance(flown, int):
-                    self._say(M.MAV_SEVERITY_CRITICAL, f"Mission rejected: item {it.seq} (command {it.command})")
+                    why = M.enums["MAV_MISSION_RESULT"][flown].name.removeprefix("MAV_MISSION_")
+                    self._say(M.MAV_SEVERITY_CRITICAL, f"Mission rejected: item {it.seq} (command {it.command}): {why}")
                     return flown
                 converted.append(flown)
             self.ap.load_mission(tuple(converted))

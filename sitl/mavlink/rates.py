@@ -33,6 +33,8 @@ DEFAULT_RATES_HZ: dict[LinkKind, dict[int, float]] = {
         M.MAVLINK_MSG_ID_VFR_HUD: 10.0,
         M.MAVLINK_MSG_ID_SYS_STATUS: 5.0,
         M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0,
+        M.MAVLINK_MSG_ID_GPS_RAW_INT: 5.0,  # MAVSDK's gps_info (measured on PX4's API link)
+        M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,  # MAVSDK's mission progress
         M.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5,
         M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
     },

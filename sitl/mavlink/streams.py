@@ -341,6 +341,7 @@ STREAMS: dict[int, Encoder] = {
     mavlink.MAVLINK_MSG_ID_VIBRATION: vibration,
     mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: servo_output_raw,
     mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: lambda s: mission_current(s.mission_seq, s.mission_total),
+    mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: lambda s: system_time(s.t_us),
 }
 
 #: Messages whose time field the lockstep handshake keys on (they carry time_boot_ms or time_usec).

@@ -8,6 +8,8 @@ link for its lifetime); every process is stopped at teardown.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from gcs.px4 import Px4Instance, find_px4
@@ -15,7 +17,9 @@ from tests.conformance.ground_station import GroundStation
 from tests.system.conftest import SitlProcess
 
 PX4_DIR = find_px4()
-PX4_INSTANCE = 7  # ports 18577, 14587, ...: away from a PX4 a user may be running (0, 1, ...)
+#: PX4 instance numbers (ports 18570+i, 14580+i, ...) away from a PX4 a user may be running
+#: (0, 1, ...), one per fixture or test module so that none waits for another's ports.
+PX4_INSTANCE = {"mavproxy": 5, "mavsdk": 6, "grounded": 7, "flying": 8}
 
 pytestmark = pytest.mark.xdist_group("px4")
 
@@ -29,14 +33,13 @@ def pytest_collection_modifyitems(items):
                                                         "holds run-sih.sh"))
 
 
-@pytest.fixture
-def vehicles(tmp_path):
-    """{"px4": GroundStation, "sitl": GroundStation}, both connected and ready to arm."""
-    px4 = Px4Instance(PX4_DIR, PX4_INSTANCE, log_dir=tmp_path)
+def _start_both(folder: Path, instance: int):
+    """PX4 and the SITL, started side by side, each behind a connected ground station."""
+    px4 = Px4Instance(PX4_DIR, instance, log_dir=folder)
     sitl = None
     stations = {}
     try:
-        sitl = SitlProcess(["--preflight", "1.0"], 1, tmp_path)
+        sitl = SitlProcess(["--preflight", "1.0"], 1, folder)
         px4.wait_ready()
         stations["px4"] = GroundStation(px4.ports.gcs, px4.ports.sys_id)
         stations["sitl"] = GroundStation(("127.0.0.1", sitl.ports.gcs_bind), 1)
@@ -51,3 +54,17 @@ def vehicles(tmp_path):
         px4.stop()
         if sitl is not None:
             sitl.stop()
+
+
+@pytest.fixture
+def vehicles(tmp_path):
+    """{"px4": GroundStation, "sitl": GroundStation}, both connected and ready to arm: fresh
+    processes for a test that flies."""
+    yield from _start_both(tmp_path, PX4_INSTANCE["flying"])
+
+
+@pytest.fixture(scope="module")
+def grounded(tmp_path_factory):
+    """The same, shared by the tests of a module that stay on the ground; each leaves the
+    vehicles disarmed in AUTO.LOITER."""
+    yield from _start_both(tmp_path_factory.mktemp("grounded"), PX4_INSTANCE["grounded"])

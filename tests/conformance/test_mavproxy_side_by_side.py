@@ -87,7 +87,7 @@ class Console:
 
 @pytest.mark.slow
 def test_mavproxy_sees_the_same(tmp_path):
-    px4 = Px4Instance(PX4_DIR, PX4_INSTANCE, log_dir=tmp_path)
+    px4 = Px4Instance(PX4_DIR, PX4_INSTANCE["mavproxy"], log_dir=tmp_path)
     sitl = SitlProcess(["--preflight", "1.0"], 1, tmp_path)
     consoles = []
     try:

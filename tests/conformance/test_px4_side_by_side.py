@@ -30,20 +30,23 @@ def both(vehicles, script):
         return {name: f.result() for name, f in futures.items()}
 
 
-def test_identity_and_capabilities(vehicles):
+def test_identity_and_capabilities(grounded):
     def identity(gs: GroundStation):
         beat = next(m for m in gs.seen if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1)
         assert gs.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == M.MAV_RESULT_ACCEPTED
         version = gs.wait_type("AUTOPILOT_VERSION", since=gs.last_command_mark)
         assert gs.command(M.MAV_CMD_REQUEST_MESSAGE, 300) == M.MAV_RESULT_ACCEPTED  # PROTOCOL_VERSION
+        for msg_id in (M.MAVLINK_MSG_ID_SYSTEM_TIME, M.MAVLINK_MSG_ID_ESTIMATOR_STATUS,
+                       M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE, M.MAVLINK_MSG_ID_HOME_POSITION):
+            assert gs.command(M.MAV_CMD_REQUEST_MESSAGE, msg_id) == M.MAV_RESULT_ACCEPTED, msg_id
         return (beat.type, beat.autopilot, beat.mavlink_version, hex(version.capabilities),
                 version.flight_sw_version >> 16)
 
-    seen = both(vehicles, identity)
+    seen = both(grounded, identity)
     assert seen["sitl"] == seen["px4"] == (M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4, 3, "0xe8ff", (1 << 8) | 16)
 
 
-def test_mode_switches_on_the_ground(vehicles):
+def test_mode_switches_on_the_ground(grounded):
     """DO_SET_MODE to every mode, disarmed on the ground, and QGroundControl's SET_MODE: the
     answer and the heartbeat after it (base_mode, main/sub mode, system_status)."""
     asked = [(MANUAL, 0), (ALTCTL, 0), (POSCTL, 0), (AUTO, READY), (AUTO, TAKEOFF), (AUTO, LOITER),
@@ -54,13 +57,14 @@ def test_mode_switches_on_the_ground(vehicles):
         gs.send(M.MAVLink_set_mode_message(gs.sys_id, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, POSCTL << 16))
         ack = gs.wait_type("COMMAND_ACK", command=M.MAV_CMD_DO_SET_MODE)
         out.append(("SET_MODE", POSCTL, ack and ack.result, gs.settle_beat()))
+        gs.set_mode(AUTO, LOITER)
         return out
 
-    seen = both(vehicles, switch)
+    seen = both(grounded, switch)
     assert seen["sitl"] == seen["px4"]
 
 
-def test_arming_rules(vehicles):
+def test_arming_rules(grounded):
     """Arming in each mode with no sticks and no setpoints; disarming on the ground."""
     def arming(gs: GroundStation):
         out = []
@@ -73,11 +77,11 @@ def test_arming_rules(vehicles):
         refused = [t for t in gs.texts if t.startswith("Arming denied")]
         return out, bool(refused)
 
-    seen = both(vehicles, arming)
+    seen = both(grounded, arming)
     assert seen["sitl"] == seen["px4"]
 
 
-def test_default_ground_station_streams(vehicles):
+def test_default_ground_station_streams(grounded):
     def streams(gs: GroundStation):
         gs.collect(1.0)
         t0 = time.monotonic()
@@ -89,7 +93,7 @@ def test_default_ground_station_streams(vehicles):
                 counts[m.get_type()] = counts.get(m.get_type(), 0) + 1
         return {name: n / span for name, n in counts.items()}
 
-    rates = both(vehicles, streams)
+    rates = both(grounded, streams)
     px4, sitl = rates["px4"], rates["sitl"]
     missing = {n for n, hz in px4.items() if hz >= 0.3} - set(sitl) - NOT_STREAMED_ON_PURPOSE  # > 1 in 5 s
     assert not missing, f"PX4 streams these, the SITL does not: {sorted(missing)}"
@@ -110,7 +114,7 @@ def ftp_request(gs: GroundStation, opcode: int, path: bytes = b"", seq: int = 1)
     return op, req, b[12] if op == 129 and size else 0
 
 
-def test_ftp_answers_what_is_not_there(vehicles):
+def test_ftp_answers_what_is_not_there(grounded):
     """MAVProxy fetches parameters as @PARAM/param.pck first, MAVSDK lists directories: both
     must get PX4's NAK at once. (Listing "/" differs on purpose: PX4 lists its rootfs, the SITL
     has no files and answers EOF.)"""
@@ -118,11 +122,11 @@ def test_ftp_answers_what_is_not_there(vehicles):
         return [ftp_request(gs, 4, b"@PARAM/param.pck\0", seq=10), ftp_request(gs, 4, b"/nonexistent\0", seq=20),
                 ftp_request(gs, 1, seq=30), ftp_request(gs, 99, seq=40)]
 
-    seen = both(vehicles, ftp)
+    seen = both(grounded, ftp)
     assert seen["sitl"] == seen["px4"] == [(129, 4, 10), (129, 4, 10), (129, 1, 4), (129, 99, 7)]
 
 
-def test_parameter_protocol(vehicles):
+def test_parameter_protocol(grounded):
     def params(gs: GroundStation):
         gs.send(M.MAVLink_param_request_list_message(gs.sys_id, 1))
         first = gs.wait_type("PARAM_VALUE")
@@ -136,7 +140,7 @@ def test_parameter_protocol(vehicles):
         return (first is not None, default.param_value, default.param_type, in_range.param_value,
                 out_of_range.param_value, unknown)
 
-    seen = both(vehicles, params)
+    seen = both(grounded, params)
     assert seen["sitl"] == seen["px4"]
 
 
@@ -155,7 +159,7 @@ def square(gs: GroundStation, side_m: float, alt_m: float) -> list:
     return out
 
 
-def test_mission_protocol(vehicles):
+def test_mission_protocol(grounded):
     def protocol(gs: GroundStation):
         out = []
         for mission_type in (M.MAV_MISSION_TYPE_MISSION, M.MAV_MISSION_TYPE_FENCE, M.MAV_MISSION_TYPE_RALLY):
@@ -174,7 +178,7 @@ def test_mission_protocol(vehicles):
         out.append(gs.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, 2))  # UNSUPPORTED on PX4 v1.16
         return out
 
-    seen = both(vehicles, protocol)
+    seen = both(grounded, protocol)
     assert seen["sitl"] == seen["px4"]
     assert seen["px4"][6] == ([0, 1, 2], M.MAV_MISSION_ACCEPTED)
 
@@ -198,6 +202,19 @@ def test_a_ground_station_session_flies_the_same(vehicles):
         log.append(t_takeoff is not None)
         gs.collect(2.0)
         held_m = -gs.position().z
+        # a stick mode without sticks in the air: ACCEPTED, not entered
+        log.append((gs.set_mode(POSCTL), gs.settle_beat().main_mode))
+        # QGroundControl's "go to location": DO_REPOSITION 5 m north at 2 m/s (DO_CHANGE_SPEED)
+        start = gs.global_position()
+        lat, lon = start.lat * 1e-7, start.lon * 1e-7
+        d_lat, _ = metres_to_degrees(lat, 5.0, 0.0)
+        log.append(gs.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, 2.0, -1))
+        log.append(gs.command(M.MAV_CMD_DO_REPOSITION, -1, M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, NAN,
+                              lat + d_lat, lon, NAN))
+        gs.collect(8.0)
+        moved = gs.global_position()
+        moved_m = (moved.lat - start.lat) * 1e-7 / d_lat * 5.0
+        log.append((gs.beat().main_mode, gs.beat().sub_mode))
         t0 = time.monotonic()
         gs.send(M.MAVLink_set_mode_message(gs.sys_id, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, (MISSION << 24) | (AUTO << 16)))
         reached = []
@@ -214,14 +231,16 @@ def test_a_ground_station_session_flies_the_same(vehicles):
         log.append(abs(here.x) < 1.5 and abs(here.y) < 1.5)
         after = gs.settle_beat()
         log.append((after.main_mode, after.sub_mode, after.system_status))
-        return log, (t_takeoff, held_m, *[t for _, t in reached], t_return)
+        return log, (t_takeoff, held_m, moved_m, *[t for _, t in reached], t_return)
 
     seen = both(vehicles, session)
     (log_px4, times_px4), (log, times) = seen["px4"], seen["sitl"]
     assert log == log_px4
-    assert log_px4[4] == [0, 1, 2] and log_px4[-1] == (AUTO, LOITER, 3)
-    (takeoff_px4, held_px4, *legs_px4, back_px4), (takeoff, held, *legs, back) = times_px4, times
-    assert held == pytest.approx(held_px4, abs=0.4)  # PX4's baro-based estimate wanders: 2.19-2.79 m measured
+    assert log_px4[8] == [0, 1, 2] and log_px4[-1] == (AUTO, LOITER, 3)
+    (takeoff_px4, held_px4, moved_px4, *legs_px4, back_px4), (takeoff, held, moved, *legs, back) = times_px4, times
+    # PX4's own (baro-fused) estimate of a 2.5 m hold wanders: 1.81-2.79 m over five runs
+    assert held == pytest.approx(2.5, abs=0.2) and held_px4 == pytest.approx(2.5, abs=0.8)
+    assert moved == pytest.approx(moved_px4, abs=1.0) and moved_px4 == pytest.approx(5.0, abs=1.0)
     assert takeoff == pytest.approx(takeoff_px4, rel=0.4)
     for a, b in zip(legs, legs_px4):
         assert a == pytest.approx(b, rel=0.5)

@@ -31,7 +31,7 @@ def test_items_are_flown_in_order_with_speed_changes_and_holds():
     target = run.step(0, (0.0, 0.0, -5.0), 0.0, 2.0, 0.8)
     assert target.step == Step.GO and target.position_ned_m == (10.0, 0.0, -5.0) and run.speed_m_s == 2.0
     assert run.step(1_000_000, (9.5, 0.0, -5.0), 0.0, 2.0, 0.8, under_way=True).step == Step.GO
-    assert run.take_reached() == []
+    assert run.take_reached() == [0]
     assert run.step(2_000_000, (9.5, 0.0, -5.0), 0.0, 2.0, 0.8).step == Step.GO  # arrived: holding 1 s
     assert run.take_reached() == [1]
     assert run.step(3_100_000, (9.9, 0.0, -5.0), 0.0, 2.0, 0.8).step == Step.RETURN
