@@ -54,6 +54,7 @@ class _Upload:
     mission_type: int
     count: int
     partner: tuple[int, int]
+    link: object  # the link it came on, where the requests go
     items: list
     requested_us: int
     retries: int = 0
@@ -104,7 +105,6 @@ class MissionProtocol:
         self._say = say
         self.stored: dict[int, list] = {MISSION: [], FENCE: [], RALLY: []}
         self._upload: _Upload | None = None
-        self._upload_link = None
 
     def _for_us(self, m) -> bool:
         if targets_mission_manager(m, self.sys_id):
@@ -131,8 +131,7 @@ class MissionProtocol:
             self._upload = None
             self._store(m.mission_type, [])
             return self._ack(link, m, M.MAV_MISSION_ACCEPTED, m.mission_type)
-        self._upload = _Upload(m.mission_type, m.count, partner, [], t_us)
-        self._upload_link = link
+        self._upload = _Upload(m.mission_type, m.count, partner, link, [], t_us)
         self._request(link)
 
     def _request(self, link) -> None:
@@ -182,7 +181,7 @@ class MissionProtocol:
             return
         up.retries += 1
         up.requested_us = t_us
-        self._request(self._upload_link)
+        self._request(up.link)
 
     # ---------------------------------------------------------------- download
     def request_list(self, link, m) -> None:

@@ -9,7 +9,6 @@ request first reads what is waiting.
 
 from __future__ import annotations
 
-import math
 import socket
 import time
 from dataclasses import dataclass
@@ -204,8 +203,3 @@ class GroundStation:
             self.sys_id, 1, seq, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command, int(seq == 0), 1, *params,
             int(round(lat_deg * 1e7)), int(round(lon_deg * 1e7)), rel_alt_m, M.MAV_MISSION_TYPE_MISSION)
 
-
-def metres_to_degrees(lat_deg: float, north_m: float, east_m: float) -> tuple[float, float]:
-    """A small offset in degrees of latitude and longitude (spherical Earth, as PX4)."""
-    r = 6371000.0
-    return math.degrees(north_m / r), math.degrees(east_m / (r * math.cos(math.radians(lat_deg))))

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from gcs.processes import stop
 from gcs.px4 import Px4Instance
 from tests.conformance.conftest import PX4_DIR, PX4_INSTANCE
 from tests.system.conftest import SitlProcess
@@ -50,13 +51,7 @@ class Console:
         return None
 
     def stop(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(5.0)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
+        stop(self.proc, 5.0)
 
     def session(self) -> tuple[list[str], float | None, int]:
         assert self.wait(r"Detected vehicle", 30.0) is not None, self.text()

@@ -14,8 +14,8 @@ from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan
 from mavsdk.plugins.telemetry import Telemetry
 
 from gcs.px4 import Px4Instance
+from sitl.geo import GeoReference
 from tests.conformance.conftest import PX4_DIR, PX4_INSTANCE
-from tests.conformance.ground_station import metres_to_degrees
 from tests.system.conftest import SitlProcess
 
 PX4_API_REMOTE_BASE = 14540  # PX4's onboard/API link sends to 14540 + instance
@@ -41,9 +41,10 @@ def fly(port: int):
         gps = tel.gps_info()
         home = tel.position()
         items = []
+        here = GeoReference(home.latitude_deg, home.longitude_deg, 0.0)
         for n, e in [(15.0, 0.0), (15.0, 15.0), (0.0, 15.0)]:
-            d_lat, d_lon = metres_to_degrees(home.latitude_deg, n, e)
-            items.append(MissionItem(latitude_deg=home.latitude_deg + d_lat, longitude_deg=home.longitude_deg + d_lon,
+            lat, lon = here.to_global(n, e)
+            items.append(MissionItem(latitude_deg=lat, longitude_deg=lon,
                                      relative_altitude_m=5.0, speed_m_s=5.0, is_fly_through=False,
                                      gimbal_pitch_deg=math.nan, gimbal_yaw_deg=math.nan, loiter_time_s=math.nan,
                                      camera_photo_interval_s=math.nan, acceptance_radius_m=math.nan,

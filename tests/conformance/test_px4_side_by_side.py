@@ -11,7 +11,8 @@ from concurrent.futures import ThreadPoolExecutor
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from tests.conformance.ground_station import NAN, GroundStation, metres_to_degrees
+from sitl.geo import GeoReference
+from tests.conformance.ground_station import NAN, GroundStation
 
 M = mavlink
 POSCTL, ALTCTL, MANUAL, STABILIZED, ACRO, OFFBOARD, AUTO = 3, 2, 1, 7, 5, 6, 4
@@ -150,13 +151,9 @@ def square(gs: GroundStation, side_m: float, alt_m: float) -> list:
     if home is None:
         gs.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_HOME_POSITION)
         home = gs.wait_type("HOME_POSITION", 3.0)
-    lat, lon = home.latitude * 1e-7, home.longitude * 1e-7
+    here = GeoReference(home.latitude * 1e-7, home.longitude * 1e-7, 0.0)
     corners = [(side_m, 0.0), (side_m, side_m), (0.0, side_m)]
-    out = []
-    for seq, (n, e) in enumerate(corners):
-        d_lat, d_lon = metres_to_degrees(lat, n, e)
-        out.append(gs.waypoint(seq, lat + d_lat, lon + d_lon, alt_m))
-    return out
+    return [gs.waypoint(seq, *here.to_global(n, e), alt_m) for seq, (n, e) in enumerate(corners)]
 
 
 def test_mission_protocol(grounded):
@@ -206,14 +203,13 @@ def test_a_ground_station_session_flies_the_same(vehicles):
         log.append((gs.set_mode(POSCTL), gs.settle_beat().main_mode))
         # QGroundControl's "go to location": DO_REPOSITION 5 m north at 2 m/s (DO_CHANGE_SPEED)
         start = gs.global_position()
-        lat, lon = start.lat * 1e-7, start.lon * 1e-7
-        d_lat, _ = metres_to_degrees(lat, 5.0, 0.0)
+        here = GeoReference(start.lat * 1e-7, start.lon * 1e-7, 0.0)
         log.append(gs.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, 2.0, -1))
         log.append(gs.command(M.MAV_CMD_DO_REPOSITION, -1, M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, NAN,
-                              lat + d_lat, lon, NAN))
+                              *here.to_global(5.0, 0.0), NAN))
         gs.collect(8.0)
         moved = gs.global_position()
-        moved_m = (moved.lat - start.lat) * 1e-7 / d_lat * 5.0
+        moved_m = here.to_local(moved.lat * 1e-7, moved.lon * 1e-7)[0]
         log.append((gs.beat().main_mode, gs.beat().sub_mode))
         t0 = time.monotonic()
         gs.send(M.MAVLink_set_mode_message(gs.sys_id, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, (MISSION << 24) | (AUTO << 16)))
