@@ -4,8 +4,9 @@ The flight is a script (a generator) that the node advances once per received
 telemetry period; every wait in it is measured on the vehicle's own clock (the
 stamps of its telemetry), so the same telemetry gives the same decisions, in
 real time as in lockstep. The script: wait for the heartbeat, set the streams
-the companion needs, read VEH_MASS, VEH_THR_MAX, MPC_THR_HOVER, set
-MIS_TAKEOFF_ALT, arm, take off, stream setpoints, switch to OFFBOARD, fly the
+the companion needs, read MPC_THR_HOVER and the airframe model it is not given
+([companion.vehicle]: else VEH_MASS, VEH_THR_MAX), wait for the first pose (motion capture
+or the autopilot's ODOMETRY, [companion.estimator] source), set MIS_TAKEOFF_ALT, arm, take off, stream setpoints, switch to OFFBOARD, fly the
 mission (started by the node), land, wait for the disarm. A vehicle found already
 flying (a restarted companion) is taken over: held where it is, then flown on.
 The agent knows no mission: it asks the `Mission` for its controller, the autopilot
@@ -32,6 +33,7 @@ from flightstack.link import encode
 from flightstack.missions import Mission
 from flightstack.topics import (
     AttitudeThrust,
+    AutopilotOdometry,
     AutopilotPosition,
     AutopilotThrust,
     CommandAck,
@@ -44,7 +46,8 @@ from flightstack.topics import (
 )
 
 LEVEL = np.array([1.0, 0.0, 0.0, 0.0])
-PARAMS = ("VEH_MASS", "VEH_THR_MAX", "MPC_THR_HOVER")
+#: the airframe model's parameters in this project's SITL, read when [companion.vehicle] leaves them out
+MODEL_PARAMS = {"mass_kg": "VEH_MASS", "max_thrust_n": "VEH_THR_MAX"}
 
 
 OFFBOARD_LOSS_HOLD = 5  # COM_OBL_RC_ACT: Hold
@@ -81,7 +84,10 @@ class Agent:
         self.autopilot_thrust: AutopilotThrust | None = None
         self.tracked: Reference | None = None  # the reference of the last control step
         self.params: dict[str, float] = {}
+        self.vehicle: VehicleParameters | None = None
         self.estimator = Eskf(cfg.companion.estimator)
+        self._from_autopilot = cfg.companion.estimator.source == "autopilot"
+        self._origin_enu_m = np.array(cfg.origins_enu_m[index] if cfg.origins_enu_m else (0.0, 0.0, 0.0))
         self.controller: Controller | None = None
         self.phase = Phase.CONNECT
         self.now = -1.0  # this vehicle's clock: its newest telemetry stamp [s]
@@ -117,6 +123,8 @@ class Agent:
             self.autopilot_position = topic
         elif isinstance(topic, AutopilotThrust):
             self.autopilot_thrust = topic
+        elif isinstance(topic, AutopilotOdometry) and self._from_autopilot:
+            self.estimator.update(self._odometry_pose(topic))
         elif isinstance(topic, StatusText):
             text = self._text_chunks.pop(topic.chunk_id, "") + topic.text if topic.chunk_id else topic.text
             if topic.is_last_chunk:
@@ -126,7 +134,18 @@ class Agent:
         self.mission.on_topic(self.index, topic, self.estimate)
 
     def on_pose(self, pose: PoseMeasurement) -> None:
-        self.estimator.update(pose)
+        """A motion-capture pose of this vehicle (ignored when the autopilot's estimate is the source)."""
+        if not self._from_autopilot:
+            self.estimator.update(pose)
+
+    def _odometry_pose(self, odometry: AutopilotOdometry) -> PoseMeasurement:
+        """The autopilot's estimate as the filter's pose measurement, in the world frame."""
+        noise = self.cfg.companion.estimator
+        pos_var, att_var = odometry.position_var_m2, odometry.attitude_var_rad2
+        if pos_var is None:
+            pos_var, att_var = noise.autopilot_position_m ** 2, math.radians(noise.autopilot_attitude_deg) ** 2
+        return PoseMeasurement(odometry.t_s, self.sys_id or 0, 0, odometry.position_enu_m + self._origin_enu_m,
+                               odometry.q_enu_flu, pos_var, att_var)
 
     # ----------------------------------------------------------------- what a mission reads
     @property
@@ -139,7 +158,7 @@ class Agent:
 
     @property
     def thrust_n(self) -> float:
-        return self.setpoint.thrust * self.params["VEH_THR_MAX"]
+        return self.setpoint.thrust * self.vehicle.thrust_max_n
 
     # ----------------------------------------------------------------- stepping
     @property
@@ -235,15 +254,23 @@ class Agent:
         self.log(f"connected, system status {self.status.system_status}, "
                   f"{'armed' if self.status.armed else 'disarmed'}")
         self.phase = Phase.CONFIGURE
-        for cmd in encode.companion_streams(self.sys_id, cfg.companion.imu_rate_hz):
+        odometry_hz = cfg.companion.estimator.odometry_rate_hz if self._from_autopilot else None
+        for cmd in encode.companion_streams(self.sys_id, cfg.companion.imu_rate_hz, odometry_hz):
             yield from self._command(cmd)
-        for name in PARAMS:
-            yield from self._read_param(name)
-        self.controller = self.mission.controller(self.index, cfg.controller, VehicleParameters(
-            self.params["VEH_MASS"], self.params["VEH_THR_MAX"], self.params["MPC_THR_HOVER"]))
-        self.log(f"mass {self.params['VEH_MASS']:g} kg, thrust scale {self.params['VEH_THR_MAX']:g} N, "
-                  f"hover thrust {self.params['MPC_THR_HOVER']:.3f}")
-        yield from self._wait(lambda: self.estimator.initialised, 10.0, "motion capture")
+        model = cfg.companion.vehicle
+        for field, name in MODEL_PARAMS.items():
+            if getattr(model, field) is None:
+                yield from self._read_param(name)
+        yield from self._read_param("MPC_THR_HOVER")
+        self.vehicle = VehicleParameters(
+            model.mass_kg if model.mass_kg is not None else self.params["VEH_MASS"],
+            model.max_thrust_n if model.max_thrust_n is not None else self.params["VEH_THR_MAX"],
+            self.params["MPC_THR_HOVER"])
+        self.controller = self.mission.controller(self.index, cfg.controller, self.vehicle)
+        self.log(f"mass {self.vehicle.mass_kg:g} kg, thrust scale {self.vehicle.thrust_max_n:g} N, "
+                  f"hover thrust {self.vehicle.hover_thrust:.3f}")
+        yield from self._wait(lambda: self.estimator.initialised, 10.0,
+                              "the autopilot's ODOMETRY" if self._from_autopilot else "motion capture")
         # if this companion stops, the autopilot holds (AUTO.LOITER): PX4's default (0, Position)
         # without RC sticks descends and lands
         yield from self._set_param("COM_OBL_RC_ACT", OFFBOARD_LOSS_HOLD, encode.param_set_int)
@@ -263,7 +290,7 @@ class Agent:
         # bumpless: the controller starts with the thrust vector the autopilot flies with (a load's share too)
         thrust = self.autopilot_thrust
         self.controller.reset(None if thrust is None else
-                              thrust.thrust * self.params["VEH_THR_MAX"] * rotation(est.q_enu_flu)[:, 2])
+                              thrust.thrust * self.vehicle.thrust_max_n * rotation(est.q_enu_flu)[:, 2])
         self.active = True
         for setting in self.mission.autopilot_settings(self.index):
             yield from self._set_param(setting.name, setting.value,

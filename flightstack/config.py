@@ -6,15 +6,19 @@
     [companion.controller]  kind = "position_pid" (default), "fixed_time_smc" (paper 000),
                             "hierarchical", "sliding_mode" (paper 001), "cog_pd" (paper 003), and
                             that controller's gains (`flightstack.control`)
-    [companion.estimator]   the filter's noise model (`flightstack.estimation.eskf.EskfNoise`)
+    [companion.estimator]   the filter's pose source (motion capture or the autopilot's ODOMETRY)
+                            and noise model (`flightstack.estimation.eskf.EskfNoise`)
+    [companion.vehicle]     mass_kg, max_thrust_n: the airframe model (default: read from the
+                            autopilot's VEH_MASS, VEH_THR_MAX, which only this project's SITL has)
     [companion.mission]     kind = "square" (default), "transport", "swing", "manipulator" or a
                             plug-in's (`flightstack.missions`), and that mission's fields
 
 Every field, its default, range and unit is declared once, in its model (`flightstack
 schema` prints them all as JSON Schema; docs/configuration.md lists them). Of the rest of
 the file the companion reads only the number of vehicles (`[[vehicles]]`), the name and
-seed, and for its default connections the ports of `[network]` and `[mocap]`; everything
-about a vehicle itself it learns over MAVLink.
+seed, for its default connections the ports of `[network]` and `[mocap]`, and each vehicle's
+`start_ned_m` (where its autopilot's local frame is in the world, for source = "autopilot");
+everything else about a vehicle it learns over MAVLink.
 
 `with_method(cfg, name)` is what `flightstack run --controller NAME` applies: the mission's
 method of that name (paper 001's "correction", "hierarchical", "sliding_mode"; paper 003's
@@ -44,6 +48,15 @@ WORLD_SCHEMA = Path(__file__).resolve().parents[1] / "configs" / "schema" / "sit
 ControllerGains = Annotated[Union[CONTROLLER_GAINS], Field(discriminator="kind")]
 
 
+class VehicleTable(Schema):
+    """[companion.vehicle]: what the controllers need of the airframe. A field left out is read
+    from the autopilot (VEH_MASS, VEH_THR_MAX: this project's SITL); a real PX4 has neither."""
+
+    mass_kg: Real | None = real(None, ge=0.01, le=1000.0, unit="kg", doc="the vehicle's mass")
+    max_thrust_n: Real | None = real(None, ge=0.1, le=1e5, unit="N",
+                                     doc="collective thrust at normalised thrust 1 (PX4 SIH: 4 x SIH_T_MAX)")
+
+
 class CompanionTable(Schema):
     """[companion], its mission validated separately (`companion_model` adds it)."""
 
@@ -58,6 +71,7 @@ class CompanionTable(Schema):
     mocap: Text | None = described(None, doc="the motion-capture stream's URL (default: the [mocap] port)")
     controller: ControllerGains = described(PidGains(), doc="kind and gains")
     estimator: EskfNoise = EskfNoise()
+    vehicle: VehicleTable = VehicleTable()
 
     @model_validator(mode="before")
     @classmethod
@@ -92,6 +106,8 @@ class CompanionConfig:
     seed: int = 0
     scenario_dir: Path = Path(".")
     comp_id: int = 191  # MAV_COMP_ID_ONBOARD_COMPUTER
+    #: where each vehicle's autopilot has its local frame's origin, world ENU (its start point)
+    origins_enu_m: tuple[tuple[float, float, float], ...] = ()
 
     @property
     def n_vehicles(self) -> int:
@@ -178,8 +194,16 @@ def parse(doc: dict, where: str, connections: list[str] | None = None, mocap: st
         mocap = table.mocap
     if mocap is None and mocap_t.get("enabled", True):
         mocap = f"udpin://{net.get('remote_host', '127.0.0.1')}:{mocap_t.get('remote_port', 14620)}"
+    origins = tuple(_start_enu(v) for v in vehicles)
     return CompanionConfig(tuple(connections), mocap, table, name=str(doc.get("name", Path(where).stem)),
-                           seed=int(_table(doc, "sim", where).get("seed", 0)), scenario_dir=scenario_dir)
+                           seed=int(_table(doc, "sim", where).get("seed", 0)), scenario_dir=scenario_dir,
+                           origins_enu_m=origins)
+
+
+def _start_enu(vehicle) -> tuple[float, float, float]:
+    """A [[vehicles]] entry's start_ned_m as ENU (the SITL has validated it)."""
+    n, e, d = (vehicle.get("start_ned_m", (0.0, 0.0, 0.0)) if isinstance(vehicle, dict) else (0.0, 0.0, 0.0))
+    return (float(e), float(n), 0.0 - float(d))
 
 
 def with_method(cfg: CompanionConfig, name: str, registry: MissionRegistry | None = None) -> CompanionConfig:

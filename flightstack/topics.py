@@ -91,6 +91,18 @@ class AutopilotPosition:
 
 
 @dataclass(frozen=True)
+class AutopilotOdometry:
+    """ODOMETRY: the autopilot's own pose estimate in its local frame (ENU, FLU), with its variances
+    when the message carries a covariance (None: unknown)."""
+
+    t_s: float
+    position_enu_m: np.ndarray
+    q_enu_flu: np.ndarray
+    position_var_m2: float | None
+    attitude_var_rad2: float | None
+
+
+@dataclass(frozen=True)
 class CableDirection:
     """DEBUG_VECT "CABLE<k>": cable k's unit vector from its attach point to the payload (FLU)."""
 
@@ -122,4 +134,5 @@ class AttitudeThrust:
     thrust: float  # 0..1 of the vehicle's VEH_THR_MAX
 
 
-Topic = ImuSample | PoseMeasurement | VehicleStatus | LandedState | CommandAck | ParamValue | StatusText | AutopilotPosition
+Topic = (ImuSample | PoseMeasurement | VehicleStatus | LandedState | CommandAck | ParamValue | StatusText
+         | AutopilotPosition | AutopilotOdometry)

@@ -32,11 +32,12 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
 from flightstack.geometry import quat_conj, quat_exp, quat_log, quat_mul, rotation, rotation_of_vector, skew
-from flightstack.schema import Real, Schema, real
+from flightstack.schema import Real, Schema, described, real
 from flightstack.topics import ImuSample, PoseMeasurement
 
 GRAVITY_ENU = np.array([0.0, 0.0, -9.80665])
@@ -44,7 +45,20 @@ I3 = np.eye(3)
 
 
 class EskfNoise(Schema):
-    """[companion.estimator]: the IMU's noise and the mocap's, as the filter models them."""
+    """[companion.estimator]: where the filter's pose measurements come from, and the noise of
+    the IMU and of those poses as the filter models them.
+
+    source = "mocap": ATT_POS_MOCAP from the motion-capture stream (world frame). "autopilot":
+    the autopilot's own estimate (ODOMETRY, its local frame moved to the world by the vehicle's
+    `start_ned_m`), for a vehicle without motion capture; the filter takes it as a white
+    measurement with the message's covariance (or `autopilot_position_m`/`_attitude_deg`),
+    which it is not quite: the autopilot's errors are correlated in time (docs/px4.md).
+    """
+
+    source: Literal["mocap", "autopilot"] = described("mocap", doc="pose measurements: the motion-capture "
+                                                      "stream, or the autopilot's ODOMETRY")
+    odometry_rate_hz: Real = real(50.0, ge=1.0, le=250.0, unit="Hz", doc="ODOMETRY asked of each vehicle "
+                                  "(source = \"autopilot\")")
 
     accel_noise_density: Real = real(2.0e-3, ge=0.0, le=10.0, unit="m/s^2/sqrt(Hz)")
     gyro_noise_density: Real = real(1.7e-4, ge=0.0, le=10.0, unit="rad/s/sqrt(Hz)")
@@ -56,6 +70,11 @@ class EskfNoise(Schema):
                                   doc="used when the mocap message carries no covariance")
     mocap_attitude_deg: Real = real(0.1, ge=0.0, le=10.0, unit="deg",
                                     doc="used when the mocap message carries no covariance")
+
+    autopilot_position_m: Real = real(0.05, ge=0.0, le=10.0, unit="m",
+                                      doc="used when ODOMETRY carries no covariance")
+    autopilot_attitude_deg: Real = real(1.0, ge=0.0, le=10.0, unit="deg",
+                                        doc="used when ODOMETRY carries no covariance")
 
     @property
     def mocap_attitude_rad(self) -> float:

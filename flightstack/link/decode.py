@@ -16,6 +16,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from flightstack.link import frames
 from flightstack.topics import (
+    AutopilotOdometry,
     AutopilotPosition,
     AutopilotThrust,
     CableDirection,
@@ -75,11 +76,7 @@ def att_pos_mocap(m) -> Topic | Rejected:
     part = m.get_srcComponent() - MOCAP_COMPONENT_BASE
     if part < 0:
         return Rejected(f"mocap frame from component {m.get_srcComponent()}")
-    cov = m.covariance
-    pos_var = att_var = None
-    if _finite(cov[0]) and cov[0] > 0.0:
-        pos_var = (cov[0] + cov[6] + cov[11]) / 3.0
-        att_var = (cov[15] + cov[18] + cov[20]) / 3.0
+    pos_var, att_var = _pose_variances(m.covariance)
     return PoseMeasurement(
         t_s=m.time_usec * 1e-6,
         sys_id=m.get_srcSystem(),
@@ -89,6 +86,30 @@ def att_pos_mocap(m) -> Topic | Rejected:
         position_var_m2=pos_var,
         attitude_var_rad2=att_var,
     )
+
+
+def _pose_variances(cov) -> tuple[float | None, float | None]:
+    """Mean position and attitude variances from a 6x6 pose covariance's upper triangle (21
+    values, row-major: x, y, z, roll, pitch, yaw); None, None when it is unknown (NaN first, as
+    MAVLink says, or any NaN) or its first variance is not positive."""
+    if not _finite(*(cov[i] for i in (0, 6, 11, 15, 18, 20))) or cov[0] <= 0.0:
+        return None, None
+    return (cov[0] + cov[6] + cov[11]) / 3.0, (cov[15] + cov[18] + cov[20]) / 3.0
+
+
+def odometry(m) -> Topic | Rejected:
+    """The autopilot's estimate: position in its local NED frame, attitude body FRD -> NED."""
+    if m.frame_id != mavlink.MAV_FRAME_LOCAL_NED or m.child_frame_id != mavlink.MAV_FRAME_BODY_FRD:
+        return Rejected(f"odometry in frames {m.frame_id}/{m.child_frame_id}, not LOCAL_NED/BODY_FRD")
+    p = (m.x, m.y, m.z)
+    if not _finite(*p, *m.q) or max(map(abs, p)) > MAX_POSITION_M:
+        return Rejected("odometry not finite or out of range")
+    n = math.sqrt(sum(c * c for c in m.q))
+    if abs(n - 1.0) > 0.05:
+        return Rejected(f"odometry quaternion norm {n:.3g}")
+    pos_var, att_var = _pose_variances(m.pose_covariance)
+    return AutopilotOdometry(m.time_usec * 1e-6, frames.ned_to_enu(p), frames.q_ned_frd_to_enu_flu(np.asarray(m.q) / n),
+                             pos_var, att_var)
 
 
 RESULT_NAMES = {v: k for k, v in vars(mavlink).items() if k.startswith("MAV_RESULT_") and isinstance(v, int)}
@@ -164,6 +185,7 @@ DECODERS = {
     mavlink.MAVLINK_MSG_ID_PARAM_VALUE: param_value,
     mavlink.MAVLINK_MSG_ID_STATUSTEXT: statustext,
     mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: local_position_ned,
+    mavlink.MAVLINK_MSG_ID_ODOMETRY: odometry,
     mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: attitude_target,
     mavlink.MAVLINK_MSG_ID_DEBUG_VECT: debug_vect,
     mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: actuator_output_status,

@@ -117,14 +117,18 @@ _STREAMS_OFF = (
 )
 
 
-def companion_streams(target: int, imu_rate_hz: float) -> list[Command]:
+def companion_streams(target: int, imu_rate_hz: float, odometry_rate_hz: float | None = None) -> list[Command]:
     """SET_MESSAGE_INTERVALs for the streams the companion needs: HIGHRES_IMU at imu_rate_hz,
     LOCAL_POSITION_NED at 5 Hz (a fallback hold point), ATTITUDE_TARGET at 5 Hz (the thrust to
-    take over with), the others off."""
+    take over with), ODOMETRY at odometry_rate_hz when the autopilot's estimate is fused, the
+    others off."""
     cmds = [message_interval(target, mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, 1e6 / imu_rate_hz, "IMU rate")]
     cmds.append(message_interval(target, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 200_000, "local position rate"))
     cmds.append(message_interval(target, mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET, 200_000, "attitude target rate"))
-    cmds += [message_interval(target, m, -1, f"stop {mavlink.mavlink_map[m].msgname}") for m in _STREAMS_OFF]
+    if odometry_rate_hz is not None:
+        cmds.append(message_interval(target, mavlink.MAVLINK_MSG_ID_ODOMETRY, 1e6 / odometry_rate_hz, "odometry rate"))
+    off = [m for m in _STREAMS_OFF if odometry_rate_hz is None or m != mavlink.MAVLINK_MSG_ID_ODOMETRY]
+    cmds += [message_interval(target, m, -1, f"stop {mavlink.mavlink_map[m].msgname}") for m in off]
     return cmds
 
 

@@ -56,7 +56,8 @@ class FlyingVehicle(Protocol):
     index: int
     sys_id: int | None
     now: float  # the vehicle's clock: its newest telemetry stamp [s]
-    params: Mapping[str, float]  # the autopilot parameters read (VEH_MASS, VEH_THR_MAX, ...)
+    params: Mapping[str, float]  # the autopilot parameters read (MPC_THR_HOVER, ...)
+    vehicle: VehicleParameters | None  # its airframe model (configured or read), once known
     hold: Reference | None  # where it holds before the mission
 
     @property

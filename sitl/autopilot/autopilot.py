@@ -10,11 +10,12 @@ Behaves as PX4 does towards MAVLink clients (README, "What each vehicle does"):
   a STATUSTEXT reason) there, in AUTO.LAND/AUTO.RTL and until the estimator is ready;
   the heartbeat's system_status is then UNINIT instead of STANDBY. Disarming in the
   air needs the force flag.
-* Stick modes fly MANUAL_CONTROL as velocity (MPC_VEL_MANUAL horizontally, climb rate
-  from the throttle, yaw rate MPC_MAN_Y_MAX): POSCTL holds its position when the sticks
-  are centred, the others (ALTCTL, and STABILIZED, ACRO, MANUAL, which PX4 flies as tilt,
+* Stick modes fly MANUAL_CONTROL: POSCTL as PX4's acceleration-based sticks
+  (`stick_acceleration`: MPC_ACC_HOR, drag to MPC_VEL_MANUAL, MPC_JERK_MAX), holding its
+  position once stopped with the sticks centred; climb rate from the throttle, yaw rate
+  MPC_MAN_Y_MAX. The others fly the sticks as velocity (MPC_VEL_MANUAL) holding (ALTCTL, and STABILIZED, ACRO, MANUAL, which PX4 flies as tilt,
   rates or direct thrust) only their altitude. When the sticks stop for COM_RC_LOSS_T:
-  "manual control lost" and AUTO.LOITER.
+  Hold (AUTO.LOITER) for COM_FAIL_ACT_T, then NAV_RCL_ACT (PX4's default: Return).
 * OFFBOARD is entered only while setpoints stream at >= 2 Hz, i.e. the last
   one is at most 0.5 s old (simulated time; PX4 likewise accepts the switch
   right after the first setpoint, which MAVSDK's Offboard.start() relies on);
@@ -40,7 +41,7 @@ from dataclasses import dataclass, replace
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from sitl.autopilot import modes
+from sitl.autopilot import modes, stick_acceleration
 from sitl.autopilot.allocation import AirframeModel, allocate
 from sitl.autopilot.attitude_control import (
     AttitudeGains,
@@ -82,6 +83,15 @@ TAKEOFF_ACCEPT_M = 0.3
 RTL_ARRIVED_M = 0.5
 STICK_DEADZONE = 0.05
 
+#: NAV_RCL_ACT: what follows the Hold of a manual-control loss
+_RC_LOSS_ACTIONS = {
+    0: ("Hold", modes.AUTO_LOITER),
+    1: ("Hold", modes.AUTO_LOITER),
+    2: ("Return", modes.AUTO_RTL),
+    3: ("Land", modes.AUTO_LAND),
+    5: ("Terminate", None),
+    6: ("Disarm", None),
+}
 _LOSS_ACTIONS = {
     0: ("Position", modes.POSCTL),
     1: ("Altitude", modes.ALTCTL),
@@ -145,12 +155,14 @@ class Autopilot:
         self._last_sp_us: int | None = None  # arrival time of the last valid setpoint
         self._sticks: ManualControl | None = None
         self._sticks_us: int | None = None  # arrival time of the last MANUAL_CONTROL
+        self._stick_motion = stick_acceleration.StickMotion()  # POSCTL's stick-built velocity
         self.mission: tuple[MissionItem, ...] = ()
         self.mission_seq = 0  # the current item (MISSION_CURRENT)
         self._run: MissionRun | None = None
         self._mission_done_said = False
         self._mission_land = False  # a NAV_LAND item is descending
         self._descend = False  # a failsafe into a stick mode without sticks: PX4 lands where it is
+        self._rc_loss_action_us: int | None = None  # when manual control loss's Hold turns to NAV_RCL_ACT
         self.reached: list[int] = []  # mission items reached, for MISSION_ITEM_REACHED
         self._speed_m_s: float | None = None  # DO_CHANGE_SPEED for automatic moves
         self._move: StraightMove | None = None  # a mission leg or a reposition under way
@@ -336,6 +348,8 @@ class Autopilot:
 
     def _enter(self, mode: FlightMode, takeoff_alt_m: float | None = None) -> None:
         self.mode = mode
+        self._rc_loss_action_us = None
+        self._stick_motion = stick_acceleration.StickMotion()
         self.failsafe = False
         self._mission_land = False
         self._move = None
@@ -516,7 +530,9 @@ class Autopilot:
         hold = self._hold
         if self._descending():
             x, y, _ = hold.position_ned
-            return PositionSetpoint((x, y, None), (0.0, 0.0, self._land_speed(est)), None, hold.yaw)
+            # a failsafe's Descend (no sticks for the stick mode): PX4 sinks at MPC_LAND_SPEED throughout
+            speed = self.params["MPC_LAND_SPEED"] if self._descend else self._land_speed(est)
+            return PositionSetpoint((x, y, None), (0.0, 0.0, speed), None, hold.yaw)
         if self.mode in modes.STICK_MODES and self._sticks is not None:
             return self._stick_velocity(est, hold, hold_xy=self.mode == modes.POSCTL)
         if self._move is not None and self.mode in (modes.AUTO_MISSION, modes.AUTO_LOITER, modes.AUTO_RTL):
@@ -534,8 +550,21 @@ class Autopilot:
         fwd, right = _deadzone(s.x), _deadzone(s.y)
         climb = _deadzone(2.0 * s.z - 1.0)
         vel = [0.0, 0.0, 0.0]
-        if fwd or right or not hold_xy:
-            c, sn = math.cos(yaw), math.sin(yaw)
+        acc = None
+        c, sn = math.cos(yaw), math.sin(yaw)
+        if hold_xy:  # POSCTL: PX4's acceleration-based sticks (sitl/autopilot/stick_acceleration.py)
+            fwd, right = (stick_acceleration.expo_deadzone(v, P["MPC_XY_MAN_EXPO"], P["MPC_HOLD_DZ"]) for v in (s.x, s.y))
+            norm = max(1.0, math.hypot(fwd, right))
+            stick_ne = ((c * fwd - sn * right) / norm, (sn * fwd + c * right) / norm)
+            self._stick_motion = stick_acceleration.step(self._stick_motion, stick_ne, P["MPC_ACC_HOR"],
+                                                         P["MPC_VEL_MANUAL"], P["MPC_JERK_MAX"], self.dt)
+            if stick_ne != (0.0, 0.0) or not self._stick_motion.stopped:
+                vel[0], vel[1] = self._stick_motion.velocity_ne
+                acc = (*self._stick_motion.acceleration_ne, 0.0)
+                x = y = None
+            else:
+                self._stick_motion = stick_acceleration.StickMotion()
+        else:
             v = P["MPC_VEL_MANUAL"]
             vel[0], vel[1] = v * (c * fwd - sn * right), v * (sn * fwd + c * right)
             x = y = None
@@ -547,7 +576,7 @@ class Autopilot:
         e = est.position_ned_m
         self._hold = PositionSetpoint((e[0] if x is None else x, e[1] if y is None else y, e[2] if z is None else z),
                                       None, None, yaw)
-        return PositionSetpoint((x, y, z), tuple(vel), None, yaw, yaw_rate)
+        return PositionSetpoint((x, y, z), tuple(vel), acc, yaw, yaw_rate)
 
     def _position_control(self, est: Estimate, sp: PositionSetpoint) -> AttitudeSetpoint:
         g = self._pos_g
@@ -582,9 +611,30 @@ class Autopilot:
             self._fly_mission(est)
         if (self.mode in modes.STICK_MODES and self.armed and self._sticks_us is not None
                 and not self.stick_input() and not self._descend):
-            self._say(SEV_CRITICAL, "Failsafe activated: manual control lost, action: Hold")
+            delay_s = self.params["COM_FAIL_ACT_T"]
+            self._say(SEV_CRITICAL, f"Failsafe activated: entering Hold for {delay_s:g} seconds")
             self._enter(modes.AUTO_LOITER)
             self.failsafe = True
+            self._rc_loss_action_us = self.t_us + int(delay_s * 1e6)
+        if self._rc_loss_action_us is not None and self.t_us >= self._rc_loss_action_us:
+            self._rc_loss_action_us = None
+            self._manual_control_loss_action()
+
+    def _manual_control_loss_action(self) -> None:
+        """PX4's NAV_RCL_ACT, COM_FAIL_ACT_T after the manual-control loss's Hold began (if the
+        vehicle is still holding in that failsafe)."""
+        action = int(self.params["NAV_RCL_ACT"])
+        label, mode = _RC_LOSS_ACTIONS.get(action, ("Hold", modes.AUTO_LOITER))
+        if mode == modes.AUTO_LOITER:
+            return
+        self._say(SEV_CRITICAL, f"Failsafe activated: manual control lost, action: {label}")
+        if mode is not None:
+            self._enter(mode)
+        elif action == 5:
+            self.terminated = True
+        else:
+            self._disarm("Disarmed by failsafe")
+        self.failsafe = True
 
     def _fly_mission(self, est: Estimate) -> None:
         run = self._run

@@ -13,6 +13,11 @@ a parameter whose range starts at 0 is refused). Integers (modes, actions, enume
 the thrust and tilt limits, and the parameters this SITL adds (VEH_*, FXT_*, SO3_*, BST_*,
 MC_ATT_CTRL) keep hard ranges: outside them the old value is echoed with the reason.
 
+Beside its own, the table holds the PX4 v1.16 parameters a ground station's setup pages read
+(`px4_setup_params.tsv`: airframe, sensors, radio, flight modes, power, safety, tuning), with
+PX4 SIH's types and values. They are served and stored, so that QGroundControl finds what it
+looks for; this SITL acts on none of them (their doc says so).
+
 Two deliberate differences from PX4, documented here and in the README:
 
 * Rate-loop gains (MC_*RATE_P/I/D) and MC_RR_INT_LIM are inertia-normalised:
@@ -31,6 +36,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import IntEnum
+from functools import cache
+from pathlib import Path
 
 from sitl.vehicle_model import VehicleModel
 
@@ -69,8 +76,34 @@ def _i(name, default, lo, hi, doc=""):
     return ParamSpec(name, int(default), int(lo), int(hi), ParamType.INT32, "", doc)
 
 
+PX4_SETUP_PARAMS = Path(__file__).with_name("px4_setup_params.tsv")
+INERT = "PX4 v1.16 parameter for ground stations: stored, not acted on by this SITL"
+_INT32 = (-(2**31), 2**31 - 1)
+
+
+@cache
+def px4_setup_specs() -> tuple[ParamSpec, ...]:
+    """PX4's parameters for ground stations (`px4_setup_params.tsv`), with no range of their own."""
+    specs = []
+    for line in PX4_SETUP_PARAMS.read_text().splitlines():
+        if line and not line.startswith("#"):
+            name, kind, value = line.split("\t")
+            if int(kind) == ParamType.INT32:
+                specs.append(_i(name, int(value), *_INT32, INERT))
+            else:
+                specs.append(_f(name, float(value), -math.inf, math.inf, "", INERT))
+    return tuple(specs)
+
+
 def default_specs(model: VehicleModel, sys_id: int) -> list[ParamSpec]:
-    """Every parameter of one vehicle, defaults taken from its model."""
+    """Every parameter of one vehicle, defaults taken from its model; then PX4's parameters for
+    ground stations that it does not define."""
+    own = _own_specs(model, sys_id)
+    names = {s.name for s in own}
+    return own + [s for s in px4_setup_specs() if s.name not in names]
+
+
+def _own_specs(model: VehicleModel, sys_id: int) -> list[ParamSpec]:
     Ixx, Iyy, Izz = model.inertia_kg_m2
     return [
         # identity
@@ -82,9 +115,11 @@ def default_specs(model: VehicleModel, sys_id: int) -> list[ParamSpec]:
            "4 land, 5 hold, 6 terminate, 7 disarm"),
         _f("COM_DISARM_LAND", 2.0, -1.0, 20.0, "s", "auto-disarm delay after landing (<= 0: off)"),
         _f("COM_DISARM_PRFLT", 10.0, -1.0, 20.0, "s", "auto-disarm if armed and not taken off (<= 0: off)"),
-        _f("COM_RC_LOSS_T", 0.5, 0.0, 35.0, "s", "manual control (MANUAL_CONTROL) loss timeout"),
+        _f("COM_RC_LOSS_T", 1.0, 0.0, 35.0, "s", "manual control (MANUAL_CONTROL) loss timeout"),
+        _f("COM_FAIL_ACT_T", 5.0, 0.0, 25.0, "s", "a manual-control loss holds this long before NAV_RCL_ACT"),
+        _i("NAV_RCL_ACT", 2, 0, 6, "manual control loss action: 0/1 hold, 2 return, 3 land, 5 terminate, 6 disarm"),
         _f("MIS_TAKEOFF_ALT", 2.5, 0.5, 80.0, "m", "takeoff altitude above home (the minimum of NAV_TAKEOFF)"),
-        _f("NAV_ACC_RAD", 2.0, 0.05, 200.0, "m", "mission waypoint acceptance radius (PX4: 10; see README)"),
+        _f("NAV_ACC_RAD", 2.0, 0.05, 200.0, "m", "mission waypoint acceptance radius (PX4 SIH's; PX4's generic default 10)"),
         _f("NAV_MC_ALT_RAD", 0.8, 0.05, 200.0, "m", "mission waypoint altitude acceptance"),
         _f("RTL_RETURN_ALT", 30.0, 0.0, 150.0, "m", "AUTO.RTL climbs to this above home before returning"),
         # position control
@@ -115,6 +150,9 @@ def default_specs(model: VehicleModel, sys_id: int) -> list[ParamSpec]:
         _f("MPC_LAND_ALT3", 1.0, 0.0, 122.0, "m", "below this height above home, land at MPC_LAND_CRWL"),
         _f("MPC_TILTMAX_AIR", 45.0, 20.0, 89.0, "deg"),
         _f("MPC_VEL_MANUAL", 10.0, 3.0, 20.0, "m/s", "horizontal speed at full stick"),
+        _f("MPC_XY_MAN_EXPO", 0.6, 0.0, 1.0, "", "POSCTL stick expo"),
+        _f("MPC_HOLD_DZ", 0.1, 0.0, 1.0, "", "POSCTL stick deadzone"),
+        _f("MPC_JERK_MAX", 8.0, 0.5, 500.0, "m/s^3", "POSCTL: the sticks' acceleration changes at most this fast"),
         _f("MPC_MAN_Y_MAX", 150.0, 0.0, 400.0, "deg/s", "yaw rate at full stick"),
         # attitude control
         _f("MC_ROLL_P", 6.5, 0.0, 20.0, "1/s"),

@@ -284,6 +284,7 @@ class VehicleEndpoint:
     def send_periodic(self, t_us: int) -> None:
         """Send what is due this period, the autopilot's STATUSTEXTs, and flush both links."""
         self.mission_protocol.tick(t_us)
+        self.param_protocol.tick(t_us)
         snapshot = None
         for lk in self.links:
             due = lk.schedule.due(t_us)

@@ -4,11 +4,16 @@ Integers go as PX4 sends them, bytewise (the int32's bytes in the float field). 
 answered with the value the table holds (the old one if refused, with a STATUSTEXT saying
 why; a value stored outside its advisory range with a STATUSTEXT warning) on every link, as
 PX4 does. A set of a parameter that does not exist gets no PARAM_VALUE, as on PX4.
+
+PARAM_REQUEST_LIST is answered on the link it came from, paced as PX4 paces it (measured on
+PX4 v1.16 SITL: ~600 parameters a second) rather than in one burst a client's socket buffer
+would drop; a repeated request restarts that link's list instead of adding another.
 """
 
 from __future__ import annotations
 
 import struct
+from collections import deque
 from typing import Callable, Sequence
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -21,6 +26,9 @@ _INT_PARAM_TYPES = {
     mavlink.MAV_PARAM_TYPE_UINT8, mavlink.MAV_PARAM_TYPE_INT8, mavlink.MAV_PARAM_TYPE_UINT16,
     mavlink.MAV_PARAM_TYPE_INT16, mavlink.MAV_PARAM_TYPE_UINT32, mavlink.MAV_PARAM_TYPE_INT32,
 }
+
+
+LIST_RATE_HZ = 600.0  # PARAM_VALUE per second of a list download
 
 
 def int_to_bytewise_float(value: int) -> float:
@@ -47,6 +55,9 @@ class ParameterProtocol:
         self.params = params
         self._reject = reject
         self._say = say
+        self._listing: dict[int, tuple[object, deque[str]]] = {}  # by id(link): what is left to send
+        self._credit = 0.0  # PARAM_VALUEs a list download may send now
+        self._t_us: int | None = None
 
     def value(self, name: str) -> mavlink.MAVLink_message:
         spec = self.params.spec(name)
@@ -64,8 +75,22 @@ class ParameterProtocol:
 
     def request_list(self, link, m) -> None:
         if self._for_us(m, "param list"):
-            for name in self.params.names:
-                link.send(self.value(name))
+            self._listing[id(link)] = (link, deque(self.params.names))
+
+    def tick(self, t_us: int) -> None:
+        """Send the list downloads' share of this period."""
+        dt_s = 0.0 if self._t_us is None else (t_us - self._t_us) * 1e-6
+        self._t_us = t_us
+        if not self._listing:
+            self._credit = 0.0
+            return
+        self._credit = min(self._credit + dt_s * LIST_RATE_HZ, 8.0)
+        while self._listing and self._credit >= 1.0:
+            for key, (link, names) in list(self._listing.items()):
+                link.send(self.value(names.popleft()))
+                if not names:
+                    del self._listing[key]
+            self._credit -= 1.0
 
     def request_read(self, link, m) -> None:
         if not self._for_us(m, "param read"):

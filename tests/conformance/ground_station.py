@@ -19,6 +19,7 @@ from tests.system.mavlink_udp import MavlinkUdp
 
 M = mavlink
 NAN = float("nan")
+REPEAT_HZ = 20.0
 
 
 @dataclass(frozen=True)
@@ -43,6 +44,8 @@ class GroundStation:
         self.texts: list[str] = []  # every STATUSTEXT seen
         self.seen: list = []
         self._last_beat = 0.0
+        self._repeated = None  # a message sent at REPEAT_HZ while set (sticks, offboard setpoints)
+        self._last_repeat = 0.0
 
     def close(self) -> None:
         self.link.close()
@@ -52,9 +55,21 @@ class GroundStation:
         self.link.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
         self._last_beat = time.monotonic()
 
+    def repeat(self, msg) -> None:
+        """Send msg at REPEAT_HZ from now on, as QGroundControl's virtual joystick and MAVSDK's
+        offboard plugin do (None: stop)."""
+        self._repeated = msg
+        if msg is not None:
+            self.link.send(msg)
+            self._last_repeat = time.monotonic()
+
     def poll(self, timeout_s: float = 0.0) -> list:
         if time.monotonic() - self._last_beat > 1.0:  # as QGC: 1 Hz, so that the vehicle keeps us
             self.heartbeat()
+        if self._repeated is not None and time.monotonic() - self._last_repeat >= 1.0 / REPEAT_HZ:
+            self.link.send(self._repeated)
+            self._last_repeat = time.monotonic()
+        timeout_s = min(timeout_s, 1.0 / REPEAT_HZ) if self._repeated is not None else timeout_s
         msgs = self.link.poll(timeout_s)
         for m in msgs:
             if m.get_type() == "STATUSTEXT":

@@ -11,6 +11,7 @@ from concurrent.futures import ThreadPoolExecutor
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
+from sitl.autopilot.params import px4_setup_specs
 from sitl.geo import GeoReference
 from tests.conformance.ground_station import NAN, GroundStation
 
@@ -127,22 +128,46 @@ def test_ftp_answers_what_is_not_there(grounded):
     assert seen["sitl"] == seen["px4"] == [(129, 4, 10), (129, 4, 10), (129, 1, 4), (129, 99, 7)]
 
 
+#: Parameters of PX4's ground-station list whose value here differs on purpose (README,
+#: "Differences from PX4"): the inertia-normalised rate gains, the thrust floor, the hover thrust
+#: of the vehicle flown, and what the side-by-side set-up itself changes.
+VALUE_DIFFERS = {"MC_ROLLRATE_P", "MC_ROLLRATE_I", "MC_ROLLRATE_D", "MC_PITCHRATE_P", "MC_PITCHRATE_I",
+                 "MC_PITCHRATE_D", "MC_YAWRATE_P", "MC_YAWRATE_I", "MC_RR_INT_LIM", "MPC_THR_MIN", "MPC_THR_HOVER",
+                 "MAV_SYS_ID"}
+
+
+def wire_value(m) -> float | int:
+    """A PARAM_VALUE's value: INT32 bytewise, as PX4 sends it."""
+    if m.param_type == M.MAV_PARAM_TYPE_INT32:
+        return struct.unpack("<i", struct.pack("<f", m.param_value))[0]
+    return m.param_value
+
+
 def test_parameter_protocol(grounded):
     def params(gs: GroundStation):
+        mark = gs.mark()
         gs.send(M.MAVLink_param_request_list_message(gs.sys_id, 1))
         first = gs.wait_type("PARAM_VALUE")
         gs.collect(3.0)
+        listed = {m.param_id: (m.param_type, wire_value(m)) for m in gs.seen[mark:] if m.get_type() == "PARAM_VALUE"}
+        count = first.param_count
         default = gs.param("MPC_XY_VEL_MAX")
         in_range = gs.set_param("MPC_XY_VEL_MAX", 8.0)
         out_of_range = gs.set_param("MPC_XY_VEL_MAX", 1e6)  # PX4 stores what it is sent
         gs.collect(0.5)
         gs.send(M.MAVLink_param_set_message(gs.sys_id, 1, b"NO_SUCH_PARAM", 1.0, M.MAV_PARAM_TYPE_REAL32))
         unknown = gs.wait_type("PARAM_VALUE", 1.5, param_id="NO_SUCH_PARAM")
-        return (first is not None, default.param_value, default.param_type, in_range.param_value,
-                out_of_range.param_value, unknown)
+        return listed, count, (default.param_value, default.param_type, in_range.param_value,
+                               out_of_range.param_value, unknown)
 
     seen = both(grounded, params)
-    assert seen["sitl"] == seen["px4"]
+    (listed_px4, count_px4, answers_px4), (listed, count, answers) = seen["px4"], seen["sitl"]
+    assert answers == answers_px4
+    assert len(set(listed_px4) - {"_HASH_CHECK"}) == count_px4 and len(listed) == count  # all within 3 s
+    # what a ground station's setup pages read: there, with PX4's type and value
+    setup = {s.name for s in px4_setup_specs()}
+    assert setup <= set(listed_px4) and setup <= set(listed)
+    assert {n: listed[n] for n in setup - VALUE_DIFFERS} == {n: listed_px4[n] for n in setup - VALUE_DIFFERS}
 
 
 def square(gs: GroundStation, side_m: float, alt_m: float) -> list:
@@ -241,3 +266,77 @@ def test_a_ground_station_session_flies_the_same(vehicles):
     for a, b in zip(legs, legs_px4):
         assert a == pytest.approx(b, rel=0.5)
     assert back == pytest.approx(back_px4, rel=0.4)
+
+
+def sticks(gs: GroundStation, x: int = 0) -> M.MAVLink_manual_control_message:
+    """MANUAL_CONTROL as QGroundControl's virtual joystick sends it: pitch stick x, throttle centred."""
+    return M.MAVLink_manual_control_message(gs.sys_id, x, 0, 500, 0, 0)
+
+
+def hold_here(gs: GroundStation) -> M.MAVLink_set_position_target_local_ned_message:
+    """An OFFBOARD position setpoint where the vehicle is (MAVSDK's offboard set_position_ned)."""
+    p = gs.position()
+    position_only = 0b0000_1101_1111_1000  # ignore velocity, acceleration, yaw rate
+    return M.MAVLink_set_position_target_local_ned_message(0, gs.sys_id, 1, M.MAV_FRAME_LOCAL_NED, position_only,
+                                                           p.x, p.y, p.z, 0, 0, 0, 0, 0, 0, 0, 0)
+
+
+@pytest.mark.slow
+def test_the_loss_failsafes_and_the_sticks_fly_the_same(vehicles):
+    """With PX4's default failsafe parameters. OFFBOARD with a position setpoint stream that
+    stops (COM_OBL_RC_ACT 0, Position): POSCTL shown, and without sticks the vehicle descends at
+    MPC_LAND_SPEED, lands and disarms. Then QGroundControl's virtual joystick in POSCTL
+    (MANUAL_CONTROL pitch 0.8 for 4 s), and the sticks stop: Hold for COM_FAIL_ACT_T, then
+    NAV_RCL_ACT (Return). The same answers, modes and states; distance and delays alike."""
+    def takeoff(gs: GroundStation, log: list) -> None:
+        log.append(gs.set_mode(AUTO, LOITER))
+        log.append(gs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1))
+        log.append(gs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, NAN))
+        log.append(gs.wait_mode(AUTO, LOITER, 30.0) is not None)
+        gs.collect(2.0)
+
+    def flight(gs: GroundStation):
+        log = []
+        takeoff(gs, log)
+        gs.repeat(hold_here(gs))
+        gs.collect(1.0)
+        log.append(gs.set_mode(OFFBOARD))
+        log.append(gs.wait_mode(OFFBOARD, 0, 3.0) is not None)
+        gs.collect(2.0)
+        gs.repeat(None)
+        t_loss = time.monotonic()
+        failsafe_text = gs.wait_for(lambda m: m.get_type() == "STATUSTEXT" and m.text.startswith("Failsafe"), 5.0)
+        to_failsafe_s = time.monotonic() - t_loss
+        log.append(gs.wait_mode(POSCTL, 0, 3.0) is not None)
+        log.append(gs.beat().system_status)
+        log.append(gs.wait_disarmed(60.0) is not None)
+        to_disarm_s = time.monotonic() - t_loss
+
+        takeoff(gs, log)
+        gs.repeat(sticks(gs))
+        gs.collect(1.0)
+        log.append((gs.set_mode(POSCTL), gs.settle_beat().main_mode))
+        start = gs.position()
+        gs.repeat(sticks(gs, 800))
+        gs.collect(4.0)
+        moved_m = gs.position().x - start.x
+        gs.repeat(None)
+        t_loss = time.monotonic()
+        hold_text = gs.wait_for(lambda m: m.get_type() == "STATUSTEXT" and m.text.startswith("Failsafe"), 5.0)
+        to_hold_s = time.monotonic() - t_loss
+        log.append(hold_text is not None and "Hold for 5 seconds" in hold_text.text)
+        log.append(gs.wait_mode(AUTO, LOITER, 3.0) is not None)
+        log.append(gs.wait_mode(AUTO, RTL, 10.0) is not None)
+        to_return_s = time.monotonic() - t_loss
+        return log, (failsafe_text is not None, to_failsafe_s, to_disarm_s, moved_m, to_hold_s, to_return_s)
+
+    seen = both(vehicles, flight)
+    (log_px4, times_px4), (log, times) = seen["px4"], seen["sitl"]
+    assert log == log_px4
+    assert log_px4[6:9] == [True, M.MAV_STATE_CRITICAL, True] and log_px4[13] == (M.MAV_RESULT_ACCEPTED, POSCTL)
+    (text_px4, failsafe_px4, disarm_px4, moved_px4, hold_px4, return_px4) = times_px4
+    (text, failsafe, disarm, moved, hold, back) = times
+    assert text and text_px4
+    assert failsafe == pytest.approx(failsafe_px4, abs=0.5) and hold == pytest.approx(hold_px4, abs=0.5)
+    assert disarm == pytest.approx(disarm_px4, rel=0.3) and back == pytest.approx(return_px4, abs=1.5)
+    assert moved_px4 > 6.0 and moved == pytest.approx(moved_px4, rel=0.25)

@@ -199,11 +199,14 @@ def test_posctl_flies_the_sticks_and_holds_when_they_stop(model):
     for _ in range(40):  # 4 s of sticks at 10 Hz
         h.ap.manual_control(forward)
         h.run(0.1)
-    assert h.pos[0] - x0 > 8.0 and abs(h.pos[2] - z0) < 0.5  # north at up to 8 m/s, same altitude
-    assert h.run(2.0, until=lambda: h.ap.mode == modes.AUTO_LOITER)  # sticks lost: Hold
-    assert "manual control lost" in h.ap.messages[-1][1]
-    h.run(12.0)
-    assert abs(h.sim.X[0, 3]) < 0.1 and abs(h.pos[2] - z0) < 0.5  # stopped, at its altitude
+    # PX4 v1.16 SIH: 8.7-9.8 m (stick_acceleration: 5.9 m/s at most, reached with a 3.3 s time constant)
+    assert 8.0 < h.pos[0] - x0 < 11.0 and abs(h.pos[2] - z0) < 0.5
+    assert h.run(2.0, until=lambda: h.ap.mode == modes.AUTO_LOITER)  # sticks lost: Hold (PX4's words)
+    assert h.ap.messages[-1][1] == "Failsafe activated: entering Hold for 5 seconds"
+    h.run(4.5)
+    assert h.ap.mode == modes.AUTO_LOITER and abs(h.pos[2] - z0) < 0.5  # holding, at its altitude
+    assert h.run(1.0, until=lambda: h.ap.mode == modes.AUTO_RTL)  # then NAV_RCL_ACT: Return
+    assert "manual control lost, action: Return" in h.ap.messages[-1][1]
 
 
 def test_offboard_position_setpoint_is_reached(model):

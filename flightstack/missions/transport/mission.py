@@ -54,9 +54,10 @@ class TransportMission(MissionBase):
             self.end_s = t0
             return t0
         for v in vehicles:
-            for name, planned in (("VEH_MASS", m.vehicle_mass_kg), ("VEH_THR_MAX", m.thrust_max_n)):
-                if abs(v.params[name] - planned) > 0.05 * planned:
-                    v.log(f"warning: {name} = {v.params[name]:g}, the plan assumed {planned:g}")
+            for name, value, planned in (("mass", v.vehicle.mass_kg, m.vehicle_mass_kg),
+                                         ("thrust scale", v.vehicle.thrust_max_n, m.thrust_max_n)):
+                if abs(value - planned) > 0.05 * planned:
+                    v.log(f"warning: {name} {value:g}, the plan assumed {planned:g}")
         refs, self.end_s, self._payload_start = transport_references(self.plan, m, [v.hold for v in vehicles], t0)
         if self.damping is not None or self.sharing is not None:
             self._base_refs = refs
@@ -106,7 +107,7 @@ class TransportMission(MissionBase):
             forces = []
             for v, _ in flying:
                 est = v.estimate()
-                forces.append(cable_force_enu(v.params["VEH_MASS"], est.q_enu_flu, v.last_imu.accel_flu_m_s2,
+                forces.append(cable_force_enu(v.vehicle.mass_kg, est.q_enu_flu, v.last_imu.accel_flu_m_s2,
                                               est.accel_bias_flu, v.thrust_n))
             delta = self.sharing.update(now_s, np.array(forces), q, self.plan.tensions_at(tau - m.approach_s))
             self._share_offsets = delta[:, None] * q
