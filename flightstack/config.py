@@ -32,7 +32,7 @@ import math
 from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
-from typing import Annotated, Any, Union
+from typing import Annotated, Any, Literal, Union
 
 from pydantic import Field, ValidationError, create_model, model_validator
 
@@ -67,6 +67,9 @@ class CompanionTable(Schema):
     command_timeout_s: Real = real(0.5, ge=0.01, le=10.0, unit="s", doc="per try, on the vehicle's clock")
     command_retries: Int = integer(3, ge=0, le=20)
     link_timeout_s: Real = real(3.0, ge=0.1, le=60.0, unit="s", doc="no heartbeat for this long: link lost")
+    vehicle_clocks: Literal["shared", "per_vehicle"] = described(
+        "shared", doc="shared: the vehicles stamp telemetry with one clock (this project's SITL); per_vehicle: each "
+                      "with its own (real PX4, real vehicles), aligned at first contact")
     connections: tuple[Text, ...] | None = described(None, doc="one URL per vehicle (default: the [network] ports)")
     mocap: Text | None = described(None, doc="the motion-capture stream's URL (default: the [mocap] port)")
     controller: ControllerGains = described(PidGains(), doc="kind and gains")

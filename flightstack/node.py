@@ -18,6 +18,7 @@ that every answer of period k uses the fleet state of period k - 1.
 from __future__ import annotations
 
 import csv
+import math
 import time
 from pathlib import Path
 from typing import Callable
@@ -58,6 +59,9 @@ class Companion:
             Agent(i, cfg, self.mission, lambda msg, i=i: self.link.send(i, msg), lambda text, i=i: self._say_vehicle(i, text))
             for i in range(cfg.n_vehicles)
         ]
+        self._own_clocks = cfg.companion.vehicle_clocks == "per_vehicle"
+        self._clock_offsets_s: list[float | None] = [None if self._own_clocks else 0.0] * cfg.n_vehicles
+        self._clock_ref: int | None = None
         self.mission_started = False
         self.mission_t0_s: float | None = None
         self.exit_reason = "not run"
@@ -111,17 +115,36 @@ class Companion:
             if agent.sys_id is not None and r.src_system == agent.sys_id:
                 agent.on_topic(r.topic)
         stamps = [e.newest_stamp_ms for e in self.link.endpoints[: len(self.agents)]]
-        fleet_now = max(stamps) * 1e-3
-        for agent, stamp in zip(self.agents, stamps):
-            if stamp >= 0:
-                agent.advance(stamp * 1e-3, fleet_now)
+        clocks = self._fleet_clocks(stamps)
+        fleet_now = max(clocks)
+        for agent, now in zip(self.agents, clocks):
+            if now > -math.inf:
+                agent.advance(now, fleet_now)
         self._start_mission_when_ready()
         for agent, stamp in zip(self.agents, stamps):
-            if stamp > agent.answered_ms:
+            if stamp > agent.answered_ms and self._clock_offsets_s[agent.index] is not None:
                 agent.answer(stamp)
                 self._write_log(agent, stamp)
-        if all(a.now == fleet_now for a in self.agents if not a.finished):
+        if self._own_clocks or all(a.now == fleet_now for a in self.agents if not a.finished):
             self.mission.fleet_update(fleet_now, self.agents)
+
+    def _fleet_clocks(self, stamps_ms: list[int]) -> list[float]:
+        """Each vehicle's newest stamp on the fleet's clock [s] (-inf: none yet). With one shared
+        clock that is the stamp itself; with per-vehicle clocks the first vehicle heard sets the
+        fleet's clock, and each other's offset is measured when it is first heard, against that
+        vehicle's newest stamp (both arrived within the same pass)."""
+        if self._own_clocks:
+            ref = self._clock_ref
+            if ref is None:
+                ref = self._clock_ref = next((i for i, s in enumerate(stamps_ms) if s >= 0), None)
+                if ref is not None:
+                    self._clock_offsets_s[ref] = 0.0
+            for i, s in enumerate(stamps_ms):
+                if s >= 0 and self._clock_offsets_s[i] is None:
+                    self._clock_offsets_s[i] = (s - stamps_ms[ref]) * 1e-3
+                    self.say(f"flightstack: vehicle {i}'s clock is {self._clock_offsets_s[i]:+.3f} s from the fleet's")
+        return [s * 1e-3 - off if s >= 0 and off is not None else -math.inf
+                for s, off in zip(stamps_ms, self._clock_offsets_s)]
 
     def _start_mission_when_ready(self) -> None:
         if self.mission_started:

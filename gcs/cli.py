@@ -10,6 +10,9 @@
         DIR/summary.json, DIR/table.md, overlaid plots); a lockstep tlog is
         stamped from the run's start (the wall clock, or --start-time, e.g.
         2026-01-01T00:00:00Z, for runs that must be byte-identical)
+    gcs run CONFIG.toml --out DIR --autopilot px4 [--px4-speed K] [--px4-instance I]
+        [--estimate mocap|autopilot]
+        the same with real PX4 v1.16 SIH instances in place of the SITL (docs/px4.md)
     gcs report DIR
         evaluate a flown run's folder again (its logs and manifests): print the
         figures summary.json holds, redraw the plots
@@ -47,6 +50,16 @@ def run_command(args) -> int:
 
     from gcs.runner import compare_controllers, run_scenario
 
+    if args.autopilot == "px4":
+        from gcs.px4_run import run_on_px4
+
+        if args.compare or args.controller or args.pace == "lockstep":
+            raise SystemExit("gcs run --autopilot px4: PX4 runs in real time (--px4-speed), one method")
+        result = run_on_px4(args.config, args.out, args.timeout, speed=args.px4_speed,
+                            instance_base=args.px4_instance, estimate=args.estimate)
+        print(json.dumps(result.summary, indent=2))
+        print(f"gcs run: report in {args.out}")
+        return 0 if result.companion_exit_code == 0 and result.sitl_exit_code == 0 else 1
     if args.compare:
         summary = compare_controllers(args.config, args.out, args.pace or "lockstep", args.timeout,
                                       start_unix_s=args.start_time)
@@ -79,6 +92,15 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--start-time", type=start_time, metavar="UTC",
                      help="the instant a lockstep tlog counts simulated time from (ISO 8601, or Unix seconds); "
                           "default: the wall clock at the start")
+    run.add_argument("--autopilot", choices=("sitl", "px4"), default="sitl",
+                     help="px4: real PX4 v1.16 SIH instances ($PX4_DIR or ../shared/px4) instead of the SITL "
+                          "(docs/px4.md)")
+    run.add_argument("--px4-speed", type=float, default=1.0, metavar="K", help="PX4_SIM_SPEED_FACTOR (--autopilot px4)")
+    run.add_argument("--px4-instance", type=int, default=0, metavar="I",
+                     help="the first PX4 instance number: ports 18570+I, 14580+I, ... (--autopilot px4)")
+    run.add_argument("--estimate", choices=("mocap", "autopilot"), default="mocap",
+                     help="--autopilot px4: the companion's pose source: PX4 SIH's ground truth as motion "
+                          "capture, or PX4's own estimate (ODOMETRY)")
     report = sub.add_parser("report", help="evaluate a flown run's folder again and print its figures")
     report.add_argument("dir", type=Path)
     docs = sub.add_parser("config-docs", help="write the configuration reference from configs/schema/")

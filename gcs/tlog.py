@@ -12,6 +12,8 @@ the same file; a frame repeating one already recorded at the same simulated time
 (the heartbeats a lockstep SITL repeats while it waits for its companion) is kept
 once. With `stamp = "wall"` it is the usual Unix time of arrival and every frame
 is kept. An `observer` sees every decoded frame as it arrives (the progress line).
+With `peers` (real PX4's GCS links, which stream to the first client they hear) the
+recorder sends each a ground station's HEARTBEAT once a second from its own port.
 """
 
 from __future__ import annotations
@@ -29,7 +31,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 class TlogRecorder:
     def __init__(self, port: int, stamp: str = "wall", host: str = "127.0.0.1", start_unix_us: int = 0,
-                 observer: Callable[[mavlink.MAVLink_message], None] | None = None):
+                 observer: Callable[[mavlink.MAVLink_message], None] | None = None,
+                 peers: tuple[tuple[str, int], ...] = ()):
         if stamp not in ("wall", "sim"):
             raise ValueError("stamp must be 'wall' or 'sim'")
         self.stamp = stamp
@@ -44,6 +47,10 @@ class TlogRecorder:
         self._sim_us: dict[int, int] = {}
         self._seen: set[tuple] = set()  # (time, sysid, compid, msgid, payload) in sim mode
         self.malformed = 0
+        self.peers = peers
+        self._beat = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0,
+                                                       mavlink.MAV_STATE_ACTIVE).pack(
+            mavlink.MAVLink(None, srcSystem=255, srcComponent=mavlink.MAV_COMP_ID_MISSIONPLANNER))
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="tlog", daemon=True)
 
@@ -52,7 +59,12 @@ class TlogRecorder:
         return self
 
     def _run(self) -> None:
+        last_beat = 0.0
         while not self._stop.is_set():
+            if self.peers and time.monotonic() - last_beat > 1.0:
+                for peer in self.peers:
+                    self.sock.sendto(self._beat, peer)
+                last_beat = time.monotonic()
             ready, _, _ = select.select([self.sock], [], [], 0.1)
             while ready:
                 data, _ = self.sock.recvfrom(65535)

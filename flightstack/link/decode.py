@@ -98,8 +98,10 @@ def _pose_variances(cov) -> tuple[float | None, float | None]:
 
 
 def odometry(m) -> Topic | Rejected:
-    """The autopilot's estimate: position in its local NED frame, attitude body FRD -> NED."""
-    if m.frame_id != mavlink.MAV_FRAME_LOCAL_NED or m.child_frame_id != mavlink.MAV_FRAME_BODY_FRD:
+    """The autopilot's estimate: position in its local NED frame, attitude body FRD -> NED (the
+    child frame names the velocity's frame: PX4 v1.16 sends LOCAL_NED, this SITL BODY_FRD)."""
+    if m.frame_id != mavlink.MAV_FRAME_LOCAL_NED or m.child_frame_id not in (mavlink.MAV_FRAME_BODY_FRD,
+                                                                              mavlink.MAV_FRAME_LOCAL_NED):
         return Rejected(f"odometry in frames {m.frame_id}/{m.child_frame_id}, not LOCAL_NED/BODY_FRD")
     p = (m.x, m.y, m.z)
     if not _finite(*p, *m.q) or max(map(abs, p)) > MAX_POSITION_M:

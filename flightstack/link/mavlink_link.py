@@ -116,7 +116,10 @@ class MavlinkLink:
         if p.buf_len() > 0:
             self.counters[f"{ep.name}: malformed"] += 1
         for m in msgs:
-            if isinstance(m, (mavlink.MAVLink_bad_data, mavlink.MAVLink_unknown)):
+            if isinstance(m, mavlink.MAVLink_unknown):  # well formed, of a dialect beyond common (PX4's EVENT, ...)
+                self.counters[f"{ep.name}: ignored message id {m.get_msgId()}"] += 1
+                continue
+            if isinstance(m, mavlink.MAVLink_bad_data):
                 self.counters[f"{ep.name}: malformed"] += 1
                 continue
             if ep.peer is None:

@@ -242,6 +242,7 @@ class Autopilot:
             self._enter(modes.AUTO_MISSION)
         elif self.mode in (modes.AUTO_LOITER, *modes.STICK_MODES):
             self._hold_here()
+        self.params.set("COM_FLIGHT_UUID", self.params["COM_FLIGHT_UUID"] + 1)  # PX4 counts its flights
         self._say(SEV_INFO, "Armed by external command")
         return CommandOutcome(ACCEPTED)
 
