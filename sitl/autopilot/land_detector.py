@@ -4,8 +4,9 @@ Landed -> in air: the vehicle is more than `AGL_TAKEOFF_M` above its ground
 level or climbs faster than `VZ_TAKEOFF_M_S`.
 In air -> landed: within `AGL_LANDED_M` of the ground, nearly still, and not
 asking for more than `THRUST_LANDED_FRACTION` of hover thrust, for
-`LANDED_HOLD_S` seconds: PX4 passes three stages (ground contact, maybe landed, landed),
-each held for LNDMC_TRIG_TIME = 1 s.
+`LANDED_HOLD_S` seconds: PX4 passes three stages (ground contact, maybe landed, landed);
+measured on PX4 v1.16 SIH, "Landing detected" comes 1.6-1.7 s after touchdown from a
+0.7 m/s descent.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ VZ_TAKEOFF_M_S = 0.5
 AGL_LANDED_M = 0.10
 SPEED_LANDED_M_S = 0.2
 THRUST_LANDED_FRACTION = 0.9
-LANDED_HOLD_S = 3.0
+LANDED_HOLD_S = 1.7
 
 
 @dataclass

@@ -1,0 +1,100 @@
+"""The companion, unchanged, flying real PX4 v1.16 SIH (issue: real PX4 in the loop, part 1).
+
+PX4 runs at PX4_SIM_SPEED_FACTOR 2 here (the companion keeps every wait on the vehicle's clock,
+so the flight is the one it flies at 1x; `gcs run --autopilot px4` measured the same tracking at
+1x and 3x). Instance 4: away from the side-by-side tests' instances and a user's 0.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+from pymavlink.dialects.v20 import common as M
+
+from gcs.px4 import Px4Instance
+from gcs.px4_run import ONBOARD_REMOTE_BASE, _overlay, run_on_px4
+from tests.conformance.conftest import PX4_DIR
+from tests.conformance.ground_station import GroundStation
+from tests.system.conftest import ROOT
+
+INSTANCE = 4
+SPEED = 2.0
+SQUARE1 = ROOT / "configs" / "scenarios" / "square1.toml"
+AUTO, LOITER, OFFBOARD = 4, 3, 6
+
+
+def px4_processes(instance: int) -> list[str]:
+    out = subprocess.run(["pgrep", "-af", f"bin/px4 -i {instance} "], capture_output=True, text=True).stdout
+    return [line for line in out.splitlines() if "pgrep" not in line]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("estimate", ["mocap", "autopilot"])
+def test_the_companion_flies_the_square_on_real_px4(tmp_path, estimate):
+    """Takeoff, the offboard square and landing, from PX4 SIH's ground truth as motion capture or
+    from PX4's own estimate (ODOMETRY); every process stopped afterwards."""
+    result = run_on_px4(SQUARE1, tmp_path, timeout_s=120.0, speed=SPEED, instance_base=INSTANCE, estimate=estimate)
+    s = result.summary
+    assert result.companion_exit_code == 0 and s["px4_exit_codes"] == [0], (tmp_path / "companion.log").read_text()
+    vehicle = s["vehicles"][0]
+    assert vehicle["mission_samples"] > 500
+    if estimate == "mocap":
+        # 1x and 3x: 0.22-0.24 m (the project's SITL flies the same square within 0.04 m)
+        assert vehicle["pos_rms_error_m"] < 0.35 and vehicle["est_pos_rms_error_m"] < 0.03
+    else:
+        # PX4 SIH's own estimate (GPS, baro) is 0.3-0.7 m from its truth: so is the flight
+        assert vehicle["pos_rms_error_m"] < 1.5 and vehicle["est_pos_rms_error_m"] < 1.2
+    assert s["real_time_factor"] > 1.2
+    assert not px4_processes(INSTANCE) and not list(Path(tempfile.gettempdir()).glob(f"px4-{INSTANCE}-*"))
+
+
+@pytest.fixture
+def px4(tmp_path):
+    instance = Px4Instance(PX4_DIR, INSTANCE, SPEED, log_dir=tmp_path)
+    yield instance
+    instance.stop()
+
+
+@pytest.mark.slow
+def test_a_stopped_companion_leaves_px4_holding(px4, tmp_path):
+    """The companion flies from PX4's own estimate; killed mid-mission, PX4's offboard-loss
+    failsafe takes over with the action the companion set (COM_OBL_RC_ACT 5: Hold): the vehicle
+    holds its altitude; a ground station then lands it."""
+    px4.wait_ready()
+    overlay = _overlay(SQUARE1, tmp_path, 1.0, 20.0, "autopilot")
+    log = open(tmp_path / "companion.log", "w")
+    companion = subprocess.Popen([sys.executable, "-m", "flightstack", "run", str(overlay), "--timeout", "120",
+                                  "--connect", f"udpin://127.0.0.1:{ONBOARD_REMOTE_BASE + INSTANCE}"],
+                                 stdout=log, stderr=subprocess.STDOUT)
+    gs = GroundStation(px4.ports.gcs, px4.ports.sys_id)
+    try:
+        gs.connect()
+        deadline = time.monotonic() + 60.0
+        while "mission started" not in (tmp_path / "companion.log").read_text():
+            assert time.monotonic() < deadline and companion.poll() is None, (tmp_path / "companion.log").read_text()
+            gs.collect(0.2)
+        gs.collect(1.0)
+        assert gs.beat().main_mode == OFFBOARD
+        companion.send_signal(signal.SIGKILL)
+        companion.wait()
+        t_killed = time.monotonic()
+        assert gs.wait_mode(AUTO, LOITER, 5.0) is not None, gs.texts
+        to_hold_s = time.monotonic() - t_killed
+        z0 = gs.position().z
+        gs.collect(2.0)
+        assert abs(gs.position().z - z0) < 0.3 and -gs.position().z > 1.5  # holding, in the air
+        assert to_hold_s < 3.0  # COM_OF_LOSS_T (1 s, x speed in PX4's start script) and a heartbeat
+        assert gs.command(M.MAV_CMD_NAV_LAND) == M.MAV_RESULT_ACCEPTED
+        assert gs.wait_disarmed(40.0) is not None
+    finally:
+        if companion.poll() is None:
+            companion.kill()
+            companion.wait()
+        log.close()
+        gs.close()
