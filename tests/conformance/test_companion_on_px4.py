@@ -14,9 +14,11 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as M
 
+from gcs.logs import columns, rows_by_sysid
 from gcs.px4 import Px4Instance
 from gcs.px4_run import ONBOARD_REMOTE_BASE, _overlay, run_on_px4
 from tests.conformance.conftest import PX4_DIR
@@ -27,6 +29,13 @@ INSTANCE = 4
 SPEED = 2.0
 SQUARE1 = ROOT / "configs" / "scenarios" / "square1.toml"
 AUTO, LOITER, OFFBOARD = 4, 3, 6
+
+
+def flown_rms_m(companion_csv: Path) -> float:
+    """RMS of the companion's estimate from its reference during the mission."""
+    rows = [r for r in rows_by_sysid(companion_csv)[1] if r["phase"] == "mission"]
+    e = columns(rows, "est_x_m", "est_y_m", "est_z_m") - columns(rows, "ref_x_m", "ref_y_m", "ref_z_m")
+    return float(np.sqrt(np.mean(np.sum(e * e, axis=1))))
 
 
 def px4_processes(instance: int) -> list[str]:
@@ -44,12 +53,14 @@ def test_the_companion_flies_the_square_on_real_px4(tmp_path, estimate):
     assert result.companion_exit_code == 0 and s["px4_exit_codes"] == [0], (tmp_path / "companion.log").read_text()
     vehicle = s["vehicles"][0]
     assert vehicle["mission_samples"] > 500
+    flown = flown_rms_m(tmp_path / "companion.csv")
     if estimate == "mocap":
-        # 1x and 3x: 0.22-0.24 m (the project's SITL flies the same square within 0.04 m)
-        assert vehicle["pos_rms_error_m"] < 0.35 and vehicle["est_pos_rms_error_m"] < 0.03
+        # 0.22-0.24 m at 1x and 3x (the project's SITL flies the same square within 0.04 m)
+        assert flown < 0.35 and vehicle["pos_rms_error_m"] < 0.35 and vehicle["est_pos_rms_error_m"] < 0.03
     else:
-        # PX4 SIH's own estimate (GPS, baro) is 0.3-0.7 m from its truth: so is the flight
-        assert vehicle["pos_rms_error_m"] < 1.5 and vehicle["est_pos_rms_error_m"] < 1.2
+        # PX4 SIH's own estimate (GPS, baro) wanders 0.7-0.9 m RMS from its truth, and its
+        # corrections shake the flight: 0.36-0.53 m from the reference, 1.0-1.4 m from the truth
+        assert flown < 0.8 and vehicle["est_pos_rms_error_m"] < 1.5 and vehicle["pos_rms_error_m"] < 2.0
     assert s["real_time_factor"] > 1.2
     assert not px4_processes(INSTANCE) and not list(Path(tempfile.gettempdir()).glob(f"px4-{INSTANCE}-*"))
 

@@ -3,6 +3,7 @@ lockstep, and §5.2's beta = 0.5 reported as diverged rather than crashing the t
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +25,19 @@ def shortened(tmp_path: Path, name: str, seconds: float) -> Path:
     return path
 
 
-def test_compensation_holds_the_attitude_the_uncompensated_loop_cannot(tmp_path):
+@pytest.fixture(scope="module")
+def compensated(tmp_path_factory) -> Path:
+    """manipulator_stiff flown compensated for 62 s: the run folder (shared by the tests of one
+    xdist group, so that it is flown once)."""
+    tmp = tmp_path_factory.mktemp("compensated")
+    run = run_scenario(shortened(tmp, "manipulator_stiff", 62.0), tmp / "compensated", "lockstep", 300,
+                       controller="compensated")
+    assert run.companion_exit_code == 0 and run.sitl_exit_code == 0, (tmp / "compensated" / "companion.log").read_text()
+    return tmp / "compensated"
+
+
+@pytest.mark.xdist_group("manipulator_stiff")
+def test_compensation_holds_the_attitude_the_uncompensated_loop_cannot(compensated, tmp_path):
     """62 s of eq. 29-30 with the roll disturbance at the paper's 40 s. Measured (100 s, beta = 10): attitude error
     amplitude 0.055 rad compensated against 0.54 uncompensated, position RMS 1.08 m against
     12.5 m (the uncompensated vehicle leans on the thrust's moment about its centre of gravity
@@ -34,13 +47,12 @@ def test_compensation_holds_the_attitude_the_uncompensated_loop_cannot(tmp_path)
     Bounds: compensated below a third of uncompensated on attitude amplitude, settling in less
     than half its time, below half on position RMS; CoG estimate under 2 mm RMS; neither run
     diverges."""
-    config = shortened(tmp_path, "manipulator_stiff", 62.0)
-    results = {}
-    for name in ("compensated", "uncompensated"):
-        run = run_scenario(config, tmp_path / name, "lockstep", 300, controller=name)
-        assert run.companion_exit_code == 0 and run.sitl_exit_code == 0, (tmp_path / name / "companion.log").read_text()
-        results[name] = run.summary["manipulator"]
-    c, u = results["compensated"], results["uncompensated"]
+    run = run_scenario(shortened(tmp_path, "manipulator_stiff", 62.0), tmp_path / "uncompensated", "lockstep", 300,
+                       controller="uncompensated")
+    assert run.companion_exit_code == 0 and run.sitl_exit_code == 0, \
+        (tmp_path / "uncompensated" / "companion.log").read_text()
+    c = json.loads((compensated / "summary.json").read_text())["manipulator"]
+    u = run.summary["manipulator"]
     assert not c["diverged"] and not u["diverged"]
     assert c["attitude_amplitude_rad"] < u["attitude_amplitude_rad"] / 3
     assert c["attitude_settling_time_s"] < u["attitude_settling_time_s"] / 2
@@ -48,9 +60,9 @@ def test_compensation_holds_the_attitude_the_uncompensated_loop_cannot(tmp_path)
     assert c["cog_est_rms_error_m"] < 0.002 and u["cog_est_rms_error_m"] < 0.002
     for name in ("cog_body.png", "manipulator_tracking.png", "manipulator_attitude.png", "manipulator_torques.png",
                  "manipulator_compensation.png"):
-        assert (tmp_path / "compensated" / name).stat().st_size > 1000
+        assert (compensated / name).stat().st_size > 1000
     # the estimates reached the ground station: forwarded by the autopilot into the flight's tlog
-    log = mavutil.mavlink_connection(str(tmp_path / "compensated" / "flight.tlog"))
+    log = mavutil.mavlink_connection(str(compensated / "flight.tlog"))
     seen = set()
     while (m := log.recv_match(type=["DEBUG_VECT", "NAMED_VALUE_FLOAT"])) is not None:
         if m.get_srcSystem() == 245:
@@ -58,18 +70,19 @@ def test_compensation_holds_the_attitude_the_uncompensated_loop_cannot(tmp_path)
     assert {"COG", "COG_SIG", "MD_KG", "MD_SIG_KG"} <= seen
 
 
-def test_the_compensation_goes_through_q_of_s_only_when_asked(tmp_path):
+@pytest.mark.xdist_group("manipulator_stiff")
+def test_the_compensation_goes_through_q_of_s_only_when_asked(compensated, tmp_path):
     """compensated and compensated_unfiltered are two flights: the autopilot applies r_G x (0, 0,
     -T) through Q(s) in the first (BST_COMP 1: the applied torque lags the raw one where r_G
     steps, when its estimate first arrives and at 50 Hz after), unchanged in the second (BST_COMP
     2). On eq. 29's slow joints they fly almost alike (docs/manipulator.md); this checks the
     paths, in the truth log the SITL keeps of the autopilot's compensation."""
-    config = shortened(tmp_path, "manipulator_stiff", 10.0)
+    run = run_scenario(shortened(tmp_path, "manipulator_stiff", 10.0), tmp_path / "compensated_unfiltered",
+                       "lockstep", 300, controller="compensated_unfiltered")
+    assert run.companion_exit_code == 0, (tmp_path / "compensated_unfiltered" / "companion.log").read_text()
     applied_minus_raw = {}
-    for name in ("compensated", "compensated_unfiltered"):
-        run = run_scenario(config, tmp_path / name, "lockstep", 300, controller=name)
-        assert run.companion_exit_code == 0, (tmp_path / name / "companion.log").read_text()
-        a = columns(rows_by_sysid(tmp_path / name / "truth.csv")[1], "comp_raw_x_nm", "comp_raw_y_nm", "comp_x_nm",
+    for name, folder in (("compensated", compensated), ("compensated_unfiltered", tmp_path / "compensated_unfiltered")):
+        a = columns(rows_by_sysid(folder / "truth.csv")[1], "comp_raw_x_nm", "comp_raw_y_nm", "comp_x_nm",
                     "comp_y_nm")
         assert np.abs(a[:, 0:2]).max() > 0.1  # the compensation acts (the arm stretched out)
         applied_minus_raw[name] = np.abs(a[:, 2:4] - a[:, 0:2]).max()
