@@ -24,11 +24,13 @@ $(KERNELS): $(STAMP) sitl/dynamics/quadrotor.py sitl/dynamics/cables.py
 demo: $(KERNELS)
 	$(VENV)/bin/gcs run configs/scenarios/tether3.toml --out runs/demo --lockstep
 
-# The architecture contracts (pyproject.toml, [tool.importlinter]), then the suite on both
-# cores; tests that share one flight are in one xdist_group, so that it is flown once.
+# The architecture contracts (pyproject.toml, [tool.importlinter]), then the suite; tests that
+# share one flight are in one xdist_group, so that it is flown once. Three workers on two cores:
+# one of them runs the real-PX4 group (tests/conformance), which mostly waits on real-time
+# flights (9 min against 12.9 with two workers, measured on this 2-core machine).
 test: $(KERNELS)
 	$(VENV)/bin/lint-imports
-	$(PY) -m pytest -n 2 --dist loadgroup
+	$(PY) -m pytest -n 3 --dist loadgroup
 
 bench: $(KERNELS)
 	$(PY) -m benchmarks.bench

@@ -33,7 +33,7 @@ AUTO, LOITER, OFFBOARD = 4, 3, 6
 
 def flown_rms_m(companion_csv: Path) -> float:
     """RMS of the companion's estimate from its reference during the mission."""
-    rows = [r for r in rows_by_sysid(companion_csv)[1] if r["phase"] == "mission"]
+    rows = [r for r in rows_by_sysid(companion_csv)[INSTANCE + 1] if r["phase"] == "mission"]
     e = columns(rows, "est_x_m", "est_y_m", "est_z_m") - columns(rows, "ref_x_m", "ref_y_m", "ref_z_m")
     return float(np.sqrt(np.mean(np.sum(e * e, axis=1))))
 
