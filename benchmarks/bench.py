@@ -102,13 +102,13 @@ def full_case(n: int, sim_s: float = 20.0) -> dict:
             for ap in fleet.autopilots:
                 ap.arm()
                 ap.takeoff(None)
-            before = sum(lk.udp.datagrams_sent for ep in fleet.endpoints for lk in ep.links)
+            before = sum(lk.transport.datagrams_sent for ep in fleet.endpoints for lk in ep.links)
             end = fleet.t_us + int(sim_s * 1e6)
             t0 = time.perf_counter()
             while fleet.t_us < end:
                 fleet.step()
             walls.append(time.perf_counter() - t0)
-            sent = sum(lk.udp.datagrams_sent for ep in fleet.endpoints for lk in ep.links) - before
+            sent = sum(lk.transport.datagrams_sent for ep in fleet.endpoints for lk in ep.links) - before
             assert all(ap.armed and not ap.land.landed for ap in fleet.autopilots), "vehicles did not fly"
         finally:
             fleet.close()

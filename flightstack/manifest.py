@@ -30,6 +30,18 @@ def versions() -> dict[str, str]:
     return out
 
 
+def _timesync(ts) -> dict:
+    """TIMESYNC with the vehicle (`flightstack.timesync`): the best exchange of the last ones and
+    the round trips of all."""
+    best = ts.best
+    r = sorted(ts.round_trips_ns)
+    return {"exchanges": len(r),
+            "offset_s": None if best is None else round(best.offset_ns * 1e-9, 6),
+            "offset_uncertainty_ms": None if best is None else round(best.round_trip_ns * 0.5e-6, 3),
+            "round_trip_ms": None if not r else {"min": round(r[0] * 1e-6, 3), "p50": round(r[len(r) // 2] * 1e-6, 3),
+                                                 "max": round(r[-1] * 1e-6, 3)}}
+
+
 def write(path: Path, companion: Companion, config_path: Path, exit_code: int) -> None:
     cfg = companion.cfg
     manifest = {
@@ -45,8 +57,8 @@ def write(path: Path, companion: Companion, config_path: Path, exit_code: int) -
         "mission": {"kind": cfg.mission.kind, "started": companion.mission_started,
                     "t0_s": companion.mission_t0_s, "end_s": companion.mission.end_s if companion.mission_started else None,
                     **companion.mission.manifest()},
-        "vehicles": [{"index": a.index, "sysid": a.sys_id, "phase": a.phase.value, "failure": a.failure or None}
-                     for a in companion.agents],
+        "vehicles": [{"index": a.index, "sysid": a.sys_id, "phase": a.phase.value, "failure": a.failure or None,
+                      "timesync": _timesync(ts)} for a, ts in zip(companion.agents, companion.timesync)],
         "link": dict(sorted(companion.link.counters.items())),
         "exit_code": exit_code,
         "exit_reason": companion.exit_reason,

@@ -29,9 +29,12 @@ from flightstack.agent import Agent, Phase
 from flightstack.config import CompanionConfig
 from flightstack.link.mavlink_link import MavlinkLink
 from flightstack.missions import FleetSettings, MissionRegistry, builtin_missions
-from flightstack.topics import PoseMeasurement, VehicleStatus
+from flightstack.link import encode
+from flightstack.timesync import TimeSync
+from flightstack.topics import PoseMeasurement, Timesync, VehicleStatus
 
 MISSION_LEAD_S = 0.5
+TIMESYNC_PERIOD_NS = 1_000_000_000  # a TIMESYNC request to each vehicle every second (wall clock)
 # one row per vehicle and log period, then the mission's columns; a mission may add rows of
 # its own (sysid 0, phase its name, only the ref columns: a reference the mission also tracks)
 VEHICLE_FIELDS = ("t_s", "sysid", "phase", "est_x_m", "est_y_m", "est_z_m", "est_vx_m_s", "est_vy_m_s", "est_vz_m_s",
@@ -59,6 +62,8 @@ class Companion:
             Agent(i, cfg, self.mission, lambda msg, i=i: self.link.send(i, msg), lambda text, i=i: self._say_vehicle(i, text))
             for i in range(cfg.n_vehicles)
         ]
+        self.timesync = [TimeSync() for _ in range(cfg.n_vehicles)]
+        self._next_timesync_ns = 0
         self._own_clocks = cfg.companion.vehicle_clocks == "per_vehicle"
         self._clock_offsets_s: list[float | None] = [None if self._own_clocks else 0.0] * cfg.n_vehicles
         self._clock_ref: int | None = None
@@ -110,10 +115,15 @@ class Companion:
                         self.mission.on_body_pose(r.topic)
                 continue
             agent = self.agents[r.endpoint]
+            if isinstance(r.topic, Timesync):
+                if r.topic.tc1_ns != 0 and r.src_system == agent.sys_id:
+                    self.timesync[agent.index].answer(r.topic.ts1_ns, r.topic.tc1_ns, time.monotonic_ns())
+                continue
             if isinstance(r.topic, VehicleStatus) and agent.sys_id is None:
                 agent.sys_id = r.src_system
             if agent.sys_id is not None and r.src_system == agent.sys_id:
                 agent.on_topic(r.topic)
+        self._request_timesync()
         stamps = [e.newest_stamp_ms for e in self.link.endpoints[: len(self.agents)]]
         clocks = self._fleet_clocks(stamps)
         fleet_now = max(clocks)
@@ -127,6 +137,16 @@ class Companion:
                 self._write_log(agent, stamp)
         if self._own_clocks or all(a.now == fleet_now for a in self.agents if not a.finished):
             self.mission.fleet_update(fleet_now, self.agents)
+
+    def _request_timesync(self) -> None:
+        """Once a second (wall clock), a TIMESYNC request to every vehicle heard (`flightstack.timesync`)."""
+        now = time.monotonic_ns()
+        if now < self._next_timesync_ns:
+            return
+        self._next_timesync_ns = now + TIMESYNC_PERIOD_NS
+        for a in self.agents:
+            if a.sys_id is not None and not a.finished:
+                self.link.send(a.index, encode.timesync_request(time.monotonic_ns()))
 
     def _fleet_clocks(self, stamps_ms: list[int]) -> list[float]:
         """Each vehicle's newest stamp on the fleet's clock [s] (-inf: none yet). With one shared

@@ -103,6 +103,15 @@ class AutopilotOdometry:
 
 
 @dataclass(frozen=True)
+class Timesync:
+    """TIMESYNC: an answer to our request (tc1 the vehicle's clock, ts1 ours echoed, ns), or a
+    request of the vehicle's (tc1 = 0)."""
+
+    tc1_ns: int
+    ts1_ns: int
+
+
+@dataclass(frozen=True)
 class CableDirection:
     """DEBUG_VECT "CABLE<k>": cable k's unit vector from its attach point to the payload (FLU)."""
 
@@ -135,4 +144,4 @@ class AttitudeThrust:
 
 
 Topic = (ImuSample | PoseMeasurement | VehicleStatus | LandedState | CommandAck | ParamValue | StatusText
-         | AutopilotPosition | AutopilotOdometry)
+         | AutopilotPosition | AutopilotOdometry | Timesync)

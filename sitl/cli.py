@@ -21,6 +21,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from sitl.mavlink.serial_link import parse_serial_url
 from sitl.scenario import default_scenario, load_scenario, schema
 from sitl.schema import ConfigError, load_scenario_file
 
@@ -50,6 +51,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--bind-host")
     run.add_argument("--remote-host")
     run.add_argument("--onboard-bind-base", type=int, metavar="PORT", help="offboard/API link of vehicle i binds PORT+i (14580)")
+    run.add_argument("--onboard-serial", action="append", metavar="URL",
+                     help="serial:///dev/ttyUSB0:921600: the onboard link of the next vehicle (0, 1, ...) on a serial "
+                          "line instead of its UDP port (repeatable)")
     run.add_argument("--onboard-remote-base", type=int, metavar="PORT", help="... and sends to PORT+i (14540)")
     run.add_argument("--gcs-bind-base", type=int, metavar="PORT", help="GCS link of vehicle i binds PORT+i (18570)")
     run.add_argument("--gcs-remote-port", type=int, metavar="PORT", help="every GCS link sends to PORT (14550)")
@@ -92,9 +96,16 @@ def scenario_from_args(args):
     sim = scenario.sim.model_copy(update={k: v for k, v in (
         ("duration_s", None if args.duration is None else max(0.0, args.duration)), ("seed", args.seed),
         ("preflight_s", None if args.preflight is None else max(0.0, args.preflight))) if v is not None})
+    for url in args.onboard_serial or ():
+        try:
+            parse_serial_url(url)
+        except ValueError as exc:
+            raise ConfigError(f"--onboard-serial: {exc}") from None
+    if args.onboard_serial:
+        args.onboard_serial = tuple(args.onboard_serial)
     net = scenario.network.model_copy(update={k: getattr(args, k) for k in (
-        "bind_host", "remote_host", "onboard_bind_base", "onboard_remote_base", "gcs_bind_base", "gcs_remote_port")
-        if getattr(args, k) is not None})
+        "bind_host", "remote_host", "onboard_bind_base", "onboard_remote_base", "gcs_bind_base", "gcs_remote_port",
+        "onboard_serial") if getattr(args, k) is not None})
     mocap = scenario.mocap.model_copy(update={k: v for k, v in (
         ("bind_port", args.mocap_bind_port), ("remote_port", args.mocap_remote_port),
         ("enabled", False if args.no_mocap else None)) if v is not None})
@@ -158,8 +169,9 @@ def run(args) -> int:
     for i, ve in enumerate(scenario.vehicles):
         print(
             f"sitl: vehicle {i} sysid {i + 1} {ve.model.name} at {ve.start_ned_m}: "
-            f"onboard {net.bind_host}:{net.onboard_bind_base + i} -> {net.onboard_remote_base + i}, "
-            f"gcs {net.bind_host}:{net.gcs_bind_base + i} -> {net.gcs_remote_port}",
+            + (f"onboard {net.onboard_serial[i]}, " if i < len(net.onboard_serial) else
+               f"onboard {net.bind_host}:{net.onboard_bind_base + i} -> {net.onboard_remote_base + i}, ")
+            + f"gcs {net.bind_host}:{net.gcs_bind_base + i} -> {net.gcs_remote_port}",
             flush=True,
         )
     if scenario.mocap.enabled:

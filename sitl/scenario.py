@@ -39,6 +39,8 @@ from typing import Any, Literal
 
 from pydantic import Field, ValidationError, model_validator
 
+from sitl.mavlink.serial_link import parse_serial_url
+
 from sitl.autopilot.params import Parameters, ParamType, default_specs, outside_range
 from sitl.dynamics.arm import ServoLimits, load_arm
 from sitl.geo import GeoReference
@@ -126,6 +128,15 @@ class NetworkSettings(Schema):
     onboard_remote_base: Port = integer(14540, ge=1, le=65535)
     gcs_bind_base: Port = integer(18570, ge=1, le=65535)
     gcs_remote_port: Port = integer(14550, ge=1, le=65535)
+    onboard_serial: tuple[Text, ...] = described(
+        (), doc="serial URLs (serial:///dev/ttyUSB0:921600) for the onboard links of vehicles 0, 1, ... instead of "
+                "their UDP ports")
+
+    @model_validator(mode="after")
+    def _serial_urls(self) -> "NetworkSettings":
+        for url in self.onboard_serial:
+            parse_serial_url(url)  # a ValueError names the URL and the form it must take
+        return self
 
 
 class SensorsTable(Schema):

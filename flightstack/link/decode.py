@@ -27,6 +27,7 @@ from flightstack.topics import (
     ParamValue,
     PoseMeasurement,
     StatusText,
+    Timesync,
     Topic,
     VehicleStatus,
 )
@@ -114,6 +115,10 @@ def odometry(m) -> Topic | Rejected:
                              pos_var, att_var)
 
 
+def timesync(m) -> Topic | Rejected:
+    return Timesync(m.tc1, m.ts1)
+
+
 RESULT_NAMES = {v: k for k, v in vars(mavlink).items() if k.startswith("MAV_RESULT_") and isinstance(v, int)}
 
 
@@ -188,6 +193,7 @@ DECODERS = {
     mavlink.MAVLINK_MSG_ID_STATUSTEXT: statustext,
     mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: local_position_ned,
     mavlink.MAVLINK_MSG_ID_ODOMETRY: odometry,
+    mavlink.MAVLINK_MSG_ID_TIMESYNC: timesync,
     mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: attitude_target,
     mavlink.MAVLINK_MSG_ID_DEBUG_VECT: debug_vect,
     mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: actuator_output_status,

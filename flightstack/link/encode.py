@@ -146,6 +146,11 @@ def param_set_int(target: int, name: str, value: int):
     return mavlink.MAVLink_param_set_message(target, AUTOPILOT, name.encode(), wire, mavlink.MAV_PARAM_TYPE_INT32)
 
 
+def timesync_request(now_ns: int):
+    """TIMESYNC tc1 = 0: a request carrying the companion's clock (ns)."""
+    return mavlink.MAVLink_timesync_message(0, int(now_ns))
+
+
 def heartbeat():
     return mavlink.MAVLink_heartbeat_message(
         mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE, 3

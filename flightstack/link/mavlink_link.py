@@ -1,8 +1,9 @@
 """Sockets and codec of the companion: one UDP endpoint per vehicle plus the mocap stream.
 
 Connections are given as `udpin://HOST:PORT` (bind there and answer whoever
-sends: a PX4's API link, or the SITL) or `udpout://HOST:PORT` (send there
-first). `poll(timeout)` drains every socket and returns what arrived as
+sends: a PX4's API link, or the SITL), `udpout://HOST:PORT` (send there
+first) or `serial:///dev/ttyUSB0:921600` (a flight controller's TELEM port, raw 8N1
+at that baud rate: a byte stream, parsed across reads). `poll(timeout)` drains every socket and returns what arrived as
 `Received` items, in arrival order per socket, with the topic already decoded
 and converted; nothing that arrives is dropped without being counted in
 `counters` (by endpoint and reason).
@@ -10,8 +11,11 @@ and converted; nothing that arrives is dropped without being counted in
 
 from __future__ import annotations
 
+import os
 import select
 import socket
+import termios
+import tty
 from collections import Counter
 from dataclasses import dataclass
 
@@ -24,11 +28,15 @@ Address = tuple[str, int]
 
 
 def parse_url(url: str) -> tuple[str, Address]:
-    """'udpin://127.0.0.1:14540' -> ('udpin', ('127.0.0.1', 14540))."""
+    """'udpin://127.0.0.1:14540' -> ('udpin', ('127.0.0.1', 14540)); 'serial:///dev/ttyUSB0:921600'
+    -> ('serial', ('/dev/ttyUSB0', 921600))."""
     scheme, sep, rest = url.partition("://")
     host, _, port = rest.rpartition(":")
+    if scheme == "serial" and host.startswith("/") and port.isdigit() and hasattr(termios, f"B{port}"):
+        return scheme, (host, int(port))
     if not sep or scheme not in ("udpin", "udpout") or not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise ValueError(f"connection {url!r} must look like udpin://HOST:PORT or udpout://HOST:PORT")
+        raise ValueError(f"connection {url!r} must look like udpin://HOST:PORT, udpout://HOST:PORT or "
+                         "serial:///dev/PATH:BAUD")
     return scheme, (host, int(port))
 
 
@@ -41,10 +49,49 @@ class Received:
     stamp_ms: int | None  # telemetry time stamp (lockstep), when the message has one
 
 
+class SerialPort:
+    """A tty opened raw (8N1, no flow control) at a baud rate, non-blocking; `fileno` for select."""
+
+    def __init__(self, path: str, baud: int):
+        self.fd = os.open(path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+        tty.setraw(self.fd)
+        attrs = termios.tcgetattr(self.fd)
+        attrs[4] = attrs[5] = getattr(termios, f"B{baud}")
+        attrs[2] &= ~termios.CRTSCTS
+        termios.tcsetattr(self.fd, termios.TCSANOW, attrs)
+
+    def fileno(self) -> int:
+        return self.fd
+
+    def recvfrom(self, size: int) -> tuple[bytes, Address]:
+        data = os.read(self.fd, size)
+        if not data:
+            raise BlockingIOError
+        return data, SERIAL_PEER
+
+    def sendto(self, data: bytes, _peer) -> None:
+        if os.write(self.fd, data) < len(data):
+            raise OSError("serial line full")
+
+    def close(self) -> None:
+        os.close(self.fd)
+
+
+SERIAL_PEER = ("serial", 0)
+
+
 class Endpoint:
     def __init__(self, name: str, url: str):
         self.name = name
         scheme, addr = parse_url(url)
+        self.stream = scheme == "serial"  # bytes, not datagrams: frames may span reads
+        self.parser = mavlink.MAVLink(None)
+        self.parser.robust_parsing = True
+        self.newest_stamp_ms = -1  # newest stamped telemetry from this endpoint
+        if self.stream:
+            self.sock = SerialPort(*addr)
+            self.peer: Address | None = SERIAL_PEER
+            return
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
         if scheme == "udpin":
@@ -54,9 +101,6 @@ class Endpoint:
             self.sock.bind(("0.0.0.0" if addr[0] not in ("127.0.0.1", "localhost") else "127.0.0.1", 0))
             self.peer = addr
         self.sock.setblocking(False)
-        self.parser = mavlink.MAVLink(None)
-        self.parser.robust_parsing = True
-        self.newest_stamp_ms = -1  # newest stamped telemetry from this endpoint
 
     def close(self) -> None:
         self.sock.close()
@@ -107,13 +151,14 @@ class MavlinkLink:
     def _datagram(self, i: int, data: bytes, addr: Address, out: list[Received]) -> None:
         ep = self.endpoints[i]
         p = ep.parser
-        p.buf, p.buf_index, p.expected_length, p.have_prefix_error = bytearray(), 0, mavlink.HEADER_LEN_V1 + 2, False
+        if not ep.stream:  # a datagram holds whole frames: start afresh
+            p.buf, p.buf_index, p.expected_length, p.have_prefix_error = bytearray(), 0, mavlink.HEADER_LEN_V1 + 2, False
         try:
             msgs = p.parse_buffer(data) or []
         except Exception:  # noqa: BLE001 - anything the codec raises is a malformed datagram
             self.counters[f"{ep.name}: malformed"] += 1
             return
-        if p.buf_len() > 0:
+        if p.buf_len() > 0 and not ep.stream:
             self.counters[f"{ep.name}: malformed"] += 1
         for m in msgs:
             if isinstance(m, mavlink.MAVLink_unknown):  # well formed, of a dialect beyond common (PX4's EVENT, ...)

@@ -29,6 +29,9 @@ from sitl.mavlink.commands import UNSUPPORTED, Commands
 from sitl.mavlink.decoder import DatagramDecoder
 from sitl.mavlink.inbound import Rejected, Rejection
 from sitl.mavlink.link import Address, UdpLink
+from sitl.mavlink.serial_link import SerialLink
+
+Transport = UdpLink | SerialLink
 from sitl.mavlink.lockstep import Answers
 from sitl.mavlink.mission_protocol import MissionProtocol
 from sitl.mavlink.param_protocol import ParameterProtocol
@@ -41,16 +44,16 @@ STATUSTEXT_CHUNK = 50
 class VehicleLink:
     """A link with its schedule, decoder and MAVLink sequence counter."""
 
-    def __init__(self, kind: LinkKind, udp: UdpLink, sys_id: int):
+    def __init__(self, kind: LinkKind, transport: Transport, sys_id: int):
         self.kind = kind
-        self.udp = udp
+        self.transport = transport
         self.schedule = StreamSchedule(kind)
         self.decoder = DatagramDecoder()
         self.mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=inbound.AUTOPILOT_COMPONENT)
         self.last_stamp_ms = -1  # newest time_boot_ms of stamped telemetry sent
 
     def send(self, msg: mavlink.MAVLink_message) -> None:
-        self.udp.queue(msg.pack(self.mav))
+        self.transport.queue(msg.pack(self.mav))
         self.mav.seq = (self.mav.seq + 1) % 256
 
 
@@ -67,7 +70,7 @@ class VehicleEndpoint:
         self,
         sys_id: int,
         autopilot: Autopilot,
-        onboard: UdpLink,
+        onboard: Transport,
         gcs: UdpLink,
         frame: LocalFrame,
         snapshot_fn: Callable[[], VehicleSnapshot],
@@ -101,7 +104,7 @@ class VehicleEndpoint:
         self.errors["malformed"] += malformed
         self.errors["unsupported"] += unknown
         if msgs:
-            link.udp.learn(addr)
+            link.transport.learn(addr)
         for m in msgs:
             try:
                 self._dispatch(link, m, addr, t_us)
@@ -143,7 +146,7 @@ class VehicleEndpoint:
         """A companion's DEBUG_VECT / NAMED_VALUE_FLOAT on to the ground station, unchanged (its
         own system id), as PX4 forwards between its MAVLink instances (MAV_x_FORWARD)."""
         if link is self.onboard:
-            self.links[1].udp.queue(m.get_msgbuf())
+            self.links[1].transport.queue(m.get_msgbuf())
 
     def _on_debug_vect(self, link, m, addr, t_us):
         r = inbound.cog_vector(m)
@@ -274,7 +277,7 @@ class VehicleEndpoint:
         # on the GCS link from a sequence counter of its own, so that the regular stream (and a
         # lockstep run's .tlog) is the same however long the wait lasted
         gcs = self.links[1]
-        gcs.udp.queue(streams.heartbeat(snapshot).pack(self._beacon_mav))
+        gcs.transport.queue(streams.heartbeat(snapshot).pack(self._beacon_mav))
         self._beacon_mav.seq = (self._beacon_mav.seq + 1) % 256
         self.onboard.send(streams.attitude(snapshot))
         self.onboard.send(streams.local_position_ned(snapshot))
@@ -315,4 +318,4 @@ class VehicleEndpoint:
                 lk.send(mavlink.MAVLink_mission_item_reached_message(seq))
         self.ap.reached.clear()
         for lk in self.links:
-            lk.udp.flush()
+            lk.transport.flush()

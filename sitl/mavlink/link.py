@@ -32,6 +32,9 @@ class UdpLink:
         self.send_errors = 0
         self.datagrams_sent = 0
 
+    def fileno(self) -> int:
+        return self.sock.fileno()
+
     def learn(self, addr: Address) -> None:
         """Remember a peer that sent valid MAVLink, so that it gets our telemetry too."""
         if addr != self.remote and addr not in self.peers:

@@ -31,6 +31,7 @@ from sitl.mavlink.arm_telemetry import ArmTelemetry
 from sitl.geo import LocalFrame
 from sitl.mavlink.endpoint import VehicleEndpoint
 from sitl.mavlink.link import UdpLink
+from sitl.mavlink.serial_link import SerialLink
 from sitl.mavlink.payload_telemetry import PayloadTelemetry
 from sitl.mavlink.snapshot import Home, VehicleSnapshot
 from sitl.runtime.setup import VehicleSetup
@@ -74,6 +75,7 @@ class Fleet:
         self.selector = selectors.DefaultSelector()
         self.endpoints: list[VehicleEndpoint] = []
         lockstep = scenario.pace.mode == "lockstep"
+        onboard_urls = net.onboard_serial
         self._truth_file = None
         try:
             if self.mocap is not None:
@@ -83,7 +85,11 @@ class Fleet:
                 self.payload_telemetry = PayloadTelemetry(self.sim, scenario.payload_system, link, scenario.home,
                                                           scenario.cable_sensor, scenario.load_cell, sim_cfg.seed)
             for i, ap in enumerate(self.autopilots):
-                onboard = UdpLink((net.bind_host, net.onboard_bind_base + i), (net.remote_host, net.onboard_remote_base + i))
+                if i < len(onboard_urls):  # a serial line instead of the onboard UDP port
+                    onboard = SerialLink(onboard_urls[i])
+                else:
+                    onboard = UdpLink((net.bind_host, net.onboard_bind_base + i),
+                                      (net.remote_host, net.onboard_remote_base + i))
                 gcs = UdpLink((net.bind_host, net.gcs_bind_base + i), (net.remote_host, net.gcs_remote_port))
                 frame = LocalFrame(scenario.home, tuple(self.sim.origins[i]), self.homes[i].alt_amsl_m)
                 ep = VehicleEndpoint(i + 1, ap, onboard, gcs, frame, lambda i=i: self.snapshot(i), lockstep)
@@ -91,7 +97,7 @@ class Fleet:
                     ep.arm = (self.sim.manipulator.n_joints, self.sim.command_arm)
                 self.endpoints.append(ep)
                 for link in ep.links:
-                    self.selector.register(link.udp.sock, selectors.EVENT_READ, (ep, link))
+                    self.selector.register(link.transport, selectors.EVENT_READ, (ep, link))
         except OSError:
             self.close()
             raise
@@ -119,7 +125,7 @@ class Fleet:
         handled = 0
         for key, _ in self.selector.select(max(0.0, timeout_s)):
             ep, link = key.data
-            for data, addr in link.udp.receive():
+            for data, addr in link.transport.receive():
                 ep.handle(link, data, addr, self.sim.t_us)
                 handled += 1
         return handled
@@ -199,7 +205,7 @@ class Fleet:
         self.selector.close()
         for ep in self.endpoints:
             for link in ep.links:
-                link.udp.close()
+                link.transport.close()
         self.endpoints = []
         if self.mocap_link is not None:
             self.mocap_link.close()

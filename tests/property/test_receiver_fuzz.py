@@ -153,11 +153,11 @@ def test_parser_resynchronises_after_junk(fleet, junk):
     ep = fleet.endpoints[0]
     before = rejected(fleet)
     request = mavlink.MAVLink_param_request_read_message(1, 1, b"MPC_THR_HOVER", -1)
-    queued = len(ep.onboard.udp._queue)
+    queued = len(ep.onboard.transport._queue)
     ep.handle(ep.onboard, junk + frame(request), ADDR, fleet.t_us)
     assert rejected(fleet) == before + 1
-    assert len(ep.onboard.udp._queue) == queued + 1  # the PARAM_VALUE reply
-    ep.onboard.udp._queue.clear()
+    assert len(ep.onboard.transport._queue) == queued + 1  # the PARAM_VALUE reply
+    ep.onboard.transport._queue.clear()
 
 
 def test_the_same_messages_valid_do_act(fleet):
