@@ -67,13 +67,21 @@ def highres_imu(m) -> Topic | Rejected:
     return ImuSample(m.time_usec * 1e-6, frames.frd_to_flu(acc), frames.frd_to_flu(gyr))
 
 
-def att_pos_mocap(m) -> Topic | Rejected:
+def _pose(m, what: str) -> tuple[np.ndarray, np.ndarray] | Rejected:
+    """A pose message's position (ENU) and unit attitude (FLU -> ENU), checked."""
     p = (m.x, m.y, m.z)
     if not _finite(*p, *m.q) or max(map(abs, p)) > MAX_POSITION_M:
-        return Rejected("mocap pose not finite or out of range")
+        return Rejected(f"{what} not finite or out of range")
     n = math.sqrt(sum(c * c for c in m.q))
     if abs(n - 1.0) > 0.05:
-        return Rejected(f"mocap quaternion norm {n:.3g}")
+        return Rejected(f"{what} quaternion norm {n:.3g}")
+    return frames.ned_to_enu(p), frames.q_ned_frd_to_enu_flu(np.asarray(m.q) / n)
+
+
+def att_pos_mocap(m) -> Topic | Rejected:
+    pose = _pose(m, "mocap pose")
+    if isinstance(pose, Rejected):
+        return pose
     part = m.get_srcComponent() - MOCAP_COMPONENT_BASE
     if part < 0:
         return Rejected(f"mocap frame from component {m.get_srcComponent()}")
@@ -82,8 +90,8 @@ def att_pos_mocap(m) -> Topic | Rejected:
         t_s=m.time_usec * 1e-6,
         sys_id=m.get_srcSystem(),
         part=part,
-        position_enu_m=frames.ned_to_enu(p),
-        q_enu_flu=frames.q_ned_frd_to_enu_flu(np.asarray(m.q) / n),
+        position_enu_m=pose[0],
+        q_enu_flu=pose[1],
         position_var_m2=pos_var,
         attitude_var_rad2=att_var,
     )
@@ -104,15 +112,10 @@ def odometry(m) -> Topic | Rejected:
     if m.frame_id != mavlink.MAV_FRAME_LOCAL_NED or m.child_frame_id not in (mavlink.MAV_FRAME_BODY_FRD,
                                                                               mavlink.MAV_FRAME_LOCAL_NED):
         return Rejected(f"odometry in frames {m.frame_id}/{m.child_frame_id}, not LOCAL_NED/BODY_FRD")
-    p = (m.x, m.y, m.z)
-    if not _finite(*p, *m.q) or max(map(abs, p)) > MAX_POSITION_M:
-        return Rejected("odometry not finite or out of range")
-    n = math.sqrt(sum(c * c for c in m.q))
-    if abs(n - 1.0) > 0.05:
-        return Rejected(f"odometry quaternion norm {n:.3g}")
-    pos_var, att_var = _pose_variances(m.pose_covariance)
-    return AutopilotOdometry(m.time_usec * 1e-6, frames.ned_to_enu(p), frames.q_ned_frd_to_enu_flu(np.asarray(m.q) / n),
-                             pos_var, att_var)
+    pose = _pose(m, "odometry")
+    if isinstance(pose, Rejected):
+        return pose
+    return AutopilotOdometry(m.time_usec * 1e-6, *pose, *_pose_variances(m.pose_covariance))
 
 
 def timesync(m) -> Topic | Rejected:
