@@ -5,8 +5,9 @@ telemetry period; every wait in it is measured on the vehicle's own clock (the
 stamps of its telemetry), so the same telemetry gives the same decisions, in
 real time as in lockstep. The script: wait for the heartbeat, set the streams
 the companion needs, read MPC_THR_HOVER and the airframe model it is not given
-([companion.vehicle]: else VEH_MASS, VEH_THR_MAX), wait for the first pose (motion capture
-or the autopilot's ODOMETRY, [companion.estimator] source), set MIS_TAKEOFF_ALT, arm, take off, stream setpoints, switch to OFFBOARD, fly the
+([companion.vehicle]; else VEH_MASS, VEH_THR_MAX), wait for the first pose (motion
+capture, or the autopilot's ODOMETRY: [companion.estimator] source), set
+MIS_TAKEOFF_ALT, arm, take off, stream setpoints, switch to OFFBOARD, fly the
 mission (started by the node), land, wait for the disarm. A vehicle found already
 flying (a restarted companion) is taken over: held where it is, then flown on.
 The agent knows no mission: it asks the `Mission` for its controller, the autopilot

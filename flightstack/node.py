@@ -13,6 +13,11 @@ period are split between passes: within a pass the motion capture's poses are ta
 before the vehicles' telemetry (the SITL sends them first), and the mission's fleet update
 runs once every vehicle still flying has reached the same stamp, after the answers, so
 that every answer of period k uses the fleet state of period k - 1.
+
+Vehicles with clocks of their own (`vehicle_clocks = "per_vehicle"`: real PX4) are put on
+the fleet's clock by an offset measured when each is first heard; the fleet update then runs
+every pass. Once a second (wall clock) each vehicle gets a TIMESYNC request; the answers
+measure the link (`flightstack.timesync`, in the manifest), they do not steer the flight.
 """
 
 from __future__ import annotations
@@ -27,9 +32,9 @@ import numpy as np
 
 from flightstack.agent import Agent, Phase
 from flightstack.config import CompanionConfig
+from flightstack.link import encode
 from flightstack.link.mavlink_link import MavlinkLink
 from flightstack.missions import FleetSettings, MissionRegistry, builtin_missions
-from flightstack.link import encode
 from flightstack.timesync import TimeSync
 from flightstack.topics import PoseMeasurement, Timesync, VehicleStatus
 
