@@ -97,6 +97,7 @@ def test_a_stopped_companion_leaves_px4_holding(px4, tmp_path):
         t_killed = time.monotonic()
         assert gs.wait_mode(AUTO, LOITER, 5.0) is not None, gs.texts
         to_hold_s = time.monotonic() - t_killed
+        gs.collect(1.5)  # braked (PX4's own estimate: its height wanders with the barometer)
         z0 = gs.position().z
         gs.collect(2.0)
         assert abs(gs.position().z - z0) < 0.3 and -gs.position().z > 1.5  # holding, in the air
