@@ -56,6 +56,11 @@ class VehicleLink:
         self.transport.queue(msg.pack(self.mav))
         self.mav.seq = (self.mav.seq + 1) % 256
 
+    def send_to(self, addr: Address, msg: mavlink.MAVLink_message) -> None:
+        """To the peer at addr only (the link's other peers do not see it)."""
+        self.transport.send_to(msg.pack(self.mav), addr)
+        self.mav.seq = (self.mav.seq + 1) % 256
+
 
 def _mission(handler_name: str, timed: bool = False) -> Callable:
     """A dispatch-table entry that hands a mission-protocol message to `MissionProtocol`."""
@@ -236,7 +241,8 @@ class VehicleEndpoint:
         mavlink.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT: _on_named_value_float,
         mavlink.MAVLINK_MSG_ID_COMMAND_LONG: _on_command,
         mavlink.MAVLINK_MSG_ID_COMMAND_INT: _on_command,
-        mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: lambda ep, link, m, addr, t_us: ep.param_protocol.request_list(link, m),
+        mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_LIST: lambda ep, link, m, addr, t_us: ep.param_protocol.request_list(link, m,
+                                                                                                              addr),
         mavlink.MAVLINK_MSG_ID_PARAM_REQUEST_READ: lambda ep, link, m, addr, t_us: ep.param_protocol.request_read(link, m),
         mavlink.MAVLINK_MSG_ID_PARAM_SET: lambda ep, link, m, addr, t_us: ep.param_protocol.set(ep.links, m),
         mavlink.MAVLINK_MSG_ID_TIMESYNC: _on_timesync,

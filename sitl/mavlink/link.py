@@ -56,6 +56,14 @@ class UdpLink:
                 continue
             out.append((data, addr))
 
+    def send_to(self, frame: bytes, addr: Address) -> None:
+        """One frame to one peer only, now (an answer meant for its requester)."""
+        try:
+            self.sock.sendto(frame, addr)
+            self.datagrams_sent += 1
+        except OSError:
+            self.send_errors += 1
+
     def queue(self, frame: bytes) -> None:
         self._queue.append(frame)
 

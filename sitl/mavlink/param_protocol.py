@@ -5,9 +5,10 @@ answered with the value the table holds (the old one if refused, with a STATUSTE
 why; a value stored outside its advisory range with a STATUSTEXT warning) on every link, as
 PX4 does. A set of a parameter that does not exist gets no PARAM_VALUE, as on PX4.
 
-PARAM_REQUEST_LIST is answered on the link it came from, paced as PX4 paces it (measured on
-PX4 v1.16 SITL: ~600 parameters a second) rather than in one burst a client's socket buffer
-would drop; a repeated request restarts that link's list instead of adding another.
+PARAM_REQUEST_LIST is answered to the requester only (a link's other ground stations do not
+get its download), paced as PX4 paces it (measured on PX4 v1.16 SITL: ~600 parameters a
+second) rather than in one burst a client's socket buffer would drop; a repeated request
+restarts that requester's list instead of adding another.
 """
 
 from __future__ import annotations
@@ -55,7 +56,7 @@ class ParameterProtocol:
         self.params = params
         self._reject = reject
         self._say = say
-        self._listing: dict[int, tuple[object, deque[str]]] = {}  # by id(link): what is left to send
+        self._listing: dict[tuple, tuple[object, object, deque[str]]] = {}  # by (link, requester): what is left
         self._credit = 0.0  # PARAM_VALUEs a list download may send now
         self._t_us: int | None = None
 
@@ -73,9 +74,9 @@ class ParameterProtocol:
         self._reject(Rejected(Rejection.WRONG_TARGET, what))
         return False
 
-    def request_list(self, link, m) -> None:
+    def request_list(self, link, m, requester) -> None:
         if self._for_us(m, "param list"):
-            self._listing[id(link)] = (link, deque(self.params.names))
+            self._listing[(id(link), requester)] = (link, requester, deque(self.params.names))
 
     def tick(self, t_us: int) -> None:
         """Send the list downloads' share of this period."""
@@ -86,8 +87,8 @@ class ParameterProtocol:
             return
         self._credit = min(self._credit + dt_s * LIST_RATE_HZ, 8.0)
         while self._listing and self._credit >= 1.0:
-            for key, (link, names) in list(self._listing.items()):
-                link.send(self.value(names.popleft()))
+            for key, (link, requester, names) in list(self._listing.items()):
+                link.send_to(requester, self.value(names.popleft()))
                 if not names:
                     del self._listing[key]
             self._credit -= 1.0

@@ -1,7 +1,7 @@
 """A serial MAVLink link (a flight controller's TELEM port, or a pseudo-terminal in tests).
 
 `serial:///dev/ttyUSB0:921600` opens the device raw (8N1, no flow control) at that baud rate.
-The same interface as `UdpLink` (`receive`, `queue`, `flush`, `learn`, `fileno`, `close`): a
+The same interface as `UdpLink` (`receive`, `queue`, `send_to`, `flush`, `learn`, `fileno`, `close`): a
 serial line is a byte stream, so `receive` cuts what arrived into whole MAVLink frames (a
 partial frame waits for the rest) and hands each on as if it were a datagram; bytes that are
 no frame are handed on as they are, for the decoder to count as malformed.
@@ -69,6 +69,10 @@ class SerialLink:
             for m in self._parser.parse_buffer(data) or []:
                 raw = m.data if isinstance(m, mavlink.MAVLink_bad_data) else m.get_msgbuf()
                 out.append((bytes(raw), SERIAL_PEER))
+
+    def send_to(self, frame: bytes, addr) -> None:
+        """The line's one peer is every requester."""
+        self.queue(frame)
 
     def queue(self, frame: bytes) -> None:
         self._queue.append(frame)

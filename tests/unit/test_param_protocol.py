@@ -15,9 +15,11 @@ ROOT = Path(__file__).resolve().parents[2]
 class Link:
     def __init__(self):
         self.sent = []
+        self.to: set = set()
 
-    def send(self, m):
+    def send_to(self, addr, m):
         self.sent.append(m)
+        self.to.add(addr)
 
 
 @pytest.fixture
@@ -37,29 +39,31 @@ def run(protocol, seconds, period_us=4000, t0_us=0):
 
 def test_list_is_paced_and_complete_in_index_order(protocol):
     link = Link()
-    protocol.request_list(link, request_list())
+    protocol.request_list(link, request_list(), ("127.0.0.1", 5000))
     run(protocol, 0.1)
     assert len(link.sent) == pytest.approx(0.1 * LIST_RATE_HZ, abs=10)  # not one burst
     run(protocol, 5.0, t0_us=104_000)
     n = len(protocol.params)
     assert [m.param_index for m in link.sent] == list(range(n))
-    assert all(m.param_count == n for m in link.sent)
+    assert all(m.param_count == n for m in link.sent) and link.to == {("127.0.0.1", 5000)}  # the requester only
 
 
 def test_a_repeated_request_restarts_the_list_instead_of_adding_one(protocol):
     link = Link()
     for _ in range(20):
-        protocol.request_list(link, request_list())
+        protocol.request_list(link, request_list(), ("127.0.0.1", 5000))
     run(protocol, 5.0)
     assert len(link.sent) == len(protocol.params)
 
 
-def test_two_links_each_get_the_whole_list(protocol):
+def test_two_requesters_each_get_the_whole_list(protocol):
     a, b = Link(), Link()
-    protocol.request_list(a, request_list())
-    protocol.request_list(b, request_list())
+    protocol.request_list(a, request_list(), ("127.0.0.1", 5000))
+    protocol.request_list(b, request_list(), ("127.0.0.1", 5000))
+    protocol.request_list(b, request_list(), ("127.0.0.1", 5001))  # a second ground station on b
     run(protocol, 5.0)
-    assert len(a.sent) == len(b.sent) == len(protocol.params)
+    n = len(protocol.params)
+    assert len(a.sent) == n and len(b.sent) == 2 * n and b.to == {("127.0.0.1", 5000), ("127.0.0.1", 5001)}
 
 
 def test_px4_ground_station_parameters_are_served_with_px4_types_and_stored(protocol):
