@@ -54,9 +54,15 @@ def run_command(args) -> int:
         from gcs.px4_run import run_on_px4
 
         if args.compare or args.controller or args.pace == "lockstep":
-            raise SystemExit("gcs run --autopilot px4: PX4 runs in real time (--px4-speed), one method")
-        result = run_on_px4(args.config, args.out, args.timeout, speed=args.px4_speed,
-                            instance_base=args.px4_instance, estimate=args.estimate)
+            print("gcs run --autopilot px4: PX4 runs in real time (--px4-speed K), with the scenario's own "
+                  "method: --lockstep, --controller and --compare do not apply", file=sys.stderr)
+            return 2
+        try:
+            result = run_on_px4(args.config, args.out, args.timeout, speed=args.px4_speed,
+                                instance_base=args.px4_instance, estimate=args.estimate)
+        except RuntimeError as exc:  # PX4 absent, not ready, or the companion never flew: said, not a traceback
+            print(f"gcs run --autopilot px4: {exc}", file=sys.stderr)
+            return 1
         print(json.dumps(result.summary, indent=2))
         print(f"gcs run: report in {args.out}")
         return 0 if result.companion_exit_code == 0 and result.sitl_exit_code == 0 else 1
