@@ -71,10 +71,12 @@ class ScriptedCompanion:
                 t_s = newest / 1000.0
                 self.once(t_s, "arm", mavlink.MAVLink_command_long_message(
                     1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0))
-                q, thrust = self.setpoint(t_s)
-                self.link.send(mavlink.MAVLink_set_attitude_target_message(newest, 1, 1, 0b111, q, 0, 0, 0, thrust))
+                # commands before the answer: the answer releases the SITL's period, and what comes
+                # after it may arrive a period later under load (a race, not determinism)
                 self.once(t_s, "offboard", mavlink.MAVLink_command_long_message(
                     1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0))
+                q, thrust = self.setpoint(t_s)
+                self.link.send(mavlink.MAVLink_set_attitude_target_message(newest, 1, 1, 0b111, q, 0, 0, 0, thrust))
                 self.answered = newest
         assert newest >= end_s * 1000, "lockstep run did not reach its end"
 
