@@ -29,15 +29,14 @@ from sitl.mavlink.commands import UNSUPPORTED, Commands
 from sitl.mavlink.decoder import DatagramDecoder
 from sitl.mavlink.inbound import Rejected, Rejection
 from sitl.mavlink.link import Address, UdpLink
-from sitl.mavlink.serial_link import SerialLink
-
-Transport = UdpLink | SerialLink
 from sitl.mavlink.lockstep import Answers
 from sitl.mavlink.mission_protocol import MissionProtocol
 from sitl.mavlink.param_protocol import ParameterProtocol
 from sitl.mavlink.rates import LinkKind, StreamSchedule
+from sitl.mavlink.serial_link import SerialLink
 from sitl.mavlink.snapshot import LinkErrors, VehicleSnapshot
 
+Transport = UdpLink | SerialLink  # what a vehicle's onboard link runs on
 STATUSTEXT_CHUNK = 50
 
 

@@ -56,7 +56,7 @@ class ParameterProtocol:
         self.params = params
         self._reject = reject
         self._say = say
-        self._listing: dict[tuple, tuple[object, object, deque[str]]] = {}  # by (link, requester): what is left
+        self._listing: dict[tuple, deque[str]] = {}  # by (link, requester): the names left to send
         self._credit = 0.0  # PARAM_VALUEs a list download may send now
         self._t_us: int | None = None
 
@@ -76,7 +76,7 @@ class ParameterProtocol:
 
     def request_list(self, link, m, requester) -> None:
         if self._for_us(m, "param list"):
-            self._listing[(id(link), requester)] = (link, requester, deque(self.params.names))
+            self._listing[(link, requester)] = deque(self.params.names)
 
     def tick(self, t_us: int) -> None:
         """Send the list downloads' share of this period."""
@@ -87,10 +87,10 @@ class ParameterProtocol:
             return
         self._credit = min(self._credit + dt_s * LIST_RATE_HZ, 8.0)
         while self._listing and self._credit >= 1.0:
-            for key, (link, requester, names) in list(self._listing.items()):
+            for (link, requester), names in list(self._listing.items()):
                 link.send_to(requester, self.value(names.popleft()))
                 if not names:
-                    del self._listing[key]
+                    del self._listing[(link, requester)]
             self._credit -= 1.0
 
     def request_read(self, link, m) -> None:
