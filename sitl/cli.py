@@ -5,6 +5,8 @@
     sitl run configs/scenarios/x.toml a scenario
     sitl run ... --speedup 5 | --lockstep | --unpaced | --realtime
     sitl compile                      compile the physics kernels into numba's cache
+    sitl run x.toml --autopilot px4-hil   real PX4 processes fly the vehicles (docs/px4.md)
+    sitl px4-params x.toml            the parameters PX4 needs to fly the scenario's airframes
     sitl check x.toml                 validate a scenario file whole (exit 2 naming what is wrong)
     sitl schema                       print the JSON Schema of a scenario file's world
 
@@ -45,6 +47,11 @@ def build_parser() -> argparse.ArgumentParser:
                      help="wall seconds a lockstep companion may take to answer before it leaves lockstep")
     run.add_argument("--lockstep-idle", choices=("wait", "run"),
                      help="lockstep with no companion: wait (time frozen, default) or run at the speedup pace")
+    run.add_argument("--autopilot", choices=("emulated", "px4-hil"),
+                     help="emulated: this project's autopilots (default); px4-hil: a real PX4 per vehicle connects "
+                          "to TCP --px4-sim-port-base + i (PX4 SITL with PX4_SIM_MODEL=none_iris, docs/px4.md)")
+    run.add_argument("--px4-sim-port-base", type=int, metavar="PORT",
+                     help="px4-hil: vehicle i's PX4 connects to PORT+i (4560: PX4 instance i)")
     run.add_argument("--duration", type=float, metavar="S", help="stop after S simulated seconds")
     run.add_argument("--seed", type=int)
     run.add_argument("--preflight", type=float, metavar="S", help="simulated seconds until the vehicles are armable")
@@ -64,6 +71,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--truth-log-rate", type=float, default=50.0, metavar="HZ")
     run.add_argument("--manifest", type=Path, metavar="JSON",
                      help="write the run manifest here at the end (resolved scenario, times, why it stopped)")
+    params = sub.add_parser("px4-params", help="the PX4 parameters of each vehicle for --autopilot px4-hil")
+    params.add_argument("config", nargs="?", type=Path, help="scenario TOML (default: one default quadrotor)")
+    params.add_argument("--format", choices=("json", "env", "qgc"), default="json",
+                        help="json (every vehicle), env (PX4_PARAM_NAME=VALUE lines, PX4's start-up reads them), "
+                             "qgc (a QGroundControl parameter file)")
+    params.add_argument("--vehicle", type=int, default=0, metavar="I", help="env, qgc: which vehicle (default 0)")
     sub.add_parser("compile", help="compile the physics kernels now (80-90 s on a cold cache on 2 cores)")
     check = sub.add_parser("check", help="validate a scenario file and exit (0: valid, 2: not)")
     check.add_argument("config", type=Path)
@@ -105,10 +118,18 @@ def scenario_from_args(args):
         args.onboard_serial = tuple(args.onboard_serial)
     net = scenario.network.model_copy(update={k: getattr(args, k) for k in (
         "bind_host", "remote_host", "onboard_bind_base", "onboard_remote_base", "gcs_bind_base", "gcs_remote_port",
-        "onboard_serial") if getattr(args, k) is not None})
+        "onboard_serial", "px4_sim_port_base") if getattr(args, k) is not None})
     mocap = scenario.mocap.model_copy(update={k: v for k, v in (
         ("bind_port", args.mocap_bind_port), ("remote_port", args.mocap_remote_port),
         ("enabled", False if args.no_mocap else None)) if v is not None})
+    if args.autopilot is not None:
+        sim = sim.model_copy(update={"autopilot": args.autopilot})
+    if sim.autopilot == "px4-hil" and scenario.arm is not None:
+        raise ConfigError("--autopilot px4-hil: the scenario's arm is commanded through this project's autopilot, "
+                          "which PX4 in the loop replaces")
+    if sim.autopilot == "px4-hil" and pace.mode == "lockstep":
+        # the companion talks to PX4, not to this process: PX4 locksteps with the physics instead
+        pace = pace.model_copy(update={"mode": "speedup"})
     return replace(scenario, pace=pace, sim=sim, network=net, mocap=mocap)
 
 
@@ -126,6 +147,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.resolved:
             print(json.dumps(load_scenario_file(args.config)))
         return 0
+    if args.command == "px4-params":
+        return print_px4_params(args)
     # the runtime (numba, pymavlink, Pinocchio: ~1 s of imports) only for what runs it
     from sitl.runtime.kernels import compile_kernels
 
@@ -136,9 +159,43 @@ def main(argv: list[str] | None = None) -> int:
     return run(args)
 
 
+def print_px4_params(args) -> int:
+    from sitl.autopilot.params import default_specs
+    from sitl.autopilot.px4_hil import px4_params
+
+    try:
+        scenario = load_scenario(args.config) if args.config else default_scenario()
+        if not 0 <= args.vehicle < len(scenario.vehicles):
+            raise ConfigError(f"--vehicle = {args.vehicle} is out of range (allowed 0 .. {len(scenario.vehicles) - 1})")
+    except ConfigError as exc:
+        print(f"sitl: configuration error: {exc}", file=sys.stderr)
+        return 2
+    table = []
+    for i, ve in enumerate(scenario.vehicles):
+        defaults = {s.name: s.default for s in default_specs(ve.model, i + 1)}
+        params, skipped = px4_params(ve.model, {**scenario.params, **ve.params}, defaults)
+        table.append({"vehicle": i, "sysid": i + 1, "model": ve.model.name, "mass_kg": ve.model.mass_kg,
+                      "max_thrust_n": ve.model.max_thrust_n, "params": params, "not_in_px4": skipped})
+    if args.format == "json":
+        print(json.dumps(table, indent=1))
+        return 0
+    chosen = table[args.vehicle]
+    if args.format == "env":
+        for name, value in chosen["params"].items():
+            print(f"PX4_PARAM_{name}={value}")
+        return 0
+    print(f"# PX4 parameters of vehicle {args.vehicle} ({chosen['model']}) for sitl --autopilot px4-hil\n"
+          "# MAV ID\tCOMPONENT ID\tPARAM NAME\tVALUE\t(TYPE)")
+    for name, value in chosen["params"].items():
+        kind = 6 if isinstance(value, int) else 9
+        print(f"{chosen['sysid']}\t1\t{name}\t{value}\t{kind}")
+    return 0
+
+
 def run(args) -> int:
     from sitl.runtime import manifest, pacing
     from sitl.runtime.fleet import Fleet
+    from sitl.runtime.hil_fleet import Px4HilFleet
     from sitl.runtime.kernels import compile_kernels
 
     try:
@@ -147,7 +204,12 @@ def run(args) -> int:
             raise ConfigError(f"--truth-log-rate = {args.truth_log_rate:g} is out of range (allowed 1 .. 1000 Hz)")
         print(COMPILING, flush=True)
         print(f"sitl: {compile_kernels().describe()}", flush=True)
-        fleet = Fleet(scenario, args.truth_log, args.truth_log_rate)
+        hil = scenario.sim.autopilot == "px4-hil"
+        if hil:
+            fleet = Px4HilFleet(scenario, args.truth_log, args.truth_log_rate,
+                                say=lambda text: print(f"sitl: {text}", flush=True))
+        else:
+            fleet = Fleet(scenario, args.truth_log, args.truth_log_rate)
     except ConfigError as exc:
         print(f"sitl: configuration error: {exc}", file=sys.stderr)
         return 2
@@ -167,6 +229,11 @@ def run(args) -> int:
     print(f"sitl: scenario {scenario.name}: {len(scenario.vehicles)} vehicle(s), pace {pace.mode}"
           + (f" x{pace.speedup:g}" if pace.mode in ("speedup", "lockstep") else ""), flush=True)
     for i, ve in enumerate(scenario.vehicles):
+        if hil:
+            print(f"sitl: vehicle {i} {ve.model.name} at {ve.start_ned_m}: autopilot PX4 on TCP "
+                  f"{net.bind_host}:{net.px4_sim_port_base + i} (waiting for it to connect; its MAVLink is PX4's)",
+                  flush=True)
+            continue
         print(
             f"sitl: vehicle {i} sysid {i + 1} {ve.model.name} at {ve.start_ned_m}: "
             + (f"onboard {net.onboard_serial[i]}, " if i < len(net.onboard_serial) else
@@ -193,6 +260,11 @@ def run(args) -> int:
                 print(f"sitl: could not write the manifest {args.manifest}: {exc}", file=sys.stderr, flush=True)
         print(f"sitl: stopped at t = {sim_s:.3f} s simulated, {wall:.3f} s wall "
               f"(x{sim_s / wall if wall > 0 else 0:.2f})", flush=True)
+        for i, link in enumerate(getattr(fleet, "px4_links", ())):
+            c = link.counts
+            print(f"sitl: vehicle {i}: PX4 lockstep: {c.sensors_sent} HIL_SENSOR sent, {c.answers} answers "
+                  f"({c.repeated} repeated, {c.skipped} skipped, {c.unknown} unknown, {c.timeouts} timeouts), "
+                  f"rejected {c.rejected}, ignored {dict(c.ignored)}", flush=True)
         for ep in fleet.endpoints:
             e = ep.link_errors()
             print(f"sitl: sysid {ep.sys_id}: rejected {e.total} (malformed {e.malformed}, wrong target "

@@ -1,15 +1,17 @@
 """Scenario files (`configs/scenarios/*.toml`): what the physics process runs.
 
-    [sim]       rate_hz, autopilot_rate_hz, seed, duration_s, preflight_s
+    [sim]       rate_hz, autopilot_rate_hz, seed, duration_s, preflight_s,
+                autopilot = "emulated" | "px4-hil"
     [pace]      mode = "realtime" | "speedup" | "lockstep" | "unpaced", speedup,
                 lockstep_timeout_s, lockstep_idle = "wait" | "run"
     [home]      lat_deg, lon_deg, alt_m             (the scenario's NED origin)
     [network]   bind_host, remote_host, onboard_bind_base, onboard_remote_base,
-                gcs_bind_base, gcs_remote_port
+                gcs_bind_base, gcs_remote_port, px4_sim_port_base
     [sensors.imu]       accel/gyro noise density, bias random walk, initial bias
     [sensors.estimate]  the autopilot estimate's error sigmas and correlation times
     [sensors.cable]     rate_hz, noise_deg     (cable direction, per cable)
     [sensors.load_cell] enabled, rate_hz, noise_n
+    [sensors.mag], [sensors.baro], [sensors.gnss], [sensors.hil]   what a real PX4 in the loop is sent
     [mocap]     enabled, rate_hz, position_noise_m, attitude_noise_deg, latency_s,
                 bind_port, remote_port
     [payload]   mass_kg, start_ned_m, drag_n_s_m, baumgarte_alpha, baumgarte_beta, sys_id
@@ -49,7 +51,10 @@ from sitl.schema import (ConfigError, Int, Real, Schema, Text, check_against, de
                          load_scenario_file, real, vec3, vector)
 from sitl.sensors.cable_sensors import CableSensorSettings, LoadCellSettings
 from sitl.sensors.estimate_error import EstimateErrors
-from sitl.sensors.imu import ImuNoise
+from sitl.sensors.barometer import BaroSettings
+from sitl.sensors.gnss import GnssSettings
+from sitl.sensors.imu import HilImuSettings, ImuNoise
+from sitl.sensors.magnetometer import MagSettings
 from sitl.sensors.mocap import MocapSettings
 from sitl.vehicle_model import VehicleModel, load_vehicle_model
 
@@ -70,6 +75,9 @@ class SimSettings(Schema):
     seed: Int = integer(0, ge=0, le=2**63 - 1)
     duration_s: Real = real(0.0, ge=0.0, le=1e7, unit="s", doc="simulated time to run (0: until stopped)")
     preflight_s: Real = real(1.0, ge=0.0, le=1e6, unit="s", doc="until the estimator reports ready")
+    autopilot: Literal["emulated", "px4-hil"] = described(
+        "emulated", doc="emulated: this project's PX4-like autopilots; px4-hil: real PX4 processes on PX4's "
+                        "simulator interface (TCP network.px4_sim_port_base + i), docs/px4.md")
 
     @model_validator(mode="after")
     def _divides(self) -> "SimSettings":
@@ -128,6 +136,8 @@ class NetworkSettings(Schema):
     onboard_remote_base: Port = integer(14540, ge=1, le=65535)
     gcs_bind_base: Port = integer(18570, ge=1, le=65535)
     gcs_remote_port: Port = integer(14550, ge=1, le=65535)
+    px4_sim_port_base: Port = integer(4560, ge=1, le=65535, doc="sim.autopilot = px4-hil: vehicle i's PX4 connects "
+                                                             "to TCP PORT + i (PX4 instance i: 4560 + i)")
     onboard_serial: tuple[Text, ...] = described(
         (), doc="serial URLs (serial:///dev/ttyUSB0:921600) for the onboard links of vehicles 0, 1, ... instead of "
                 "their UDP ports")
@@ -146,6 +156,10 @@ class SensorsTable(Schema):
     estimate: EstimateErrors = EstimateErrors()
     cable: CableSensorSettings = CableSensorSettings()
     load_cell: LoadCellSettings = LoadCellSettings()
+    mag: MagSettings = MagSettings()
+    baro: BaroSettings = BaroSettings()
+    gnss: GnssSettings = GnssSettings()
+    hil: HilImuSettings = HilImuSettings()
 
 
 class VehicleTable(Schema):
@@ -323,6 +337,9 @@ def parse_scenario(table: dict, where: str, base_dir: Path) -> Scenario:
         _check_params(ve.params, f"{where}: vehicles[{i}].params", ve.model)
     payload = _payload(f, where, vehicles)
     arm = _arm(f.arm, where, len(vehicles), base_dir) if f.arm is not None else None
+    if arm is not None and f.sim.autopilot == "px4-hil":
+        raise ConfigError(f"{where}: arm, sim.autopilot = \"px4-hil\": the arm's joints are commanded through this "
+                          "project's autopilot (MAVLink to the SITL), which PX4 in the loop replaces")
     if arm is not None and payload is not None:
         raise ConfigError(f"{where}: arm, payload: an [arm] and a [payload] together are not modelled (one or the other)")
     for k, d in enumerate(f.disturbances):
@@ -331,7 +348,8 @@ def parse_scenario(table: dict, where: str, base_dir: Path) -> Scenario:
     return Scenario(
         name=f.name if f.name is not None else Path(where).stem,
         sim=f.sim, pace=f.pace, home=f.home.reference, network=f.network, vehicles=vehicles, params=dict(f.params),
-        sensors=SensorSettings(f.sensors.imu, f.sensors.estimate),
+        sensors=SensorSettings(f.sensors.imu, f.sensors.estimate, f.sensors.mag, f.sensors.baro, f.sensors.gnss,
+                               f.sensors.hil),
         mocap=f.mocap,
         payload=payload,
         payload_sys_id=f.payload.sys_id if f.payload is not None else 0,

@@ -10,13 +10,13 @@ from __future__ import annotations
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from sitl.mavlink.payload_telemetry import _Every
+from sitl.mavlink.rates import Every
 
 
 class ArmTelemetry:
     def __init__(self, sim, rate_hz: float):
         self.sim = sim
-        self._every = _Every(int(round(1e6 / rate_hz)))
+        self._every = Every(int(round(1e6 / rate_hz)))
 
     def send(self, t_us: int, endpoints) -> None:
         if not self._every.due(t_us):

@@ -19,26 +19,11 @@ from sitl.dynamics import cables
 from sitl.dynamics import quadrotor as quad
 from sitl.geo import GeoReference
 from sitl.mavlink.link import UdpLink
+from sitl.mavlink.rates import Every
 from sitl.sensors.cable_sensors import CableSensorSettings, LoadCellSettings, cable_direction_frd, load_cell_n
 
 HEARTBEAT_PERIOD_US = 1_000_000
 POSITION_PERIOD_US = 200_000
-
-
-class _Every:
-    """Due once per period (integer microseconds)."""
-
-    def __init__(self, period_us: int):
-        self.period_us = max(1, period_us)
-        self.next_us = 0
-
-    def due(self, t_us: int) -> bool:
-        if t_us < self.next_us:
-            return False
-        self.next_us += self.period_us
-        if self.next_us <= t_us:  # fell behind: no burst, just the next period from now
-            self.next_us = t_us + self.period_us
-        return True
 
 
 class PayloadTelemetry:
@@ -54,10 +39,10 @@ class PayloadTelemetry:
         streams = np.random.SeedSequence([seed, 0x636162]).spawn(2 * n_cables)  # "cab": apart from the rest
         self._dir_rng = [np.random.default_rng(s) for s in streams[:n_cables]]
         self._cell_rng = [np.random.default_rng(s) for s in streams[n_cables:]]
-        self._heartbeat = _Every(HEARTBEAT_PERIOD_US)
-        self._position = _Every(POSITION_PERIOD_US)
-        self._direction = _Every(int(round(1e6 / cable_sensor.rate_hz)))
-        self._cell = _Every(int(round(1e6 / load_cell.rate_hz)))
+        self._heartbeat = Every(HEARTBEAT_PERIOD_US)
+        self._position = Every(POSITION_PERIOD_US)
+        self._direction = Every(int(round(1e6 / cable_sensor.rate_hz)))
+        self._cell = Every(int(round(1e6 / load_cell.rate_hz)))
 
     def _send(self, msg) -> None:
         self.link.queue(msg.pack(self.mav))
@@ -65,7 +50,8 @@ class PayloadTelemetry:
 
     def send(self, t_us: int, endpoints) -> None:
         """Queue what is due: the payload system's messages (flushed here) and the cable
-        sensors' on their vehicles' onboard links (flushed with the vehicles' telemetry)."""
+        sensors' on their vehicles' onboard links (flushed with the vehicles' telemetry; none when
+        the vehicles' links are a real autopilot's, `endpoints` empty)."""
         sim = self.sim
         if self._heartbeat.due(t_us):
             self._send(mavlink.MAVLink_heartbeat_message(
@@ -77,6 +63,8 @@ class PayloadTelemetry:
                 t_us // 1000, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round((self.geo.alt_amsl_m - d) * 1000)),
                 int(round(-d * 1000)), int(round(vn * 100)), int(round(ve * 100)), int(round(vd * 100)), 65535))
         self.link.flush()
+        if not endpoints:
+            return
         if self._direction.due(t_us):
             p = tuple(sim.Xp[cables.PAYLOAD_POS].tolist())
             for k, cable in enumerate(sim.payload.cables):

@@ -99,3 +99,19 @@ class StreamSchedule:
                 nxt = next_us + interval
                 self._next_us[mid] = nxt if nxt > t_us else t_us + interval
         return out
+
+
+class Every:
+    """Due once per period (integer microseconds)."""
+
+    def __init__(self, period_us: int):
+        self.period_us = max(1, period_us)
+        self.next_us = 0
+
+    def due(self, t_us: int) -> bool:
+        if t_us < self.next_us:
+            return False
+        self.next_us += self.period_us
+        if self.next_us <= t_us:  # fell behind: no burst, just the next period from now
+            self.next_us = t_us + self.period_us
+        return True

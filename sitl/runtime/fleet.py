@@ -50,15 +50,8 @@ class Fleet:
         check_ports(scenario)
         self.scenario = scenario
         sim_cfg, net = scenario.sim, scenario.network
-        dt_s = 1.0 / sim_cfg.autopilot_rate_hz
-        self.autopilots: list[Autopilot] = []
-        setups = []
-        for i, ve in enumerate(scenario.vehicles):
-            params = Parameters(default_specs(ve.model, i + 1))
-            for name, value in {**scenario.params, **ve.params}.items():
-                params.set(name, value)  # validated when the scenario was loaded
-            self.autopilots.append(Autopilot(params, dt_s, sim_cfg.preflight_s))
-            setups.append(VehicleSetup(ve.model, ve.start_ned_m, math.radians(ve.yaw_deg)))
+        self.autopilots = self._make_autopilots()
+        setups = [VehicleSetup(ve.model, ve.start_ned_m, math.radians(ve.yaw_deg)) for ve in scenario.vehicles]
         self.sim = Simulation(setups, self.autopilots, sim_cfg.physics_dt_us, sim_cfg.physics_steps_per_tick,
                               scenario.sensors, sim_cfg.seed, scenario.payload, scenario.arm, scenario.disturbances)
         mocap_seed = np.random.SeedSequence([sim_cfg.seed, 0x6D6F636170])  # "mocap": apart from the vehicles'
@@ -74,8 +67,6 @@ class Fleet:
         ]
         self.selector = selectors.DefaultSelector()
         self.endpoints: list[VehicleEndpoint] = []
-        lockstep = scenario.pace.mode == "lockstep"
-        onboard_urls = net.onboard_serial
         self._truth_file = None
         try:
             if self.mocap is not None:
@@ -84,20 +75,7 @@ class Fleet:
                 link = UdpLink((net.bind_host, net.gcs_bind_base + len(scenario.vehicles)), (net.remote_host, net.gcs_remote_port))
                 self.payload_telemetry = PayloadTelemetry(self.sim, scenario.payload_system, link, scenario.home,
                                                           scenario.cable_sensor, scenario.load_cell, sim_cfg.seed)
-            for i, ap in enumerate(self.autopilots):
-                if i < len(onboard_urls):  # a serial line instead of the onboard UDP port
-                    onboard = SerialLink(onboard_urls[i])
-                else:
-                    onboard = UdpLink((net.bind_host, net.onboard_bind_base + i),
-                                      (net.remote_host, net.onboard_remote_base + i))
-                gcs = UdpLink((net.bind_host, net.gcs_bind_base + i), (net.remote_host, net.gcs_remote_port))
-                frame = LocalFrame(scenario.home, tuple(self.sim.origins[i]), self.homes[i].alt_amsl_m)
-                ep = VehicleEndpoint(i + 1, ap, onboard, gcs, frame, lambda i=i: self.snapshot(i), lockstep)
-                if scenario.arm is not None and scenario.arm.vehicle == i:
-                    ep.arm = (self.sim.manipulator.n_joints, self.sim.command_arm)
-                self.endpoints.append(ep)
-                for link in ep.links:
-                    self.selector.register(link.transport, selectors.EVENT_READ, (ep, link))
+            self._open_vehicle_links()
         except OSError:
             self.close()
             raise
@@ -106,6 +84,36 @@ class Fleet:
             self._truth = csv.writer(self._truth_file)
             self._truth.writerow(TRUTH_LOG_FIELDS)
             self._truth_period_us = int(round(1e6 / truth_log_rate_hz))
+
+    def _make_autopilots(self) -> list:
+        """This project's autopilot for every vehicle, its parameters from the scenario."""
+        scenario, sim_cfg = self.scenario, self.scenario.sim
+        autopilots = []
+        for i, ve in enumerate(scenario.vehicles):
+            params = Parameters(default_specs(ve.model, i + 1))
+            for name, value in {**scenario.params, **ve.params}.items():
+                params.set(name, value)  # validated when the scenario was loaded
+            autopilots.append(Autopilot(params, 1.0 / sim_cfg.autopilot_rate_hz, sim_cfg.preflight_s))
+        return autopilots
+
+    def _open_vehicle_links(self) -> None:
+        """Each vehicle's MAVLink endpoint: its onboard link (UDP or serial) and its GCS link."""
+        scenario, net = self.scenario, self.scenario.network
+        lockstep = scenario.pace.mode == "lockstep"
+        for i, ap in enumerate(self.autopilots):
+            if i < len(net.onboard_serial):  # a serial line instead of the onboard UDP port
+                onboard = SerialLink(net.onboard_serial[i])
+            else:
+                onboard = UdpLink((net.bind_host, net.onboard_bind_base + i),
+                                  (net.remote_host, net.onboard_remote_base + i))
+            gcs = UdpLink((net.bind_host, net.gcs_bind_base + i), (net.remote_host, net.gcs_remote_port))
+            frame = LocalFrame(scenario.home, tuple(self.sim.origins[i]), self.homes[i].alt_amsl_m)
+            ep = VehicleEndpoint(i + 1, ap, onboard, gcs, frame, lambda i=i: self.snapshot(i), lockstep)
+            if scenario.arm is not None and scenario.arm.vehicle == i:
+                ep.arm = (self.sim.manipulator.n_joints, self.sim.command_arm)
+            self.endpoints.append(ep)
+            for link in ep.links:
+                self.selector.register(link.transport, selectors.EVENT_READ, (ep, link))
 
     @property
     def t_us(self) -> int:
@@ -141,10 +149,13 @@ class Fleet:
             self.payload_telemetry.send(t, self.endpoints)
         if self.arm_telemetry is not None:
             self.arm_telemetry.send(t, self.endpoints)
-        for ep in self.endpoints:
-            ep.send_periodic(t)
+        self._send_vehicle_telemetry(t)
         if self._truth_file is not None and t % self._truth_period_us == 0:
             self._log_truth(t)
+
+    def _send_vehicle_telemetry(self, t_us: int) -> None:
+        for ep in self.endpoints:
+            ep.send_periodic(t_us)
 
     def _tracked_bodies(self):
         X = self.sim.X

@@ -8,7 +8,10 @@ from dataclasses import dataclass, field
 
 from sitl.dynamics.arm import Arm, ServoLimits
 from sitl.sensors.estimate_error import EstimateErrors
-from sitl.sensors.imu import ImuNoise
+from sitl.sensors.barometer import BaroSettings
+from sitl.sensors.gnss import GnssSettings
+from sitl.sensors.imu import HilImuSettings, ImuNoise
+from sitl.sensors.magnetometer import MagSettings
 from sitl.vehicle_model import VehicleModel
 
 
@@ -65,6 +68,11 @@ class DisturbanceSetup:
 class SensorSettings:
     imu: ImuNoise = field(default_factory=ImuNoise)
     estimate: EstimateErrors = field(default_factory=EstimateErrors)
+    # what a real autopilot in the loop is sent besides the IMU (sitl.runtime.hil_fleet)
+    mag: MagSettings = field(default_factory=MagSettings)
+    baro: BaroSettings = field(default_factory=BaroSettings)
+    gnss: GnssSettings = field(default_factory=GnssSettings)
+    hil: HilImuSettings = field(default_factory=HilImuSettings)
 
 
 #: Noise-free IMU and an estimate equal to truth (for tests of the control laws alone).

@@ -73,3 +73,11 @@ class Imu:
         self.accel_bias = self.accel_bias + n.accel_bias_random_walk * root * z[6:9]
         self.gyro_bias = self.gyro_bias + n.gyro_bias_random_walk * root * z[9:12]
         return ImuSample(t_us, accel, gyro)
+
+
+class HilImuSettings(Schema):
+    """[sensors.hil]: the accelerometer as a real autopilot in the loop receives it (HIL_SENSOR)."""
+
+    accel_lowpass_hz: Real = real(30.0, ge=1.0, le=1000.0, unit="Hz",
+                                  doc="first-order low-pass of the specific force (the accelerometer's filter and mount)")
+    accel_range_m_s2: Real = real(156.9, ge=10.0, le=2000.0, unit="m/s^2", doc="clipped beyond (16 g)")
