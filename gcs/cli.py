@@ -13,6 +13,8 @@
     gcs run CONFIG.toml --out DIR --autopilot px4 [--px4-speed K] [--px4-instance I]
         [--estimate mocap|autopilot]
         the same with real PX4 v1.16 SIH instances in place of the SITL (docs/px4.md)
+    gcs run CONFIG.toml --out DIR --autopilot px4-hil [--px4-speed K] [--px4-instance I]
+        real PX4 v1.16 autopilots flying the SITL's physics, payload and cables (docs/px4.md)
     gcs report DIR
         evaluate a flown run's folder again (its logs and manifests): print the
         figures summary.json holds, redraw the plots
@@ -50,18 +52,20 @@ def run_command(args) -> int:
 
     from gcs.runner import compare_controllers, run_scenario
 
-    if args.autopilot == "px4":
+    if args.autopilot in ("px4", "px4-hil"):
+        from gcs.px4_hil_run import run_px4_hil
         from gcs.px4_run import run_on_px4
 
         if args.compare or args.controller or args.pace == "lockstep":
-            print("gcs run --autopilot px4: PX4 runs in real time (--px4-speed K), with the scenario's own "
-                  "method: --lockstep, --controller and --compare do not apply", file=sys.stderr)
+            print(f"gcs run --autopilot {args.autopilot}: PX4 runs in real time (--px4-speed K), with the scenario's "
+                  "own method: --lockstep, --controller and --compare do not apply", file=sys.stderr)
             return 2
+        fly = run_on_px4 if args.autopilot == "px4" else run_px4_hil
         try:
-            result = run_on_px4(args.config, args.out, args.timeout, speed=args.px4_speed,
-                                instance_base=args.px4_instance, estimate=args.estimate)
+            result = fly(args.config, args.out, args.timeout, speed=args.px4_speed,
+                         instance_base=args.px4_instance, estimate=args.estimate)
         except RuntimeError as exc:  # PX4 absent, not ready, or the companion never flew: said, not a traceback
-            print(f"gcs run --autopilot px4: {exc}", file=sys.stderr)
+            print(f"gcs run --autopilot {args.autopilot}: {exc}", file=sys.stderr)
             return 1
         print(json.dumps(result.summary, indent=2))
         print(f"gcs run: report in {args.out}")
@@ -98,10 +102,12 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--start-time", type=start_time, metavar="UTC",
                      help="the instant a lockstep tlog counts simulated time from (ISO 8601, or Unix seconds); "
                           "default: the wall clock at the start")
-    run.add_argument("--autopilot", choices=("sitl", "px4"), default="sitl",
-                     help="px4: real PX4 v1.16 SIH instances ($PX4_DIR or ../shared/px4) instead of the SITL "
+    run.add_argument("--autopilot", choices=("sitl", "px4", "px4-hil"), default="sitl",
+                     help="px4: real PX4 v1.16 SIH instances ($PX4_DIR or ../shared/px4) instead of the SITL; "
+                          "px4-hil: real PX4 autopilots flying the SITL's physics (PX4's simulator interface) "
                           "(docs/px4.md)")
-    run.add_argument("--px4-speed", type=float, default=1.0, metavar="K", help="PX4_SIM_SPEED_FACTOR (--autopilot px4)")
+    run.add_argument("--px4-speed", type=float, default=1.0, metavar="K",
+                     help="--autopilot px4: PX4_SIM_SPEED_FACTOR; px4-hil: the SITL's pace (PX4 follows in lockstep)")
     run.add_argument("--px4-instance", type=int, default=0, metavar="I",
                      help="the first PX4 instance number: ports 18570+I, 14580+I, ... (--autopilot px4)")
     run.add_argument("--estimate", choices=("mocap", "autopilot"), default="mocap",

@@ -57,16 +57,21 @@ def _refuse_unsupported(doc: dict, config: Path, n: int, instance_base: int) -> 
                           f"instances 0 .. {MAX_INSTANCES - 1}")
 
 
-def _overlay(config: Path, out_dir: Path, mass_kg: float, max_thrust_n: float, estimate: str) -> Path:
-    """The scenario as the companion flies it on PX4 (TOML: only numbers and plain strings)."""
+def write_overlay(config: Path, out_dir: Path, mass_kg: float, max_thrust_n: float, estimate: str,
+                  clocks: str = "per_vehicle", imu_noise: tuple[float, float] | None = None,
+                  what: str = "--autopilot px4: the scenario flown on real PX4 SIH") -> Path:
+    """The scenario as the companion flies it on PX4 (TOML: only numbers and plain strings):
+    the airframe model it cannot read from PX4's parameters, how its vehicles' clocks relate,
+    its pose source, and the IMU noise it is sent when not the scenario's."""
     path = out_dir / "scenario.px4.toml"
+    noise = ("" if imu_noise is None else
+             f"accel_noise_density = {imu_noise[0]!r}\ngyro_noise_density = {imu_noise[1]!r}\n")
     path.write_text(
-        "# written by gcs run --autopilot px4: the scenario flown on real PX4 SIH\n"
+        f"# written by gcs run {what}\n"
         f"extends = {json.dumps(str(config.resolve()))}\n\n"
-        "[companion]\nvehicle_clocks = \"per_vehicle\"\n\n"
+        f"[companion]\nvehicle_clocks = \"{clocks}\"\n\n"
         f"[companion.vehicle]\nmass_kg = {mass_kg!r}\nmax_thrust_n = {max_thrust_n!r}\n\n"
-        f"[companion.estimator]\nsource = \"{estimate}\"\n"
-        f"accel_noise_density = {SIH_ACCEL_NOISE_DENSITY!r}\ngyro_noise_density = {SIH_GYRO_NOISE_DENSITY!r}\n")
+        f"[companion.estimator]\nsource = \"{estimate}\"\n{noise}")
     return path
 
 
@@ -142,7 +147,8 @@ def run_on_px4(config: Path, out_dir: Path, timeout_s: float = 600.0, status: St
                            float(mocap.get("rate_hz", 100.0)), float(mocap.get("position_noise_m", 0.001)),
                            math.radians(float(mocap.get("attitude_noise_deg", 0.1))))
         mass_kg, max_thrust_n = _configure(bridge, doc, status)
-        overlay = _overlay(config, out_dir, mass_kg, max_thrust_n, estimate)
+        overlay = write_overlay(config, out_dir, mass_kg, max_thrust_n, estimate,
+                                imu_noise=(SIH_ACCEL_NOISE_DENSITY, SIH_GYRO_NOISE_DENSITY))
         status.say(f"gcs run: PX4 ready (SIH_MASS {mass_kg:g} kg, thrust {max_thrust_n:g} N), starting the companion")
         recorder = TlogRecorder(gcs_port, observer=fleet.observe,
                                 peers=tuple(("127.0.0.1", GCS_PORT_BASE + i) for i in instances)).start()

@@ -6,7 +6,7 @@ This side listens, accepts one PX4, and then (docs/px4.md):
 
 - sends the sensors of every period (`send`, HIL_SENSOR stamped with simulated time, HIL_GPS
   and HIL_STATE_QUATERNION when due), in one write;
-- reads PX4's HEARTBEAT, HIL_ACTUATOR_CONTROLS (its outputs, one per HIL_SENSOR once PX4's
+- reads PX4's HEARTBEAT (its system id: the vehicle's mocap body), HIL_ACTUATOR_CONTROLS (its outputs, one per HIL_SENSOR once PX4's
   lockstep runs) and MAV_CMD_SET_MESSAGE_INTERVAL for the ground truth.
 
 Lockstep: PX4 sets its clock from HIL_SENSOR.time_usec and answers each with the outputs
@@ -63,6 +63,7 @@ class Px4SimulatorLink:
         self._parser = mavlink.MAVLink(None)
         self._parser.robust_parsing = True
         self.outputs: Px4Outputs | None = None  # the newest accepted outputs
+        self.sys_id = 0  # PX4's MAV_SYS_ID, from its HEARTBEAT (0: not heard yet)
         self.truth_interval_us = 0  # HIL_STATE_QUATERNION period PX4 asked for (0: not asked)
         self.counts = LockstepCounts()
         self._last_sent_us = -1
@@ -122,7 +123,9 @@ class Px4SimulatorLink:
         elif kind == mavlink.MAVLINK_MSG_ID_COMMAND_LONG and msg.command == SET_MESSAGE_INTERVAL \
                 and int(msg.param1) == mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION:
             self.truth_interval_us = max(0, int(msg.param2))
-        elif kind != mavlink.MAVLINK_MSG_ID_HEARTBEAT:
+        elif kind == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
+            self.sys_id = msg.get_srcSystem()
+        else:
             self.counts.ignored[kind] = self.counts.ignored.get(kind, 0) + 1
 
     def _count_answer(self, stamp_us: int) -> None:

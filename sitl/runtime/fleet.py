@@ -157,9 +157,14 @@ class Fleet:
         for ep in self.endpoints:
             ep.send_periodic(t_us)
 
+    def vehicle_sys_ids(self) -> list[int]:
+        """Each vehicle's MAVLink system id (its mocap body's too)."""
+        return [i + 1 for i in range(len(self.scenario.vehicles))]
+
     def _tracked_bodies(self):
         X = self.sim.X
-        bodies = [(BodyId(i + 1), tuple(X[i, quad.POS].tolist()), tuple(X[i, quad.QUAT].tolist())) for i in range(len(X))]
+        ids = self.vehicle_sys_ids()
+        bodies = [(BodyId(ids[i]), tuple(X[i, quad.POS].tolist()), tuple(X[i, quad.QUAT].tolist())) for i in range(len(X))]
         if self.sim.payload is not None:
             bodies.append((BodyId(self.scenario.payload_system), tuple(self.sim.Xp[cables.PAYLOAD_POS].tolist()), (1.0, 0.0, 0.0, 0.0)))
         return bodies
@@ -193,6 +198,7 @@ class Fleet:
         if sim.payload is not None:
             for k, cable in enumerate(sim.payload.cables):
                 tension[cable.vehicle] += float(sim.tensions[k])
+        ids = self.vehicle_sys_ids()
         for i, x in enumerate(sim.X.tolist()):
             wrench = quad.rotor_wrench(sim.X[i, quad.ROTORS], sim.P[i])
             arm = [""] * 8
@@ -201,7 +207,7 @@ class Fleet:
                 r_G = R.T @ (sim.manipulator.centre_of_mass_ned(sim.arm_q) - sim.X[i, quad.POS])
                 comp = self.autopilots[i].compensation_nm
                 arm = [*(repr(float(c)) for c in (*r_G, sim.Tau_ext[i, 0], *comp))]
-            self._truth.writerow([t, i + 1, *(repr(v) for v in x[0:10]), repr(tension[i]),
+            self._truth.writerow([t, ids[i], *(repr(v) for v in x[0:10]), repr(tension[i]),
                                   *(repr(float(v)) for v in wrench), *arm])
         if sim.payload is not None:
             self._truth.writerow([t, self.scenario.payload_system, *(repr(v) for v in sim.Xp.tolist()),

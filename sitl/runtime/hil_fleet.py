@@ -146,6 +146,10 @@ class Px4HilFleet(Fleet):
                                                          tuple(x[3:6].tolist()), sim.specific_force_frd[i]))
             link.send(t_us, messages)
 
+    def vehicle_sys_ids(self) -> list[int]:
+        """PX4's own (MAV_SYS_ID, from its HEARTBEAT on the simulator link; i + 1 until heard)."""
+        return [link.sys_id or i + 1 for i, link in enumerate(self.px4_links)]
+
     def _accelerometer(self, i: int, accel_frd):
         """The IMU's specific force through the accelerometer's low-pass and within its range
         ([sensors.hil]): this physics' ground contact is inelastic, so a touchdown at PX4's

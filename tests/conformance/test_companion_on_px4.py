@@ -20,7 +20,7 @@ from pymavlink.dialects.v20 import common as M
 
 from gcs.logs import columns, rows_by_sysid
 from gcs.px4 import Px4Instance
-from gcs.px4_run import ONBOARD_REMOTE_BASE, _overlay, run_on_px4
+from gcs.px4_run import ONBOARD_REMOTE_BASE, run_on_px4, write_overlay
 from tests.conformance.conftest import PX4_DIR
 from tests.conformance.ground_station import GroundStation
 from tests.system.conftest import ROOT
@@ -78,7 +78,7 @@ def test_a_stopped_companion_leaves_px4_holding(px4, tmp_path):
     failsafe takes over with the action the companion set (COM_OBL_RC_ACT 5: Hold): the vehicle
     holds its altitude; a ground station then lands it."""
     px4.wait_ready()
-    overlay = _overlay(SQUARE1, tmp_path, 1.0, 20.0, "autopilot")
+    overlay = write_overlay(SQUARE1, tmp_path, 1.0, 20.0, "autopilot")
     log = open(tmp_path / "companion.log", "w")
     companion = subprocess.Popen([sys.executable, "-m", "flightstack", "run", str(overlay), "--timeout", "120",
                                   "--connect", f"udpin://127.0.0.1:{ONBOARD_REMOTE_BASE + INSTANCE}"],
