@@ -40,7 +40,8 @@ class RunManifests:
     def carriers(self) -> list[int]:
         """The system ids of the vehicles the payload's cables hang from."""
         payload = self.sitl["scenario"]["payload"]
-        return sorted({c["vehicle"] + 1 for c in payload["cables"]}) if payload else []
+        ids = self.sitl.get("vehicle_sysids") or [i + 1 for i in range(len(self.sitl["scenario"]["vehicles"]))]
+        return sorted({ids[c["vehicle"]] for c in payload["cables"]}) if payload else []
 
     @property
     def disturbance_starts_s(self) -> list[float]:

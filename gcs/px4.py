@@ -14,6 +14,7 @@ import os
 import shutil
 import signal
 import subprocess
+import sys
 import tempfile
 import time
 from dataclasses import dataclass
@@ -93,7 +94,11 @@ class Px4Instance:
                 self.proc.wait(10.0)
             except subprocess.TimeoutExpired:
                 os.killpg(self.proc.pid, signal.SIGKILL)
-                self.proc.wait()
+                try:
+                    self.proc.wait(10.0)
+                except subprocess.TimeoutExpired:  # not reaped yet: said, never waited on forever
+                    print(f"gcs: PX4 instance {self.ports.instance} (pid {self.proc.pid}) did not exit on SIGKILL",
+                          file=sys.stderr)
             except ProcessLookupError:
                 pass
         if not self._log.closed:

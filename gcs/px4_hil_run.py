@@ -36,16 +36,20 @@ SIM_PORT_BASE = 4560  # PX4 instance i's simulator_mavlink connects to TCP 4560 
 HIL_MODEL = "none_iris"  # PX4's airframe for an external simulator (10016)
 
 
-def px4_parameters(config: Path) -> list[dict]:
-    """`sitl px4-params CONFIG`: per vehicle, PX4's parameters and the airframe's mass and thrust."""
-    out = subprocess.run([sys.executable, "-m", "sitl", "px4-params", str(config), "--format", "json"],
+def px4_parameters(config: Path | None) -> list[dict]:
+    """`sitl px4-params CONFIG`: per vehicle, PX4's parameters and the airframe's mass and thrust
+    (None: the SITL's default scenario)."""
+    out = subprocess.run([sys.executable, "-m", "sitl", "px4-params", *([str(config)] if config else []),
+                          "--format", "json"],
                          capture_output=True, text=True)
     if out.returncode != 0:
         raise ConfigError(out.stderr.strip())
     return json.loads(out.stdout)
 
 
-def _px4_env(vehicle: dict) -> dict[str, str]:
+def px4_env(vehicle: dict) -> dict[str, str]:
+    """What PX4 is started with: its parameters as PX4_PARAM_* (its start-up sets them), the
+    external-simulator airframe, ULog off."""
     env = {f"PX4_PARAM_{name}": str(value) for name, value in vehicle["params"].items()}
     env.update(PX4_SIM_MODEL=HIL_MODEL, PX4_PARAM_SDLOG_MODE="-1")  # ULog off: 40-100 MB per minute otherwise
     return env
@@ -82,8 +86,12 @@ def run_px4_hil(config: Path, out_dir: Path, timeout_s: float = 600.0, status: S
         ports.append(free_port_block(size, used))
         used |= set(range(ports[-1], ports[-1] + size))
     gcs_bind, gcs_port, mocap_bind, mocap_remote = ports
+    payload = doc.get("payload")
+    # PX4 instance i is system id i + 1; the payload's id follows them (as the SITL numbers it)
+    payload_sys_id = (payload.get("sys_id") or instance_base + n + 1) if payload else None
     overlay = write_overlay(config, out_dir, mass_kg, max_thrust_n, estimate, clocks="shared",
-                            what="--autopilot px4-hil: the scenario flown by real PX4 on the project's physics")
+                            what="--autopilot px4-hil: the scenario flown by real PX4 on the project's physics",
+                            payload_sys_id=payload_sys_id)
     sitl_cmd = [sys.executable, "-m", "sitl", "run", str(config), "--autopilot", "px4-hil",
                 "--px4-sim-port-base", str(SIM_PORT_BASE + instance_base), "--speedup", f"{speed:g}",
                 "--truth-log", str(out_dir / "truth.csv"), "--manifest", str(out_dir / SITL_FILE),
@@ -105,7 +113,7 @@ def run_px4_hil(config: Path, out_dir: Path, timeout_s: float = 600.0, status: S
         wait_until_running(sitl, out_dir / "sitl.log", status, "")
         sim_wall0 = time.monotonic()
         for i, v in zip(instances, vehicles):
-            px4s.append(Px4Instance(px4_dir, i, 1.0, env=_px4_env(v), log_dir=out_dir))
+            px4s.append(Px4Instance(px4_dir, i, 1.0, env=px4_env(v), log_dir=out_dir))
         status.say(f"gcs run: {config.name}: {n} PX4 v1.16 ({HIL_MODEL}, instances {', '.join(map(str, instances))}) "
                    f"on the SITL's physics at x{speed:g}, waiting until ready")
         for p in px4s:
@@ -127,8 +135,10 @@ def run_px4_hil(config: Path, out_dir: Path, timeout_s: float = 600.0, status: S
         sim_wall = time.monotonic() - sim_wall0 if sim_wall0 is not None else 0.0
         if companion is not None:
             stop(companion)
-        sitl_code = stop(sitl) if sitl is not None else None
+        # PX4 first, while the physics still gives it time: in lockstep, a PX4 whose simulator has
+        # gone cannot finish its shutdown (measured: a zombie spinning its threads)
         px4_codes = [p.stop() for p in px4s]
+        sitl_code = stop(sitl) if sitl is not None else None
         frames = recorder.stop(out_dir / "flight.tlog") if recorder is not None else 0
         sitl_log.close()
         companion_log.close()

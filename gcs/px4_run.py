@@ -59,10 +59,12 @@ def _refuse_unsupported(doc: dict, config: Path, n: int, instance_base: int) -> 
 
 def write_overlay(config: Path, out_dir: Path, mass_kg: float, max_thrust_n: float, estimate: str,
                   clocks: str = "per_vehicle", imu_noise: tuple[float, float] | None = None,
-                  what: str = "--autopilot px4: the scenario flown on real PX4 SIH") -> Path:
+                  what: str = "--autopilot px4: the scenario flown on real PX4 SIH",
+                  payload_sys_id: int | None = None) -> Path:
     """The scenario as the companion flies it on PX4 (TOML: only numbers and plain strings):
     the airframe model it cannot read from PX4's parameters, how its vehicles' clocks relate,
-    its pose source, and the IMU noise it is sent when not the scenario's."""
+    its pose source, the IMU noise it is sent when not the scenario's, and the payload's
+    system id when PX4's vehicles' ids moved it."""
     path = out_dir / "scenario.px4.toml"
     noise = ("" if imu_noise is None else
              f"accel_noise_density = {imu_noise[0]!r}\ngyro_noise_density = {imu_noise[1]!r}\n")
@@ -71,7 +73,8 @@ def write_overlay(config: Path, out_dir: Path, mass_kg: float, max_thrust_n: flo
         f"extends = {json.dumps(str(config.resolve()))}\n\n"
         f"[companion]\nvehicle_clocks = \"{clocks}\"\n\n"
         f"[companion.vehicle]\nmass_kg = {mass_kg!r}\nmax_thrust_n = {max_thrust_n!r}\n\n"
-        f"[companion.estimator]\nsource = \"{estimate}\"\n{noise}")
+        f"[companion.estimator]\nsource = \"{estimate}\"\n{noise}"
+        + ("" if payload_sys_id is None else f"\n[companion.mission]\npayload_sys_id = {payload_sys_id}\n"))
     return path
 
 

@@ -127,6 +127,10 @@ def scenario_from_args(args):
     if sim.autopilot == "px4-hil" and scenario.arm is not None:
         raise ConfigError("--autopilot px4-hil: the scenario's arm is commanded through this project's autopilot, "
                           "which PX4 in the loop replaces")
+    if sim.autopilot == "px4-hil" and scenario.payload is not None and not scenario.payload_sys_id:
+        # the payload's system id after the vehicles' (PX4's: instance + 1), not among them
+        from sitl.autopilot.px4_hil import px4_sys_ids
+        scenario = replace(scenario, payload_sys_id=max(px4_sys_ids(net.px4_sim_port_base, len(scenario.vehicles))) + 1)
     if sim.autopilot == "px4-hil" and pace.mode == "lockstep":
         # the companion talks to PX4, not to this process: PX4 locksteps with the physics instead
         pace = pace.model_copy(update={"mode": "speedup"})

@@ -28,15 +28,13 @@ makes PX4's allocation output 0 to every motor at any thrust (armed, thrust setp
 outputs 0.00-0.01); 1 mm off the axis it flies.
 
 Rate gains: this project's MC_*RATE_P/I/D and MC_RR_INT_LIM are inertia-normalised (angular
-acceleration per rate error, `sitl.autopilot.params`); PX4's output a normalised torque in
-[-1, 1], which PX4's allocation (pseudo-inverse of the effectiveness, roll and pitch columns
-scaled by sqrt(|col|^2 / (n_nonzero / 2)), yaw by its largest entry) turns into rotor thrust.
-For this "+" airframe a normalised roll or pitch torque r moves the two rotors on that axis by
--+r/sqrt(2) of their full thrust, a yaw torque y moves all four by +-y: so
-
-    A_roll  = sqrt(2) d T_r / I_xx,   A_pitch = sqrt(2) d T_r / I_yy,   A_yaw = 4 (k/b) T_r / I_zz
-
-[rad/s^2 per unit] with T_r = b w_max^2, and PX4's gain is this project's gain / A.
+acceleration per rate error, `sitl.autopilot.params`); PX4's output a normalised torque, which
+PX4's allocation turns into rotor thrust (`px4_mix`: the pseudo-inverse of the effectiveness
+built from CA_ROTOR*, roll and pitch columns scaled by sqrt(|col|^2 / (n / 2)) with n the
+entries above 1e-3, yaw by its largest entry, thrust by the mean). `torque_authority` is the
+angular acceleration one unit of it gives this airframe per axis (2 d T_r / I_xx for roll with
+T_r = b w_max^2: the 1 mm offset makes every entry count), and PX4's gain is this project's
+gain / authority.
 """
 
 from __future__ import annotations
@@ -44,12 +42,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from sitl.autopilot.inputs import Estimate
 from sitl.vehicle_model import VehicleModel
 
 ARMED_FLAG = 128  # MAV_MODE_FLAG_SAFETY_ARMED in HIL_ACTUATOR_CONTROLS.mode
 N_ROTORS = 4
 MOTOR_FUNCTION_BASE = 101  # PX4 output function "Motor 1"
+PX4_SIM_PORT = 4560  # instance 0's simulator port
 AXIS_OFFSET_M = 1e-3  # see the module docstring: PX4 cannot allocate to a rotor exactly on a body axis
 
 #: rate-loop parameters whose units differ (inertia-normalised here, normalised torque in PX4)
@@ -89,13 +90,46 @@ class Px4HilAutopilot:
         return rotor_speed_commands(self.outputs, self.model)
 
 
+def px4_sys_ids(sim_port_base: int, n: int) -> list[int]:
+    """The system ids PX4 SITL gives the vehicles whose simulator ports start at sim_port_base
+    (PX4's multi-instance convention: instance i connects to 4560 + i and is MAV_SYS_ID i + 1)."""
+    return [sim_port_base - PX4_SIM_PORT + i + 1 for i in range(n)]
+
+
+def _effectiveness(params: dict, thrust_scale: float | None = None) -> np.ndarray:
+    """Rows (Mx, My, Mz, Fx, Fy, Fz) per rotor as PX4 builds them (moment = ct p x a - ct km a,
+    thrust = ct a, axis a = -z), with CA_ROTORj_CT, or thrust_scale [N] in its place."""
+    B = np.zeros((6, N_ROTORS))
+    a = np.array([0.0, 0.0, -1.0])
+    for j in range(N_ROTORS):
+        p = np.array([params[f"CA_ROTOR{j}_{c}"] for c in ("PX", "PY", "PZ")])
+        ct = params[f"CA_ROTOR{j}_CT"] if thrust_scale is None else thrust_scale
+        B[:3, j] = ct * np.cross(p, a) - ct * params[f"CA_ROTOR{j}_KM"] * a
+        B[3:, j] = ct * a
+    return B
+
+
+def px4_mix(params: dict) -> np.ndarray:
+    """PX4 v1.16's multicopter allocation matrix (rotor thrust fractions per normalised roll,
+    pitch, yaw torque and thrust x, y, z), as its ControlAllocationPseudoInverse computes it."""
+    mix = np.linalg.pinv(_effectiveness(params))
+    n = [np.count_nonzero(np.abs(mix[:, k]) > 1e-3) for k in (0, 1)]
+    rp = max(math.sqrt(float(np.sum(mix[:, k] ** 2)) / (n[k] / 2.0)) for k in (0, 1))
+    mix[:, 0:2] /= rp
+    mix[:, 2] /= mix[:, 2].max()
+    for k in (3, 4, 5):
+        nonzero = np.abs(mix[:, k]) > np.finfo(np.float32).eps
+        if nonzero.any():
+            mix[:, k] /= np.abs(mix[:, k]).sum() / nonzero.sum()
+    return mix
+
+
 def torque_authority(model: VehicleModel) -> dict[str, float]:
     """Angular acceleration [rad/s^2] per unit of PX4's normalised torque, per axis."""
-    Ixx, Iyy, Izz = model.inertia_kg_m2
-    d, b, k = model.arm_length_m, model.thrust_coef_n_s2, model.torque_coef_n_m_s2
-    T_r = b * model.rotor_speed_max_rad_s ** 2
-    return {"roll": math.sqrt(2.0) * d * T_r / Ixx, "pitch": math.sqrt(2.0) * d * T_r / Iyy,
-            "yaw": 4.0 * (k / b) * T_r / Izz}
+    params = airframe_params(model)
+    T_r = model.thrust_coef_n_s2 * model.rotor_speed_max_rad_s ** 2
+    torque = _effectiveness(params, T_r)[:3] @ px4_mix(params)[:, :3]  # [N m] per unit command
+    return {axis: float(torque[k, k]) / model.inertia_kg_m2[k] for k, axis in enumerate(("roll", "pitch", "yaw"))}
 
 
 def airframe_params(model: VehicleModel) -> dict[str, float | int]:

@@ -29,7 +29,7 @@ import time
 
 import numpy as np
 
-from sitl.autopilot.px4_hil import Px4HilAutopilot, Px4Outputs
+from sitl.autopilot.px4_hil import Px4HilAutopilot, Px4Outputs, px4_sys_ids
 from sitl.dynamics import quadrotor as quad
 from sitl.mavlink import hil_messages as hil
 from sitl.mavlink.rates import Every
@@ -147,8 +147,10 @@ class Px4HilFleet(Fleet):
             link.send(t_us, messages)
 
     def vehicle_sys_ids(self) -> list[int]:
-        """PX4's own (MAV_SYS_ID, from its HEARTBEAT on the simulator link; i + 1 until heard)."""
-        return [link.sys_id or i + 1 for i, link in enumerate(self.px4_links)]
+        """PX4's own (MAV_SYS_ID, from its HEARTBEAT on the simulator link; until heard, what PX4
+        SITL gives the instance on that port)."""
+        expected = px4_sys_ids(self.scenario.network.px4_sim_port_base, len(self.px4_links))
+        return [link.sys_id or expected[i] for i, link in enumerate(self.px4_links)]
 
     def _accelerometer(self, i: int, accel_frd):
         """The IMU's specific force through the accelerometer's low-pass and within its range

@@ -86,6 +86,7 @@ def write(path: Path, fleet: Fleet, config_path: Path | None, wall_s: float, exi
         "wall_time_s": wall_s,
         "exit_reason": exit_reason,
         "vehicles": vehicles,
+        "vehicle_sysids": fleet.vehicle_sys_ids(),
         "versions": versions(),
     }
     path.write_text(json.dumps(manifest, indent=1) + "\n")
