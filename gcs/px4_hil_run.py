@@ -109,6 +109,9 @@ def run_px4_hil(config: Path, out_dir: Path, timeout_s: float = 600.0, status: S
     sitl = companion = recorder = None
     companion_code, wall, sim_wall0 = None, 0.0, None
     try:
+        # bound before PX4 starts: PX4 opens UDP ports of its own and could take the free one picked
+        recorder = TlogRecorder(gcs_port, observer=fleet.observe, start_unix_us=start_unix_us,
+                                peers=tuple(("127.0.0.1", GCS_PORT_BASE + i) for i in instances)).start()
         sitl = subprocess.Popen(sitl_cmd, stdout=sitl_log, stderr=subprocess.STDOUT)
         wait_until_running(sitl, out_dir / "sitl.log", status, "")
         sim_wall0 = time.monotonic()
@@ -118,8 +121,6 @@ def run_px4_hil(config: Path, out_dir: Path, timeout_s: float = 600.0, status: S
                    f"on the SITL's physics at x{speed:g}, waiting until ready")
         for p in px4s:
             p.wait_ready()
-        recorder = TlogRecorder(gcs_port, observer=fleet.observe, start_unix_us=start_unix_us,
-                                peers=tuple(("127.0.0.1", GCS_PORT_BASE + i) for i in instances)).start()
         status.say(f"gcs run: PX4 ready (airframe {mass_kg:g} kg, {max_thrust_n:g} N), starting the companion")
         wall0 = time.monotonic()
         companion = subprocess.Popen(companion_cmd, stdout=companion_log, stderr=subprocess.STDOUT)

@@ -137,7 +137,7 @@ def test_real_px4_takes_off_holds_flies_a_square_and_lands_on_the_projects_physi
 def test_tether3_with_three_real_px4_carries_the_payload(tmp_path):
     """Paper 000's transport, the companion unchanged, three real PX4 on the project's physics,
     cables and payload."""
-    result = run_px4_hil(TETHER3, tmp_path / "run", timeout_s=300.0, instance_base=1)
+    result = run_px4_hil(TETHER3, tmp_path / "run", timeout_s=300.0, instance_base=1, speed=2.0)
     s = result.summary
     assert s["companion_exit_code"] == 0 and s["sitl_exit_code"] == 0, (tmp_path / "run" / "companion.log").read_text()
     assert all(c["repeated"] == c["skipped"] == c["timeouts"] == 0 for c in s["px4_lockstep"])
