@@ -24,7 +24,7 @@ from tests.conformance.conftest import PX4_DIR
 from tests.system.conftest import SitlProcess
 
 ROOT = Path(__file__).resolve().parents[2]
-INSTANCE = 4  # PX4 instance (TCP 4564, UDP 14584 -> 14544) apart from the other conformance tests'
+INSTANCE = 9  # PX4 instance (TCP 4569, UDP 14589 -> 14549) apart from the other conformance tests'
 TETHER3 = ROOT / "configs" / "scenarios" / "tether3.toml"
 #: one vehicle with an RTK-class receiver: the hold judged against the truth is then PX4's
 #: control on this physics, not its GNSS error (the default receiver's 0.15 m vertical error,
