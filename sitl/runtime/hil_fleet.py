@@ -38,6 +38,7 @@ from sitl.runtime.fleet import Fleet
 from sitl.sensors.barometer import barometer_pa, pressure_altitude_m, temperature_c
 from sitl.sensors.gnss import Gnss
 from sitl.sensors.magnetometer import magnetometer_frd_gauss
+from sitl.vehicle_model import GRAVITY_M_S2
 
 ANSWER_TIMEOUT_S = 2.0
 WAIT_POLL_S = 0.05
@@ -56,9 +57,10 @@ class Px4HilFleet(Fleet):
     def _open_vehicle_links(self) -> None:
         s = self.scenario
         net, sensors, tick_us = s.network, s.sensors, self.sim.tick_us
-        self.px4_links = [Px4SimulatorLink((net.bind_host, net.px4_sim_port_base + i)) for i in range(len(s.vehicles))]
-        for i, link in enumerate(self.px4_links):
-            self.selector.register(link.server, selectors.EVENT_READ, i)
+        self.px4_links: list[Px4SimulatorLink] = []  # kept as they open, so that close() closes each
+        for i in range(len(s.vehicles)):
+            self.px4_links.append(Px4SimulatorLink((net.bind_host, net.px4_sim_port_base + i)))
+            self.selector.register(self.px4_links[i].server, selectors.EVENT_READ, i)
         streams = [q.spawn(3) for q in np.random.SeedSequence([s.sim.seed, 0x68696C]).spawn(len(s.vehicles))]  # "hil"
         self._mag_rng = [np.random.default_rng(q[0]) for q in streams]
         self._baro_rng = [np.random.default_rng(q[1]) for q in streams]
@@ -67,8 +69,7 @@ class Px4HilFleet(Fleet):
         self._mag_due = [Every(_period_us(sensors.mag.rate_hz, tick_us)) for _ in range(n)]
         self._baro_due = [Every(_period_us(sensors.baro.rate_hz, tick_us)) for _ in range(n)]
         self._gnss_due = [Every(_period_us(sensors.gnss.rate_hz, tick_us)) for _ in range(n)]
-        self._truth_due = [Every(tick_us) for _ in range(n)]
-        self._accel_lp = np.tile((0.0, 0.0, -9.80665), (n, 1))
+        self._accel_lp = np.tile((0.0, 0.0, -GRAVITY_M_S2), (n, 1))
         self._accel_alpha = 1.0 - math.exp(-2.0 * math.pi * sensors.hil.accel_lowpass_hz * tick_us * 1e-6)
 
     @property
@@ -139,8 +140,7 @@ class Px4HilFleet(Fleet):
                 lat, lon = s.home.to_global(fix.position_ned_m[0], fix.position_ned_m[1])
                 messages.append(hil.hil_gps(t_us, lat, lon, s.home.alt_amsl_m - fix.position_ned_m[2],
                                             fix.velocity_ned_m_s, g.eph_m, g.epv_m, g.satellites))
-            if link.truth_interval_us and self._truth_due[i].due(t_us):
-                self._truth_due[i].period_us = max(sim.tick_us, link.truth_interval_us)
+            if link.truth_interval_us and t_us % _period_us(1e6 / link.truth_interval_us, sim.tick_us) == 0:
                 lat, lon = s.home.to_global(float(x[0]), float(x[1]))
                 messages.append(hil.hil_state_quaternion(t_us, q, tuple(x[quad.RATES].tolist()), lat, lon, alt,
                                                          tuple(x[3:6].tolist()), sim.specific_force_frd[i]))

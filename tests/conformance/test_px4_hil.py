@@ -24,6 +24,7 @@ from tests.conformance.conftest import PX4_DIR
 from tests.system.conftest import SitlProcess
 
 ROOT = Path(__file__).resolve().parents[2]
+SPEED = 2.0  # the SITL's pace (PX4 follows in lockstep; 1.98 measured for tether3)
 INSTANCE = 9  # PX4 instance (TCP 4569, UDP 14589 -> 14549) apart from the other conformance tests'
 TETHER3 = ROOT / "configs" / "scenarios" / "tether3.toml"
 #: one vehicle with an RTK-class receiver: the hold judged against the truth is then PX4's
@@ -72,7 +73,7 @@ def px4_on_sitl(tmp_path):
     """The SITL's default vehicle flown by a real PX4 (instance INSTANCE), both stopped after."""
     scenario = tmp_path / "rtk1.toml"
     scenario.write_text(RTK_SCENARIO)
-    sitl = SitlProcess([str(scenario), "--autopilot", "px4-hil", "--px4-sim-port-base", str(SIM_PORT_BASE + INSTANCE),
+    sitl = SitlProcess([str(scenario), "--speedup", f"{SPEED:g}", "--autopilot", "px4-hil", "--px4-sim-port-base", str(SIM_PORT_BASE + INSTANCE),
                         "--truth-log", str(tmp_path / "truth.csv"), "--manifest", str(tmp_path / "sitl.json")],
                        1, tmp_path)
     (vehicle,) = px4_parameters(scenario)
@@ -96,7 +97,7 @@ def test_real_px4_takes_off_holds_flies_a_square_and_lands_on_the_projects_physi
         action.arm()
         action.takeoff()
         assert wait_until(lambda: tel.position().relative_altitude_m > 2.3, 20.0)
-        time.sleep(15.0)  # settle, then hold for 10 s (judged from the truth log below)
+        time.sleep(15.0 / SPEED)  # settle, then hold for 10 s (judged from the truth log below)
         off = Offboard(system)
         corners = [(0.0, 0.0), (4.0, 0.0), (4.0, 4.0), (0.0, 4.0), (0.0, 0.0)]
         off.set_position_ned(PositionNedYaw(0.0, 0.0, -2.5, 0.0))
@@ -137,9 +138,9 @@ def test_real_px4_takes_off_holds_flies_a_square_and_lands_on_the_projects_physi
 def test_tether3_with_three_real_px4_carries_the_payload(tmp_path):
     """Paper 000's transport, the companion unchanged, three real PX4 on the project's physics,
     cables and payload."""
-    result = run_px4_hil(TETHER3, tmp_path / "run", timeout_s=300.0, instance_base=1, speed=2.0)
+    result = run_px4_hil(TETHER3, tmp_path / "run", timeout_s=300.0, instance_base=1, speed=SPEED)
     s = result.summary
     assert s["companion_exit_code"] == 0 and s["sitl_exit_code"] == 0, (tmp_path / "run" / "companion.log").read_text()
     assert all(c["repeated"] == c["skipped"] == c["timeouts"] == 0 for c in s["px4_lockstep"])
-    assert s["payload"]["rms_error_m"] < 0.5
+    assert s["payload"]["pos_rms_error_m"] < 0.5 and s["payload"]["airborne_while_carried"]
     assert [v["sysid"] for v in s["vehicles"]] == [2, 3, 4]
