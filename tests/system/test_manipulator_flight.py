@@ -1,5 +1,6 @@
 """Paper 003 end to end: manipulator_stiff (ERRATA's beta = 10) flown compensated and not, in
-lockstep, and §5.2's beta = 0.5 reported as diverged rather than crashing the tools."""
+lockstep; §5.2's beta = 0.5 flown compensated, the uncompensated vehicle reported as diverged
+rather than crashing the tools."""
 
 from __future__ import annotations
 
@@ -38,15 +39,14 @@ def compensated(tmp_path_factory) -> Path:
 
 @pytest.mark.xdist_group("manipulator_stiff")
 def test_compensation_holds_the_attitude_the_uncompensated_loop_cannot(compensated, tmp_path):
-    """62 s of eq. 29-30 with the roll disturbance at the paper's 40 s. Measured (100 s, beta = 10): attitude error
-    amplitude 0.055 rad compensated against 0.54 uncompensated, position RMS 1.08 m against
-    12.5 m (the uncompensated vehicle leans on the thrust's moment about its centre of gravity
-    and the soft position loop, K_p = 0.25, lets it drift), the CoG estimate within 0.5 mm RMS
-    of the truth; after the roll disturbance the compensated attitude error settles in 1.1 s,
-    the uncompensated one not within 20 s (it drifts with the moving centre of gravity).
-    Bounds: compensated below a third of uncompensated on attitude amplitude, settling in less
-    than half its time, below half on position RMS; CoG estimate under 2 mm RMS; neither run
-    diverges."""
+    """62 s of eq. 29-30 with the roll impulse at the paper's 40 s. Measured (100 s, beta = 10):
+    attitude error amplitude 0.050 rad compensated against 0.29 uncompensated, position RMS
+    0.34 m against 6.2 m (the uncompensated vehicle leans on the thrust's moment about its
+    centre of gravity and the soft position loop, K_p = 0.25, lets it drift), the CoG estimate
+    within 0.5 mm RMS of the truth. Bounds: compensated below a third of uncompensated on
+    attitude amplitude and on position RMS; CoG estimate under 2 mm RMS; neither run diverges.
+    (The settling times after the 10 ms impulse are not compared: at beta = 10 it moves the
+    attitude less than the noise floor, docs/manipulator.md.)"""
     run = run_scenario(shortened(tmp_path, "manipulator_stiff", 62.0), tmp_path / "uncompensated", "lockstep", 300,
                        controller="uncompensated")
     assert run.companion_exit_code == 0 and run.sitl_exit_code == 0, \
@@ -55,8 +55,7 @@ def test_compensation_holds_the_attitude_the_uncompensated_loop_cannot(compensat
     u = run.summary["manipulator"]
     assert not c["diverged"] and not u["diverged"]
     assert c["attitude_amplitude_rad"] < u["attitude_amplitude_rad"] / 3
-    assert c["attitude_settling_time_s"] < u["attitude_settling_time_s"] / 2
-    assert c["pos_rms_error_m"] < u["pos_rms_error_m"] / 2
+    assert c["pos_rms_error_m"] < u["pos_rms_error_m"] / 3
     assert c["cog_est_rms_error_m"] < 0.002 and u["cog_est_rms_error_m"] < 0.002
     for name in ("cog_body.png", "manipulator_tracking.png", "manipulator_attitude.png", "manipulator_torques.png",
                  "manipulator_compensation.png"):
@@ -88,15 +87,23 @@ def test_the_compensation_goes_through_q_of_s_only_when_asked(compensated, tmp_p
         applied_minus_raw[name] = np.abs(a[:, 2:4] - a[:, 0:2]).max()
     assert applied_minus_raw["compensated_unfiltered"] == 0.0
     assert applied_minus_raw["compensated"] > 0.01
+    # and they are two flights: alike to the bit until the compensation starts, then apart
+    # (measured over the first 30 s: up to 0.9 mrad of attitude)
+    q = {name: {r[0]: r[1:] for r in columns(rows_by_sysid(folder / "truth.csv")[1], "t_s", "qw", "qx", "qy", "qz")}
+         for name, folder in (("filtered", compensated), ("unfiltered", tmp_path / "compensated_unfiltered"))}
+    common = sorted(set(q["filtered"]) & set(q["unfiltered"]))
+    apart = [2.0 * np.arccos(min(1.0, abs(float(np.dot(q["filtered"][t], q["unfiltered"][t]))))) for t in common]
+    assert apart[0] == 0.0 and max(apart) > 1e-4
 
 
-def test_the_papers_soft_gains_are_reported_as_diverged(tmp_path):
-    """§5.2's beta = 0.5: in the whole flight the vehicle is lost soon after the paper's loops
-    take over, compensated too (its yaw runs away during the approach: docs/manipulator.md).
-    The run still ends, the companion lands what is left, and the summary says diverged
-    instead of failing."""
-    run = run_scenario(shortened(tmp_path, "manipulator", 10.0), tmp_path / "soft", "lockstep", 300,
-                       controller="compensated")
-    assert run.sitl_exit_code == 0 and run.companion_exit_code in (0, 1)
-    m = run.summary["manipulator"]
-    assert m["diverged"] and m["attitude_max_tilt_deg"] > 60.0
+def test_the_papers_soft_gains_fly_compensated_and_lose_the_uncompensated_vehicle(tmp_path):
+    """§5.2's beta = 0.5, 15 s of the paper's time: compensated, the vehicle flies (tilt within
+    5 deg); uncompensated, the thrust's moment about the centre of gravity tips it over as soon
+    as the paper's loops take over (measured: at 0.2 s), and the summary says so (diverged, and
+    when) instead of failing. Before the fix (docs/manipulator.md, "beta = 0.5") both were lost."""
+    soft = shortened(tmp_path, "manipulator", 15.0)
+    flown = {name: run_scenario(soft, tmp_path / name, "lockstep", 300, controller=name).summary["manipulator"]
+             for name in ("compensated", "uncompensated")}
+    c, u = flown["compensated"], flown["uncompensated"]
+    assert not c["diverged"] and c["attitude_max_tilt_deg"] < 5.0 and c["cog_est_rms_error_m"] < 0.002
+    assert u["diverged"] and u["diverged_t_s"] < 5.0 and u["attitude_max_tilt_deg"] > 60.0
