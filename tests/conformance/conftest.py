@@ -2,8 +2,9 @@
 
 PX4 comes from `$PX4_DIR` or `../shared/px4/`; without it every test here is skipped with
 that reason. PX4's ports are fixed by its instance number, so these tests run on one xdist
-worker (group "px4") and every test gets fresh processes (PX4 keeps the first client of a
-link for its lifetime); every process is stopped at teardown.
+worker (group "px4"; PX4 in the loop, on instances of its own, on another: "px4_hil") and
+every test gets fresh processes (PX4 keeps the first client of a link for its lifetime);
+every process is stopped at teardown.
 """
 
 from __future__ import annotations
@@ -27,7 +28,10 @@ pytestmark = pytest.mark.xdist_group("px4")
 def pytest_collection_modifyitems(items):
     for item in items:
         if "conformance" in str(item.fspath):
-            item.add_marker(pytest.mark.xdist_group("px4"))
+            # PX4 in the loop (test_px4_hil.py: instances 1-3 and 9, in lockstep with the SITL,
+            # so indifferent to load) beside the real-time comparisons (instances 4-8)
+            group = "px4_hil" if item.fspath.basename == "test_px4_hil.py" else "px4"
+            item.add_marker(pytest.mark.xdist_group(group))
             if PX4_DIR is None:
                 item.add_marker(pytest.mark.skip(reason="real PX4 not found: neither $PX4_DIR nor ../shared/px4/ "
                                                         "holds run-sih.sh"))

@@ -55,8 +55,10 @@ def test_the_companion_flies_the_square_on_real_px4(tmp_path, estimate):
     assert vehicle["mission_samples"] > 500
     flown = flown_rms_m(tmp_path / "companion.csv")
     if estimate == "mocap":
-        # 0.22-0.24 m at 1x and 3x (the project's SITL flies the same square within 0.04 m)
-        assert flown < 0.35 and vehicle["pos_rms_error_m"] < 0.35 and vehicle["est_pos_rms_error_m"] < 0.03
+        # 0.22-0.24 m at 1x and 3x (the project's SITL flies the same square within 0.04 m); the
+        # estimate 0.015-0.020 m from the truth on a quiet machine, 0.030 with the PX4-in-the-loop
+        # tests flying beside it (the bridge stamps PX4's truth late under load: docs/px4.md)
+        assert flown < 0.35 and vehicle["pos_rms_error_m"] < 0.35 and vehicle["est_pos_rms_error_m"] < 0.045
     else:
         # PX4 SIH's own estimate (GPS, baro) wanders 0.7-0.9 m RMS from its truth, and its
         # corrections shake the flight: 0.36-0.53 m from the reference, 1.0-1.4 m from the truth
