@@ -87,13 +87,14 @@ class Px4HilFleet(Fleet):
                 self.selector.unregister(link.server)
                 self.selector.register(link.conn, selectors.EVENT_READ, i)
                 self.say(f"vehicle {i}: PX4 connected from {link.peer[0]}:{link.peer[1]} "
-                                   f"(TCP {link.bind_address[1]})")
+                         f"(TCP {link.bind_address[1]})")
             elif was_connected and not link.connected:
                 self.selector.unregister(key.fileobj)
-                self.say(f"vehicle {i}: PX4 disconnected at t = {self.sim.t_us * 1e-6:.3f} s: "
-                                   "its motors stop")
-            if link.outputs is not None:
-                self.autopilots[i].outputs = link.outputs if link.connected else Px4Outputs(self.sim.t_us, False, (0.0,) * 4)
+                self.say(f"vehicle {i}: PX4 disconnected at t = {self.sim.t_us * 1e-6:.3f} s: its motors stop")
+            if not link.connected:  # a flight controller that died: its motors stop
+                self.autopilots[i].outputs = Px4Outputs(self.sim.t_us, False, (0.0,) * 4)
+            elif link.outputs is not None:
+                self.autopilots[i].outputs = link.outputs
             handled += 1
         return handled
 
