@@ -26,10 +26,10 @@ from pathlib import Path
 
 from gcs.manifests import COMPANION_FILE, SITL_FILE, RunManifests
 from gcs.ports import free_port_block
-from gcs.processes import PROGRESS_PERIOD_S, ConfigError, check_scenario, stop, wait_until_running
+from gcs.processes import PROGRESS_PERIOD_S, ConfigError, stop, wait_until_running
 from gcs.progress import FleetStatus, StatusLine
-from gcs.px4 import GCS_PORT_BASE, Px4Instance, find_px4
-from gcs.px4_run import MAX_INSTANCES, ONBOARD_REMOTE_BASE, write_overlay
+from gcs.px4 import GCS_PORT_BASE, Px4Instance
+from gcs.px4_run import ONBOARD_REMOTE_BASE, checked_px4_run, write_overlay
 from gcs.tlog import TlogRecorder
 
 SIM_PORT_BASE = 4560  # PX4 instance i's simulator_mavlink connects to TCP 4560 + i
@@ -62,17 +62,10 @@ def run_px4_hil(config: Path, out_dir: Path, timeout_s: float = 600.0, status: S
     from gcs.runner import RunResult, evaluate
 
     status = status or StatusLine()
-    px4_dir = find_px4()
-    if px4_dir is None:
-        raise RuntimeError("real PX4 not found: set $PX4_DIR or put PX4 in ../shared/px4/ (run-sih.sh)")
-    doc = check_scenario(config, status)
-    n = len(doc["vehicles"])
+    px4_dir, doc, n = checked_px4_run(config, status, instance_base)
     if doc.get("arm"):
         raise ConfigError(f"{config}: arm: its joints are commanded through this project's autopilot, which PX4 "
                           "in the loop replaces")
-    if not 0 <= instance_base <= MAX_INSTANCES - n:
-        raise ConfigError(f"--px4-instance {instance_base} with {n} vehicles: PX4's multi-instance ports allow "
-                          f"instances 0 .. {MAX_INSTANCES - 1}")
     vehicles = px4_parameters(config)
     models = {(v["mass_kg"], v["max_thrust_n"]) for v in vehicles}
     if len(models) != 1:

@@ -47,14 +47,25 @@ SIH_GYRO_NOISE_DENSITY = 6.3e-4  # rad/s/sqrt(Hz)
 UNSUPPORTED = ("payload", "cables", "arm", "disturbances")
 
 
-def _refuse_unsupported(doc: dict, config: Path, n: int, instance_base: int) -> None:
+def checked_px4_run(config: Path, status: StatusLine, instance_base: int) -> tuple[Path, dict, int]:
+    """What a flight on real PX4 starts from: PX4's folder, the scenario as `gcs run` checks it,
+    its vehicle count (PX4's multi-instance ports must hold them from instance_base on)."""
+    px4_dir = find_px4()
+    if px4_dir is None:
+        raise RuntimeError("real PX4 not found: set $PX4_DIR or put PX4 in ../shared/px4/ (run-sih.sh)")
+    doc = check_scenario(config, status)
+    n = len(doc["vehicles"])
+    if not 0 <= instance_base <= MAX_INSTANCES - n:
+        raise ConfigError(f"--px4-instance {instance_base} with {n} vehicles: PX4's multi-instance ports allow "
+                          f"instances 0 .. {MAX_INSTANCES - 1}")
+    return px4_dir, doc, n
+
+
+def _refuse_unsupported(doc: dict, config: Path) -> None:
     there = [key for key in UNSUPPORTED if doc.get(key)]
     if there:
         raise ConfigError(f"{config}: {', '.join(there)}: PX4 SIH simulates a bare quadrotor; this scenario needs "
                           "the project's physics (fly it without --autopilot px4)")
-    if not 0 <= instance_base <= MAX_INSTANCES - n:
-        raise ConfigError(f"--px4-instance {instance_base} with {n} vehicles: PX4's multi-instance ports allow "
-                          f"instances 0 .. {MAX_INSTANCES - 1}")
 
 
 def write_overlay(config: Path, out_dir: Path, mass_kg: float, max_thrust_n: float, estimate: str,
@@ -119,12 +130,8 @@ def run_on_px4(config: Path, out_dir: Path, timeout_s: float = 600.0, status: St
     from gcs.runner import RunResult, evaluate
 
     status = status or StatusLine()
-    px4_dir = find_px4()
-    if px4_dir is None:
-        raise RuntimeError("real PX4 not found: set $PX4_DIR or put PX4 in ../shared/px4/ (run-sih.sh)")
-    doc = check_scenario(config, status)
-    n = len(doc["vehicles"])
-    _refuse_unsupported(doc, config, n, instance_base)
+    px4_dir, doc, n = checked_px4_run(config, status, instance_base)
+    _refuse_unsupported(doc, config)
     out_dir.mkdir(parents=True, exist_ok=True)
     instances = list(range(instance_base, instance_base + n))
     world = WorldReference()

@@ -21,6 +21,7 @@ from gcs.px4 import Px4Instance
 from gcs.px4_hil_run import SIM_PORT_BASE, px4_env, px4_parameters, run_px4_hil
 from gcs.px4_run import ONBOARD_REMOTE_BASE
 from tests.conformance.conftest import PX4_DIR
+from tests.polling import wait_until
 from tests.system.conftest import SitlProcess
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -40,15 +41,6 @@ vertical_sigma_m = 0.03
 eph_m = 0.05
 epv_m = 0.08
 """
-
-
-def wait_until(predicate, timeout_s: float, period_s: float = 0.05) -> bool:
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if predicate():
-            return True
-        time.sleep(period_s)
-    return predicate()
 
 
 def truth_rows(path: Path) -> list[dict]:

@@ -14,17 +14,9 @@ from mavsdk.plugins.param import Param
 from mavsdk.plugins.telemetry import FlightMode, LandedState, Telemetry
 
 from tests.system.mavlink_udp import MavlinkUdp
+from tests.polling import wait_until
 
 pytestmark = pytest.mark.slow
-
-
-def wait_until(predicate, timeout_s: float, period_s: float = 0.05) -> bool:
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if predicate():
-            return True
-        time.sleep(period_s)
-    return predicate()
 
 
 class Client:

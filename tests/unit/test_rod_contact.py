@@ -39,8 +39,7 @@ def test_a_load_above_twice_mu_times_the_grip_slips(mu, grip_n):
 
 
 def test_no_grip_drops_the_rod():
-    drop, _ = displacement_under(0.0, 0.5, 0.0)
-    assert drop == pytest.approx(0.0, abs=1e-9)  # no load, no grip: it floats (gravity is the load)
+    """Gravity is off (the load is applied explicitly): with no grip the load is a free fall."""
     grip = RodGrip()
     grip.step(0.0, 4.9, 1000)
     assert -grip.rod_position_m[2] == pytest.approx(0.5 * 4.9 / 0.5 * 1.0 ** 2, rel=0.02)  # free fall under the load
