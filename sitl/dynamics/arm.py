@@ -52,3 +52,68 @@ def load_arm(path: Path) -> Arm:
                           tuple(t["com_m"]) if "com_m" in t else None, bool(t.get("revolute", True)))
                   for t in doc["links"])
     return Arm(str(doc.get("name", path.stem)), R, np.array(doc.get("base_position_m", [0, 0, 0]), float), links)
+
+
+@dataclass(frozen=True)
+class CableDrive:
+    """Paper 002 eq. 1's cable drive per joint (an arm file's [drive] table): the motor side
+    (I_m, D_m) coupled to the link side by the cables' stiffness K and damping D_k; the motor's
+    torque limit; the position hold it falls back to without torque commands."""
+
+    motor_inertia_kg_m2: tuple[float, ...]
+    motor_damping_n_m_s_rad: tuple[float, ...]
+    stiffness_n_m_rad: tuple[float, ...]
+    spring_damping_n_m_s_rad: tuple[float, ...]
+    torque_max_n_m: tuple[float, ...]
+    command_timeout_s: float = 0.1
+    hold_kp_n_m_rad: float = 150.0
+    hold_kd_n_m_s_rad: float = 30.0
+
+
+@dataclass(frozen=True)
+class Pad:
+    """The gripper's pad (an arm file's [pad] table): a box behind the tool point, its face there."""
+
+    half_size_m: tuple[float, float, float] = (0.005, 0.03, 0.03)
+    friction: float = 0.6
+
+
+@dataclass(frozen=True)
+class CableDrivenArm:
+    arm: Arm
+    drive: CableDrive
+    pad: Pad
+
+    @property
+    def n_joints(self) -> int:
+        return sum(1 for link in self.arm.links if link.revolute)
+
+
+def load_cable_driven_arm(path: Path) -> CableDrivenArm:
+    """An arm file with a [drive] table (paper 002), checked: one positive value per joint."""
+    arm = load_arm(path)
+    with open(path, "rb") as f:
+        doc = tomllib.load(f)
+    if "drive" not in doc:
+        raise ValueError(f"{path}: [drive] is missing (an arm driven through cables needs it)")
+    n = sum(1 for link in arm.links if link.revolute)
+    t = dict(doc["drive"])
+    per_joint = ("motor_inertia_kg_m2", "motor_damping_n_m_s_rad", "stiffness_n_m_rad",
+                 "spring_damping_n_m_s_rad", "torque_max_n_m")
+    for key in per_joint:
+        values = t.get(key)
+        low = 0.0 if "damping" in key else 1e-9  # dampings may be 0; inertia, stiffness and limit not
+        if not isinstance(values, list) or len(values) != n or not all(low <= float(v) <= 1e6 for v in values):
+            raise ValueError(f"{path}: drive.{key} = {values!r}: must list {n} values in [{low:g}, 1e6]")
+        t[key] = tuple(float(v) for v in values)
+    for key in ("command_timeout_s", "hold_kp_n_m_rad", "hold_kd_n_m_s_rad"):
+        if key in t and not 0.0 < float(t[key]) <= 1e6:
+            raise ValueError(f"{path}: drive.{key} = {t[key]!r}: allowed (0, 1e6]")
+    unknown = set(t) - set(CableDrive.__dataclass_fields__)
+    if unknown:
+        raise ValueError(f"{path}: drive: unknown keys {sorted(unknown)}")
+    p = doc.get("pad", {})
+    pad = Pad(tuple(float(v) for v in p.get("half_size_m", Pad.half_size_m)), float(p.get("friction", Pad.friction)))
+    if len(pad.half_size_m) != 3 or min(pad.half_size_m) <= 0.0 or not 0.0 < pad.friction <= 5.0:
+        raise ValueError(f"{path}: pad: half_size_m must be 3 positive lengths, friction in (0, 5]")
+    return CableDrivenArm(arm, CableDrive(**t), pad)
