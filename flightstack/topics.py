@@ -129,6 +129,27 @@ class JointAngles:
 
 
 @dataclass(frozen=True)
+class JointState:
+    """DEBUG_FLOAT_ARRAY "JOINTS" of a cable-driven arm (paper 002): both sides of each joint."""
+
+    t_s: float
+    q_rad: np.ndarray  # link side (the joint encoders)
+    q_dot_rad_s: np.ndarray
+    theta_rad: np.ndarray  # motor side
+    theta_dot_rad_s: np.ndarray
+    tau_n_m: np.ndarray  # what the motors apply
+
+
+@dataclass(frozen=True)
+class WristWrench:
+    """DEBUG_FLOAT_ARRAY "WRIST_FT": the wrist sensor's reading in the tool frame."""
+
+    t_s: float
+    force_n: np.ndarray
+    torque_n_m: np.ndarray
+
+
+@dataclass(frozen=True)
 class AutopilotThrust:
     """ATTITUDE_TARGET's thrust: the normalised collective thrust the autopilot commands now."""
 

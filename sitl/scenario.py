@@ -44,10 +44,11 @@ from pydantic import Field, ValidationError, model_validator
 from sitl.mavlink.serial_link import parse_serial_url
 
 from sitl.autopilot.params import Parameters, ParamType, default_specs, outside_range
-from sitl.dynamics.arm import ServoLimits, load_arm
+from sitl.dynamics.arm import ServoLimits, load_arm, load_cable_driven_arm
 from sitl.geo import GeoReference
-from sitl.runtime.setup import ArmSetup, CableSetup, DisturbanceSetup, PayloadSetup, SensorSettings
-from sitl.schema import (ConfigError, Int, Real, Schema, Text, check_against, described, describe, integer,
+from sitl.runtime.setup import (AerialArmsSetup, ArmSetup, CableSetup, DisturbanceSetup, PayloadSetup, RodSetup,
+                                SensorSettings)
+from sitl.schema import (Bool, ConfigError, Int, Real, Schema, Text, check_against, described, describe, integer,
                          load_scenario_file, real, vec3, vector)
 from sitl.sensors.cable_sensors import CableSensorSettings, LoadCellSettings
 from sitl.sensors.estimate_error import EstimateErrors
@@ -214,6 +215,29 @@ class ArmTable(Schema):
     loads: tuple[LoadTable, ...] = ()
 
 
+class CableArmsTable(Schema):
+    """[arms]: a cable-driven arm on every vehicle (paper 002), the physics on MuJoCo."""
+
+    model: Text = described(doc="configs/arms/<model>.toml, with its [drive] table")
+    landing_gear_m: Real = real(AerialArmsSetup.landing_gear_m, ge=0.05, le=10.0, unit="m",
+                                doc="the platforms' origin above the ground when they rest")
+    initial_joints_rad: vector(-math.pi, math.pi) | None = described(None, unit="rad", doc="default: all 0")
+    flexible: Bool = described(True, doc="the cables' flexibility (false: the rigid arm)")
+    telemetry_rate_hz: Real = real(250.0, ge=1.0, le=1000.0, unit="Hz",
+                                   doc="ACTUATOR_OUTPUT_STATUS, DEBUG_FLOAT_ARRAY JOINTS and WRIST_FT")
+
+
+class RodTable(Schema):
+    """[rod]: the rod the arms grip (paper 002 §3.2), resting on a stand where it starts."""
+
+    mass_kg: Real = real(ge=0.01, le=100.0, unit="kg")
+    length_m: Real = real(ge=0.05, le=10.0, unit="m", doc="along the world's x (north)")
+    width_m: Real = real(0.03, ge=0.005, le=1.0, unit="m", doc="its square section's side")
+    start_ned_m: vec3(-1e4, 1e4) = described(unit="m", doc="its centre")
+    friction: Real = real(0.6, ge=0.01, le=5.0, doc="Coulomb's mu (MuJoCo takes the larger of the rod's and the pad's)")
+    stand: Bool = described(True, doc="a column from the ground to its underside")
+
+
 class DisturbanceTable(Schema):
     """[[disturbances]]: an external torque on a vehicle's body (paper 003 §5.3)."""
 
@@ -240,6 +264,8 @@ class ScenarioFile(Schema):
     payload: PayloadTable | None = None
     cables: tuple[CableTable, ...] = ()
     arm: ArmTable | None = None
+    arms: CableArmsTable | None = None
+    rod: RodTable | None = None
     disturbances: tuple[DisturbanceTable, ...] = ()
     companion: dict[str, Any] = described({}, doc="the companion's table: configs/schema/flightstack.schema.json")
     model_errors: tuple[Text, ...] = described(
@@ -271,6 +297,8 @@ class Scenario:
     load_cell: LoadCellSettings = field(default_factory=LoadCellSettings)
     arm: ArmSetup | None = None
     arm_telemetry_rate_hz: float = 50.0
+    aerial_arms: AerialArmsSetup | None = None  # [arms] and [rod]
+    arms_telemetry_rate_hz: float = 250.0
     disturbances: tuple[DisturbanceSetup, ...] = ()
 
     @property
@@ -342,6 +370,7 @@ def parse_scenario(table: dict, where: str, base_dir: Path) -> Scenario:
                           "project's autopilot (MAVLink to the SITL), which PX4 in the loop replaces")
     if arm is not None and payload is not None:
         raise ConfigError(f"{where}: arm, payload: an [arm] and a [payload] together are not modelled (one or the other)")
+    aerial_arms = _aerial_arms(f, where, base_dir)
     for k, d in enumerate(f.disturbances):
         _index(d.vehicle, len(vehicles), f"{where}: disturbances[{k}].vehicle")
     _check_companion_model(f, vehicles, where)
@@ -358,6 +387,8 @@ def parse_scenario(table: dict, where: str, base_dir: Path) -> Scenario:
         arm=arm,
         arm_telemetry_rate_hz=f.arm.telemetry_rate_hz if f.arm is not None else ArmTable.model_fields[
             "telemetry_rate_hz"].default,
+        aerial_arms=aerial_arms,
+        arms_telemetry_rate_hz=f.arms.telemetry_rate_hz if f.arms is not None else 250.0,
         disturbances=tuple(_disturbance(d) for d in f.disturbances),
     )
 
@@ -486,6 +517,43 @@ def _arm(t: ArmTable, where: str, n_vehicles: int, base_dir: Path) -> ArmSetup:
     servo = ServoLimits(t.servo_kp_nm_rad, t.servo_kd_nm_s_rad, t.servo_torque_max_nm, t.servo_rate_max_rad_s)
     loads = tuple(sorted((int(round(1e6 * x.t_s)), x.mass_kg) for x in t.loads))
     return ArmSetup(t.vehicle, arm, servo, t.landing_gear_m, tuple(joints), loads)
+
+
+def _arm_file(model: str, base_dir: Path, where: str) -> Path:
+    beside = base_dir.parent / "arms" / f"{model}.toml"
+    path = beside if beside.exists() else CONFIGS_DIR / "arms" / f"{model}.toml"
+    if not path.exists():
+        raise ConfigError(f"{where} = {model!r}: no such arm file {path}")
+    return path
+
+
+def _aerial_arms(f: ScenarioFile, where: str, base_dir: Path) -> AerialArmsSetup | None:
+    """[arms] (and [rod]): paper 002's cable-driven arms, one on every vehicle."""
+    if f.arms is None:
+        if f.rod is not None:
+            raise ConfigError(f"{where}: rod: a rod needs [arms] to hold it")
+        return None
+    for other, present in (("arm", f.arm is not None), ("payload", f.payload is not None),
+                           ('sim.autopilot = "px4-hil"', f.sim.autopilot == "px4-hil")):
+        if present:
+            raise ConfigError(f"{where}: arms, {other}: [arms] (MuJoCo's scene) and {other} together are not modelled")
+    t = f.arms
+    path = _arm_file(t.model, base_dir, f"{where}: arms.model")
+    try:
+        arm = load_cable_driven_arm(path)
+    except (KeyError, ValueError) as exc:
+        raise ConfigError(f"{where}: arms.model: {exc}") from None
+    joints = t.initial_joints_rad if t.initial_joints_rad is not None else (0.0,) * arm.n_joints
+    if len(joints) != arm.n_joints:
+        raise ConfigError(f"{where}: arms.initial_joints_rad = {list(joints)}: must list {arm.n_joints} angles "
+                          f"(one per joint of {t.model})")
+    rod = None
+    if f.rod is not None:
+        r = f.rod
+        if r.start_ned_m[2] + r.width_m / 2 > 0.0:
+            raise ConfigError(f"{where}: rod.start_ned_m = {list(r.start_ned_m)}: the rod would be under the ground")
+        rod = RodSetup(r.mass_kg, r.length_m, r.width_m, tuple(r.start_ned_m), r.friction, r.stand)
+    return AerialArmsSetup(arm, tuple(joints), t.landing_gear_m, rod, t.flexible)
 
 
 def check_ports(s: Scenario) -> None:

@@ -21,12 +21,14 @@ from flightstack.topics import (
     AutopilotThrust,
     CableDirection,
     JointAngles,
+    JointState,
     CommandAck,
     ImuSample,
     LandedState,
     ParamValue,
     PoseMeasurement,
     StatusText,
+    WristWrench,
     Timesync,
     Topic,
     VehicleStatus,
@@ -186,6 +188,34 @@ def actuator_output_status(m) -> Topic | Rejected:
     return JointAngles(m.time_usec * 1e-6, np.array(angles))
 
 
+MAX_JOINT_RATE_RAD_S = 1e3
+MAX_JOINT_TORQUE_N_M = 1e4
+MAX_WRIST_FORCE_N = 1e4
+
+
+def debug_float_array(m) -> Topic | Rejected:
+    """DEBUG_FLOAT_ARRAY "JOINTS" (array_id n: q, q', theta, theta', tau per joint) or "WRIST_FT"
+    (force, torque in the tool frame) of a cable-driven arm (docs/dual_arm.md)."""
+    name = m.name if isinstance(m.name, str) else m.name.decode("ascii", "replace")
+    name = name.split("\x00", 1)[0]
+    t = m.time_usec * 1e-6
+    if name == "JOINTS":
+        n = m.array_id
+        if not 0 < n <= len(m.data) // 5:
+            return Rejected(f"DEBUG_FLOAT_ARRAY JOINTS: array_id {n} is no joint count")
+        v = np.array(m.data[: 5 * n], float).reshape(5, n)
+        limits = (MAX_JOINT_RAD, MAX_JOINT_RATE_RAD_S, MAX_JOINT_RAD, MAX_JOINT_RATE_RAD_S, MAX_JOINT_TORQUE_N_M)
+        if not np.isfinite(v).all() or any(np.abs(row).max() > lim for row, lim in zip(v, limits)):
+            return Rejected("joint state not finite or out of range")
+        return JointState(t, *v)
+    if name == "WRIST_FT":
+        v = np.array(m.data[:6], float)
+        if not np.isfinite(v).all() or np.abs(v).max() > MAX_WRIST_FORCE_N:
+            return Rejected("wrist force/torque not finite or out of range")
+        return WristWrench(t, v[:3], v[3:])
+    return Rejected(f"DEBUG_FLOAT_ARRAY {name!r} is not an arm's")
+
+
 DECODERS = {
     mavlink.MAVLINK_MSG_ID_HEARTBEAT: heartbeat,
     mavlink.MAVLINK_MSG_ID_HIGHRES_IMU: highres_imu,
@@ -200,6 +230,7 @@ DECODERS = {
     mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET: attitude_target,
     mavlink.MAVLINK_MSG_ID_DEBUG_VECT: debug_vect,
     mavlink.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: actuator_output_status,
+    mavlink.MAVLINK_MSG_ID_DEBUG_FLOAT_ARRAY: debug_float_array,
 }
 
 

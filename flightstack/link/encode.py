@@ -34,12 +34,21 @@ POSITION_ONLY = 0b0000_1101_1111_1000
 
 ARM_ACTUATOR_GROUP = 2  # docs/manipulator.md: PX4's auxiliary group
 ARM_RANGE_RAD = math.pi
+ARM_TORQUE_GROUP = 3  # docs/dual_arm.md: a cable-driven arm's motors
 
 
 def arm_joints(target: int, joints_rad) -> mavlink.MAVLink_message:
     """SET_ACTUATOR_CONTROL_TARGET group 2: joint k's angle / pi in controls[k] (clamped to -1 .. 1)."""
     controls = [max(-1.0, min(1.0, float(a) / ARM_RANGE_RAD)) for a in joints_rad]
     return mavlink.MAVLink_set_actuator_control_target_message(0, ARM_ACTUATOR_GROUP, target, AUTOPILOT,
+                                                               controls + [0.0] * (8 - len(controls)))
+
+
+def arm_torques(target: int, torques_n_m, limits_n_m) -> mavlink.MAVLink_message:
+    """SET_ACTUATOR_CONTROL_TARGET group 3: motor k's torque / its limit in controls[k] (clamped
+    to -1 .. 1; docs/dual_arm.md)."""
+    controls = [max(-1.0, min(1.0, float(t) / float(lim))) for t, lim in zip(torques_n_m, limits_n_m)]
+    return mavlink.MAVLink_set_actuator_control_target_message(0, ARM_TORQUE_GROUP, target, AUTOPILOT,
                                                                controls + [0.0] * (8 - len(controls)))
 
 

@@ -18,7 +18,7 @@ from flightstack.missions.base import FleetSettings, FlyingVehicle, Mission, Mis
 __all__ = ["FleetSettings", "FlyingVehicle", "Mission", "MissionBase", "MissionRegistry", "ParamSetting",
            "builtin_missions"]
 
-BUILTIN = ("square", "transport", "swing", "manipulator")
+BUILTIN = ("square", "transport", "swing", "manipulator", "dual_arm")
 ENTRY_POINT_GROUP = "flightstack.missions"
 
 

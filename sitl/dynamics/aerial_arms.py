@@ -38,6 +38,7 @@ import numpy as np
 
 from sitl.dynamics import quadrotor as quad
 from sitl.dynamics.arm import ArmLink, CableDrivenArm
+from sitl.runtime.setup import AerialArmsSetup
 from sitl.vehicle_model import GRAVITY_M_S2, VehicleModel
 
 FLU_TO_FRD = np.diag([1.0, -1.0, -1.0])
@@ -48,32 +49,6 @@ CONTACT_TIME_CONSTANT_S = 0.002
 FRICTION_WEIGHT = 50.0  # MuJoCo impratio (as sitl.dynamics.rod_contact)
 # contact bits: the ground and the stand (1) touch everything; the pads and the rod (2) each other
 GROUND, GRIP = 1, 2
-
-
-@dataclass(frozen=True)
-class RodSetup:
-    """The rod (paper 002 §3.2's "light long rod"), resting on a stand until it is gripped."""
-
-    mass_kg: float
-    length_m: float
-    width_m: float
-    start_ned_m: tuple[float, float, float]  # its centre; along the world x (north)
-    friction: float = 0.6
-    stand: bool = True  # a column from the ground to its underside, under its centre
-    stand_half_width_m: float = 0.08
-
-
-@dataclass(frozen=True)
-class AerialArmsSetup:
-    """Every vehicle carries one arm of this model; optionally the rod."""
-
-    arm: CableDrivenArm
-    initial_joints_rad: tuple[float, ...]
-    landing_gear_m: float = 0.40  # the platform's origin above the ground when it rests
-    rod: RodSetup | None = None
-    flexible: bool = True
-    integrator: str = "implicitfast"  # MuJoCo's; "RK4" conserves energy (the tests' check)
-    fixed_base: bool = False  # the platforms welded where they start (an arm on a bench: the tests')
 
 
 def _fmt(v) -> str:

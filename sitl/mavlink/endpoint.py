@@ -97,6 +97,8 @@ class VehicleEndpoint:
         self.commands = Commands(sys_id, autopilot, frame, snapshot_fn, self.mission_protocol.current,
                                  lambda: self.errors.update((Rejection.INVALID_VALUE.value,)))
         self.arm: tuple[int, Callable[[tuple[float, ...]], None]] | None = None  # (joints, command) if it has one
+        # a cable-driven arm's motors: (their torque limits, command), if it has one
+        self.arm_motors: tuple[tuple[float, ...], Callable[[tuple[float, ...]], None]] | None = None
 
     # ----------------------------------------------------------------- inbound
     def link_errors(self) -> LinkErrors:
@@ -138,6 +140,11 @@ class VehicleEndpoint:
         self._answered(link, addr, m.time_boot_ms)
 
     def _on_set_actuator_control_target(self, link, m, addr, t_us):
+        if self.arm_motors is not None:
+            torques = inbound.set_actuator_torque_target(m, self.sys_id, self.arm_motors[0])
+            if isinstance(torques, Rejected):
+                return self._reject(torques)
+            return self.arm_motors[1](torques)
         if self.arm is None:
             self.ignored[m.get_type()] += 1
             return

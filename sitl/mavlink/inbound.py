@@ -152,6 +152,23 @@ def set_actuator_control_target(m, sys_id: int, n_joints: int) -> tuple[float, .
     return tuple(x * ARM_RANGE_RAD for x in values)
 
 
+#: SET_ACTUATOR_CONTROL_TARGET for a cable-driven arm's motors (docs/dual_arm.md): actuator
+#: group 3, controls[k] = motor k's torque / its limit (the arm file's drive.torque_max_n_m).
+ARM_TORQUE_GROUP = 3
+
+
+def set_actuator_torque_target(m, sys_id: int, limits_n_m: tuple[float, ...]) -> tuple[float, ...] | Rejected:
+    """A cable-driven arm's motor torques [N m], or why not."""
+    if not targets_us(m.target_system, m.target_component, sys_id):
+        return Rejected(Rejection.WRONG_TARGET, "SET_ACTUATOR_CONTROL_TARGET for another system")
+    if m.group_mlx != ARM_TORQUE_GROUP:
+        return Rejected(Rejection.UNSUPPORTED, f"actuator group {m.group_mlx} (the arm's motors are group {ARM_TORQUE_GROUP})")
+    values = tuple(m.controls[: len(limits_n_m)])
+    if not _finite(*values) or any(abs(x) > 1.0 for x in values):
+        return Rejected(Rejection.INVALID_VALUE, "actuator controls not finite or outside -1 .. 1")
+    return tuple(x * limit for x, limit in zip(values, limits_n_m))
+
+
 #: DEBUG_VECT "COG" from the companion (docs/manipulator.md): the centre of gravity in the body
 #: frame FRD [m], for the autopilot's compensation (MC_ATT_CTRL = 3). No plausible airframe has
 #: it farther than MAX_COG_M from its origin.

@@ -28,6 +28,7 @@ from sitl.dynamics import quadrotor as quad
 from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.params import Parameters, default_specs
 from sitl.mavlink.arm_telemetry import ArmTelemetry
+from sitl.mavlink.cable_arm_telemetry import CableArmTelemetry
 from sitl.geo import LocalFrame
 from sitl.mavlink.endpoint import VehicleEndpoint
 from sitl.mavlink.link import UdpLink
@@ -45,6 +46,19 @@ TRUTH_LOG_FIELDS = ("t_s", "sysid", "x_ned_m", "y_ned_m", "z_ned_m", "vx_ned_m_s
                     "comp_raw_x_nm", "comp_raw_y_nm", "comp_x_nm", "comp_y_nm")
 
 
+def arms_truth_log(truth_log: Path) -> Path:
+    """Where the cable-driven arms' truth goes, beside the truth log: NAME_arms.csv."""
+    return truth_log.with_name(f"{truth_log.stem}_arms.csv")
+
+
+def arms_truth_fields(n_joints: int) -> tuple[str, ...]:
+    """Per vehicle and row: the link and motor angles, the motors' torques, the rod's contact
+    force on the pad (NED), the tool point (NED), the rod's centre (NED; nan without one)."""
+    per = lambda name: tuple(f"{name}{j + 1}" for j in range(n_joints))  # noqa: E731
+    return ("t_s", "sysid", *per("q_rad_"), *per("theta_rad_"), *per("tau_n_m_"), "fc_x_ned_n", "fc_y_ned_n",
+            "fc_z_ned_n", "tool_x_ned_m", "tool_y_ned_m", "tool_z_ned_m", "rod_x_ned_m", "rod_y_ned_m", "rod_z_ned_m")
+
+
 class Fleet:
     def __init__(self, scenario: Scenario, truth_log: Path | None = None, truth_log_rate_hz: float = 50.0):
         check_ports(scenario)
@@ -53,7 +67,8 @@ class Fleet:
         self.autopilots = self._make_autopilots()
         setups = [VehicleSetup(ve.model, ve.start_ned_m, math.radians(ve.yaw_deg)) for ve in scenario.vehicles]
         self.sim = Simulation(setups, self.autopilots, sim_cfg.physics_dt_us, sim_cfg.physics_steps_per_tick,
-                              scenario.sensors, sim_cfg.seed, scenario.payload, scenario.arm, scenario.disturbances)
+                              scenario.sensors, sim_cfg.seed, scenario.payload, scenario.arm, scenario.disturbances,
+                              scenario.aerial_arms)
         mocap_seed = np.random.SeedSequence([sim_cfg.seed, 0x6D6F636170])  # "mocap": apart from the vehicles'
         self.mocap = Mocap(scenario.mocap, np.random.default_rng(mocap_seed)) if scenario.mocap.enabled else None
         self._mocap_mav = mavlink.MAVLink(None)
@@ -61,6 +76,8 @@ class Fleet:
         self.mocap_link: UdpLink | None = None
         self.payload_telemetry: PayloadTelemetry | None = None
         self.arm_telemetry = ArmTelemetry(self.sim, scenario.arm_telemetry_rate_hz) if scenario.arm else None
+        if scenario.aerial_arms is not None:
+            self.arm_telemetry = CableArmTelemetry(self.sim.world, scenario.arms_telemetry_rate_hz)
         self.homes = [
             Home(*scenario.home.to_global(ve.start_ned_m[0], ve.start_ned_m[1]), scenario.home.alt_amsl_m)
             for ve in scenario.vehicles
@@ -79,11 +96,16 @@ class Fleet:
         except OSError:
             self.close()
             raise
+        self._arms_file = None
         if truth_log is not None:
             self._truth_file = open(truth_log, "w", newline="")
             self._truth = csv.writer(self._truth_file)
             self._truth.writerow(TRUTH_LOG_FIELDS)
             self._truth_period_us = int(round(1e6 / truth_log_rate_hz))
+            if scenario.aerial_arms is not None:
+                self._arms_file = open(arms_truth_log(truth_log), "w", newline="")
+                self._arms_truth = csv.writer(self._arms_file)
+                self._arms_truth.writerow(arms_truth_fields(scenario.aerial_arms.arm.n_joints))
 
     def _make_autopilots(self) -> list:
         """This project's autopilot for every vehicle, its parameters from the scenario."""
@@ -111,6 +133,9 @@ class Fleet:
             ep = VehicleEndpoint(i + 1, ap, onboard, gcs, frame, lambda i=i: self.snapshot(i), lockstep)
             if scenario.arm is not None and scenario.arm.vehicle == i:
                 ep.arm = (self.sim.manipulator.n_joints, self.sim.command_arm)
+            if scenario.aerial_arms is not None:
+                ep.arm_motors = (scenario.aerial_arms.arm.drive.torque_max_n_m,
+                                 lambda tau, k=i: self.sim.world.command_torques(k, tau))
             self.endpoints.append(ep)
             for link in ep.links:
                 self.selector.register(link.transport, selectors.EVENT_READ, (ep, link))
@@ -212,6 +237,15 @@ class Fleet:
         if sim.payload is not None:
             self._truth.writerow([t, self.scenario.payload_system, *(repr(v) for v in sim.Xp.tolist()),
                                   "1.0", "0.0", "0.0", "0.0", repr(float(sim.tensions[-1])), *[""] * 12])
+        if self._arms_file is not None:
+            world = sim.world
+            rod = world.rod_pose()
+            rod_xyz = rod[0].tolist() if rod is not None else [math.nan] * 3
+            for k in range(world.n):
+                j = world.joints(k)
+                values = (*j.q_rad, *j.theta_rad, *world.motor_torque[k], *world.pad_contact_force_n(k),
+                          *world.tool_ned(k), *rod_xyz)
+                self._arms_truth.writerow([t, ids[k], *(repr(float(v)) for v in values)])
 
     def beacon(self) -> None:
         """Repeat the current stamped telemetry without advancing time (lockstep, waiting to be joined)."""
@@ -233,4 +267,7 @@ class Fleet:
         if self._truth_file is not None:
             self._truth_file.close()
             self._truth_file = None
+        if self._arms_file is not None:
+            self._arms_file.close()
+            self._arms_file = None
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from sitl.dynamics.arm import Arm, ServoLimits
+from sitl.dynamics.arm import Arm, CableDrivenArm, ServoLimits
 from sitl.sensors.estimate_error import EstimateErrors
 from sitl.sensors.barometer import BaroSettings
 from sitl.sensors.gnss import GnssSettings
@@ -52,6 +52,32 @@ class ArmSetup:
     landing_gear_m: float = 0.45  # the platform's origin above the ground when it rests
     initial_joints_rad: tuple[float, ...] = ()
     loads: tuple[tuple[int, float], ...] = ()  # (t_us, grasped mass [kg] from then on)
+
+
+@dataclass(frozen=True)
+class RodSetup:
+    """The rod (paper 002 §3.2's "light long rod"), resting on a stand until it is gripped."""
+
+    mass_kg: float
+    length_m: float
+    width_m: float
+    start_ned_m: tuple[float, float, float]  # its centre; along the world x (north)
+    friction: float = 0.6
+    stand: bool = True  # a column from the ground to its underside, under its centre
+    stand_half_width_m: float = 0.08
+
+
+@dataclass(frozen=True)
+class AerialArmsSetup:
+    """Every vehicle carries one arm of this model; optionally the rod."""
+
+    arm: CableDrivenArm
+    initial_joints_rad: tuple[float, ...]
+    landing_gear_m: float = 0.40  # the platform's origin above the ground when it rests
+    rod: RodSetup | None = None
+    flexible: bool = True
+    integrator: str = "implicitfast"  # MuJoCo's; "RK4" conserves energy (the tests' check)
+    fixed_base: bool = False  # the platforms welded where they start (an arm on a bench: the tests')
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,8 @@ from sitl.dynamics import quadrotor as quad
 from sitl.dynamics.battery import CELL_FULL_V, BatteryState, battery_step
 from sitl.dynamics.manipulator import Manipulator
 from sitl.rotation import q_conj, q_log, q_mul, q_normalize, q_rotate_inv
-from sitl.runtime.setup import ArmSetup, DisturbanceSetup, PayloadSetup, SensorSettings, VehicleSetup
+from sitl.runtime.setup import (AerialArmsSetup, ArmSetup, DisturbanceSetup, PayloadSetup, SensorSettings,
+                                VehicleSetup)
 from sitl.sensors.estimate_error import EstimateErrorProcess
 from sitl.sensors.imu import Imu, ImuSample
 from sitl.vehicle_model import GRAVITY_M_S2
@@ -44,6 +45,7 @@ class Simulation:
         payload: PayloadSetup | None = None,
         arm: ArmSetup | None = None,
         disturbances: tuple[DisturbanceSetup, ...] = (),
+        aerial_arms: AerialArmsSetup | None = None,
     ):
         n = len(vehicles)
         self.vehicles = vehicles
@@ -62,6 +64,9 @@ class Simulation:
         self.disturbances = disturbances
         if arm is not None:
             self._init_arm(arm)
+        self.aerial_arms = aerial_arms
+        if aerial_arms is not None:
+            self._init_aerial_arms(aerial_arms)
         # one generator per vehicle and sensor, independent of the vehicle count before it
         streams = [s.spawn(2) for s in np.random.SeedSequence(seed).spawn(n)]
         self.imus = [Imu(sensors.imu, np.random.default_rng(s[0])) for s in streams]
@@ -108,6 +113,16 @@ class Simulation:
         self.origins[a.vehicle] = (v.start_ned_m[0], v.start_ned_m[1], -a.landing_gear_m)
         self.X[a.vehicle] = self.manipulator.vehicle_state(self.arm_q, self.arm_v, self.arm_w)
 
+    def _init_aerial_arms(self, s: AerialArmsSetup) -> None:
+        """Paper 002: every vehicle with its cable-driven arm (and the rod) in one MuJoCo scene."""
+        from sitl.dynamics.aerial_arms import AerialArms  # MuJoCo only for the scenarios that need it
+
+        self.world = AerialArms([(v.model, v.start_ned_m, v.yaw_rad) for v in self.vehicles], s,
+                                self.dt_us * 1e-6, GRAVITY_M_S2)
+        for i, v in enumerate(self.vehicles):
+            self.origins[i] = (v.start_ned_m[0], v.start_ned_m[1], -s.landing_gear_m)
+            self.X[i] = self.world.vehicle_state(i)
+
     def command_arm(self, joints_rad) -> None:
         """The joint angles the companion commands (validated at the MAVLink boundary)."""
         self.arm_command = np.array(joints_rad[: self.manipulator.n_joints], float)
@@ -137,6 +152,11 @@ class Simulation:
 
     def _step_physics(self, n_steps: int) -> None:
         dt = self.dt_us * 1e-6
+        if self.aerial_arms is not None:
+            self.world.step(self.W_cmd, self.Tau_ext, n_steps)
+            for i in range(len(self.vehicles)):
+                self.X[i] = self.world.vehicle_state(i)
+            return
         if self.payload is None:
             quad.step_fleet(self.X, self.W_cmd, self.P, self.F_ext, self.Tau_ext, dt, n_steps)
             if self.arm is not None:  # its row was stepped as a bare quadrotor: replace it

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sitl.dynamics.aerial_arms import AerialArms, AerialArmsSetup
+from sitl.dynamics.aerial_arms import AerialArms
+from sitl.runtime.setup import AerialArmsSetup
 from sitl.dynamics.arm import load_cable_driven_arm
 from sitl.vehicle_model import GRAVITY_M_S2, load_vehicle_model
 

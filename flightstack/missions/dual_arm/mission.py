@@ -1,0 +1,239 @@
+"""Paper 002's flights: each vehicle's cable-driven arm under one joint controller (NFTSM eq. 14,
+PID eq. 22 or saturated SMC eq. 23), over MAVLink; in the transport, eq. 3-6's impedance
+between the pads and the rod, the vehicles under the scenario's PID position loop along
+§3.2's profile.
+
+Per arm (`ArmControl`), at every answer of its vehicle's link (the telemetry period): the
+joint state (DEBUG_FLOAT_ARRAY JOINTS) and the wrist's force (WRIST_FT) in, motor torques out
+(SET_ACTUATOR_CONTROL_TARGET group 3); before the mission and after it nothing is sent, and
+the drive holds its motors where they are. The references: the step's constant targets; in
+the transport the impedance model's (`flightstack.control.impedance`) with x_d = each pad's
+pose at the start, its x (along its normal) drawn towards where the other pad's position
+puts the rod's end (`shared_weight`: eq. 3's shared information). The vehicles: held in the
+step; in the transport the profile from the holds (minimum jerk per phase), with the pads'
+measured push fed forward as an acceleration (the rod pushes each vehicle back with F).
+
+The log, per vehicle: q, the joint reference, the torques, the push F (x, z in B), the pad's
+(x, z) and x_d.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Sequence
+
+import numpy as np
+
+from flightstack.control.base import GRAVITY_M_S2, Reference
+from flightstack.control.impedance import ImpedanceGains, ImpedanceModel, JointReference, task_pose
+from flightstack.control.joint_laws import NftsmGains, Pid, TimeDelayEstimator, nftsm_torque, smc_torque
+from flightstack.estimation import cog
+from flightstack.estimation.eskf import StateEstimate
+from flightstack.geometry import rotation
+from flightstack.link import encode
+from flightstack.missions.base import FleetSettings, FlyingVehicle, MissionBase
+from flightstack.missions.dual_arm.config import METHODS, DualArmConfig, torque_limits
+from flightstack.missions.manipulator.config import arm_path
+from flightstack.reference import min_jerk
+from flightstack.schema import Schema
+from flightstack.topics import JointState, WristWrench
+
+NORTH_ENU = np.array([0.0, 1.0, 0.0])
+UP_ENU = np.array([0.0, 0.0, 1.0])
+LOG_COLUMNS = ("q1_rad", "q2_rad", "q3_rad", "qr1_rad", "qr2_rad", "qr3_rad", "tau1_n_m", "tau2_n_m", "tau3_n_m",
+               "push_x_n", "push_z_n", "ee_x_m", "ee_z_m", "ee_xd_m", "ee_zd_m")
+
+
+class ArmControl:
+    """One arm's controller: the joint law of the configured method and, in the transport, the
+    impedance that gives its references."""
+
+    def __init__(self, cfg: DualArmConfig, arm: cog.ArmModel):
+        self.cfg, self.arm = cfg, arm
+        v = lambda name: np.array(getattr(cfg, name), float)  # noqa: E731
+        self.M_bar = v("M_bar_kg_m2")
+        self.gains = NftsmGains(v("nftsm_k1"), v("nftsm_k2"), v("nftsm_alpha"), v("nftsm_beta"), v("nftsm_c1"),
+                                v("nftsm_c2"), v("nftsm_h"), cfg.fal_p, cfg.fal_delta)
+        self.pid = Pid(v("pid_kp"), v("pid_ki"), v("pid_kd"))
+        self.tde = TimeDelayEstimator(self.M_bar)
+        self.joints: JointState | None = None
+        self.wrist: WristWrench | None = None
+        self.impedance: ImpedanceModel | None = None
+        self.x_nominal = np.zeros(3)
+        self.x_d = np.full(3, np.nan)
+        self.reference: JointReference | None = None
+        self.tau = np.full(arm.n_joints, np.nan)
+        self._t: float | None = None
+
+    def begin(self) -> None:
+        """The mission starts: the references from where the arm is."""
+        q = self.joints.q_rad
+        self.x_nominal = self.x_d = task_pose(self.arm, q)
+        if self.cfg.task == "transport":
+            c = self.cfg
+            gains = ImpedanceGains(np.array(c.impedance_M), np.array(c.impedance_B), np.array(c.impedance_K))
+            self.impedance = ImpedanceModel(self.arm, gains, q)
+
+    def push_b(self, R_enu_flu: np.ndarray) -> np.ndarray:
+        """The force the pad exerts on what it touches, in the body B (z-up): the wrist's reading
+        plus the pad's weight (the sensor carries it), through the tool's rotation."""
+        if self.wrist is None or self.joints is None:
+            return np.zeros(3)
+        R_tool_b = cog.link_frames(self.arm, self.joints.q_rad)[-1][:3, :3]
+        g_tool = (R_enu_flu @ R_tool_b).T @ np.array([0.0, 0.0, -GRAVITY_M_S2])
+        return R_tool_b @ (self.wrist.force_n + self.arm.links[-1].mass_kg * g_tool)
+
+    def torque(self, t_s: float, x_d: np.ndarray | None, push_b: np.ndarray) -> np.ndarray:
+        """The motor torques for now (x_d: the pad's desired (x, z, phi) in B, transport only)."""
+        j, c = self.joints, self.cfg
+        dt = 0.0 if self._t is None else max(0.0, t_s - self._t)
+        self._t = t_s
+        if self.impedance is not None:
+            self.x_d = x_d
+            F = push_b[[0, 2]]
+            F_d = np.array([c.contact_force_n, 0.0])  # along the pad's normal: B's x
+            zero = np.zeros(3)
+            ref = self.impedance.step(dt, x_d, zero, zero, F, F_d) if dt > 0 else JointReference(
+                self.impedance.q_c.copy(), np.zeros(3), np.zeros(3))
+        else:
+            ref = JointReference(np.array(c.step_target_rad), np.zeros(self.arm.n_joints), np.zeros(self.arm.n_joints))
+        self.reference = ref
+        H0 = self.tde.estimate(t_s, j.theta_dot_rad_s, j.tau_n_m)
+        if c.method == "pid":
+            tau = self.pid.torque(ref.q - j.q_rad, ref.q_dot - j.q_dot_rad_s, dt)
+        elif c.method == "smc":
+            tau = smc_torque(ref.q - j.q_rad, ref.q_dot - j.q_dot_rad_s, ref.q_ddot, H0, self.M_bar,
+                             np.array(c.smc_lambda), np.array(c.smc_gamma_n_m), c.smc_boundary)
+        else:
+            tau = nftsm_torque(j.q_rad - ref.q, j.q_dot_rad_s - ref.q_dot, ref.q_ddot, H0, self.M_bar, self.gains)
+        self.tau = tau
+        return tau
+
+
+class DualArmMission(MissionBase):
+    kind = "dual_arm"
+    Config = DualArmConfig
+    METHODS = METHODS
+
+    def __init__(self, cfg: DualArmConfig, fleet: FleetSettings, say: Callable[[str], None]):
+        self.cfg, self.say = cfg, say
+        path = arm_path(cfg.arm_model, fleet.scenario_dir)
+        self.arm = cog.load_arm(path)
+        self.limits = torque_limits(path)
+        self.arms = [ArmControl(cfg, self.arm) for _ in range(fleet.n_vehicles)]
+        self.holds: list[Reference] = []
+        self.t_paper0: float | None = None
+        self.started = False
+        self._poses: list[tuple[np.ndarray, np.ndarray] | None] = [None] * fleet.n_vehicles  # (r, R) ENU
+
+    def on_topic(self, i: int, topic: object, estimate: Callable[[], StateEstimate | None]) -> None:
+        if isinstance(topic, JointState) and len(topic.q_rad) == self.arm.n_joints:
+            self.arms[i].joints = topic
+        elif isinstance(topic, WristWrench):
+            self.arms[i].wrist = topic
+
+    def start(self, vehicles: Sequence[FlyingVehicle], t0: float) -> float:
+        missing = [v.index for v in vehicles if self.arms[v.index].joints is None]
+        if missing:
+            raise RuntimeError(f"dual_arm mission: no joint state (DEBUG_FLOAT_ARRAY JOINTS) from vehicles {missing}")
+        self.holds = [v.hold for v in vehicles]
+        for a in self.arms:
+            a.begin()
+        c = self.cfg
+        self.t_paper0 = t0 + (c.grip_s if c.task == "transport" else 0.0)
+        self.end_s = self.t_paper0 + c.duration_s
+        self.started = True
+        self.say(f"flightstack: dual_arm {c.task} with {c.method}: the paper's t = 0 at t={self.t_paper0:.3f}")
+        return self.end_s
+
+    def reference(self, i: int, t: float) -> Reference:
+        hold = self.holds[i]
+        if self.cfg.task == "step":
+            return hold
+        c, s = self.cfg, t - self.t_paper0
+        p, v, a = hold.position_enu_m.copy(), np.zeros(3), np.zeros(3)
+        for T, delta, t_start in ((c.rise_s, c.rise_m * UP_ENU, 0.0), (c.cruise_s, c.cruise_m * NORTH_ENU, c.rise_s),
+                                  (c.descend_s, -c.descend_m * UP_ENU, c.rise_s + c.cruise_s)):
+            dp, dv, da = min_jerk(np.zeros(3), delta, T, s - t_start)
+            p, v, a = p + dp, v + dv, a + da
+        return Reference(p, v, a, hold.yaw_rad)
+
+    def fleet_update(self, now_s: float, vehicles: Sequence[FlyingVehicle]) -> None:
+        """Every pad's pose in the world, shared between the arms (eq. 3's shared positions)."""
+        for v in vehicles:
+            est = v.estimate()
+            if est is not None:
+                self._poses[v.index] = (est.position_enu_m, rotation(est.q_enu_flu))
+
+    def _pad_world(self, i: int) -> np.ndarray | None:
+        pose, joints = self._poses[i], self.arms[i].joints
+        if pose is None or joints is None:
+            return None
+        r, R = pose
+        return r + R @ cog.link_frames(self.arm, joints.q_rad)[-1][:3, 3]
+
+    def _x_d(self, i: int) -> np.ndarray:
+        """Pad i's desired (x, z, phi) in its body: its start pose, x drawn towards the rod's end
+        that the other pad's position gives (the rod's length from it, along the line between)."""
+        a = self.arms[i]
+        x_d = a.x_nominal.copy()
+        if len(self.arms) != 2 or self._poses[i] is None:
+            return x_d
+        mine, other = self._pad_world(i), self._pad_world(1 - i)
+        if mine is None or other is None:
+            return x_d
+        u = (mine - other) / max(np.linalg.norm(mine - other), 1e-6)
+        r, R = self._poses[i]
+        shared = R.T @ (other + self.cfg.rod_length_m * u - r)
+        w = self.cfg.shared_weight
+        x_d[0] = w * shared[0] + (1.0 - w) * a.x_nominal[0]
+        return x_d
+
+    def control_reference(self, vehicle: FlyingVehicle, reference: Reference) -> Reference:
+        """The pad's measured push fed forward: the vehicle leans into the rod's reaction."""
+        if self.cfg.task != "transport" or not vehicle.in_mission or vehicle.vehicle is None:
+            return reference
+        est = vehicle.estimate()
+        if est is None:
+            return reference
+        push = rotation(est.q_enu_flu) @ self.arms[vehicle.index].push_b(rotation(est.q_enu_flu))
+        return Reference(reference.position_enu_m, reference.velocity_enu_m_s,
+                         reference.acceleration_enu_m_s2 + push / vehicle.vehicle.mass_kg, reference.yaw_rad)
+
+    def messages(self, vehicle: FlyingVehicle) -> list:
+        a = self.arms[vehicle.index]
+        if not (self.started and vehicle.in_mission and a.joints is not None):
+            return []
+        est = vehicle.estimate()
+        R = rotation(est.q_enu_flu) if est is not None else np.eye(3)
+        tau = a.torque(a.joints.t_s, self._x_d(vehicle.index), a.push_b(R))
+        return [encode.arm_torques(vehicle.sys_id, tau, self.limits)]
+
+    def log_columns(self) -> tuple[str, ...]:
+        return LOG_COLUMNS
+
+    def log_values(self, i: int) -> list[str]:
+        a = self.arms[i]
+        if a.joints is None:
+            return ["nan"] * len(LOG_COLUMNS)
+        q_ref = a.reference.q if a.reference is not None else np.full(3, np.nan)
+        R = self._poses[i][1] if self._poses[i] is not None else np.eye(3)
+        push = a.push_b(R)
+        x = task_pose(self.arm, a.joints.q_rad)
+        values = (*a.joints.q_rad, *q_ref, *a.tau, push[0], push[2], x[0], x[1], a.x_d[0], a.x_d[1])
+        return [f"{v:.6f}" for v in values]
+
+    def manifest(self) -> dict:
+        return {"trajectory_t0_s": self.t_paper0}
+
+    @classmethod
+    def method_of(cls, gains: Schema, config: DualArmConfig) -> str:
+        return config.method
+
+    @classmethod
+    def with_method(cls, name: str, gains: Schema, config: DualArmConfig) -> tuple[Schema, DualArmConfig]:
+        if name not in METHODS:
+            raise ValueError(f"--controller {name}: a dual_arm mission flies one of {', '.join(METHODS)}")
+        return gains, config.model_copy(update={"method": name})
+
+
+MISSION = DualArmMission

@@ -1,0 +1,52 @@
+"""What paper 002's cable-driven arms put on the wire (docs/dual_arm.md), from every vehicle on
+its onboard and GCS links at `[arms] telemetry_rate_hz`, time_usec the sample time:
+
+- ACTUATOR_OUTPUT_STATUS: `active` the joints' bitmask, actuator[k] joint k's link-side angle
+  [rad] (as paper 003's arm: ground tools plot it);
+- DEBUG_FLOAT_ARRAY "JOINTS", array_id = n (the number of joints): data[0:n] the link-side
+  angles q [rad] (joint encoders), [n:2n] their rates [rad/s], [2n:3n] the motor-side angles
+  theta [rad] (motor encoders), [3n:4n] their rates, [4n:5n] the torque each motor applies
+  [N m] (as a drive reports it from its current);
+- DEBUG_FLOAT_ARRAY "WRIST_FT", array_id = 0: data[0:3] the wrist sensor's force [N], [3:6] its
+  torque [N m], in the tool frame (the arm file's last row: x along the pad's normal, z along
+  the joints' axis), as the sensor reads them (the pad's weight included).
+
+Motor torque commands come back as SET_ACTUATOR_CONTROL_TARGET group 3 (`sitl.mavlink.inbound`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from sitl.mavlink.rates import Every
+
+FLOAT_ARRAY_LEN = 58  # DEBUG_FLOAT_ARRAY's data
+
+
+def _float_array(t_us: int, name: bytes, array_id: int, values) -> mavlink.MAVLink_debug_float_array_message:
+    data = [float(v) for v in values]
+    return mavlink.MAVLink_debug_float_array_message(t_us, name, array_id, data + [0.0] * (FLOAT_ARRAY_LEN - len(data)))
+
+
+class CableArmTelemetry:
+    def __init__(self, world, rate_hz: float):
+        self.world = world
+        self._every = Every(int(round(1e6 / rate_hz)))
+
+    def send(self, t_us: int, endpoints) -> None:
+        if not self._every.due(t_us):
+            return
+        n = self.world.n_joints
+        for k, ep in enumerate(endpoints):
+            j = self.world.joints(k)
+            force, torque = self.world.wrist(k)
+            msgs = (
+                mavlink.MAVLink_actuator_output_status_message(t_us, (1 << n) - 1, j.q_rad.tolist() + [0.0] * (32 - n)),
+                _float_array(t_us, b"JOINTS", n, np.concatenate([j.q_rad, j.q_dot_rad_s, j.theta_rad,
+                                                                 j.theta_dot_rad_s, self.world.motor_torque[k]])),
+                _float_array(t_us, b"WRIST_FT", 0, np.concatenate([force, torque])),
+            )
+            for link in ep.links:
+                for msg in msgs:
+                    link.send(msg)
