@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
-from gcs import manipulator_report, swing_report
+from gcs import dual_arm_report, manipulator_report, swing_report
 from gcs.manifests import COMPANION_FILE, SITL_FILE, RunManifests
 from gcs.ports import sitl_port_bases
 from gcs.processes import PROGRESS_PERIOD_S, check_scenario, stop, wait_until_running
@@ -30,9 +30,10 @@ from gcs.report import load_tracks, plot, vehicle_metrics
 from gcs.tlog import TlogRecorder
 from gcs.transport_report import load_payload_reference, load_truth_table, plot_transport, transport_metrics
 
-#: the report modules of the missions whose methods are compared (papers 001, 003), by kind,
-#: and their key in summary.json
-COMPARED = {"swing": (swing_report, "swing"), "manipulator": (manipulator_report, "manipulator")}
+#: the report modules of the missions whose methods are compared (papers 001, 002, 003), by
+#: kind, and their key in summary.json
+COMPARED = {"swing": (swing_report, "swing"), "manipulator": (manipulator_report, "manipulator"),
+            "dual_arm": (dual_arm_report, "dual_arm")}
 
 
 
@@ -102,7 +103,7 @@ def compare_controllers(config: Path, out_dir: Path, pace: str = "lockstep", tim
     doc = check_scenario(config, status)
     kind = doc.get("companion", {}).get("mission", {}).get("kind")
     if kind not in COMPARED:
-        raise ValueError(f"{config}: --compare needs [companion.mission] kind = \"swing\" or \"manipulator\"")
+        raise ValueError(f"{config}: --compare needs [companion.mission] kind = {' or '.join(map(repr, COMPARED))}")
     report, key = COMPARED[kind]
     for k, name in enumerate(report.METHODS):
         result = run_scenario(config, out_dir / name, pace, timeout_s, status, controller=name,

@@ -121,7 +121,7 @@ class DualArmMission(MissionBase):
         self.limits = torque_limits(path)
         self.arms = [ArmControl(cfg, self.arm) for _ in range(fleet.n_vehicles)]
         self.holds: list[Reference] = []
-        self.t_paper0: float | None = None
+        self.t_start = self.t_paper0 = None  # the grip's start (the step's), the paper's t = 0
         self.started = False
         self._poses: list[tuple[np.ndarray, np.ndarray] | None] = [None] * fleet.n_vehicles  # (r, R) ENU
 
@@ -136,9 +136,8 @@ class DualArmMission(MissionBase):
         if missing:
             raise RuntimeError(f"dual_arm mission: no joint state (DEBUG_FLOAT_ARRAY JOINTS) from vehicles {missing}")
         self.holds = [v.hold for v in vehicles]
-        for a in self.arms:
-            a.begin()
         c = self.cfg
+        self.t_start = t0
         self.t_paper0 = t0 + (c.grip_s if c.task == "transport" else 0.0)
         self.end_s = self.t_paper0 + c.duration_s
         self.started = True
@@ -201,8 +200,10 @@ class DualArmMission(MissionBase):
 
     def messages(self, vehicle: FlyingVehicle) -> list:
         a = self.arms[vehicle.index]
-        if not (self.started and vehicle.in_mission and a.joints is not None):
+        if not (self.started and vehicle.in_mission and a.joints is not None and vehicle.now >= self.t_start):
             return []
+        if a.reference is None:  # its first period: the references from where it is
+            a.begin()
         est = vehicle.estimate()
         R = rotation(est.q_enu_flu) if est is not None else np.eye(3)
         tau = a.torque(a.joints.t_s, self._x_d(vehicle.index), a.push_b(R))
