@@ -17,8 +17,8 @@ paper's 15 s (F_n the rod's contact force on the pad along the rod's axis, MuJoC
 contact_force_settling_s, from the start of the grip, the last instant |F_n - F_d| exceeds
 FORCE_BAND of F_d; ee_rms_error_m, the RMS of the pad's (x, z) from its desired pose
 (body frame, the companion's); position_me_m, each vehicle's largest distance from its
-reference; rod_dropped (and rod_dropped_t_s, paper's t) when the rod's centre falls more than
-DROP_M below the pads' mean height.
+reference; rod_dropped (and rod_dropped_t_s, paper's t) when the rod's centre is more than
+DROP_M from the midpoint of the pads (held, it is there).
 """
 
 from __future__ import annotations
@@ -121,9 +121,9 @@ def metrics(run: DualArmRun) -> dict:
         arm = run.arms[0]
         return {"joints": [step_metrics(arm.t_s, arm.q_rad[:, j], float(run.target_rad[j]))
                            for j in range(arm.q_rad.shape[1])]}
-    pads_z = np.mean([a.tool_ned_m[:, 2] for a in run.arms], axis=0)
+    between = np.mean([a.tool_ned_m for a in run.arms], axis=0)
     rod = run.arms[0]
-    below = rod.rod_ned_m[:, 2] - pads_z > DROP_M
+    below = np.linalg.norm(rod.rod_ned_m - between, axis=1) > DROP_M
     return {"rod_dropped": bool(below.any()),
             "rod_dropped_t_s": round(float(rod.t_s[below][0]), 3) if below.any() else None,
             "arms": {str(a.sysid): _force_metrics(a, run.contact_force_n) for a in run.arms}}

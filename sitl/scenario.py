@@ -223,6 +223,8 @@ class CableArmsTable(Schema):
                                 doc="the platforms' origin above the ground when they rest")
     initial_joints_rad: vector(-math.pi, math.pi) | None = described(None, unit="rad", doc="default: all 0")
     flexible: Bool = described(True, doc="the cables' flexibility (false: the rigid arm)")
+    platform_com_frd_m: vec3(-1.0, 1.0) = described((0.0, 0.0, 0.0), unit="m",
+                                                    doc="the platform's own centre of mass (where its battery balances the arm)")
     telemetry_rate_hz: Real = real(250.0, ge=1.0, le=1000.0, unit="Hz",
                                    doc="ACTUATOR_OUTPUT_STATUS, DEBUG_FLOAT_ARRAY JOINTS and WRIST_FT")
 
@@ -553,7 +555,7 @@ def _aerial_arms(f: ScenarioFile, where: str, base_dir: Path) -> AerialArmsSetup
         if r.start_ned_m[2] + r.width_m / 2 > 0.0:
             raise ConfigError(f"{where}: rod.start_ned_m = {list(r.start_ned_m)}: the rod would be under the ground")
         rod = RodSetup(r.mass_kg, r.length_m, r.width_m, tuple(r.start_ned_m), r.friction, r.stand)
-    return AerialArmsSetup(arm, tuple(joints), t.landing_gear_m, rod, t.flexible)
+    return AerialArmsSetup(arm, tuple(joints), t.landing_gear_m, rod, t.flexible, platform_com_frd_m=tuple(t.platform_com_frd_m))
 
 
 def check_ports(s: Scenario) -> None:

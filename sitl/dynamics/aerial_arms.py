@@ -21,10 +21,12 @@ a very stiff cable must reproduce (`tests/unit/test_aerial_arms.py`).
 
 The drive: the motor's torque command, clipped to its limit, while commands keep coming; a
 position hold of the motor angle (PD) at power-up and when they stop for command_timeout_s.
-Rotors: the quadrotor model's wrench (`sitl.dynamics.quadrotor.rotor_wrench`) on the platform,
-the rotor speeds' first-order lag. Sensors read from MuJoCo: joint angles and rates on both
+Rotors: the quadrotor model's wrench (`sitl.dynamics.quadrotor.rotor_wrench`) on the platform
+at its origin (the rotors' centre; its own centre of mass may sit elsewhere, as a battery
+placed to balance the arm puts it), the rotor speeds' first-order lag. Sensors read from MuJoCo: joint angles and rates on both
 sides, and a force/torque sensor at each wrist (between the last link and the pad: the pad's
-weight and inertia included, as a real one reads them). Deterministic: MuJoCo's step is a
+weight and inertia included, as a real one reads them). The pad may sit on a sprung slide along
+its normal (a compliant wrist, the arm file's [pad] stiffness_n_m). Deterministic: MuJoCo's step is a
 pure function of its state.
 """
 
@@ -81,7 +83,10 @@ def _arm_bodies(k: int, a: CableDrivenArm, flexible: bool) -> tuple[str, str]:
         place = f'pos="{_fmt(p)}" quat="{_fmt(_quat(R))}"'
         if not link.revolute:  # the tool: the pad, its face at the tool point, and the wrist sensor
             hx = pad.half_size_m[0]
-            body += (f'<body name="pad{k}" {place}><inertial pos="{-hx} 0 0" mass="{link.mass_kg}" '
+            wrist = (f'<joint name="wrist{k}" type="slide" axis="1 0 0" stiffness="{pad.stiffness_n_m}" '
+                     f'damping="{pad.damping_n_s_m}" range="{-pad.travel_m} {pad.travel_m}" limited="true"/>'
+                     if pad.stiffness_n_m > 0.0 else "")
+            body += (f'<body name="pad{k}" {place}>{wrist}<inertial pos="{-hx} 0 0" mass="{link.mass_kg}" '
                      f'diaginertia="{_fmt([max(link.mass_kg * 4 * hx * hx / 3, MIN_LINK_INERTIA_KG_M2)] * 3)}"/>'
                      f'<geom name="pad{k}" type="box" pos="{-hx} 0 0" size="{_fmt(pad.half_size_m)}" '
                      f'contype="{GRIP}" conaffinity="{GRIP}" friction="{pad.friction} 0.005 0.0001"/>'
@@ -124,7 +129,7 @@ def aerial_arms_mjcf(vehicles: list[tuple[VehicleModel, tuple[float, float, floa
                        for p in ((d, 0, h - r), (-d, 0, h - r), (0, d, h - r), (0, -d, h - r)))
         bodies += (f'<body name="vehicle{k}" pos="{start[0]} {start[1]} {-h}" '
                    f'quat="{math.cos(yaw / 2)} 0 0 {math.sin(yaw / 2)}">{free}'
-                   f'<inertial pos="0 0 0" mass="{model.mass_kg}" diaginertia="{_fmt(model.inertia_kg_m2)}"/>'
+                   f'<inertial pos="{_fmt(s.platform_com_frd_m)}" mass="{model.mass_kg}" diaginertia="{_fmt(model.inertia_kg_m2)}"/>'
                    f'<geom type="box" size="{d} 0.03 0.02" contype="0" conaffinity="0"/>{gear}{arm_body}</body>')
         tendons += arm_tendons
     if s.rod is not None:
@@ -226,11 +231,14 @@ class AerialArms:
         the rotors' lag (exact for a held command)."""
         dt = self.model.opt.timestep
         for _ in range(n_steps):
-            self.data.qfrc_applied[:] = 0.0
+            qfrc = self.data.qfrc_applied
+            qfrc[:] = 0.0
             for k in range(self.n):
                 tau = self.motor_torque[k] = self._drive_torques(k)
-                self.data.qfrc_applied[self._m[k][1]] = tau
-                self.data.xfrc_applied[self._bodies[k]] = self._rotor_wrench_world(k, tau_ext_frd[k])
+                qfrc[self._m[k][1]] = tau
+                body = self._bodies[k]
+                wrench = self._rotor_wrench_world(k, tau_ext_frd[k])  # at the rotors' centre, the body's origin
+                mujoco.mj_applyFT(self.model, self.data, wrench[:3], wrench[3:], self.data.xpos[body], body, qfrc)
             mujoco.mj_step(self.model, self.data)
             self.t_s += dt
             decay = np.exp(-dt / self.P[:, quad.P_TAU_M])[:, None]

@@ -76,6 +76,10 @@ class Pad:
 
     half_size_m: tuple[float, float, float] = (0.005, 0.03, 0.03)
     friction: float = 0.6
+    # a compliant wrist: the pad on a slide along its normal, sprung (0: rigid)
+    stiffness_n_m: float = 0.0
+    damping_n_s_m: float = 0.0
+    travel_m: float = 0.02
 
 
 @dataclass(frozen=True)
@@ -113,7 +117,10 @@ def load_cable_driven_arm(path: Path) -> CableDrivenArm:
     if unknown:
         raise ValueError(f"{path}: drive: unknown keys {sorted(unknown)}")
     p = doc.get("pad", {})
-    pad = Pad(tuple(float(v) for v in p.get("half_size_m", Pad.half_size_m)), float(p.get("friction", Pad.friction)))
-    if len(pad.half_size_m) != 3 or min(pad.half_size_m) <= 0.0 or not 0.0 < pad.friction <= 5.0:
-        raise ValueError(f"{path}: pad: half_size_m must be 3 positive lengths, friction in (0, 5]")
+    pad = Pad(tuple(float(v) for v in p.get("half_size_m", Pad.half_size_m)), float(p.get("friction", Pad.friction)),
+              *(float(p.get(k, getattr(Pad, k))) for k in ("stiffness_n_m", "damping_n_s_m", "travel_m")))
+    if len(pad.half_size_m) != 3 or min(pad.half_size_m) <= 0.0 or not 0.0 < pad.friction <= 5.0 or not (
+            0.0 <= pad.stiffness_n_m <= 1e6 and 0.0 <= pad.damping_n_s_m <= 1e4 and 0.0 < pad.travel_m <= 0.5):
+        raise ValueError(f"{path}: pad: half_size_m must be 3 positive lengths, friction in (0, 5], stiffness_n_m "
+                         "in [0, 1e6], damping_n_s_m in [0, 1e4], travel_m in (0, 0.5]")
     return CableDrivenArm(arm, CableDrive(**t), pad)

@@ -76,6 +76,7 @@ class AerialArmsSetup:
     landing_gear_m: float = 0.40  # the platform's origin above the ground when it rests
     rod: RodSetup | None = None
     flexible: bool = True
+    platform_com_frd_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the platform's own (its battery's place)
     integrator: str = "implicitfast"  # MuJoCo's; "RK4" conserves energy (the tests' check)
     fixed_base: bool = False  # the platforms welded where they start (an arm on a bench: the tests')
 

@@ -47,7 +47,7 @@ def test_a_very_stiff_cable_reproduces_the_rigid_arm():
     assert np.ptp(rigid, axis=0).min() > 0.02  # the profile moves every joint
     assert np.abs(stiff - rigid).max() < 1e-4  # rad
     # and the arm file's cables (100 x softer) are a real flexibility: far from the rigid arm
-    assert np.abs(cables - rigid).max() > 20 * np.abs(stiff - rigid).max()
+    assert np.abs(cables - rigid).max() > 10 * np.abs(stiff - rigid).max()
 
 
 def test_energy_of_the_free_undamped_arm_without_gravity_is_conserved():

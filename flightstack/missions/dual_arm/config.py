@@ -2,7 +2,8 @@
 
 task = "step" (§3.1): one arm, every joint stepped to step_target_rad from where it is, for
 step_s. task = "transport" (§3.2): two vehicles facing each other along the world's north
-(the rod's axis), their pads closing on the rod for grip_s, then the paper's 15 s: rise
+(the rod's axis) move beside the rod for approach_s, their pads close on it for grip_s, then
+the paper's 15 s: rise
 (rise_s, up rise_m), cruise (cruise_s, north cruise_m), descent (descend_s, down
 descend_m), under the task-space impedance with the contact force F_d. Gains default to
 table 1's; what the paper does not give (M_bar, the sharing weight) is marked so."""
@@ -17,7 +18,7 @@ from pydantic import ValidationInfo, model_validator
 
 from flightstack.estimation import cog
 from flightstack.missions.manipulator.config import arm_path
-from flightstack.schema import Real, Schema, Text, described, real, vector
+from flightstack.schema import Real, Schema, Text, described, real, vec3, vector
 
 METHODS = ("nftsm", "pid", "smc")
 STEP_20_DEG = (math.radians(20.0),) * 3
@@ -29,6 +30,12 @@ def torque_limits(arm_file) -> tuple[float, ...]:
     """The arm file's drive.torque_max_n_m: what controls = +-1 stands for on the wire."""
     with open(arm_file, "rb") as f:
         return tuple(float(v) for v in tomllib.load(f)["drive"]["torque_max_n_m"])
+
+
+def pad_stiffness(arm_file) -> float:
+    """The arm file's pad.stiffness_n_m (its compliant wrist; 0: rigid)."""
+    with open(arm_file, "rb") as f:
+        return float(tomllib.load(f).get("pad", {}).get("stiffness_n_m", 0.0))
 
 
 class DualArmConfig(Schema):
@@ -65,10 +72,12 @@ class DualArmConfig(Schema):
     # not in the paper (docs/dual_arm.md)
     M_bar_kg_m2: vector(1e-6, 1e3) = described((0.6, 0.6, 0.6), unit="kg m^2",
                                                doc="eq. 2's M_bar (not given): the drive's I_m")
-    shared_weight: Real = real(0.9, ge=0.0, le=1.0, doc="how much of each pad's x_d comes from the other pad's "
-                               "position (eq. 3's shared information); the rest from its own nominal pose")
-    # §3.2's profile
-    grip_s: Real = real(1.0, ge=0.0, le=60.0, unit="s", doc="the pads close on the rod before the paper's t = 0")
+    pad_reach_m: Real = real(0.05, ge=0.0, le=1.0, unit="m",
+                             doc="how far from its start pose the shared position may move a pad's x_d")
+    # §3.2's profile, after the approach and the grip (the paper starts with the pads on the rod)
+    approach_s: Real = real(3.0, ge=0.5, le=600.0, unit="s",
+                            doc="the vehicles move beside the rod (their formation), the arms held still")
+    grip_s: Real = real(3.0, ge=0.1, le=60.0, unit="s", doc="the pads close on the rod, before the paper's t = 0")
     rise_s: Real = real(5.0, ge=0.5, le=600.0, unit="s")
     rise_m: Real = real(1.0, ge=0.0, le=100.0, unit="m")
     cruise_s: Real = real(5.0, ge=0.5, le=600.0, unit="s")
@@ -76,6 +85,8 @@ class DualArmConfig(Schema):
     descend_s: Real = real(5.0, ge=0.5, le=600.0, unit="s")
     descend_m: Real = real(1.0, ge=0.0, le=100.0, unit="m")
     rod_length_m: Real = real(0.8, ge=0.05, le=10.0, unit="m", doc="what the companion knows of the rod")
+    rod_centre_enu_m: vec3(-1e4, 1e4) = described((0.0, 0.0, 1.0), unit="m",
+                                                  doc="where the rod rests (the mocap frame): the task's pick-up point")
 
     @property
     def duration_s(self) -> float:

@@ -10,8 +10,9 @@ the drive holds its motors where they are. The references: the step's constant t
 the transport the impedance model's (`flightstack.control.impedance`) with x_d = each pad's
 pose at the start, its x (along its normal) drawn towards where the other pad's position
 puts the rod's end (`shared_weight`: eq. 3's shared information). The vehicles: held in the
-step; in the transport the profile from the holds (minimum jerk per phase), with the pads'
-measured push fed forward as an acceleration (the rod pushes each vehicle back with F).
+step; in the transport the approach into their places beside the rod, then the profile
+(minimum jerk per phase), with the pad's squeeze fed forward as an acceleration (the rod
+pushes each vehicle back with F).
 
 The log, per vehicle: q, the joint reference, the torques, the push F (x, z in B), the pad's
 (x, z) and x_d.
@@ -19,6 +20,7 @@ The log, per vehicle: q, the joint reference, the torques, the push F (x, z in B
 
 from __future__ import annotations
 
+import math
 from typing import Callable, Sequence
 
 import numpy as np
@@ -31,13 +33,16 @@ from flightstack.estimation.eskf import StateEstimate
 from flightstack.geometry import rotation
 from flightstack.link import encode
 from flightstack.missions.base import FleetSettings, FlyingVehicle, MissionBase
-from flightstack.missions.dual_arm.config import METHODS, DualArmConfig, torque_limits
+from flightstack.missions.dual_arm.config import METHODS, DualArmConfig, pad_stiffness, torque_limits
 from flightstack.missions.manipulator.config import arm_path
 from flightstack.reference import min_jerk
 from flightstack.schema import Schema
 from flightstack.topics import JointState, WristWrench
 
 NORTH_ENU = np.array([0.0, 1.0, 0.0])
+MAX_PAD_TILT_RAD = 0.5
+CONTACT_N = 1.0
+GRIP_RAMP_SHARE = 2.0 / 3.0  # how far the arm turns its pad to keep it square to the rod
 UP_ENU = np.array([0.0, 0.0, 1.0])
 LOG_COLUMNS = ("q1_rad", "q2_rad", "q3_rad", "qr1_rad", "qr2_rad", "qr3_rad", "tau1_n_m", "tau2_n_m", "tau3_n_m",
                "push_x_n", "push_z_n", "ee_x_m", "ee_z_m", "ee_xd_m", "ee_zd_m")
@@ -47,8 +52,9 @@ class ArmControl:
     """One arm's controller: the joint law of the configured method and, in the transport, the
     impedance that gives its references."""
 
-    def __init__(self, cfg: DualArmConfig, arm: cog.ArmModel):
+    def __init__(self, cfg: DualArmConfig, arm: cog.ArmModel, pad_stiffness_n_m: float = 0.0):
         self.cfg, self.arm = cfg, arm
+        self.pad_stiffness = pad_stiffness_n_m
         v = lambda name: np.array(getattr(cfg, name), float)  # noqa: E731
         self.M_bar = v("M_bar_kg_m2")
         self.gains = NftsmGains(v("nftsm_k1"), v("nftsm_k2"), v("nftsm_alpha"), v("nftsm_beta"), v("nftsm_c1"),
@@ -64,10 +70,13 @@ class ArmControl:
         self.tau = np.full(arm.n_joints, np.nan)
         self._t: float | None = None
 
+    def hold_pose(self) -> None:
+        """The mission starts: the arm's pose (its drive holds it) is its pad's nominal one."""
+        self.x_nominal = self.x_d = task_pose(self.arm, self.joints.q_rad)
+
     def begin(self) -> None:
-        """The mission starts: the references from where the arm is."""
+        """Its control starts: the references from where the arm is."""
         q = self.joints.q_rad
-        self.x_nominal = self.x_d = task_pose(self.arm, q)
         if self.cfg.task == "transport":
             c = self.cfg
             gains = ImpedanceGains(np.array(c.impedance_M), np.array(c.impedance_B), np.array(c.impedance_K))
@@ -82,15 +91,19 @@ class ArmControl:
         g_tool = (R_enu_flu @ R_tool_b).T @ np.array([0.0, 0.0, -GRAVITY_M_S2])
         return R_tool_b @ (self.wrist.force_n + self.arm.links[-1].mass_kg * g_tool)
 
-    def torque(self, t_s: float, x_d: np.ndarray | None, push_b: np.ndarray) -> np.ndarray:
-        """The motor torques for now (x_d: the pad's desired (x, z, phi) in B, transport only)."""
+    def torque(self, t_s: float, x_d: np.ndarray | None, push_b: np.ndarray, grip: float = 1.0) -> np.ndarray:
+        """The motor torques for now (x_d: the pad's desired (x, z, phi) in B, transport only;
+        grip: how far the grip has closed, 0 .. 1, the share of F_d asked for)."""
         j, c = self.joints, self.cfg
         dt = 0.0 if self._t is None else max(0.0, t_s - self._t)
         self._t = t_s
         if self.impedance is not None:
             self.x_d = x_d
             F = push_b[[0, 2]]
-            F_d = np.array([c.contact_force_n, 0.0])  # along the pad's normal: B's x
+            if self.pad_stiffness > 0.0:  # the pad's face is behind the tool point by its wrist's give
+                phi = x_d[2]
+                x_d = x_d + F[0] / self.pad_stiffness * np.array([math.cos(phi), -math.sin(phi), 0.0])
+            F_d = np.array([grip * c.contact_force_n, 0.0])  # along the pad's normal: B's x
             zero = np.zeros(3)
             ref = self.impedance.step(dt, x_d, zero, zero, F, F_d) if dt > 0 else JointReference(
                 self.impedance.q_c.copy(), np.zeros(3), np.zeros(3))
@@ -119,9 +132,9 @@ class DualArmMission(MissionBase):
         path = arm_path(cfg.arm_model, fleet.scenario_dir)
         self.arm = cog.load_arm(path)
         self.limits = torque_limits(path)
-        self.arms = [ArmControl(cfg, self.arm) for _ in range(fleet.n_vehicles)]
-        self.holds: list[Reference] = []
-        self.t_start = self.t_paper0 = None  # the grip's start (the step's), the paper's t = 0
+        self.arms = [ArmControl(cfg, self.arm, pad_stiffness(path)) for _ in range(fleet.n_vehicles)]
+        self.holds: dict[int, Reference] = {}
+        self.t_start = self.t_grip = self.t_paper0 = None  # the approach's, the grip's, the paper's t = 0
         self.started = False
         self._poses: list[tuple[np.ndarray, np.ndarray] | None] = [None] * fleet.n_vehicles  # (r, R) ENU
 
@@ -135,26 +148,47 @@ class DualArmMission(MissionBase):
         missing = [v.index for v in vehicles if self.arms[v.index].joints is None]
         if missing:
             raise RuntimeError(f"dual_arm mission: no joint state (DEBUG_FLOAT_ARRAY JOINTS) from vehicles {missing}")
-        self.holds = [v.hold for v in vehicles]
+        self.holds = {v.index: v.hold for v in vehicles}
+        for a in self.arms:
+            a.hold_pose()
         c = self.cfg
-        self.t_start = t0
-        self.t_paper0 = t0 + (c.grip_s if c.task == "transport" else 0.0)
+        self.t_start = t0  # the approach's (the step's)
+        self.t_grip = t0 + (c.approach_s if c.task == "transport" else 0.0)
+        self.t_paper0 = self.t_grip + (c.grip_s if c.task == "transport" else 0.0)
         self.end_s = self.t_paper0 + c.duration_s
         self.started = True
         self.say(f"flightstack: dual_arm {c.task} with {c.method}: the paper's t = 0 at t={self.t_paper0:.3f}")
         return self.end_s
 
-    def reference(self, i: int, t: float) -> Reference:
-        hold = self.holds[i]
-        if self.cfg.task == "step":
-            return hold
+    def _formation(self, i: int) -> np.ndarray:
+        """Vehicle i's place beside the rod (where the task says it rests): the two apart along the
+        north by the rod's length and both pads' reach, the southern one facing north, at the
+        height that puts its pad at the rod's."""
+        d = self.cfg.rod_length_m + sum(a.x_nominal[0] for a in self.arms)
+        south = min(self.holds, key=lambda k: self.holds[k].position_enu_m[1])
+        p = np.array(self.cfg.rod_centre_enu_m) + (-0.5 if i == south else 0.5) * d * NORTH_ENU
+        p[2] -= self.arms[i].x_nominal[1]
+        return p
+
+    def _profile(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """§3.2's displacement from the rod's resting place at t: rise, cruise, descent
+        (minimum jerk each), and its rate and acceleration; zero before the paper's t = 0."""
         c, s = self.cfg, t - self.t_paper0
-        p, v, a = hold.position_enu_m.copy(), np.zeros(3), np.zeros(3)
+        p, v, a = np.zeros(3), np.zeros(3), np.zeros(3)
         for T, delta, t_start in ((c.rise_s, c.rise_m * UP_ENU, 0.0), (c.cruise_s, c.cruise_m * NORTH_ENU, c.rise_s),
                                   (c.descend_s, -c.descend_m * UP_ENU, c.rise_s + c.cruise_s)):
             dp, dv, da = min_jerk(np.zeros(3), delta, T, s - t_start)
             p, v, a = p + dp, v + dv, a + da
-        return Reference(p, v, a, hold.yaw_rad)
+        return p, v, a
+
+    def reference(self, i: int, t: float) -> Reference:
+        hold = self.holds[i]
+        if self.cfg.task == "step" or t < self.t_start:
+            return hold
+        # the approach: from the hold into the formation; then the grip there and the paper's phases
+        p, v, a = min_jerk(hold.position_enu_m, self._formation(i), self.cfg.approach_s, t - self.t_start)
+        dp, dv, da = self._profile(t)
+        return Reference(p + dp, v + dv, a + da, hold.yaw_rad)
 
     def fleet_update(self, now_s: float, vehicles: Sequence[FlyingVehicle]) -> None:
         """Every pad's pose in the world, shared between the arms (eq. 3's shared positions)."""
@@ -170,43 +204,59 @@ class DualArmMission(MissionBase):
         r, R = pose
         return r + R @ cog.link_frames(self.arm, joints.q_rad)[-1][:3, 3]
 
-    def _x_d(self, i: int) -> np.ndarray:
-        """Pad i's desired (x, z, phi) in its body: its start pose, x drawn towards the rod's end
-        that the other pad's position gives (the rod's length from it, along the line between)."""
+    def _grip(self, t: float) -> float:
+        """0 .. 1 over the grip's first two thirds (smooth): the pads close on the rod gently, as
+        F_d rises; the last third lets the squeeze settle before the lift."""
+        tau = min(max((t - self.t_grip) / (GRIP_RAMP_SHARE * self.cfg.grip_s), 0.0), 1.0)
+        return tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+
+    def _x_d(self, i: int, t: float) -> np.ndarray:
+        """Pad i's desired (x, z, phi) in its body, from where it should be in the world: at the
+        rod's end, the rod where the plan has it (its resting place, then §3.2's profile),
+        level, its face square to the rod. Each arm makes up its own vehicle's attitude and
+        position errors, by no more than pad_reach_m (the vehicles close larger gaps,
+        `_formation`)."""
         a = self.arms[i]
-        x_d = a.x_nominal.copy()
-        if len(self.arms) != 2 or self._poses[i] is None:
-            return x_d
-        mine, other = self._pad_world(i), self._pad_world(1 - i)
-        if mine is None or other is None:
-            return x_d
-        u = (mine - other) / max(np.linalg.norm(mine - other), 1e-6)
+        mine = self._pad_world(i)
+        if mine is None:
+            return a.x_nominal.copy()
         r, R = self._poses[i]
-        shared = R.T @ (other + self.cfg.rod_length_m * u - r)
-        w = self.cfg.shared_weight
-        x_d[0] = w * shared[0] + (1.0 - w) * a.x_nominal[0]
-        return x_d
+        centre = np.array(self.cfg.rod_centre_enu_m) + self._profile(t)[0]
+        u = (centre - mine) * np.array([1.0, 1.0, 0.0])  # towards the rod, level
+        u /= max(np.linalg.norm(u), 1e-6)
+        d, v = R.T @ (centre - 0.5 * self.cfg.rod_length_m * u - r), R.T @ u
+        wanted = np.array([d[0], d[2], np.arctan2(-v[2], v[0])])
+        reach = self.cfg.pad_reach_m
+        limits = np.array([reach, reach, MAX_PAD_TILT_RAD])
+        return a.x_nominal + np.clip(wanted - a.x_nominal, -limits, limits)
 
     def control_reference(self, vehicle: FlyingVehicle, reference: Reference) -> Reference:
-        """The pad's measured push fed forward: the vehicle leans into the rod's reaction."""
+        """The pad's squeeze fed forward: the vehicle leans into the rod's reaction. What the grip
+        asks (F_d as it closes) while the pad touches the rod (its measured push is at least
+        CONTACT_N): the measured push itself would cancel the contact's own restoring force,
+        and without the contact's check a vehicle whose pad lost the rod would fly into it."""
         if self.cfg.task != "transport" or not vehicle.in_mission or vehicle.vehicle is None:
             return reference
         est = vehicle.estimate()
-        if est is None:
+        if est is None or self.t_grip is None:
             return reference
-        push = rotation(est.q_enu_flu) @ self.arms[vehicle.index].push_b(rotation(est.q_enu_flu))
+        R = rotation(est.q_enu_flu)
+        asked = self._grip(vehicle.now) * self.cfg.contact_force_n
+        touching = self.arms[vehicle.index].push_b(R)[0] >= CONTACT_N
+        squeeze_b = np.array([asked if touching else 0.0, 0.0, 0.0])
+        a_ff = R @ squeeze_b / vehicle.vehicle.mass_kg
         return Reference(reference.position_enu_m, reference.velocity_enu_m_s,
-                         reference.acceleration_enu_m_s2 + push / vehicle.vehicle.mass_kg, reference.yaw_rad)
+                         reference.acceleration_enu_m_s2 + a_ff, reference.yaw_rad)
 
     def messages(self, vehicle: FlyingVehicle) -> list:
         a = self.arms[vehicle.index]
-        if not (self.started and vehicle.in_mission and a.joints is not None and vehicle.now >= self.t_start):
+        if not (self.started and vehicle.in_mission and a.joints is not None and vehicle.now >= self.t_grip):
             return []
         if a.reference is None:  # its first period: the references from where it is
             a.begin()
         est = vehicle.estimate()
         R = rotation(est.q_enu_flu) if est is not None else np.eye(3)
-        tau = a.torque(a.joints.t_s, self._x_d(vehicle.index), a.push_b(R))
+        tau = a.torque(a.joints.t_s, self._x_d(vehicle.index, vehicle.now), a.push_b(R), self._grip(vehicle.now))
         return [encode.arm_torques(vehicle.sys_id, tau, self.limits)]
 
     def log_columns(self) -> tuple[str, ...]:
@@ -224,7 +274,7 @@ class DualArmMission(MissionBase):
         return [f"{v:.6f}" for v in values]
 
     def manifest(self) -> dict:
-        return {"trajectory_t0_s": self.t_paper0}
+        return {"trajectory_t0_s": self.t_paper0, "grip_t0_s": self.t_grip}
 
     @classmethod
     def method_of(cls, gains: Schema, config: DualArmConfig) -> str:
