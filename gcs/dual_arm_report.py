@@ -12,10 +12,11 @@ last instant the angle is outside +-SETTLE_BAND of |A| around the target (the ru
 it did not settle); after t = 3 s (the paper's window), rmse_deg and me_deg (the largest
 |q - q_target|).
 
-The transport (§3.2), per arm: contact_force_rms_error_n, the RMS of |F_n| - F_d over the
-paper's 15 s (F_n the rod's contact force on the pad along the rod's axis, MuJoCo's);
+The transport (§3.2), per arm: contact_force_mean_n and contact_force_rms_error_n, the mean
+of |F_n| and the RMS of |F_n| - F_d over the paper's 15 s (F_n the rod's contact force on the
+pad along the rod's axis, MuJoCo's);
 contact_force_settling_s, from the start of the grip, the last instant |F_n - F_d| exceeds
-FORCE_BAND of F_d; ee_rms_error_m, the RMS of the pad's (x, z) from its desired pose
+FORCE_BAND of F_d (the window's length: it never settled there); ee_rms_error_m, the RMS of the pad's (x, z) from its desired pose
 (body frame, the companion's); position_me_m, each vehicle's largest distance from its
 reference; rod_dropped (and rod_dropped_t_s, paper's t) when the rod's centre is more than
 DROP_M from the midpoint of the pads (held, it is there).
@@ -110,7 +111,8 @@ def _force_metrics(arm: ArmTrack, F_d: float) -> dict:
     outside = np.abs(F - F_d) > FORCE_BAND * F_d
     start = arm.t_s[0]
     ee = np.linalg.norm(arm.ee_m[paper] - arm.ee_d_m[paper], axis=1)
-    return {"contact_force_rms_error_n": round(float(np.sqrt(np.mean((F[paper] - F_d) ** 2))), 4),
+    return {"contact_force_mean_n": round(float(np.mean(F[paper])), 3),
+            "contact_force_rms_error_n": round(float(np.sqrt(np.mean((F[paper] - F_d) ** 2))), 4),
             "contact_force_settling_s": round(float(arm.t_s[outside][-1] - start) if outside.any() else 0.0, 3),
             "ee_rms_error_m": round(float(np.sqrt(np.nanmean(ee**2))), 5),
             "position_me_m": round(float(np.linalg.norm(arm.vehicle_enu_m - arm.reference_enu_m, axis=1).max()), 4)}
@@ -141,12 +143,13 @@ def table(results: dict[str, dict]) -> str:
                                for j in m["joints"])
             lines.append(f"| {name} | {cells} |")
         return "\n".join(lines)
-    lines = ["| controller | arm | force RMS error | force settling | pad RMS error | vehicle ME | rod |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| controller | arm | mean force | force RMS error | force settling | pad RMS error | vehicle ME | rod |",
+             "|---|---|---|---|---|---|---|---|"]
     for name, m in results.items():
         rod = f"dropped at t = {m['rod_dropped_t_s']} s" if m["rod_dropped"] else "held"
         for sysid, a in m["arms"].items():
-            lines.append(f"| {name} | {sysid} | {a['contact_force_rms_error_n']:.3f} N | {a['contact_force_settling_s']:.2f} s "
+            lines.append(f"| {name} | {sysid} | {a['contact_force_mean_n']:.2f} N | {a['contact_force_rms_error_n']:.3f} N "
+                         f"| {a['contact_force_settling_s']:.2f} s "
                          f"| {1000 * a['ee_rms_error_m']:.2f} mm | {a['position_me_m']:.3f} m | {rod} |")
     return "\n".join(lines)
 

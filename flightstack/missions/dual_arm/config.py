@@ -72,8 +72,11 @@ class DualArmConfig(Schema):
     # not in the paper (docs/dual_arm.md)
     M_bar_kg_m2: vector(1e-6, 1e3) = described((0.6, 0.6, 0.6), unit="kg m^2",
                                                doc="eq. 2's M_bar (not given): the drive's I_m")
-    pad_reach_m: Real = real(0.05, ge=0.0, le=1.0, unit="m",
-                             doc="how far from its start pose the shared position may move a pad's x_d")
+    pad_reach_m: Real = real(0.12, ge=0.0, le=1.0, unit="m",
+                             doc="how far from its start pose (x, z in the body) a pad's x_d may go to make "
+                             "up for its vehicle's errors")
+    release_s: Real | None = described(None, unit="s", doc="the paper's t at which the pads let go (F_d = 0, "
+                                       "back to their start pose): the contact check (the rod must drop)")
     # §3.2's profile, after the approach and the grip (the paper starts with the pads on the rod)
     approach_s: Real = real(3.0, ge=0.5, le=600.0, unit="s",
                             doc="the vehicles move beside the rod (their formation), the arms held still")

@@ -5,14 +5,15 @@ between the pads and the rod, the vehicles under the scenario's PID position loo
 
 Per arm (`ArmControl`), at every answer of its vehicle's link (the telemetry period): the
 joint state (DEBUG_FLOAT_ARRAY JOINTS) and the wrist's force (WRIST_FT) in, motor torques out
-(SET_ACTUATOR_CONTROL_TARGET group 3); before the mission and after it nothing is sent, and
-the drive holds its motors where they are. The references: the step's constant targets; in
-the transport the impedance model's (`flightstack.control.impedance`) with x_d = each pad's
-pose at the start, its x (along its normal) drawn towards where the other pad's position
-puts the rod's end (`shared_weight`: eq. 3's shared information). The vehicles: held in the
-step; in the transport the approach into their places beside the rod, then the profile
-(minimum jerk per phase), with the pad's squeeze fed forward as an acceleration (the rod
-pushes each vehicle back with F).
+(SET_ACTUATOR_CONTROL_TARGET group 3); before its control starts and after the mission
+nothing is sent, and the drive holds its motors where they are. The references: the step's
+constant targets; in the transport the impedance model's (`flightstack.control.impedance`),
+x_d where the pad should be in the world (the rod's end where the plan has the rod: its
+resting place, then the profile), seen from the vehicle as it flies, so that each arm makes up
+its own vehicle's errors. The transport's phases: the approach (the vehicles from their holds
+into their places beside the rod, the arms still), the grip (F_d ramped up, the pads close),
+then the paper's 15 s; the squeeze asked of each pad fed forward to its vehicle while the pad
+touches the rod. release_s lets go mid-flight (the check that the contact is real).
 
 The log, per vehicle: q, the joint reference, the torques, the push F (x, z in B), the pad's
 (x, z) and x_d.
@@ -42,7 +43,8 @@ from flightstack.topics import JointState, WristWrench
 NORTH_ENU = np.array([0.0, 1.0, 0.0])
 MAX_PAD_TILT_RAD = 0.5
 CONTACT_N = 1.0
-GRIP_RAMP_SHARE = 2.0 / 3.0  # how far the arm turns its pad to keep it square to the rod
+GRIP_RAMP_SHARE = 2.0 / 3.0
+RELEASE_OPEN_M = 0.04  # how far the arm turns its pad to keep it square to the rod
 UP_ENU = np.array([0.0, 0.0, 1.0])
 LOG_COLUMNS = ("q1_rad", "q2_rad", "q3_rad", "qr1_rad", "qr2_rad", "qr3_rad", "tau1_n_m", "tau2_n_m", "tau3_n_m",
                "push_x_n", "push_z_n", "ee_x_m", "ee_z_m", "ee_xd_m", "ee_zd_m")
@@ -191,7 +193,7 @@ class DualArmMission(MissionBase):
         return Reference(p + dp, v + dv, a + da, hold.yaw_rad)
 
     def fleet_update(self, now_s: float, vehicles: Sequence[FlyingVehicle]) -> None:
-        """Every pad's pose in the world, shared between the arms (eq. 3's shared positions)."""
+        """Every vehicle's pose, for its pad's place in the world."""
         for v in vehicles:
             est = v.estimate()
             if est is not None:
@@ -204,9 +206,14 @@ class DualArmMission(MissionBase):
         r, R = pose
         return r + R @ cog.link_frames(self.arm, joints.q_rad)[-1][:3, 3]
 
+    def _released(self, t: float) -> bool:
+        return self.cfg.release_s is not None and t >= self.t_paper0 + self.cfg.release_s
+
     def _grip(self, t: float) -> float:
         """0 .. 1 over the grip's first two thirds (smooth): the pads close on the rod gently, as
-        F_d rises; the last third lets the squeeze settle before the lift."""
+        F_d rises; the last third lets the squeeze settle before the lift. 0 once released."""
+        if self._released(t):
+            return 0.0
         tau = min(max((t - self.t_grip) / (GRIP_RAMP_SHARE * self.cfg.grip_s), 0.0), 1.0)
         return tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
 
@@ -218,6 +225,8 @@ class DualArmMission(MissionBase):
         `_formation`)."""
         a = self.arms[i]
         mine = self._pad_world(i)
+        if self._released(t):  # open: back to the start pose, RELEASE_OPEN_M short of the rod
+            return a.x_nominal - np.array([RELEASE_OPEN_M, 0.0, 0.0])
         if mine is None:
             return a.x_nominal.copy()
         r, R = self._poses[i]
