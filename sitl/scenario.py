@@ -226,7 +226,7 @@ class CableArmsTable(Schema):
     platform_com_frd_m: vec3(-1.0, 1.0) = described((0.0, 0.0, 0.0), unit="m",
                                                     doc="the platform's own centre of mass (where its battery balances the arm)")
     telemetry_rate_hz: Real = real(250.0, ge=1.0, le=1000.0, unit="Hz",
-                                   doc="ACTUATOR_OUTPUT_STATUS, DEBUG_FLOAT_ARRAY JOINTS and WRIST_FT")
+                                   doc="ACTUATOR_OUTPUT_STATUS, DEBUG_FLOAT_ARRAY JOINTS and WRIST_FT on the onboard link (GCS: 50 Hz)")
 
 
 class RodTable(Schema):

@@ -18,8 +18,8 @@ less the pad's weight), F_d its desired value: with F = F_d the arm is at x_d. (
 "= F - F_d", has the opposite sign to eq. 4: it would push away from a contact that gives less
 force than F_d; eq. 4's is the one that regulates.) Then
 q_c' = J(q_c)^-1 (x_c' + k_ik (x_c - f(q_c))) (differential inverse kinematics with drift
-correction), q_c'' = J^-1 (x_c'' - J' q_c') (eq. 6). With the joints tracking q_c the arm obeys
-eq. 3. Frames: the body B (z-up, FLU) of the arm file; x along B's x, z along its z.
+correction), q_c'' = J^-1 (x_c'' - J' q_c') (eq. 6, J' from the last period's J). With the
+joints tracking q_c the arm obeys eq. 3. Frames: the body B (z-up, FLU) of the arm file; x along B's x, z along its z.
 """
 
 from __future__ import annotations
@@ -53,13 +53,6 @@ def task_jacobian(arm: ArmModel, q: np.ndarray) -> np.ndarray:
     return J
 
 
-def jacobian_dot_q_dot(arm: ArmModel, q: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
-    """J' q' (eq. 6): the task acceleration at zero joint acceleration."""
-    h = 1e-5
-    q, q_dot = np.asarray(q, float), np.asarray(q_dot, float)
-    return (task_jacobian(arm, q + h * q_dot) - task_jacobian(arm, q - h * q_dot)) @ q_dot / (2 * h)
-
-
 @dataclass(frozen=True)
 class ImpedanceGains:
     """Table 1: M_m, B_m, K_m for (x, z); the tool angle's row the same per unit inertia."""
@@ -91,6 +84,7 @@ class ImpedanceModel:
         self.q_c_dot = np.zeros_like(self.q_c)
         self.x_c = task_pose(arm, self.q_c)
         self.x_c_dot = np.zeros(3)
+        self._J = task_jacobian(arm, self.q_c)
 
     def step(self, dt_s: float, x_d: np.ndarray, x_d_dot: np.ndarray, x_d_ddot: np.ndarray,
              F: np.ndarray, F_d: np.ndarray) -> JointReference:
@@ -104,5 +98,7 @@ class ImpedanceModel:
         drift = self.x_c - task_pose(self.arm, self.q_c)
         self.q_c_dot = np.linalg.solve(J, self.x_c_dot + IK_GAIN_1_S * drift)
         self.q_c = self.q_c + dt_s * self.q_c_dot
-        q_ddot = np.linalg.solve(J, x_c_ddot - jacobian_dot_q_dot(self.arm, self.q_c, self.q_c_dot))
+        J_dot = (J - self._J) / dt_s
+        self._J = J
+        q_ddot = np.linalg.solve(J, x_c_ddot - J_dot @ self.q_c_dot)
         return JointReference(self.q_c.copy(), self.q_c_dot.copy(), q_ddot)

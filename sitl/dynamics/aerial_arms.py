@@ -179,6 +179,7 @@ class AerialArms:
         self.model = mujoco.MjModel.from_xml_string(aerial_arms_mjcf(vehicles, setup, timestep_s, gravity_m_s2))
         self.data = mujoco.MjData(self.model)
         self.P = np.array([quad.pack_params(v[0], gravity_m_s2) for v in vehicles])
+        self._drag = self.P[:, [quad.P_DRAG_X, quad.P_DRAG_Y, quad.P_DRAG_Z]]
         self.w = np.zeros((self.n, 4))
         self.t_s = 0.0
         jnt = self.model.joint
@@ -248,10 +249,12 @@ class AerialArms:
         p = self.P[k]
         T, tx, ty, tz = quad.rotor_wrench(self.w[k], p)
         R = self.data.xmat[self._bodies[k]].reshape(3, 3)
-        x = self.vehicle_state(k)
-        v_body, omega = R.T @ x[3:6], x[10:13]
-        f = np.array([0.0, 0.0, -T]) - np.array([p[quad.P_DRAG_X], p[quad.P_DRAG_Y], p[quad.P_DRAG_Z]]) * v_body
-        m = np.array([tx, ty, tz]) - p[quad.P_DRAG_W] * omega + np.asarray(tau_ext_frd)
+        f = np.array([0.0, 0.0, -T])
+        m = np.array([tx, ty, tz]) + tau_ext_frd
+        if self._free[k] is not None:  # the drag of a flying platform (body frame)
+            va = self._free[k][1]
+            f -= self._drag[k] * (R.T @ self.data.qvel[va:va + 3])
+            m -= p[quad.P_DRAG_W] * self.data.qvel[va + 3:va + 6]
         return np.concatenate([R @ f, R @ m])
 
     # --- outputs ------------------------------------------------------------------------------

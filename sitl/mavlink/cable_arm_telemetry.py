@@ -1,5 +1,6 @@
-"""What paper 002's cable-driven arms put on the wire (docs/dual_arm.md), from every vehicle on
-its onboard and GCS links at `[arms] telemetry_rate_hz`, time_usec the sample time:
+"""What paper 002's cable-driven arms put on the wire (docs/dual_arm.md), from every vehicle,
+time_usec the sample time: on its onboard link (the companion's) at `[arms] telemetry_rate_hz`,
+on its GCS link at GCS_RATE_HZ (ground tools plot them; they do not close loops):
 
 - ACTUATOR_OUTPUT_STATUS: `active` the joints' bitmask, actuator[k] joint k's link-side angle
   [rad] (as paper 003's arm: ground tools plot it);
@@ -22,6 +23,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from sitl.mavlink.rates import Every
 
 FLOAT_ARRAY_LEN = 58  # DEBUG_FLOAT_ARRAY's data
+GCS_RATE_HZ = 50.0
 
 
 def _float_array(t_us: int, name: bytes, array_id: int, values) -> mavlink.MAVLink_debug_float_array_message:
@@ -32,10 +34,12 @@ def _float_array(t_us: int, name: bytes, array_id: int, values) -> mavlink.MAVLi
 class CableArmTelemetry:
     def __init__(self, world, rate_hz: float):
         self.world = world
-        self._every = Every(int(round(1e6 / rate_hz)))
+        self._onboard = Every(int(round(1e6 / rate_hz)))
+        self._gcs = Every(int(round(1e6 / min(rate_hz, GCS_RATE_HZ))))
 
     def send(self, t_us: int, endpoints) -> None:
-        if not self._every.due(t_us):
+        onboard, gcs = self._onboard.due(t_us), self._gcs.due(t_us)
+        if not (onboard or gcs):
             return
         n = self.world.n_joints
         for k, ep in enumerate(endpoints):
@@ -47,6 +51,6 @@ class CableArmTelemetry:
                                                                  j.theta_dot_rad_s, self.world.motor_torque[k]])),
                 _float_array(t_us, b"WRIST_FT", 0, np.concatenate([force, torque])),
             )
-            for link in ep.links:
-                for msg in msgs:
+            for link, due in zip(ep.links, (onboard, gcs)):  # (onboard, GCS)
+                for msg in msgs if due else ():
                     link.send(msg)

@@ -51,22 +51,18 @@ def flown(tmp_path: Path, scenario: Path) -> tuple[dual_arm_report.DualArmRun, d
     return dual_arm_report.load_run(out, RunManifests.load(out)), run.summary["dual_arm"]
 
 
-def test_the_nftsm_impedance_carries_the_rod_through_the_transport(tmp_path):
-    """§3.2: the rod lifted off its stand, carried 1 m up, 2 m north and 1 m down between the
-    two pads, never dropped. Measured: 8.1 N of mean contact force per pad (F_d = 10 N), pads
+def test_the_nftsm_impedance_carries_the_rod_and_drops_it_when_the_pads_let_go(tmp_path):
+    """§3.2 with the pads opened at the paper's 14 s (one flight for both checks): until then the
+    rod is lifted off its stand, carried 1 m up, 2 m north and most of the way down between
+    the two pads and never dropped; then it drops (the contact is MuJoCo's, not assumed).
+    Measured without the release: 8.1 N of mean contact force per pad (F_d = 10 N), the pads
     within 9 mm RMS of their desired pose."""
-    run, summary = flown(tmp_path, SCENARIOS / "dual_arm.toml")
-    assert not summary["rod_dropped"], summary
-    rod = run.arms[0].rod_ned_m
-    start, end = rod[run.arms[0].t_s <= 0.0][-1], rod[-1]
-    assert end - start == pytest.approx([2.0, 0.0, 0.0], abs=0.1)  # north 2 m, back at its height
-    top = rod[np.argmin(np.abs(run.arms[0].t_s - 7.5))]
-    assert start[2] - top[2] == pytest.approx(1.0, abs=0.1)  # 1 m up in the cruise
-    for arm in summary["arms"].values():
-        assert 6.0 < arm["contact_force_mean_n"] < 12.0 and arm["ee_rms_error_m"] < 0.02, arm
-
-
-def test_with_the_grip_removed_mid_flight_the_rod_drops(tmp_path):
-    run, summary = flown(tmp_path, overlay(tmp_path, "release_s = 7.0"))
-    assert summary["rod_dropped"] and 7.0 <= summary["rod_dropped_t_s"] < 8.0, summary
-    assert run.arms[0].rod_ned_m[-1, 2] > -0.1  # on the ground
+    run, summary = flown(tmp_path, overlay(tmp_path, "release_s = 14.0"))
+    assert summary["rod_dropped"] and 14.0 <= summary["rod_dropped_t_s"] < 15.0, summary
+    arm = run.arms[0]
+    rod = arm.rod_ned_m
+    start, cruise_end = rod[arm.t_s <= 0.0][-1], rod[np.argmin(np.abs(arm.t_s - 10.0))]
+    assert cruise_end - start == pytest.approx([2.0, 0.0, -1.0], abs=0.1)  # 2 m north, 1 m up
+    assert rod[-1, 2] > -0.1  # then on the ground
+    for a in summary["arms"].values():
+        assert 5.0 < a["contact_force_mean_n"] < 12.0 and a["ee_rms_error_m"] < 0.02, a

@@ -52,6 +52,7 @@ def test_a_very_stiff_cable_reproduces_the_rigid_arm():
 
 def test_energy_of_the_free_undamped_arm_without_gravity_is_conserved():
     arm = with_drive(motor_damping_n_m_s_rad=(0.0,) * 3, spring_damping_n_m_s_rad=(0.0,) * 3)
+    arm = replace(arm, pad=replace(arm.pad, damping_n_s_m=0.0))  # the wrist's spring stays, undamped
     vehicle = VEHICLE.model_copy(update=dict(linear_drag_n_s_m=(0.0, 0.0, 0.0), angular_drag_n_m_s=0.0))
     world = AerialArms([(vehicle, (0.0, 0.0, 0.0), 0.0)], AerialArmsSetup(arm, POSE, integrator="RK4"), 1e-4,
                        gravity_m_s2=0.0)

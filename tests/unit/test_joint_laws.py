@@ -39,7 +39,7 @@ def test_the_sliding_surface_by_hand():
     assert s == pytest.approx([0.2 + 0.3 * 0.04 - 0.2 * 0.3 ** 1.5, -0.5 - 0.3 * 0.25, 0.1 * 0.4 ** 1.5])
 
 
-def fly_nominal(g: NftsmGains, seconds: float, dt: float = 2e-4) -> tuple[np.ndarray, np.ndarray]:
+def fly_nominal(g: NftsmGains, seconds: float, dt: float = 5e-4) -> tuple[np.ndarray, np.ndarray]:
     """The nominal model M_bar q'' = tau - H_0 (H_0 known) from §3.1's step: q_d = 20 deg."""
     M_bar, H0 = np.full(3, 0.6), np.array([0.3, -0.2, 0.1])
     q, q_dot, q_d = np.radians([0.0, 60.0, 30.0]), np.zeros(3), np.radians([20.0] * 3)
@@ -59,7 +59,7 @@ def test_nftsm_reaches_the_surface_in_finite_time_on_the_nominal_model():
     reached = np.argmax(s < 1e-4, axis=0)  # the first sample on the surface, per joint
     assert (s[0] > 0.1).all() and (reached > 0).all()
     # table 1's small reaching gains (c1 = 0.4-0.5, c2 = 1) take 5.9, 10.2 and 13.4 s here
-    assert (reached * 2e-4 < 14.5).all()
+    assert (reached * 5e-4 < 14.5).all()
     # on it, it stays (to the step's resolution), and the error follows it to zero
     for j in range(3):
         assert s[reached[j]:, j].max() < 2e-3

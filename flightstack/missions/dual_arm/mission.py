@@ -41,11 +41,11 @@ from flightstack.schema import Schema
 from flightstack.topics import JointState, WristWrench
 
 NORTH_ENU = np.array([0.0, 1.0, 0.0])
-MAX_PAD_TILT_RAD = 0.5
-CONTACT_N = 1.0
-GRIP_RAMP_SHARE = 2.0 / 3.0
-RELEASE_OPEN_M = 0.04  # how far the arm turns its pad to keep it square to the rod
 UP_ENU = np.array([0.0, 0.0, 1.0])
+MAX_PAD_TILT_RAD = 0.5  # how far the arm turns its pad to keep it square to the rod
+CONTACT_N = 1.0  # a pad pushing at least this touches the rod
+GRIP_RAMP_SHARE = 2.0 / 3.0  # of the grip, the share over which F_d rises
+RELEASE_OPEN_M = 0.04  # released, each pad goes this far back from its start pose
 LOG_COLUMNS = ("q1_rad", "q2_rad", "q3_rad", "qr1_rad", "qr2_rad", "qr3_rad", "tau1_n_m", "tau2_n_m", "tau3_n_m",
                "push_x_n", "push_z_n", "ee_x_m", "ee_z_m", "ee_xd_m", "ee_zd_m")
 
