@@ -30,7 +30,6 @@ import numpy as np
 
 from flightstack.estimation.cog import ArmModel, link_frames
 
-FD_STEP_RAD = 1e-6
 IK_GAIN_1_S = 50.0
 
 
@@ -43,13 +42,18 @@ def task_pose(arm: ArmModel, q: np.ndarray) -> np.ndarray:
 
 
 def task_jacobian(arm: ArmModel, q: np.ndarray) -> np.ndarray:
-    """d(x, z, phi)/dq, by central differences of the forward kinematics."""
-    q = np.asarray(q, float)
-    J = np.zeros((3, len(q)))
-    for j in range(len(q)):
-        dq = np.zeros(len(q))
-        dq[j] = FD_STEP_RAD
-        J[:, j] = (task_pose(arm, q + dq) - task_pose(arm, q - dq)) / (2 * FD_STEP_RAD)
+    """d(x, z, phi)/dq from one pass of the kinematics: joint j turns the tool point about its
+    axis z_j through its origin p_j (z_j x (p - p_j)) and the tool's x axis a (z_j x a), of
+    which phi = atan2(-a_z, a_x) takes the part in B's x-z plane."""
+    frames = link_frames(arm, q)
+    tool = frames[-1]
+    p, a = tool[:3, 3], tool[:3, 0]
+    joints = [T for T, link in zip(frames, arm.links) if link.revolute]
+    J = np.zeros((3, len(joints)))
+    for j, T in enumerate(joints):
+        z = T[:3, 2]
+        dp, da = np.cross(z, p - T[:3, 3]), np.cross(z, a)
+        J[:, j] = (dp[0], dp[2], (-a[0] * da[2] + a[2] * da[0]) / (a[0] ** 2 + a[2] ** 2))
     return J
 
 

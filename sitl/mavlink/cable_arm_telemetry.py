@@ -2,8 +2,8 @@
 time_usec the sample time: on its onboard link (the companion's) at `[arms] telemetry_rate_hz`,
 on its GCS link at GCS_RATE_HZ (ground tools plot them; they do not close loops):
 
-- ACTUATOR_OUTPUT_STATUS: `active` the joints' bitmask, actuator[k] joint k's link-side angle
-  [rad] (as paper 003's arm: ground tools plot it);
+- ACTUATOR_OUTPUT_STATUS, on both links at GCS_RATE_HZ: `active` the joints' bitmask,
+  actuator[k] joint k's link-side angle [rad] (as paper 003's arm: ground tools plot it);
 - DEBUG_FLOAT_ARRAY "JOINTS", array_id = n (the number of joints): data[0:n] the link-side
   angles q [rad] (joint encoders), [n:2n] their rates [rad/s], [2n:3n] the motor-side angles
   theta [rad] (motor encoders), [3n:4n] their rates, [4n:5n] the torque each motor applies
@@ -45,12 +45,14 @@ class CableArmTelemetry:
         for k, ep in enumerate(endpoints):
             j = self.world.joints(k)
             force, torque = self.world.wrist(k)
-            msgs = (
-                mavlink.MAVLink_actuator_output_status_message(t_us, (1 << n) - 1, j.q_rad.tolist() + [0.0] * (32 - n)),
+            msgs = [
                 _float_array(t_us, b"JOINTS", n, np.concatenate([j.q_rad, j.q_dot_rad_s, j.theta_rad,
                                                                  j.theta_dot_rad_s, self.world.motor_torque[k]])),
                 _float_array(t_us, b"WRIST_FT", 0, np.concatenate([force, torque])),
-            )
+            ]
+            if gcs:
+                msgs.append(mavlink.MAVLink_actuator_output_status_message(
+                    t_us, (1 << n) - 1, j.q_rad.tolist() + [0.0] * (32 - n)))
             for link, due in zip(ep.links, (onboard, gcs)):  # (onboard, GCS)
                 for msg in msgs if due else ():
                     link.send(msg)

@@ -71,6 +71,13 @@ class ArmControl:
         self.reference: JointReference | None = None
         self.tau = np.full(arm.n_joints, np.nan)
         self._t: float | None = None
+        self._frames: tuple[JointState, list[np.ndarray]] | None = None
+
+    def tool(self) -> np.ndarray:
+        """The tool's 4x4 pose in B at the measured joints (computed once per joint state)."""
+        if self._frames is None or self._frames[0] is not self.joints:
+            self._frames = (self.joints, cog.link_frames(self.arm, self.joints.q_rad))
+        return self._frames[1][-1]
 
     def hold_pose(self) -> None:
         """The mission starts: the arm's pose (its drive holds it) is its pad's nominal one."""
@@ -89,7 +96,7 @@ class ArmControl:
         plus the pad's weight (the sensor carries it), through the tool's rotation."""
         if self.wrist is None or self.joints is None:
             return np.zeros(3)
-        R_tool_b = cog.link_frames(self.arm, self.joints.q_rad)[-1][:3, :3]
+        R_tool_b = self.tool()[:3, :3]
         g_tool = (R_enu_flu @ R_tool_b).T @ np.array([0.0, 0.0, -GRAVITY_M_S2])
         return R_tool_b @ (self.wrist.force_n + self.arm.links[-1].mass_kg * g_tool)
 
@@ -204,7 +211,7 @@ class DualArmMission(MissionBase):
         if pose is None or joints is None:
             return None
         r, R = pose
-        return r + R @ cog.link_frames(self.arm, joints.q_rad)[-1][:3, 3]
+        return r + R @ self.arms[i].tool()[:3, 3]
 
     def _released(self, t: float) -> bool:
         return self.cfg.release_s is not None and t >= self.t_paper0 + self.cfg.release_s
