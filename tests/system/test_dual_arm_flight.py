@@ -21,9 +21,12 @@ SCENARIOS = ROOT / "configs" / "scenarios"
 
 
 def test_the_step_is_flown_by_the_three_controllers(tmp_path):
-    """Measured (docs/dual_arm.md): PID settles in 0.8-1.8 s, SMC in 2.0-3.9 s, NFTSM in 6.3 s,
-    9.3 s and not within the 10 s (table 1's small reaching gains); none overshoots 1 %."""
-    summary = compare_controllers(SCENARIOS / "dual_arm_step.toml", tmp_path, "lockstep", 300)
+    """Measured on the scenario's 10 s (docs/dual_arm.md): PID settles in 0.8-1.8 s, SMC in
+    2.0-3.9 s, NFTSM in 6.3 s, 9.3 s and not within the 10 s (table 1's small reaching gains);
+    none overshoots 1 %. Flown here for 7 s (the suite's time)."""
+    scenario = tmp_path / "dual_arm_step_7s.toml"
+    scenario.write_text(f'extends = "{SCENARIOS / "dual_arm_step.toml"}"\n[companion.mission]\nstep_s = 7.0\n')
+    summary = compare_controllers(scenario, tmp_path, "lockstep", 300)
     assert all(c == {"sitl": 0, "companion": 0} for c in summary["exit_codes"].values()), summary["exit_codes"]
     results = summary["controllers"]
     assert set(results) == set(dual_arm_report.METHODS)
@@ -32,7 +35,8 @@ def test_the_step_is_flown_by_the_three_controllers(tmp_path):
             assert joint["ts_s"] < 6.0 and joint["mp_percent"] < 5.0 and joint["me_deg"] < 1.0, (name, joint)
     nftsm = results["nftsm"]["joints"]
     assert all(j["mp_percent"] < 5.0 for j in nftsm)
-    assert nftsm[0]["ts_s"] < 9.0  # joint 1 (the smallest step, 20 deg) settles within the run
+    assert nftsm[0]["ts_s"] < 7.0  # joint 1 (the smallest step, 20 deg) settles within the run
+    assert all(n["ts_s"] > s["ts_s"] for n, s in zip(nftsm, results["smc"]["joints"]))  # and slower than SMC
     table = (tmp_path / "table.md").read_text()
     assert all(f"| {name} |" in table for name in dual_arm_report.METHODS)
     assert (tmp_path / "dual_arm_joints.png").stat().st_size > 0 and (tmp_path / "dual_arm_torques.png").exists()
