@@ -373,6 +373,9 @@ def parse_scenario(table: dict, where: str, base_dir: Path) -> Scenario:
     if arm is not None and payload is not None:
         raise ConfigError(f"{where}: arm, payload: an [arm] and a [payload] together are not modelled (one or the other)")
     aerial_arms = _aerial_arms(f, where, base_dir)
+    if f.companion.get("mission", {}).get("kind") == "dual_arm" and aerial_arms is None:
+        raise ConfigError(f'{where}: companion.mission.kind = "dual_arm": the scenario needs [arms] '
+                          "(the cable-driven arms the mission flies)")
     for k, d in enumerate(f.disturbances):
         _index(d.vehicle, len(vehicles), f"{where}: disturbances[{k}].vehicle")
     _check_companion_model(f, vehicles, where)

@@ -7,8 +7,10 @@ from pathlib import Path
 
 import pytest
 
-from sitl.scenario import default_scenario, grid_positions, load_scenario
-from sitl.schema import ConfigError
+from sitl.scenario import default_scenario, grid_positions, load_scenario, parse_scenario
+from sitl.schema import ConfigError, load_scenario_file
+
+CONFIGS = Path(__file__).resolve().parents[2] / "configs"
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -122,3 +124,13 @@ def test_grid_and_vehicle_count():
     assert grid_positions(4) == [(0.0, 0.0, 0.0), (0.0, 2.0, 0.0), (2.0, 0.0, 0.0), (2.0, 2.0, 0.0)]
     s = default_scenario(1).with_vehicle_count(10)
     assert len(s.vehicles) == 10 and len({v.start_ned_m for v in s.vehicles}) == 10
+
+
+def test_a_dual_arm_mission_without_arms_is_refused(tmp_path):
+    """Paper 002's mission flies cable-driven arms: without [arms] nothing starts."""
+    path = tmp_path / "no_arms.toml"
+    path.write_text(f'extends = "{CONFIGS / "scenarios" / "dual_arm_step.toml"}"\n')
+    table = load_scenario_file(path)
+    table.pop("arms")
+    with pytest.raises(ConfigError, match=r"needs \[arms\]"):
+        parse_scenario(table, str(path), path.parent)
