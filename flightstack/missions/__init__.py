@@ -1,8 +1,8 @@
 """The companion's missions, found by their `kind` in a `MissionRegistry`.
 
-The built-in missions are `square`, `transport` (paper 000), `swing` (paper 001) and
-`manipulator` (paper 003). Another package adds one by declaring an entry point in the
-group "flightstack.missions" that names its mission class (a `Mission`, see
+The built-in missions are `square`, `transport` (paper 000), `swing` (paper 001),
+`manipulator` (paper 003) and `dual_arm` (paper 002). Another package adds one by declaring
+an entry point in the group "flightstack.missions" that names its mission class (a `Mission`, see
 `flightstack.missions.base`), or, in-process, with `builtin_missions().with_mission(cls)`.
 """
 
