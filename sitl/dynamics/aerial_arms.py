@@ -23,11 +23,11 @@ The drive: the motor's torque command, clipped to its limit, while commands keep
 position hold of the motor angle (PD) at power-up and when they stop for command_timeout_s.
 Rotors: the quadrotor model's wrench (`sitl.dynamics.quadrotor.rotor_wrench`) on the platform
 at its origin (the rotors' centre; its own centre of mass may sit elsewhere, as a battery
-placed to balance the arm puts it), the rotor speeds' first-order lag. Sensors read from MuJoCo: joint angles and rates on both
-sides, and a force/torque sensor at each wrist (between the last link and the pad: the pad's
-weight and inertia included, as a real one reads them). The pad may sit on a sprung slide along
-its normal (a compliant wrist, the arm file's [pad] stiffness_n_m). Deterministic: MuJoCo's step is a
-pure function of its state.
+placed to balance the arm puts it), the rotor speeds' first-order lag. Sensors read from
+MuJoCo: joint angles and rates on both sides, and a force/torque sensor at each wrist (between
+the last link and the pad: the pad's weight and inertia included, as a real one reads them).
+The pad may sit on a sprung slide along its normal (a compliant wrist, the arm file's [pad]
+stiffness_n_m). Deterministic: MuJoCo's step is a pure function of its state.
 """
 
 from __future__ import annotations
