@@ -39,12 +39,11 @@ import mujoco
 import numpy as np
 
 from sitl.dynamics import quadrotor as quad
-from sitl.dynamics.arm import ArmLink, CableDrivenArm
+from sitl.dynamics.arm import FLU_TO_FRD, MIN_LINK_INERTIA_KG_M2, CableDrivenArm, dh_placement, rod_inertia_kg_m2
+from sitl.dynamics.rod_contact import contact_force_on
 from sitl.runtime.setup import AerialArmsSetup
 from sitl.vehicle_model import GRAVITY_M_S2, VehicleModel
 
-FLU_TO_FRD = np.diag([1.0, -1.0, -1.0])
-MIN_LINK_INERTIA_KG_M2 = 1e-6
 ROTOR_BODY_KG, ROTOR_BODY_INERTIA = 1e-6, 1e-9  # the motor side's own body: negligible (its inertia is the armature)
 GEAR_RADIUS_M = 0.01
 CONTACT_TIME_CONSTANT_S = 0.002
@@ -63,21 +62,13 @@ def _quat(R: np.ndarray) -> np.ndarray:
     return q
 
 
-def _dh(link: ArmLink) -> tuple[np.ndarray, np.ndarray]:
-    """Rx(alpha) Tx(a) Rz(theta_offset) Tz(d): J_i's rotation and origin in J_(i-1)."""
-    ca, sa = math.cos(link.alpha_prev_rad), math.sin(link.alpha_prev_rad)
-    ct, st = math.cos(link.theta_offset_rad), math.sin(link.theta_offset_rad)
-    R = np.array([[1.0, 0.0, 0.0], [0.0, ca, -sa], [0.0, sa, ca]]) @ np.array([[ct, -st, 0.0], [st, ct, 0.0], [0.0, 0.0, 1.0]])
-    return R, np.array([link.a_prev_m, 0.0, 0.0]) + R @ np.array([0.0, 0.0, link.d_m])
-
-
 def _arm_bodies(k: int, a: CableDrivenArm, flexible: bool) -> tuple[str, str]:
     """The arm's bodies (nested in the platform's) and its cables' tendons, as MJCF."""
     arm, drive, pad = a.arm, a.drive, a.pad
     R0, p0 = FLU_TO_FRD @ arm.base_rotation_flu, FLU_TO_FRD @ arm.base_position_flu_m
     body, tendons, closing, j = "", "", "", 0
     for i, link in enumerate(arm.links):
-        R, p = _dh(link)
+        R, p = dh_placement(link)
         if i == 0:
             R, p = R0 @ R, R0 @ p + p0
         place = f'pos="{_fmt(p)}" quat="{_fmt(_quat(R))}"'
@@ -92,9 +83,8 @@ def _arm_bodies(k: int, a: CableDrivenArm, flexible: bool) -> tuple[str, str]:
                      f'contype="{GRIP}" conaffinity="{GRIP}" friction="{pad.friction} 0.005 0.0001"/>'
                      f'<site name="wrist{k}"/></body>')
             break
-        nxt = _dh(arm.links[i + 1])[1] if i + 1 < len(arm.links) else np.zeros(3)
-        length = float(np.linalg.norm(nxt))
-        inertia = max(link.mass_kg * length * length / 12.0, MIN_LINK_INERTIA_KG_M2)
+        nxt = dh_placement(arm.links[i + 1])[1] if i + 1 < len(arm.links) else np.zeros(3)
+        inertia = rod_inertia_kg_m2(link.mass_kg, float(np.linalg.norm(nxt)))
         Im, Dm = drive.motor_inertia_kg_m2[j], drive.motor_damping_n_m_s_rad[j]
         q, m = f"q{k}_{j}", f"m{k}_{j}"
         if flexible:
@@ -180,6 +170,8 @@ class AerialArms:
         self.data = mujoco.MjData(self.model)
         self.P = np.array([quad.pack_params(v[0], gravity_m_s2) for v in vehicles])
         self._drag = self.P[:, [quad.P_DRAG_X, quad.P_DRAG_Y, quad.P_DRAG_Z]]
+        self._rotor_decay = np.exp(-timestep_s / self.P[:, quad.P_TAU_M])[:, None]  # per step, exact for a held command
+        self._torque_max = np.array(setup.arm.drive.torque_max_n_m)
         self.w = np.zeros((self.n, 4))
         self.t_s = 0.0
         jnt = self.model.joint
@@ -206,12 +198,12 @@ class AerialArms:
         self._ft = [(sensor(f"wrist_force{k}").adr[0], sensor(f"wrist_torque{k}").adr[0]) for k in range(self.n)]
         self._rod = self.model.body("rod").id if setup.rod is not None else None
         self._pads = [self.model.geom(f"pad{k}").id for k in range(self.n)]
+        self._wrists = [self.model.site(f"wrist{k}").id for k in range(self.n)]
 
     # --- inputs -------------------------------------------------------------------------------
     def command_torques(self, k: int, tau_n_m) -> None:
         """Arm k's motor torques (validated at the MAVLink boundary), clipped to the motors' limit."""
-        limit = np.array(self.setup.arm.drive.torque_max_n_m)
-        self.torque_command[k] = np.clip(np.asarray(tau_n_m, float)[: self.n_joints], -limit, limit)
+        self.torque_command[k] = np.clip(np.asarray(tau_n_m, float)[: self.n_joints], -self._torque_max, self._torque_max)
         self._command_t[k] = self.t_s
 
     def _drive_torques(self, k: int) -> np.ndarray:
@@ -224,7 +216,7 @@ class AerialArms:
         if not self.holding[k]:  # the commands stopped: hold where the motors are
             self.holding[k], self.hold_rad[k] = True, theta.copy()
         tau = d.hold_kp_n_m_rad * (self.hold_rad[k] - theta) - d.hold_kd_n_m_s_rad * theta_dot
-        return np.clip(tau, -np.array(d.torque_max_n_m), d.torque_max_n_m)
+        return np.clip(tau, -self._torque_max, self._torque_max)
 
     # --- the integrator -----------------------------------------------------------------------
     def step(self, w_cmd: np.ndarray, tau_ext_frd: np.ndarray, n_steps: int) -> None:
@@ -242,8 +234,7 @@ class AerialArms:
                 mujoco.mj_applyFT(self.model, self.data, wrench[:3], wrench[3:], self.data.xpos[body], body, qfrc)
             mujoco.mj_step(self.model, self.data)
             self.t_s += dt
-            decay = np.exp(-dt / self.P[:, quad.P_TAU_M])[:, None]
-            self.w = w_cmd + (self.w - w_cmd) * decay
+            self.w = w_cmd + (self.w - w_cmd) * self._rotor_decay
 
     def _rotor_wrench_world(self, k: int, tau_ext_frd) -> np.ndarray:
         p = self.P[k]
@@ -284,7 +275,7 @@ class AerialArms:
         return self.data.sensordata[f:f + 3].copy(), self.data.sensordata[t:t + 3].copy()
 
     def tool_ned(self, k: int) -> np.ndarray:
-        return self.data.site_xpos[self.model.site(f"wrist{k}").id].copy()
+        return self.data.site_xpos[self._wrists[k]].copy()
 
     def rod_pose(self) -> tuple[np.ndarray, np.ndarray] | None:
         """The rod's centre (NED) and its quaternion (w x y z), if there is one."""
@@ -294,16 +285,7 @@ class AerialArms:
 
     def pad_contact_force_n(self, k: int) -> np.ndarray:
         """The contact force the rod exerts on pad k (world NED), as MuJoCo solved it."""
-        total, f6 = np.zeros(3), np.zeros(6)
-        pad = self._pads[k]
-        for c_i in range(self.data.ncon):
-            c = self.data.contact[c_i]
-            if pad not in (c.geom1, c.geom2):
-                continue
-            mujoco.mj_contactForce(self.model, self.data, c_i, f6)
-            force = np.asarray(c.frame).reshape(3, 3).T @ f6[:3]  # on geom2, from geom1
-            total += force if c.geom2 == pad else -force
-        return total
+        return contact_force_on(self.model, self.data, self._pads[k])
 
     def mechanical_energy_j(self) -> float:
         """Kinetic + potential (gravity and the cables' springs), MuJoCo's own account."""

@@ -1,14 +1,19 @@
 """An arm's description (`configs/arms/*.toml`, modified DH in the arm's base frame FLU) and its
 servos' limits: data, read without the multibody library (`sitl.dynamics.manipulator` builds
-the model from it)."""
+the Pinocchio model from it, `sitl.dynamics.aerial_arms` the MuJoCo one), and the geometry
+both take from it."""
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+FLU_TO_FRD = np.diag([1.0, -1.0, -1.0])  # the arm files' body frame (z-up) to the SITL's
+MIN_LINK_INERTIA_KG_M2 = 1e-6
 
 
 @dataclass(frozen=True)
@@ -31,6 +36,21 @@ class ArmLink:
     mass_kg: float
     com_flu_m: tuple[float, float, float] | None
     revolute: bool
+
+
+def dh_placement(link: "ArmLink") -> tuple[np.ndarray, np.ndarray]:
+    """Rx(alpha) Tx(a) Rz(theta_offset) Tz(d): J_i's rotation and origin in J_(i-1) at zero
+    joint angle (modified DH, Craig)."""
+    ca, sa = math.cos(link.alpha_prev_rad), math.sin(link.alpha_prev_rad)
+    ct, st = math.cos(link.theta_offset_rad), math.sin(link.theta_offset_rad)
+    R = np.array([[1.0, 0.0, 0.0], [0.0, ca, -sa], [0.0, sa, ca]]) @ np.array([[ct, -st, 0.0], [st, ct, 0.0], [0.0, 0.0, 1.0]])
+    return R, np.array([link.a_prev_m, 0.0, 0.0]) + R @ np.array([0.0, 0.0, link.d_m])
+
+
+def rod_inertia_kg_m2(mass_kg: float, length_m: float) -> float:
+    """A link as a slender rod of its segment's length about its centre, the same about every
+    axis (a floor keeps the multibody algorithms regular)."""
+    return max(mass_kg * length_m * length_m / 12.0, MIN_LINK_INERTIA_KG_M2)
 
 
 @dataclass(frozen=True)

@@ -31,27 +31,14 @@ import numpy as np
 import pinocchio as pin
 
 from sitl.dynamics import quadrotor as quad
-from sitl.dynamics.arm import Arm, ArmLink, ServoLimits
-
-FLU_TO_FRD = np.diag([1.0, -1.0, -1.0])
-MIN_LINK_INERTIA_KG_M2 = 1e-6
-
+from sitl.dynamics.arm import FLU_TO_FRD, Arm, ArmLink, ServoLimits, dh_placement, rod_inertia_kg_m2
 
 def _dh(link: ArmLink) -> pin.SE3:
-    """Rx(alpha) Tx(a) Rz(theta_offset) Tz(d): J_i's placement in J_(i-1) at zero joint angle."""
-    ca, sa = math.cos(link.alpha_prev_rad), math.sin(link.alpha_prev_rad)
-    ct, st = math.cos(link.theta_offset_rad), math.sin(link.theta_offset_rad)
-    Rx = np.array([[1.0, 0.0, 0.0], [0.0, ca, -sa], [0.0, sa, ca]])
-    Rz = np.array([[ct, -st, 0.0], [st, ct, 0.0], [0.0, 0.0, 1.0]])
-    R = Rx @ Rz
-    p = np.array([link.a_prev_m, 0.0, 0.0]) + R @ np.array([0.0, 0.0, link.d_m])
-    return pin.SE3(R, p)
+    return pin.SE3(*dh_placement(link))
 
 
 def _point_inertia(mass: float, com: np.ndarray, length: float) -> pin.Inertia:
-    """A link as a slender rod of its segment's length about its centre (a floor keeps ABA regular)."""
-    i = max(mass * length * length / 12.0, MIN_LINK_INERTIA_KG_M2)
-    return pin.Inertia(mass, com, np.diag([i, i, i]))
+    return pin.Inertia(mass, com, np.eye(3) * rod_inertia_kg_m2(mass, length))
 
 
 class Manipulator:

@@ -58,6 +58,19 @@ def grip_mjcf(s: RodGripSettings) -> str:
 </mujoco>"""
 
 
+def contact_force_on(model, data, geom: int) -> np.ndarray:
+    """The sum of the contact forces on a geom (world frame), as MuJoCo solved them."""
+    total, f6 = np.zeros(3), np.zeros(6)
+    for k in range(data.ncon):
+        c = data.contact[k]
+        if geom not in (c.geom1, c.geom2):
+            continue
+        mujoco.mj_contactForce(model, data, k, f6)
+        force = np.asarray(c.frame).reshape(3, 3).T @ f6[:3]  # rows of frame: normal, tangents; on geom2
+        total += force if c.geom2 == geom else -force
+    return total
+
+
 class RodGrip:
     def __init__(self, settings: RodGripSettings = RodGripSettings()):
         self.settings = settings
@@ -81,16 +94,5 @@ class RodGrip:
         return self.data.xpos[self._rod].copy()
 
     def rod_contact_force_n(self) -> np.ndarray:
-        """The sum of the contact forces the pads exert on the rod (world frame), as MuJoCo
-        solved them."""
-        total = np.zeros(3)
-        f6 = np.zeros(6)
-        for k in range(self.data.ncon):
-            c = self.data.contact[k]
-            if self._rod_geom not in (c.geom1, c.geom2):
-                continue
-            mujoco.mj_contactForce(self.model, self.data, k, f6)
-            frame = np.asarray(c.frame).reshape(3, 3)  # rows: the contact's normal and tangents
-            force = frame.T @ f6[:3]  # on geom2, from geom1
-            total += force if c.geom2 == self._rod_geom else -force
-        return total
+        """The sum of the contact forces the pads exert on the rod (world frame)."""
+        return contact_force_on(self.model, self.data, self._rod_geom)
