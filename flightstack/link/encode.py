@@ -37,19 +37,21 @@ ARM_RANGE_RAD = math.pi
 ARM_TORQUE_GROUP = 3  # docs/dual_arm.md: a cable-driven arm's motors
 
 
+def _actuator_target(group: int, target: int, controls) -> mavlink.MAVLink_message:
+    """SET_ACTUATOR_CONTROL_TARGET of one group, each control clamped to -1 .. 1, the rest 0."""
+    values = [max(-1.0, min(1.0, float(c))) for c in controls]
+    return mavlink.MAVLink_set_actuator_control_target_message(0, group, target, AUTOPILOT, values + [0.0] * (8 - len(values)))
+
+
 def arm_joints(target: int, joints_rad) -> mavlink.MAVLink_message:
-    """SET_ACTUATOR_CONTROL_TARGET group 2: joint k's angle / pi in controls[k] (clamped to -1 .. 1)."""
-    controls = [max(-1.0, min(1.0, float(a) / ARM_RANGE_RAD)) for a in joints_rad]
-    return mavlink.MAVLink_set_actuator_control_target_message(0, ARM_ACTUATOR_GROUP, target, AUTOPILOT,
-                                                               controls + [0.0] * (8 - len(controls)))
+    """SET_ACTUATOR_CONTROL_TARGET group 2: joint k's angle / pi in controls[k]."""
+    return _actuator_target(ARM_ACTUATOR_GROUP, target, [a / ARM_RANGE_RAD for a in joints_rad])
 
 
 def arm_torques(target: int, torques_n_m, limits_n_m) -> mavlink.MAVLink_message:
-    """SET_ACTUATOR_CONTROL_TARGET group 3: motor k's torque / its limit in controls[k] (clamped
-    to -1 .. 1; docs/dual_arm.md)."""
-    controls = [max(-1.0, min(1.0, float(t) / float(lim))) for t, lim in zip(torques_n_m, limits_n_m)]
-    return mavlink.MAVLink_set_actuator_control_target_message(0, ARM_TORQUE_GROUP, target, AUTOPILOT,
-                                                               controls + [0.0] * (8 - len(controls)))
+    """SET_ACTUATOR_CONTROL_TARGET group 3: motor k's torque / its limit in controls[k]
+    (docs/dual_arm.md)."""
+    return _actuator_target(ARM_TORQUE_GROUP, target, [t / lim for t, lim in zip(torques_n_m, limits_n_m)])
 
 
 def centre_of_gravity(t_us: int, r_G_flu_m) -> mavlink.MAVLink_message:

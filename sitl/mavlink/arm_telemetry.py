@@ -13,6 +13,12 @@ from pymavlink.dialects.v20 import common as mavlink
 from sitl.mavlink.rates import Every
 
 
+def actuator_output_status(t_us: int, joints_rad) -> mavlink.MAVLink_actuator_output_status_message:
+    """ACTUATOR_OUTPUT_STATUS of an arm: `active` the joints' bitmask, actuator[k] joint k's angle."""
+    joints = [float(q) for q in joints_rad]
+    return mavlink.MAVLink_actuator_output_status_message(t_us, (1 << len(joints)) - 1, joints + [0.0] * (32 - len(joints)))
+
+
 class ArmTelemetry:
     def __init__(self, sim, rate_hz: float):
         self.sim = sim
@@ -21,7 +27,6 @@ class ArmTelemetry:
     def send(self, t_us: int, endpoints) -> None:
         if not self._every.due(t_us):
             return
-        joints = self.sim.arm_joints_rad.tolist()
-        msg = mavlink.MAVLink_actuator_output_status_message(t_us, (1 << len(joints)) - 1, joints + [0.0] * (32 - len(joints)))
+        msg = actuator_output_status(t_us, self.sim.arm_joints_rad)
         for link in endpoints[self.sim.arm.vehicle].links:
             link.send(msg)

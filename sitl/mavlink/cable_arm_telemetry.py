@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from sitl.mavlink.arm_telemetry import actuator_output_status
 from sitl.mavlink.rates import Every
 
 FLOAT_ARRAY_LEN = 58  # DEBUG_FLOAT_ARRAY's data
@@ -51,8 +52,7 @@ class CableArmTelemetry:
                 _float_array(t_us, b"WRIST_FT", 0, np.concatenate([force, torque])),
             ]
             if gcs:
-                msgs.append(mavlink.MAVLink_actuator_output_status_message(
-                    t_us, (1 << n) - 1, j.q_rad.tolist() + [0.0] * (32 - n)))
+                msgs.append(actuator_output_status(t_us, j.q_rad))
             for link, due in zip(ep.links, (onboard, gcs)):  # (onboard, GCS)
                 for msg in msgs if due else ():
                     link.send(msg)

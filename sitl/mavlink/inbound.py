@@ -140,16 +140,23 @@ ARM_ACTUATOR_GROUP = 2
 ARM_RANGE_RAD = math.pi
 
 
-def set_actuator_control_target(m, sys_id: int, n_joints: int) -> tuple[float, ...] | Rejected:
-    """The arm's joint angle commands [rad], or why not."""
+def _actuator_controls(m, sys_id: int, group: int, n: int, what: str) -> tuple[float, ...] | Rejected:
+    """The first n controls of a SET_ACTUATOR_CONTROL_TARGET for this system's group, each finite
+    and within -1 .. 1, or why not."""
     if not targets_us(m.target_system, m.target_component, sys_id):
         return Rejected(Rejection.WRONG_TARGET, "SET_ACTUATOR_CONTROL_TARGET for another system")
-    if m.group_mlx != ARM_ACTUATOR_GROUP:
-        return Rejected(Rejection.UNSUPPORTED, f"actuator group {m.group_mlx} (the arm is group {ARM_ACTUATOR_GROUP})")
-    values = tuple(m.controls[:n_joints])
+    if m.group_mlx != group:
+        return Rejected(Rejection.UNSUPPORTED, f"actuator group {m.group_mlx} ({what} are group {group})")
+    values = tuple(m.controls[:n])
     if not _finite(*values) or any(abs(x) > 1.0 for x in values):
         return Rejected(Rejection.INVALID_VALUE, "actuator controls not finite or outside -1 .. 1")
-    return tuple(x * ARM_RANGE_RAD for x in values)
+    return values
+
+
+def set_actuator_control_target(m, sys_id: int, n_joints: int) -> tuple[float, ...] | Rejected:
+    """The arm's joint angle commands [rad], or why not."""
+    values = _actuator_controls(m, sys_id, ARM_ACTUATOR_GROUP, n_joints, "the arm's joints")
+    return values if isinstance(values, Rejected) else tuple(x * ARM_RANGE_RAD for x in values)
 
 
 #: SET_ACTUATOR_CONTROL_TARGET for a cable-driven arm's motors (docs/dual_arm.md): actuator
@@ -159,14 +166,8 @@ ARM_TORQUE_GROUP = 3
 
 def set_actuator_torque_target(m, sys_id: int, limits_n_m: tuple[float, ...]) -> tuple[float, ...] | Rejected:
     """A cable-driven arm's motor torques [N m], or why not."""
-    if not targets_us(m.target_system, m.target_component, sys_id):
-        return Rejected(Rejection.WRONG_TARGET, "SET_ACTUATOR_CONTROL_TARGET for another system")
-    if m.group_mlx != ARM_TORQUE_GROUP:
-        return Rejected(Rejection.UNSUPPORTED, f"actuator group {m.group_mlx} (the arm's motors are group {ARM_TORQUE_GROUP})")
-    values = tuple(m.controls[: len(limits_n_m)])
-    if not _finite(*values) or any(abs(x) > 1.0 for x in values):
-        return Rejected(Rejection.INVALID_VALUE, "actuator controls not finite or outside -1 .. 1")
-    return tuple(x * limit for x, limit in zip(values, limits_n_m))
+    values = _actuator_controls(m, sys_id, ARM_TORQUE_GROUP, len(limits_n_m), "the arm's motors")
+    return values if isinstance(values, Rejected) else tuple(x * limit for x, limit in zip(values, limits_n_m))
 
 
 #: DEBUG_VECT "COG" from the companion (docs/manipulator.md): the centre of gravity in the body

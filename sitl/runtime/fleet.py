@@ -75,9 +75,9 @@ class Fleet:
         self._mocap_seq: dict[BodyId, int] = {}
         self.mocap_link: UdpLink | None = None
         self.payload_telemetry: PayloadTelemetry | None = None
-        self.arm_telemetry = ArmTelemetry(self.sim, scenario.arm_telemetry_rate_hz) if scenario.arm else None
-        if scenario.aerial_arms is not None:
-            self.arm_telemetry = CableArmTelemetry(self.sim.world, scenario.arms_telemetry_rate_hz)
+        self.arm_telemetry = (ArmTelemetry(self.sim, scenario.arm_telemetry_rate_hz) if scenario.arm else
+                              CableArmTelemetry(self.sim.world, scenario.arms_telemetry_rate_hz) if scenario.aerial_arms
+                              else None)
         self.homes = [
             Home(*scenario.home.to_global(ve.start_ned_m[0], ve.start_ned_m[1]), scenario.home.alt_amsl_m)
             for ve in scenario.vehicles
