@@ -137,6 +137,10 @@ def load(path: Path, connections: list[str] | None = None, mocap: str | None = N
     return cfg
 
 
+#: the world's table of the arm a mission flies, by mission kind (the rest: [arm], paper 003's)
+ARM_TABLES = {"dual_arm": "arms"}
+
+
 def check_model_against_world(mission: Schema, doc: dict, where: str) -> None:
     """What the mission assumes and the scenario's world states (the payload's mass, the cables'
     lengths, the arm) must agree, unless the scenario lists the field in model_errors (a
@@ -154,8 +158,12 @@ def check_model_against_world(mission: Schema, doc: dict, where: str) -> None:
             pairs.append((f"cable_lengths_m[{i}]", length, f"cables[{cables[i][0]}].length_m", cables[i][1]))
     if hasattr(mission, "cable_length_m") and 0 in cables:
         pairs.append(("cable_length_m", mission.cable_length_m, f"cables[{cables[0][0]}].length_m", cables[0][1]))
-    if "arm" in doc and hasattr(mission, "arm_model"):
-        pairs.append(("arm_model", mission.arm_model, "arm.model", doc["arm"]["model"]))
+    if hasattr(mission, "arm_model"):  # a mission that flies an arm: the world must have it
+        table = ARM_TABLES.get(mission.kind, "arm")
+        if table not in doc:
+            raise ConfigError(f'{where}: companion.mission.kind = "{mission.kind}": the scenario needs [{table}] '
+                              f"(the arm {mission.arm_model!r} the mission flies)")
+        pairs.append(("arm_model", mission.arm_model, f"{table}.model", doc[table]["model"]))
     for name, model, world_name, world in pairs:
         field = name.split("[")[0]
         same = model == world if isinstance(world, str) else math.isclose(model, world, rel_tol=1e-3)

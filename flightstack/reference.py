@@ -16,9 +16,15 @@ import numpy as np
 from flightstack.control.base import Reference
 
 
+def min_jerk_share(T: float, t: float) -> float:
+    """How far along a minimum-jerk move of duration T it is at t: 0 .. 1."""
+    tau = min(max(t / T, 0.0), 1.0)
+    return tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+
+
 def min_jerk(p0: np.ndarray, p1: np.ndarray, T: float, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     tau = min(max(t / T, 0.0), 1.0)
-    s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+    s = min_jerk_share(T, t)
     ds = 30.0 * tau**2 * (1.0 - tau) ** 2 / T
     dds = 60.0 * tau * (1.0 - 3.0 * tau + 2.0 * tau * tau) / (T * T)
     d = p1 - p0

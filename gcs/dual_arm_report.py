@@ -61,16 +61,13 @@ class DualArmRun:
     task: str
     target_rad: np.ndarray
     contact_force_n: float
-    grip_s: float
     arms: list[ArmTrack]
 
 
 def load_run(out_dir: Path, run: RunManifests) -> DualArmRun:
     mission, t0 = run.mission, run.trajectory_t0_s
-    transport = mission["task"] == "transport"
-    grip = float(mission["grip_s"]) if transport else 0.0
-    duration = sum(float(mission[k]) for k in ("rise_s", "cruise_s", "descend_s")) if transport else float(mission["step_s"])
-    window = (t0 - grip, t0 + duration)
+    flown = run.companion["mission"]  # the mission's times, as the companion recorded them
+    window = (float(flown.get("grip_t0_s", t0)), float(flown["end_s"]))
     arms_rows, truth_rows = rows_by_sysid(out_dir / "truth_arms.csv"), rows_by_sysid(out_dir / "truth.csv")
     companion = rows_by_sysid(out_dir / "companion.csv")
     tracks = []
@@ -90,7 +87,7 @@ def load_run(out_dir: Path, run: RunManifests) -> DualArmRun:
                                np.column_stack([at(c, 1), at(c, 2), at(c, 3)]),
                                np.column_stack([at(c, 4), at(c, 5)]), np.column_stack([at(c, 6), at(c, 7)])))
     return DualArmRun(run.method, mission["task"], np.array(mission["step_target_rad"], float),
-                      float(mission["contact_force_n"]), grip, tracks)
+                      float(mission["contact_force_n"]), tracks)
 
 
 def step_metrics(t: np.ndarray, q: np.ndarray, target: float) -> dict:

@@ -373,9 +373,6 @@ def parse_scenario(table: dict, where: str, base_dir: Path) -> Scenario:
     if arm is not None and payload is not None:
         raise ConfigError(f"{where}: arm, payload: an [arm] and a [payload] together are not modelled (one or the other)")
     aerial_arms = _aerial_arms(f, where, base_dir)
-    if f.companion.get("mission", {}).get("kind") == "dual_arm" and aerial_arms is None:
-        raise ConfigError(f'{where}: companion.mission.kind = "dual_arm": the scenario needs [arms] '
-                          "(the cable-driven arms the mission flies)")
     for k, d in enumerate(f.disturbances):
         _index(d.vehicle, len(vehicles), f"{where}: disturbances[{k}].vehicle")
     _check_companion_model(f, vehicles, where)
@@ -396,6 +393,10 @@ def parse_scenario(table: dict, where: str, base_dir: Path) -> Scenario:
         arms_telemetry_rate_hz=f.arms.telemetry_rate_hz if f.arms is not None else 250.0,
         disturbances=tuple(_disturbance(d) for d in f.disturbances),
     )
+
+
+#: the world's table of the arm a mission flies, by mission kind (the rest: [arm], paper 003's)
+ARM_TABLES = {"dual_arm": "arms"}
 
 
 def _check_companion_model(f: ScenarioFile, vehicles: tuple[VehicleEntry, ...], where: str) -> None:
@@ -425,8 +426,13 @@ def _check_companion_model(f: ScenarioFile, vehicles: tuple[VehicleEntry, ...], 
             pairs.append(("vehicle_mass_kg", assumed("vehicle_mass_kg"), f"vehicles[{i}].model.mass_kg", ve.model.mass_kg))
             pairs.append(("thrust_max_n", assumed("thrust_max_n"), f"vehicles[{i}].model (thrust at full speed)",
                           ve.model.max_thrust_n))
-    if f.arm is not None and assumed("arm_model") is not None:
-        pairs.append(("arm_model", assumed("arm_model"), "arm.model", f.arm.model))
+    if assumed("arm_model") is not None:  # a mission that flies an arm: the world must have it
+        table = ARM_TABLES.get(kind, "arm")
+        world_arm = getattr(f, table)
+        if world_arm is None:
+            raise ConfigError(f'{where}: companion.mission.kind = "{kind}": the scenario needs [{table}] (the arm '
+                              f"{assumed('arm_model')!r} the mission flies)")
+        pairs.append(("arm_model", assumed("arm_model"), f"{table}.model", world_arm.model))
     for name, model, world_name, world in pairs:
         if name.split("[")[0] in f.model_errors:
             continue
@@ -504,12 +510,18 @@ def _payload(f: ScenarioFile, where: str, vehicles: tuple[VehicleEntry, ...]) ->
                         t.drag_n_s_m, t.baumgarte_alpha, t.baumgarte_beta)
 
 
+def _arm_file(model: str, base_dir: Path, where: str) -> Path:
+    """configs/arms/<model>.toml beside the scenario's folder, else the project's; it must exist."""
+    beside = base_dir.parent / "arms" / f"{model}.toml"
+    path = beside if beside.exists() else CONFIGS_DIR / "arms" / f"{model}.toml"
+    if not path.exists():
+        raise ConfigError(f"{where} = {model!r}: no such arm file {path}")
+    return path
+
+
 def _arm(t: ArmTable, where: str, n_vehicles: int, base_dir: Path) -> ArmSetup:
     _index(t.vehicle, n_vehicles, f"{where}: arm.vehicle")
-    beside = base_dir.parent / "arms" / f"{t.model}.toml"
-    path = beside if beside.exists() else CONFIGS_DIR / "arms" / f"{t.model}.toml"
-    if not path.exists():
-        raise ConfigError(f"{where}: arm.model = {t.model!r}: no such arm file {path}")
+    path = _arm_file(t.model, base_dir, f"{where}: arm.model")
     try:
         arm = load_arm(path)
     except (KeyError, ValueError) as exc:
@@ -522,14 +534,6 @@ def _arm(t: ArmTable, where: str, n_vehicles: int, base_dir: Path) -> ArmSetup:
     servo = ServoLimits(t.servo_kp_nm_rad, t.servo_kd_nm_s_rad, t.servo_torque_max_nm, t.servo_rate_max_rad_s)
     loads = tuple(sorted((int(round(1e6 * x.t_s)), x.mass_kg) for x in t.loads))
     return ArmSetup(t.vehicle, arm, servo, t.landing_gear_m, tuple(joints), loads)
-
-
-def _arm_file(model: str, base_dir: Path, where: str) -> Path:
-    beside = base_dir.parent / "arms" / f"{model}.toml"
-    path = beside if beside.exists() else CONFIGS_DIR / "arms" / f"{model}.toml"
-    if not path.exists():
-        raise ConfigError(f"{where} = {model!r}: no such arm file {path}")
-    return path
 
 
 def _aerial_arms(f: ScenarioFile, where: str, base_dir: Path) -> AerialArmsSetup | None:

@@ -36,7 +36,11 @@ IK_GAIN_1_S = 50.0
 def task_pose(arm: ArmModel, q: np.ndarray) -> np.ndarray:
     """(x, z, phi): the tool point's x and z in B and the angle of the tool's x axis in B's
     x-z plane (from B's x, towards B's -z: a hanging arm's tool points down at phi = pi/2)."""
-    T = link_frames(arm, q)[-1]
+    return tool_task_pose(link_frames(arm, q)[-1])
+
+
+def tool_task_pose(T: np.ndarray) -> np.ndarray:
+    """task_pose from the tool's 4x4 pose in B."""
     axis = T[:3, 0]
     return np.array([T[0, 3], T[2, 3], np.arctan2(-axis[2], axis[0])])
 

@@ -87,8 +87,8 @@ def test_saturated_smc_is_its_boundary_layer():
     M_bar, lam, Gamma = np.full(3, 0.6), np.array([2.0, 2.0, 1.0]), np.array([10.0, 10.0, 8.0])
     e, e_dot = np.array([1.0, 0.1, -0.2]), np.array([0.0, -0.1, 0.0])
     tau = smc_torque(e, e_dot, np.zeros(3), np.zeros(3), M_bar, lam, Gamma, 0.5)
-    s1 = lam * e + e_dot
-    assert tau == pytest.approx(M_bar * lam * e_dot + Gamma * np.clip(s1 / 0.5, -1, 1))
+    # by hand: s1 = (2, 0.1, -0.2); sat(s1 / 0.5) = (1, 0.2, -0.4); M_bar lambda e' = (0, -0.12, 0)
+    assert tau == pytest.approx([10.0, -0.12 + 2.0, -3.2])
     assert tau[0] == pytest.approx(10.0)  # saturated outside the layer
 
 

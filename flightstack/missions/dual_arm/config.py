@@ -16,8 +16,7 @@ from typing import Literal
 
 from pydantic import ValidationInfo, model_validator
 
-from flightstack.estimation import cog
-from flightstack.missions.manipulator.config import arm_path
+from flightstack.missions.arm_files import checked_arm_file
 from flightstack.schema import Real, Schema, Text, described, real, vec3, vector
 
 METHODS = ("nftsm", "pid", "smc")
@@ -104,15 +103,9 @@ class DualArmConfig(Schema):
             raise ValueError(f'task = "transport" carries the rod with 2 vehicles ([[vehicles]] lists {n_vehicles})')
         if "scenario_dir" not in context:
             return self
-        path = arm_path(self.arm_model, context["scenario_dir"])
-        if not path.exists():
-            raise ValueError(f"arm_model = {self.arm_model!r}: no such arm file {path}")
+        path = checked_arm_file(self, PER_JOINT, context["scenario_dir"])
         try:
             torque_limits(path)
         except (KeyError, ValueError) as exc:
             raise ValueError(f"arm_model = {self.arm_model!r}: {path} has no [drive] torque_max_n_m ({exc})") from None
-        n = cog.load_arm(path).n_joints
-        for name in PER_JOINT:
-            if len(getattr(self, name)) != n:
-                raise ValueError(f"{name} must list {n} numbers (one per joint of {self.arm_model})")
         return self

@@ -27,16 +27,16 @@ from typing import Callable, Sequence
 import numpy as np
 
 from flightstack.control.base import GRAVITY_M_S2, Reference
-from flightstack.control.impedance import ImpedanceGains, ImpedanceModel, JointReference, task_pose
+from flightstack.control.impedance import ImpedanceGains, ImpedanceModel, JointReference, tool_task_pose
 from flightstack.control.joint_laws import NftsmGains, Pid, TimeDelayEstimator, nftsm_torque, smc_torque
 from flightstack.estimation import cog
 from flightstack.estimation.eskf import StateEstimate
 from flightstack.geometry import rotation
 from flightstack.link import encode
+from flightstack.missions.arm_files import arm_path
 from flightstack.missions.base import FleetSettings, FlyingVehicle, MissionBase
 from flightstack.missions.dual_arm.config import METHODS, DualArmConfig, pad_stiffness, torque_limits
-from flightstack.missions.manipulator.config import arm_path
-from flightstack.reference import min_jerk
+from flightstack.reference import min_jerk, min_jerk_share
 from flightstack.schema import Schema
 from flightstack.topics import JointState, WristWrench
 
@@ -81,7 +81,7 @@ class ArmControl:
 
     def hold_pose(self) -> None:
         """The mission starts: the arm's pose (its drive holds it) is its pad's nominal one."""
-        self.x_nominal = self.x_d = task_pose(self.arm, self.joints.q_rad)
+        self.x_nominal = self.x_d = tool_task_pose(self.tool())
 
     def begin(self) -> None:
         """Its control starts: the references from where the arm is."""
@@ -143,8 +143,8 @@ class DualArmMission(MissionBase):
         self.limits = torque_limits(path)
         self.arms = [ArmControl(cfg, self.arm, pad_stiffness(path)) for _ in range(fleet.n_vehicles)]
         self.holds: dict[int, Reference] = {}
-        self.t_start = self.t_grip = self.t_paper0 = None  # the approach's, the grip's, the paper's t = 0
-        self.started = False
+        # the approach's start (the step's), the grip's, the paper's t = 0: None before start()
+        self.t_start = self.t_grip = self.t_paper0 = None
         self._poses: list[tuple[np.ndarray, np.ndarray] | None] = [None] * fleet.n_vehicles  # (r, R) ENU
 
     def on_topic(self, i: int, topic: object, estimate: Callable[[], StateEstimate | None]) -> None:
@@ -161,11 +161,10 @@ class DualArmMission(MissionBase):
         for a in self.arms:
             a.hold_pose()
         c = self.cfg
-        self.t_start = t0  # the approach's (the step's)
+        self.t_start = t0
         self.t_grip = t0 + (c.approach_s if c.task == "transport" else 0.0)
         self.t_paper0 = self.t_grip + (c.grip_s if c.task == "transport" else 0.0)
         self.end_s = self.t_paper0 + c.duration_s
-        self.started = True
         self.say(f"flightstack: dual_arm {c.task} with {c.method}: the paper's t = 0 at t={self.t_paper0:.3f}")
         return self.end_s
 
@@ -221,8 +220,7 @@ class DualArmMission(MissionBase):
         F_d rises; the last third lets the squeeze settle before the lift. 0 once released."""
         if self._released(t):
             return 0.0
-        tau = min(max((t - self.t_grip) / (GRIP_RAMP_SHARE * self.cfg.grip_s), 0.0), 1.0)
-        return tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+        return min_jerk_share(GRIP_RAMP_SHARE * self.cfg.grip_s, t - self.t_grip)
 
     def _x_d(self, i: int, t: float) -> np.ndarray:
         """Pad i's desired (x, z, phi) in its body, from where it should be in the world: at the
@@ -266,7 +264,7 @@ class DualArmMission(MissionBase):
 
     def messages(self, vehicle: FlyingVehicle) -> list:
         a = self.arms[vehicle.index]
-        if not (self.started and vehicle.in_mission and a.joints is not None and vehicle.now >= self.t_grip):
+        if not (self.t_grip is not None and vehicle.in_mission and a.joints is not None and vehicle.now >= self.t_grip):
             return []
         if a.reference is None:  # its first period: the references from where it is
             a.begin()
@@ -285,7 +283,7 @@ class DualArmMission(MissionBase):
         q_ref = a.reference.q if a.reference is not None else np.full(3, np.nan)
         R = self._poses[i][1] if self._poses[i] is not None else np.eye(3)
         push = a.push_b(R)
-        x = task_pose(self.arm, a.joints.q_rad)
+        x = tool_task_pose(a.tool())
         values = (*a.joints.q_rad, *q_ref, *a.tau, push[0], push[2], x[0], x[1], a.x_d[0], a.x_d[1])
         return [f"{v:.6f}" for v in values]
 

@@ -5,22 +5,14 @@ theta_i = rate_i t + offset_i."""
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Literal
 
 from pydantic import ValidationInfo, model_validator
 
-from flightstack.estimation import cog
+from flightstack.missions.arm_files import checked_arm_file
 from flightstack.schema import Real, Schema, Text, described, real, vec3, vector
 
-CONFIGS_DIR = Path(__file__).resolve().parents[3] / "configs"
 COMPENSATION = {"off": 0, "filtered": 1, "unfiltered": 2}  # BST_COMP
-
-
-def arm_path(name: str, scenario_dir: Path) -> Path:
-    """configs/arms/<name>.toml beside the scenario's folder, else the project's."""
-    beside = scenario_dir.parent / "arms" / f"{name}.toml"
-    return beside if beside.exists() else CONFIGS_DIR / "arms" / f"{name}.toml"
 
 
 class ManipulatorConfig(Schema):
@@ -48,11 +40,5 @@ class ManipulatorConfig(Schema):
             raise ValueError(f'kind = "manipulator" flies one vehicle ([[vehicles]] lists {context["n_vehicles"]})')
         if "scenario_dir" not in context:
             return self
-        path = arm_path(self.arm_model, context["scenario_dir"])
-        if not path.exists():
-            raise ValueError(f"arm_model = {self.arm_model!r}: no such arm file {path}")
-        n = cog.load_arm(path).n_joints
-        for name in ("joint_rate_rad_s", "joint_offset_rad"):
-            if len(getattr(self, name)) != n:
-                raise ValueError(f"{name} must list {n} numbers (one per joint of {self.arm_model})")
+        checked_arm_file(self, ("joint_rate_rad_s", "joint_offset_rad"), context["scenario_dir"])
         return self

@@ -35,7 +35,8 @@ from flightstack.estimation.eskf import StateEstimate, acceleration_enu
 from flightstack.geometry import rotation
 from flightstack.link import encode
 from flightstack.missions.base import FleetSettings, FlyingVehicle, MissionBase, ParamSetting
-from flightstack.missions.manipulator.config import COMPENSATION, ManipulatorConfig, arm_path
+from flightstack.missions.arm_files import arm_path
+from flightstack.missions.manipulator.config import COMPENSATION, ManipulatorConfig
 from flightstack.reference import min_jerk
 from flightstack.schema import Schema
 from flightstack.topics import JointAngles
