@@ -7,6 +7,7 @@
     flightstack wrench configs/scenarios/tether3.toml --out runs/wrench3
     flightstack check x.toml                 validate a scenario file whole (exit 2 naming what is wrong)
     flightstack schema                       the [companion] table's JSON Schema
+    flightstack compile                      compile the estimator's kernels into numba's cache
 
 Exit code 0 when every vehicle landed, 1 when one failed, 2 on a bad
 configuration or when stopped (Ctrl-C / SIGTERM) before the end.
@@ -43,6 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     sub.add_parser("schema", help="print the JSON Schema of the [companion] table")
     check = sub.add_parser("check", help="validate a scenario file and exit (0: valid, 2: not)")
     check.add_argument("config", type=Path)
+    sub.add_parser("compile", help="compile the estimator's kernels into numba's cache")
     args = parser.parse_args(argv)
     if args.command == "wrench":
         return wrench_command(args.config, args.out)
@@ -56,6 +58,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f"flightstack: configuration error: {exc}", file=sys.stderr)
             return 2
         return 0
+    from flightstack.kernels import compile_kernels  # numba only for a run
+
+    if args.command == "compile":
+        print(f"flightstack: {compile_kernels()}", flush=True)
+        return 0
     from flightstack import manifest  # the loop (and its link, filter, missions) only for a run
     from flightstack.node import Companion
 
@@ -63,6 +70,7 @@ def main(argv: list[str] | None = None) -> int:
         cfg = config.load(args.config, args.connect, args.mocap)
         if args.controller:
             cfg = config.with_method(cfg, args.controller)
+        print(f"flightstack: {compile_kernels()}", flush=True)
         companion = Companion(cfg, args.log)
     except (config.ConfigError, ValueError) as exc:
         print(f"flightstack: configuration error: {exc}", file=sys.stderr)

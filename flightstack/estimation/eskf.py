@@ -14,9 +14,9 @@ for the error-state Kalman filter" (2017), sec. 5 and 7:
     Q: accelerometer and gyro noise densities and bias random walks, times dt
 
 Motion capture measures p and q: residual [p_m - p, Log(q^-1 (x) q_m)], H
-picks dp and dtheta. filterpy's `KalmanFilter` does the covariance algebra
-(predict with F, Q; update with H, R) on the error state, which is reset to
-zero after every injection into the nominal state.
+picks dp and dtheta; the update is the Joseph form, then the error is injected
+into the nominal state and reset to zero. The algebra is compiled
+(`flightstack.estimation.eskf_kernels`).
 
 Mocap poses arrive late (stamped with their capture time). As PX4's EKF2 does,
 the filter runs on a delayed time horizon, `delay_s` behind the newest IMU
@@ -30,18 +30,17 @@ state carried forward to the newest IMU sample through the buffered samples
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
-from flightstack.geometry import quat_conj, quat_exp, quat_log, quat_mul, rotation, rotation_of_vector, skew
+from flightstack.estimation import eskf_kernels as kernels
+from flightstack.geometry import rotation
 from flightstack.schema import Real, Schema, described, real
 from flightstack.topics import ImuSample, PoseMeasurement
 
 GRAVITY_ENU = np.array([0.0, 0.0, -9.80665])
-I3 = np.eye(3)
 
 
 class EskfNoise(Schema):
@@ -93,88 +92,41 @@ class StateEstimate:
     P: np.ndarray  # 15x15 error-state covariance [dp, dv, dtheta, db_a, db_g]
 
 
-def _output_predictor(x: "_Nominal", samples) -> "_Nominal":
-    """The nominal kinematics of `_propagate` through `samples`, in plain floats (3-vectors in
-    numpy cost more in call overhead than in arithmetic)."""
-    px, py, pz = x.p.tolist()
-    vx, vy, vz = x.v.tolist()
-    qw, qx, qy, qz = x.q.tolist()
-    bax, bay, baz = x.ba.tolist()
-    bgx, bgy, bgz = x.bg.tolist()
-    g = GRAVITY_ENU[2]
-    t = x.t_s
-    for imu in samples:
-        dt = imu.t_s - t
-        t = imu.t_s
-        fx, fy, fz = imu.accel_flu_m_s2.tolist()
-        fx, fy, fz = fx - bax, fy - bay, fz - baz
-        wx, wy, wz = imu.gyro_flu_rad_s.tolist()
-        wx, wy, wz = (wx - bgx) * dt, (wy - bgy) * dt, (wz - bgz) * dt
-        # specific force rotated with the mid-step attitude q (x) Exp(w dt / 2) (second order)
-        mw, mx, my, mz = qw - 0.25 * (qx * wx + qy * wy + qz * wz), qx + 0.25 * (qw * wx + qy * wz - qz * wy), \
-            qy + 0.25 * (qw * wy - qx * wz + qz * wx), qz + 0.25 * (qw * wz + qx * wy - qy * wx)
-        ax = (1 - 2 * (my * my + mz * mz)) * fx + 2 * (mx * my - mw * mz) * fy + 2 * (mx * mz + mw * my) * fz
-        ay = 2 * (mx * my + mw * mz) * fx + (1 - 2 * (mx * mx + mz * mz)) * fy + 2 * (my * mz - mw * mx) * fz
-        az = 2 * (mx * mz - mw * my) * fx + 2 * (my * mz + mw * mx) * fy + (1 - 2 * (mx * mx + my * my)) * fz + g
-        px, py, pz = px + vx * dt + 0.5 * ax * dt * dt, py + vy * dt + 0.5 * ay * dt * dt, pz + vz * dt + 0.5 * az * dt * dt
-        vx, vy, vz = vx + ax * dt, vy + ay * dt, vz + az * dt
-        a = math.sqrt(wx * wx + wy * wy + wz * wz)
-        if a < 1e-12:
-            dw, s_ = 1.0, 0.5
-        else:
-            dw, s_ = math.cos(0.5 * a), math.sin(0.5 * a) / a
-        dx_, dy_, dz_ = s_ * wx, s_ * wy, s_ * wz
-        qw, qx, qy, qz = (
-            qw * dw - qx * dx_ - qy * dy_ - qz * dz_,
-            qw * dx_ + qx * dw + qy * dz_ - qz * dy_,
-            qw * dy_ - qx * dz_ + qy * dw + qz * dx_,
-            qw * dz_ + qx * dy_ - qy * dx_ + qz * dw,
-        )
-        n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-        qw, qx, qy, qz = qw / n, qx / n, qy / n, qz / n
-    return _Nominal(t, np.array([px, py, pz]), np.array([vx, vy, vz]), np.array([qw, qx, qy, qz]), x.ba, x.bg)
-
-
 def acceleration_enu(est: StateEstimate, imu: ImuSample) -> np.ndarray:
     """The vehicle's acceleration (z-up world) from an IMU sample and the estimate: R (f - b_a) - g e3."""
     return rotation(est.q_enu_flu) @ (imu.accel_flu_m_s2 - est.accel_bias_flu) + GRAVITY_ENU
 
 
-@dataclass
-class _Nominal:
-    t_s: float
-    p: np.ndarray
-    v: np.ndarray
-    q: np.ndarray
-    ba: np.ndarray
-    bg: np.ndarray
-
-    def copy(self) -> "_Nominal":
-        return _Nominal(self.t_s, self.p.copy(), self.v.copy(), self.q.copy(), self.ba.copy(), self.bg.copy())
-
-
 class Eskf:
-    """predict(imu) at the IMU rate; update(pose) when a mocap pose of this body arrives."""
+    """predict(imu) at the IMU rate; update(pose) when a mocap pose of this body arrives.
+
+    The numbers live in arrays that the compiled kernels (`eskf_kernels`) update in place: the
+    nominal state at the filter's (delayed) horizon, its covariance, and the IMU samples not yet
+    reached, as rows [t_s, f, w]."""
+
+    BUFFER_ROWS = 256
 
     def __init__(self, noise: EskfNoise = EskfNoise(), delay_s: float = 0.012):
         self.noise = noise
         self.delay_s = delay_s
-        from filterpy.kalman import KalmanFilter  # here: it imports scipy.stats (~1 s), which checks do not need
-
-        self.kf = KalmanFilter(dim_x=15, dim_z=6)
-        self.x: _Nominal | None = None  # the filter state, at the delayed horizon; None until a pose
-        self._buffer: deque[ImuSample] = deque()  # IMU samples newer than the filter state
+        n = noise
+        self._x: np.ndarray | None = None  # the nominal state at the delayed horizon; None until a pose
+        self._t_s = 0.0  # its time
+        self.P = np.zeros((15, 15))
+        self._q_density = np.concatenate([
+            np.zeros(3), np.full(3, n.accel_noise_density**2), np.full(3, n.gyro_noise_density**2),
+            np.full(3, n.accel_bias_random_walk**2), np.full(3, n.gyro_bias_random_walk**2),
+        ])
+        self._samples = np.zeros((self.BUFFER_ROWS, kernels.IMU_ROW))  # IMU samples newer than the filter state
+        self._first = self._last = 0
+        self._F = np.zeros((15, 15))
+        self._scratch = np.zeros((15, 15))
         self._last_imu: ImuSample | None = None
-        self._H = np.zeros((6, 15))
-        self._H[0:3, 0:3] = I3
-        self._H[3:6, 6:9] = I3
-        self._F = np.eye(15)
-        self._Q_dt: float | None = None
         self.nis: list[float] = []  # normalised innovation squared of every update (6 dof)
 
     @property
     def initialised(self) -> bool:
-        return self.x is not None
+        return self._x is not None
 
     @property
     def last_imu_t_s(self) -> float | None:
@@ -187,16 +139,15 @@ class Eskf:
 
     def initialise(self, pose: PoseMeasurement) -> None:
         n = self.noise
-        self.x = _Nominal(pose.t_s, pose.position_enu_m.copy(), np.zeros(3), pose.q_enu_flu.copy(),
-                          np.zeros(3), np.zeros(3))
+        self._x = np.concatenate([pose.position_enu_m, np.zeros(3), pose.q_enu_flu, np.zeros(6)])
+        self._t_s = pose.t_s
         sp, sa = self._pose_sigmas(pose)
-        self.kf.x = np.zeros(15)
-        self.kf.P = np.diag(np.concatenate([
+        self.P = np.diag(np.concatenate([
             np.full(3, sp**2), np.full(3, 0.1**2), np.full(3, sa**2),
             np.full(3, n.accel_bias_initial**2), np.full(3, n.gyro_bias_initial**2),
         ]))
-        while self._buffer and self._buffer[0].t_s <= pose.t_s:
-            self._buffer.popleft()
+        while self._first < self._last and self._samples[self._first, 0] <= pose.t_s:
+            self._first += 1
 
     # ------------------------------------------------------------------ predict
     def predict(self, imu: ImuSample) -> None:
@@ -204,82 +155,43 @@ class Eskf:
         if self._last_imu is not None and imu.t_s <= self._last_imu.t_s:
             return
         self._last_imu = imu
-        self._buffer.append(imu)
+        if self._last == self.BUFFER_ROWS:  # full: move what is left to the front
+            k = self._last - self._first
+            self._samples[:k] = self._samples[self._first:self._last]
+            self._first, self._last = 0, k
+        row = self._samples[self._last]
+        row[0] = imu.t_s
+        row[1:4] = imu.accel_flu_m_s2
+        row[4:7] = imu.gyro_flu_rad_s
+        self._last += 1
         self._advance_to(imu.t_s - self.delay_s)
 
     def _advance_to(self, t_s: float) -> None:
         """Propagate the filter (state and covariance) through the buffered samples up to t_s."""
-        if self.x is None:
-            while len(self._buffer) > 1 and self._buffer[0].t_s <= t_s:
-                self._buffer.popleft()
+        S = self._samples
+        if self._x is None:
+            while self._last - self._first > 1 and S[self._first, 0] <= t_s:
+                self._first += 1
             return
-        while self._buffer and self._buffer[0].t_s <= t_s + 1e-9:
-            imu = self._buffer.popleft()
-            dt = imu.t_s - self.x.t_s
+        while self._first < self._last and S[self._first, 0] <= t_s + 1e-9:
+            f0, f1, f2, w0, w1, w2 = S[self._first, 1:7].tolist()
+            dt = S[self._first, 0] - self._t_s
             if dt > 0.0:
-                self._propagate(self.x, imu, dt)
-
-    def _propagate(self, x: "_Nominal", imu: ImuSample, dt: float) -> None:
-        """One prediction step of the filter: nominal state and error covariance (F, Q above)."""
-        qw, qx, qy, qz = x.q.tolist()
-        fx, fy, fz = (imu.accel_flu_m_s2 - x.ba).tolist()
-        wx, wy, wz = ((imu.gyro_flu_rad_s - x.bg) * dt).tolist()
-        R = (
-            (1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy)),
-            (2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx)),
-            (2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)),
-        )
-        nxt = _output_predictor(x, (imu,))
-        x.t_s, x.p, x.v, x.q = nxt.t_s, nxt.p, nxt.v, nxt.q
-        F = self._F
-        if self._Q_dt != dt:
-            n = self.noise
-            self._Q_dt = dt
-            F[0:3, 3:6] = I3 * dt
-            F[6:9, 12:15] = -I3 * dt
-            self.kf.Q = np.diag(np.concatenate([
-                np.zeros(3), np.full(3, n.accel_noise_density**2 * dt), np.full(3, n.gyro_noise_density**2 * dt),
-                np.full(3, n.accel_bias_random_walk**2 * dt), np.full(3, n.gyro_bias_random_walk**2 * dt),
-            ]))
-        # -R [f]x dt, row by row: (R [f]x)_ij = sum_k R_ik [f]x_kj
-        F[3:6, 6:9] = [
-            [-dt * (r[1] * fz - r[2] * fy), -dt * (r[2] * fx - r[0] * fz), -dt * (r[0] * fy - r[1] * fx)] for r in R
-        ]
-        F[3:6, 9:12] = [[-dt * c for c in r] for r in R]
-        F[6:9, 6:9] = rotation_of_vector(wx, wy, wz).T  # Exp(w dt)^T
-        self.kf.F = F
-        self.kf.predict()
+                kernels.propagate(self._x, self.P, f0, f1, f2, w0, w1, w2, dt, GRAVITY_ENU[2], self._q_density,
+                                  self._F, self._scratch)
+                self._t_s = S[self._first, 0]
+            self._first += 1
 
     # ------------------------------------------------------------------- update
     def update(self, pose: PoseMeasurement) -> float | None:
         """Fuse a mocap pose taken at pose.t_s; returns its NIS (None when it initialised the filter)."""
-        if self.x is None:
+        if self._x is None:
             self.initialise(pose)
             return None
         self._advance_to(pose.t_s)  # a pose fresher than the horizon: bring the filter up to it
-        return self._correct(pose)
-
-    def _correct(self, pose: PoseMeasurement) -> float:
-        x = self.x
         sp, sa = self._pose_sigmas(pose)
-        z = np.concatenate([pose.position_enu_m - x.p, quat_log(quat_mul(quat_conj(x.q), pose.q_enu_flu))])
-        R = np.diag([sp**2] * 3 + [sa**2] * 3)
-        self.kf.x = np.zeros(15)
-        self.kf.update(z, R=R, H=self._H)
-        y, S = self.kf.y, self.kf.S
-        nis = float(y @ np.linalg.solve(S, y))
+        nis = kernels.correct(self._x, self.P, pose.position_enu_m, pose.q_enu_flu, sp**2, sa**2, self._scratch)
         self.nis.append(nis)
-        dx = self.kf.x
-        x.p = x.p + dx[0:3]
-        x.v = x.v + dx[3:6]
-        x.q = quat_mul(x.q, quat_exp(dx[6:9]))
-        x.q /= math.sqrt(float(x.q @ x.q))
-        x.ba = x.ba + dx[9:12]
-        x.bg = x.bg + dx[12:15]
-        G = np.eye(15)
-        G[6:9, 6:9] = I3 - skew(0.5 * dx[6:9])  # reset Jacobian of the attitude error
-        self.kf.P = G @ self.kf.P @ G.T
-        self.kf.x = np.zeros(15)
         return nis
 
     def _pose_sigmas(self, pose: PoseMeasurement) -> tuple[float, float]:
@@ -290,16 +202,18 @@ class Eskf:
     # ------------------------------------------------------------------- output
     def filter_state(self) -> StateEstimate:
         """The filter itself, at its delayed horizon, with its covariance (for consistency checks)."""
-        return self._output(self.x)
+        return self._output(self._x.copy(), self._t_s)
 
     def estimate(self) -> StateEstimate:
-        """The state at the newest IMU sample: the filter carried forward through the buffered samples."""
-        if self._buffer:
-            return self._output(_output_predictor(self.x, self._buffer))
-        return self._output(self.x)
+        """The state at the newest IMU sample: the filter carried forward through the buffered
+        samples (nominal state only, as PX4's output predictor)."""
+        x = self._x.copy()
+        t_s = self._t_s
+        if self._first < self._last:
+            t_s = kernels.predict_through(x, t_s, self._samples, self._first, self._last, GRAVITY_ENU[2])
+        return self._output(x, t_s)
 
-    def _output(self, x: "_Nominal") -> StateEstimate:
+    def _output(self, x: np.ndarray, t_s: float) -> StateEstimate:
         gyro = self._last_imu.gyro_flu_rad_s if self._last_imu is not None else np.zeros(3)
-        return StateEstimate(x.t_s, x.p, x.v, x.q, gyro - x.bg, x.ba, x.bg, self.kf.P.copy())
-
-
+        bg = x[kernels.BG_:]
+        return StateEstimate(t_s, x[0:3], x[3:6], x[6:10], gyro - bg, x[kernels.BA_:kernels.BG_], bg, self.P.copy())
