@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from flightstack.link import decode
+from flightstack.link import decode, wire
 from flightstack.topics import Topic
 
 Address = tuple[str, int]
@@ -119,7 +119,8 @@ class MavlinkLink:
         if ep.peer is None:
             self.counters[f"{ep.name}: not sent, no peer yet"] += 1
             return False
-        data = msg.pack(self.mav)
+        mav = self.mav
+        data = wire.pack(msg, mav.seq, mav.srcSystem, mav.srcComponent) if wire.packs(msg) else msg.pack(mav)
         self.mav.seq = (self.mav.seq + 1) % 256
         try:
             ep.sock.sendto(data, ep.peer)
@@ -150,16 +151,9 @@ class MavlinkLink:
 
     def _datagram(self, i: int, data: bytes, addr: Address, out: list[Received]) -> None:
         ep = self.endpoints[i]
-        p = ep.parser
-        if not ep.stream:  # a datagram holds whole frames: start afresh
-            p.buf, p.buf_index, p.expected_length, p.have_prefix_error = bytearray(), 0, mavlink.HEADER_LEN_V1 + 2, False
-        try:
-            msgs = p.parse_buffer(data) or []
-        except Exception:  # noqa: BLE001 - anything the codec raises is a malformed datagram
-            self.counters[f"{ep.name}: malformed"] += 1
-            return
-        if p.buf_len() > 0 and not ep.stream:
-            self.counters[f"{ep.name}: malformed"] += 1
+        msgs = None if ep.stream else wire.read_datagram(data, ep.parser)
+        if msgs is None:  # not a plain run of MAVLink 2 frames (or a byte stream): pymavlink's robust parser
+            msgs = self._parse(ep, data)
         for m in msgs:
             if isinstance(m, mavlink.MAVLink_unknown):  # well formed, of a dialect beyond common (PX4's EVENT, ...)
                 self.counters[f"{ep.name}: ignored message id {m.get_msgId()}"] += 1
@@ -181,6 +175,19 @@ class MavlinkLink:
                 self.counters[f"{ep.name}: rejected {m.get_type()} ({topic.reason})"] += 1
                 continue
             out.append(Received(i, m.get_srcSystem(), m.get_srcComponent(), topic, stamp))
+
+    def _parse(self, ep: Endpoint, data: bytes) -> list[mavlink.MAVLink_message]:
+        p = ep.parser
+        if not ep.stream:  # a datagram holds whole frames: start afresh
+            p.buf, p.buf_index, p.expected_length, p.have_prefix_error = bytearray(), 0, mavlink.HEADER_LEN_V1 + 2, False
+        try:
+            msgs = p.parse_buffer(data) or []
+        except Exception:  # noqa: BLE001 - anything the codec raises is a malformed datagram
+            self.counters[f"{ep.name}: malformed"] += 1
+            return []
+        if p.buf_len() > 0 and not ep.stream:
+            self.counters[f"{ep.name}: malformed"] += 1
+        return msgs
 
     def close(self) -> None:
         for e in self.endpoints:

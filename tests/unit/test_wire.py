@@ -1,0 +1,105 @@
+"""The companion's fast MAVLink path (flightstack.link.wire) against pymavlink, the codec of record:
+on random field values of every text-free message of the common dialect, a frame packed by
+`wire.pack` is byte for byte the one pymavlink packs, and `wire.read_datagram` decodes
+pymavlink's frames (alone and batched in one datagram) to the same fields and header."""
+
+import math
+import struct
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from pymavlink.dialects.v20 import common as mavlink
+
+from flightstack.link import wire
+
+TEXT_FREE = sorted((cls for cls in mavlink.mavlink_map.values() if not wire.has_text(cls)), key=lambda c: c.id)
+_RANGES = {"b": (-128, 127), "B": (0, 255), "h": (-2**15, 2**15 - 1), "H": (0, 2**16 - 1),
+           "i": (-2**31, 2**31 - 1), "I": (0, 2**32 - 1), "q": (-2**63, 2**63 - 1), "Q": (0, 2**64 - 1)}
+
+
+def _value(draw, code: str):
+    if code == "f":  # a float32 (any bit pattern but NaN: NaN != NaN)
+        return struct.unpack("<f", struct.pack("<f", draw(st.floats(width=32, allow_nan=False))))[0]
+    if code == "d":
+        return draw(st.floats(allow_nan=False))
+    lo, hi = _RANGES[code]
+    return draw(st.one_of(st.just(0), st.integers(lo, hi)))  # zeros: trailing-zero truncation
+
+
+@st.composite
+def messages(draw):
+    cls = draw(st.sampled_from(TEXT_FREE))
+    fmt = bytes(cls.native_format)[1:].decode()
+    wire_values = {}
+    for name, code, length in zip(cls.ordered_fieldnames, fmt, cls.lengths):
+        wire_values[name] = _value(draw, code) if length == 1 else [_value(draw, code) for _ in range(length)]
+    return cls(*(wire_values[name] for name in cls.fieldnames))
+
+
+def _fields(m):
+    return {name: getattr(m, name) for name in m.fieldnames}
+
+
+@settings(max_examples=800, deadline=None)
+@given(messages(), st.integers(0, 255), st.integers(1, 255), st.integers(0, 255))
+def test_pack_is_pymavlinks_frame(msg, seq, sys_id, comp_id):
+    mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=comp_id)
+    mav.seq = seq
+    assert wire.packs(msg)
+    assert wire.pack(msg, seq, sys_id, comp_id) == msg.pack(mav)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(messages(), min_size=1, max_size=4), st.integers(0, 255), st.integers(1, 255))
+def test_read_datagram_decodes_as_pymavlink(msgs, seq, sys_id):
+    mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=1)
+    frames = []
+    for k, m in enumerate(msgs):
+        mav.seq = (seq + k) % 256
+        frames.append(m.pack(mav))
+    got = wire.read_datagram(b"".join(frames), mavlink.MAVLink(None))
+    assert got is not None and len(got) == len(msgs)
+    parser = mavlink.MAVLink(None)
+    for frame, g in zip(frames, got):
+        want = parser.parse_buffer(frame)[0]
+        assert type(g) is type(want) and _fields(g) == _fields(want)
+        assert (g.get_srcSystem(), g.get_srcComponent(), g.get_seq(), g.get_msgId()) == \
+            (want.get_srcSystem(), want.get_srcComponent(), want.get_seq(), want.get_msgId())
+        assert bytes(g.get_msgbuf()) == frame
+
+
+def _frame(msg, sys_id=1, comp_id=1):
+    return msg.pack(mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=comp_id))
+
+
+IMU = mavlink.MAVLink_highres_imu_message(5, 0.1, 0.2, -9.8, 0.01, 0.02, 0.03, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+TEXT = mavlink.MAVLink_statustext_message(6, b"hello")
+
+
+def test_text_frames_go_to_pymavlinks_decoder_within_a_datagram():
+    got = wire.read_datagram(_frame(IMU) + _frame(TEXT), mavlink.MAVLink(None))
+    assert [m.get_type() for m in got] == ["HIGHRES_IMU", "STATUSTEXT"] and got[1].text == "hello"
+
+
+@pytest.mark.parametrize("damage", ["crc", "cut", "garbage", "v1", "signed"])
+def test_anything_irregular_is_left_to_pymavlinks_parser(damage):
+    frame = bytearray(_frame(IMU))
+    if damage == "crc":
+        frame[-1] ^= 0xFF
+    elif damage == "cut":
+        frame = frame[:-3]
+    elif damage == "garbage":
+        frame = b"\x00\x01" + frame
+    elif damage == "v1":
+        frame = IMU.pack(mavlink.MAVLink(None, srcSystem=1, srcComponent=1), force_mavlink1=True)
+    else:
+        frame[2] |= mavlink.MAVLINK_IFLAG_SIGNED
+    assert wire.read_datagram(bytes(frame), mavlink.MAVLink(None)) is None
+
+
+def test_the_fast_path_covers_the_hot_messages():
+    for cls in (mavlink.MAVLink_highres_imu_message, mavlink.MAVLink_att_pos_mocap_message,
+                mavlink.MAVLink_set_attitude_target_message, mavlink.MAVLink_heartbeat_message):
+        assert not wire.has_text(cls)
+    assert math.isclose(wire.read_datagram(_frame(IMU), mavlink.MAVLink(None))[0].zacc, -9.8, rel_tol=1e-6)
