@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from sitl.mavlink import wire
+
 
 class DatagramDecoder:
     def __init__(self) -> None:
@@ -19,6 +21,9 @@ class DatagramDecoder:
     def decode(self, datagram: bytes) -> tuple[list[mavlink.MAVLink_message], int, int]:
         """(decoded messages, malformed frames or junk runs, frames of unknown message ids)."""
         mav = self._mav
+        fast = wire.read_datagram(datagram, mav)
+        if fast is not None and not any(isinstance(m, mavlink.MAVLink_unknown) for m in fast):
+            return fast, 0, 0
         mav.buf = bytearray()
         mav.buf_index = 0
         mav.expected_length = mavlink.HEADER_LEN_V1 + 2

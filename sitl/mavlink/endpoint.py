@@ -24,7 +24,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.params import Parameters
 from sitl.geo import LocalFrame
-from sitl.mavlink import ftp, inbound, streams
+from sitl.mavlink import ftp, inbound, streams, wire
 from sitl.mavlink.commands import UNSUPPORTED, Commands
 from sitl.mavlink.decoder import DatagramDecoder
 from sitl.mavlink.inbound import Rejected, Rejection
@@ -51,14 +51,18 @@ class VehicleLink:
         self.mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=inbound.AUTOPILOT_COMPONENT)
         self.last_stamp_ms = -1  # newest time_boot_ms of stamped telemetry sent
 
+    def _frame(self, msg: mavlink.MAVLink_message) -> bytes:
+        mav = self.mav
+        frame = wire.pack(msg, mav.seq, mav.srcSystem, mav.srcComponent) if wire.packs(msg) else msg.pack(mav)
+        mav.seq = (mav.seq + 1) % 256
+        return frame
+
     def send(self, msg: mavlink.MAVLink_message) -> None:
-        self.transport.queue(msg.pack(self.mav))
-        self.mav.seq = (self.mav.seq + 1) % 256
+        self.transport.queue(self._frame(msg))
 
     def send_to(self, addr: Address, msg: mavlink.MAVLink_message) -> None:
         """To the peer at addr only (the link's other peers do not see it)."""
-        self.transport.send_to(msg.pack(self.mav), addr)
-        self.mav.seq = (self.mav.seq + 1) % 256
+        self.transport.send_to(self._frame(msg), addr)
 
 
 def _mission(handler_name: str, timed: bool = False) -> Callable:

@@ -1,5 +1,5 @@
-"""The companion's fast MAVLink path (flightstack.link.wire) against pymavlink, the codec of record:
-on random field values of every text-free message of the common dialect, a frame packed by
+"""The fast MAVLink paths of both processes (sitl.mavlink.wire, flightstack.link.wire: twins, as the
+processes share no code) against pymavlink, the codec of record: on random field values of every text-free message of the common dialect, a frame packed by
 `wire.pack` is byte for byte the one pymavlink packs, and `wire.read_datagram` decodes
 pymavlink's frames (alone and batched in one datagram) to the same fields and header."""
 
@@ -11,9 +11,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
-from flightstack.link import wire
+from flightstack.link import wire as companion_wire
+from sitl.mavlink import wire as sitl_wire
 
-TEXT_FREE = sorted((cls for cls in mavlink.mavlink_map.values() if not wire.has_text(cls)), key=lambda c: c.id)
+WIRES = pytest.mark.parametrize("wire", [sitl_wire, companion_wire], ids=["sitl", "companion"])
+
+TEXT_FREE = sorted((cls for cls in mavlink.mavlink_map.values() if not sitl_wire.has_text(cls)), key=lambda c: c.id)
 _RANGES = {"b": (-128, 127), "B": (0, 255), "h": (-2**15, 2**15 - 1), "H": (0, 2**16 - 1),
            "i": (-2**31, 2**31 - 1), "I": (0, 2**32 - 1), "q": (-2**63, 2**63 - 1), "Q": (0, 2**64 - 1)}
 
@@ -41,18 +44,20 @@ def _fields(m):
     return {name: getattr(m, name) for name in m.fieldnames}
 
 
-@settings(max_examples=800, deadline=None)
-@given(messages(), st.integers(0, 255), st.integers(1, 255), st.integers(0, 255))
-def test_pack_is_pymavlinks_frame(msg, seq, sys_id, comp_id):
+@WIRES
+@settings(max_examples=600, deadline=None)
+@given(msg=messages(), seq=st.integers(0, 255), sys_id=st.integers(1, 255), comp_id=st.integers(0, 255))
+def test_pack_is_pymavlinks_frame(wire, msg, seq, sys_id, comp_id):
     mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=comp_id)
     mav.seq = seq
     assert wire.packs(msg)
     assert wire.pack(msg, seq, sys_id, comp_id) == msg.pack(mav)
 
 
-@settings(max_examples=300, deadline=None)
-@given(st.lists(messages(), min_size=1, max_size=4), st.integers(0, 255), st.integers(1, 255))
-def test_read_datagram_decodes_as_pymavlink(msgs, seq, sys_id):
+@WIRES
+@settings(max_examples=250, deadline=None)
+@given(msgs=st.lists(messages(), min_size=1, max_size=4), seq=st.integers(0, 255), sys_id=st.integers(1, 255))
+def test_read_datagram_decodes_as_pymavlink(wire, msgs, seq, sys_id):
     mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=1)
     frames = []
     for k, m in enumerate(msgs):
@@ -77,13 +82,15 @@ IMU = mavlink.MAVLink_highres_imu_message(5, 0.1, 0.2, -9.8, 0.01, 0.02, 0.03, 0
 TEXT = mavlink.MAVLink_statustext_message(6, b"hello")
 
 
-def test_text_frames_go_to_pymavlinks_decoder_within_a_datagram():
+@WIRES
+def test_text_frames_go_to_pymavlinks_decoder_within_a_datagram(wire):
     got = wire.read_datagram(_frame(IMU) + _frame(TEXT), mavlink.MAVLink(None))
     assert [m.get_type() for m in got] == ["HIGHRES_IMU", "STATUSTEXT"] and got[1].text == "hello"
 
 
+@WIRES
 @pytest.mark.parametrize("damage", ["crc", "cut", "garbage", "v1", "signed"])
-def test_anything_irregular_is_left_to_pymavlinks_parser(damage):
+def test_anything_irregular_is_left_to_pymavlinks_parser(wire, damage):
     frame = bytearray(_frame(IMU))
     if damage == "crc":
         frame[-1] ^= 0xFF
@@ -98,7 +105,8 @@ def test_anything_irregular_is_left_to_pymavlinks_parser(damage):
     assert wire.read_datagram(bytes(frame), mavlink.MAVLink(None)) is None
 
 
-def test_the_fast_path_covers_the_hot_messages():
+@WIRES
+def test_the_fast_path_covers_the_hot_messages(wire):
     for cls in (mavlink.MAVLink_highres_imu_message, mavlink.MAVLink_att_pos_mocap_message,
                 mavlink.MAVLink_set_attitude_target_message, mavlink.MAVLink_heartbeat_message):
         assert not wire.has_text(cls)

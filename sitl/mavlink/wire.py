@@ -1,0 +1,122 @@
+"""MAVLink 2 frames in and out without pymavlink's byte-by-byte parser: the SITL's hot path.
+
+The twin of the companion's `flightstack.link.wire` (the processes share no code: the wire is
+their only contract). pymavlink stays the codec of record: its message classes give every
+format, field order, array length and CRC extra, and the messages these functions return or
+take are its message objects. `pack` builds the frame `MAVLink_message.pack` builds (trailing
+zeros of the payload stripped, CRC extra, unsigned) without its packing machinery; a datagram
+of whole frames (what MAVLink peers send over UDP) is split at the frames' length bytes, each
+CRC checked (fastcrc, pymavlink's own) and its payload unpacked with the class's struct.
+
+`read_datagram` returns None for anything that is not a plain run of well-formed, unsigned
+MAVLink 2 frames; the caller then hands the datagram to pymavlink's robust parser, which
+finds and counts what it can. tests/unit/test_sitl_wire.py checks both directions against
+pymavlink on random field values.
+"""
+
+from __future__ import annotations
+
+import struct
+
+from fastcrc.crc16 import mcrf4xx
+from pymavlink.dialects.v20 import common as mavlink
+
+_HEADER = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys, comp, msgid (24 bit)
+_CRC = struct.Struct("<H")
+_MAGIC_V2 = mavlink.PROTOCOL_MARKER_V2
+_OVERHEAD = 12  # header 10 + CRC 2
+
+
+class _Spec:
+    """What unpacking one message type needs, from its pymavlink class."""
+
+    __slots__ = ("cls", "unpacker", "size", "crc_extra", "fields", "plain")
+
+    def __init__(self, cls):
+        self.cls = cls
+        self.unpacker = cls.unpacker
+        self.size = cls.unpacker.size
+        self.crc_extra = bytes([cls.crc_extra])
+        # declaration order -> (start, length) in the wire-ordered tuple the struct unpacks
+        starts = [sum(cls.lengths[:k]) for k in range(len(cls.lengths))]
+        self.fields = tuple((starts[o], cls.lengths[o]) for o in cls.orders)
+        self.plain = all(length == 1 for length in cls.lengths)
+
+
+def has_text(cls) -> bool:
+    """A message with character fields: pymavlink's to pack and decode (it trims and encodes
+    their text)."""
+    return b"c" in bytes(cls.native_format)
+
+
+def _spec_table() -> dict[int, _Spec]:
+    return {msgid: _Spec(cls) for msgid, cls in mavlink.mavlink_map.items() if not has_text(cls)}
+
+
+_SPECS = _spec_table()
+
+
+def read_datagram(data: bytes, fallback: mavlink.MAVLink) -> list[mavlink.MAVLink_message] | None:
+    """The messages of a datagram of whole MAVLink 2 frames, or None (hand it to pymavlink's
+    parser). A well-formed frame of a type this path does not unpack (text fields, an unknown
+    id) is decoded by pymavlink's `decode` on its own."""
+    out = []
+    i, n = 0, len(data)
+    while i < n:
+        if n - i < _OVERHEAD or data[i] != _MAGIC_V2:
+            return None
+        _, mlen, incompat, compat, seq, sysid, compid, lo, hi = _HEADER.unpack_from(data, i)
+        end = i + _OVERHEAD + mlen
+        if incompat != 0 or end > n:
+            return None
+        msgid = lo | hi << 16
+        spec = _SPECS.get(msgid)
+        frame = data[i:end]
+        i = end
+        if spec is None:
+            try:
+                out.append(fallback.decode(bytearray(frame)))
+            except mavlink.MAVError:
+                return None
+            continue
+        if mcrf4xx(spec.crc_extra, mcrf4xx(frame[1:-2], 0xFFFF)) != _CRC.unpack_from(frame, mlen + 10)[0]:
+            return None
+        payload = frame[10:-2]
+        if mlen < spec.size:
+            payload += bytes(spec.size - mlen)
+        elif mlen > spec.size:
+            payload = payload[:spec.size]
+        t = spec.unpacker.unpack(payload)
+        if spec.plain:
+            m = spec.cls(*(t[s] for s, _ in spec.fields))
+        else:
+            m = spec.cls(*(t[s] if length == 1 else list(t[s:s + length]) for s, length in spec.fields))
+        m._msgbuf = bytearray(frame)
+        m._payload = m._msgbuf[6:-2]  # as pymavlink's decode sets it
+        m._crc = _CRC.unpack_from(frame, mlen + 10)[0]
+        m._header = mavlink.MAVLink_header(msgid, incompat, compat, mlen, seq, sysid, compid)
+        out.append(m)
+    return out
+
+
+def packs(msg: mavlink.MAVLink_message) -> bool:
+    """Whether `pack` takes this message (no text fields)."""
+    return msg._header.msgId in _SPECS
+
+
+def pack(msg: mavlink.MAVLink_message, seq: int, sys_id: int, comp_id: int) -> bytes:
+    """The unsigned MAVLink 2 frame `msg.pack(mav)` gives for a MAVLink(seq, sys_id, comp_id),
+    for a message that `packs`."""
+    values = []
+    for name, length in zip(msg.ordered_fieldnames, msg.lengths):
+        if length == 1:
+            values.append(getattr(msg, name))
+        else:
+            values.extend(getattr(msg, name))
+    payload = msg.unpacker.pack(*values)
+    plen = len(payload)
+    while plen > 1 and payload[plen - 1] == 0:
+        plen -= 1
+    msgid = msg._header.msgId  # (not msg.id: a field of some messages)
+    body = _HEADER.pack(_MAGIC_V2, plen, 0, 0, seq, sys_id, comp_id, msgid & 0xFFFF, msgid >> 16) + payload[:plen]
+    return body + _CRC.pack(mcrf4xx(bytes([msg.crc_extra]), mcrf4xx(body[1:], 0xFFFF)))
