@@ -13,8 +13,13 @@ Cases:
                              (takeoff, a 3 m formation square, landing)
   loop_realtime_latency_n10  the same in real time, 10 vehicles: telemetry-to-setpoint
                              latency (the SITL times each stamp until its answer arrives)
+  scenario_*                 the shipped scenarios as `gcs run --lockstep` flies them: tether3
+                             (`make demo`), tether10, swing1 (paper 001's correction),
+                             manipulator_stiff (paper 003's compensated law)
 Real-time factor = simulated seconds / wall seconds. The sitl_* cases run pinned to
-one core (median of repeats); the loop cases use both cores, one run each.
+one core (median of repeats); the loop and scenario cases use both cores, one run each.
+Each case with a goal (issue 17) prints it beside its figure; results.json also records the
+commit and the machine's core count.
 """
 
 from __future__ import annotations
@@ -22,7 +27,9 @@ from __future__ import annotations
 import json
 import math
 import os
+import platform
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -39,8 +46,24 @@ from sitl.runtime.fleet import Fleet
 from sitl.scenario import default_scenario
 from sitl.vehicle_model import load_vehicle_model
 
-RESULTS = Path(__file__).resolve().parent / "results.json"
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results.json"
 REPEATS = 3
+#: case -> (the figure, the goal it must reach or stay under)
+GOALS = {
+    "sitl_physics_payload_n10": ("real_time_factor", 100.0),
+    "sitl_full_n3": ("real_time_factor", 20.0),
+    "sitl_full_n10": ("real_time_factor", 10.0),
+    "loop_lockstep_n1": ("real_time_factor", 20.0),
+    "loop_lockstep_n3": ("real_time_factor", 10.0),
+    "loop_lockstep_n10": ("real_time_factor", 3.0),
+    "loop_realtime_latency_n10": ("latency_p99_ms_worst_vehicle", 2.0),
+    "scenario_tether3": ("real_time_factor", 5.0),
+    "scenario_tether10": ("real_time_factor", 2.0),
+}
+#: scenario cases: (case, scenario file, method)
+SCENARIOS = (("scenario_tether3", "tether3", None), ("scenario_tether10", "tether10", None),
+             ("scenario_swing1", "swing1", "correction"), ("scenario_manipulator_stiff", "manipulator_stiff", "compensated"))
 
 
 def physics_case(n: int, sim_s: float = 10.0) -> dict:
@@ -156,10 +179,40 @@ def loop_latency_case(n: int, directory: Path, status: StatusLine) -> dict:
             "latency_p99_ms_worst_vehicle": round(max(q for _, q in lat), 3)}
 
 
+def scenario_case(name: str, scenario: str, method: str | None, directory: Path, status: StatusLine) -> dict:
+    result = run_scenario(ROOT / "configs" / "scenarios" / f"{scenario}.toml", directory / name, "lockstep",
+                          timeout_s=1800, status=status, controller=method, label=f"{name}: ")
+    s = result.summary
+    n = len(RunManifests.load(directory / name).sitl["scenario"]["vehicles"])
+    return {"case": name, "vehicles": n, "sim_s": s["sim_time_s"],
+            "wall_s": s["wall_time_s"], "real_time_factor": s["real_time_factor"],
+            "completed": result.companion_exit_code == 0, **({"method": method} if method else {})}
+
+
+def goal(r: dict) -> str:
+    """The case's goal and whether it is met ("" without one)."""
+    if r["case"] not in GOALS:
+        return ""
+    key, target = GOALS[r["case"]]
+    value = r.get(key)
+    if key.startswith("latency"):
+        return f"p99 <= {target:g} ms: {'met' if value is not None and value <= target else 'NOT met'}"
+    return f">= {target:g}x: {'met' if value is not None and value >= target else 'NOT met'}"
+
+
 def row(r: dict) -> str:
     other = ", ".join(f"{k} {v}" for k, v in r.items() if k not in ("case", "vehicles", "sim_s", "wall_s", "real_time_factor"))
     return (f"{r['case']:<26} {r['vehicles']:>8} {r['sim_s']:>8g} {r['wall_s']:>8.3f} "
-            f"{r['real_time_factor']:>12.2f}  {other}")
+            f"{r['real_time_factor']:>12.2f}  {goal(r):<22} {other}")
+
+
+def commit() -> str:
+    try:
+        out = subprocess.run(["git", "-C", str(ROOT), "describe", "--always", "--dirty"], capture_output=True,
+                             text=True, timeout=10)
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
 
 
 def main() -> int:
@@ -173,18 +226,25 @@ def main() -> int:
         cases += [("sitl_full", full_case, n, True) for n in (1, 3, 10)]
         cases += [("loop_lockstep", lambda n: loop_lockstep_case(n, directory, status), n, False) for n in (1, 3, 10)]
         cases.append(("loop_realtime_latency", lambda n: loop_latency_case(n, directory, status), 10, False))
-        print(f"{'case':<26} {'vehicles':>8} {'sim s':>8} {'wall s':>8} {'x real time':>12}  other", flush=True)
+        cases += [(name, lambda n, name=name, sc=sc, m=m: scenario_case(name, sc, m, directory, status), None, False)
+                  for name, sc, m in SCENARIOS]
+        print(f"{'case':<26} {'vehicles':>8} {'sim s':>8} {'wall s':>8} {'x real time':>12}  {'goal':<22} other",
+              flush=True)
         results = []
         t0 = time.monotonic()
         for k, (name, case, n, pinned) in enumerate(cases):
-            status.show(f"bench: [{k + 1}/{len(cases)}] {name}_n{n} ({time.monotonic() - t0:.0f} s so far)")
+            status.show(f"bench: [{k + 1}/{len(cases)}] {name}{'' if n is None else f'_n{n}'} "
+                        f"({time.monotonic() - t0:.0f} s so far)")
             if cores:
                 os.sched_setaffinity(0, {cores[0]} if pinned else set(cores))
             results.append(case(n))
             status.close()
             print(row(results[-1]), flush=True)
-    RESULTS.write_text(json.dumps(results, indent=2) + "\n")
-    print(json.dumps(results))
+    run = {"commit": commit(), "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+           "cpu_count": os.cpu_count(), "cores_used": len(cores) or None, "machine": platform.machine(),
+           "python": platform.python_version(), "results": results}
+    RESULTS.write_text(json.dumps(run, indent=2) + "\n")
+    print(json.dumps(run))
     return 0
 
 

@@ -1,18 +1,21 @@
 """The companion's main loop: link in, agents step, setpoints out, the fleet mission, the log.
 
-Each pass: drain every socket; route each topic to its vehicle's agent (mocap
-poses by the body's system id); advance every agent's script on its own clock;
-answer every vehicle whose telemetry advanced with its current setpoint,
-stamped with that telemetry's time (in lockstep this is the answer the SITL
-waits for; in real time it is the setpoint stream). When every vehicle still
+Each vehicle is served as its telemetry arrives, not after every socket is drained: the
+motion capture's waiting poses are routed, then the vehicle's datagrams (each topic to its
+agent, mocap poses by the body's system id), its script advanced on its own clock, and it is
+answered with its current setpoint, stamped with that telemetry's time (in lockstep this is
+the answer the SITL waits for; in real time it is the setpoint stream). So vehicle 0's answer
+does not wait for the others' processing, and in lockstep the companion works on vehicle 0
+while the SITL still encodes vehicle 1. Vehicles nothing came from are advanced at the end of
+the pass (their link checks). When every vehicle still
 flying is holding in OFFBOARD, the node starts the mission for all of them at
 once. It ends when every vehicle has landed or failed.
 
 In lockstep the same scenario gives the same run bit for bit, however the datagrams of a
-period are split between passes: within a pass the motion capture's poses are taken
-before the vehicles' telemetry (the SITL sends them first), and the mission's fleet update
-runs once every vehicle still flying has reached the same stamp, after the answers, so
-that every answer of period k uses the fleet state of period k - 1.
+period arrive: the motion capture's poses are taken before each vehicle's telemetry (the
+SITL sends them first), and the mission's fleet update runs once every vehicle still flying
+has reached the same stamp, after the last answer, so that every answer of period k uses the
+fleet state of period k - 1.
 
 Vehicles with clocks of their own (`vehicle_clocks = "per_vehicle"`: real PX4) are put on
 the fleet's clock by an offset measured when each is first heard; the fleet update then runs
@@ -73,6 +76,7 @@ class Companion:
         self._clock_offsets_s: list[float | None] = [None if self._own_clocks else 0.0] * cfg.n_vehicles
         self._clock_ref: int | None = None
         self.mission_started = False
+        self._fleet_updated_s = -math.inf  # the fleet clock of the last fleet update (one clock)
         self.mission_t0_s: float | None = None
         self.exit_reason = "not run"
         self.log_fields = VEHICLE_FIELDS + self.mission.log_columns()
@@ -107,9 +111,27 @@ class Companion:
         return 0 if not failed else 1
 
     def step(self, timeout_s: float) -> None:
-        """One pass: route what arrived, then advance and answer each vehicle whose telemetry advanced."""
-        received = self.link.poll(timeout_s)
-        received.sort(key=lambda r: r.endpoint != self.mocap_endpoint)  # poses first (stable)
+        """One pass: serve each vehicle as its telemetry arrives (route what came, advance its
+        script, answer it), then advance the vehicles nothing came from (their link checks)."""
+        served: set[int] = set()
+        ready = self.link.ready(timeout_s)
+        while ready:
+            if self.mocap_endpoint is not None and ready == [self.mocap_endpoint]:
+                self._route(self.link.receive(self.mocap_endpoint))
+            for i in ready:
+                if i == self.mocap_endpoint:
+                    continue
+                if self.mocap_endpoint is not None:  # the SITL sends a period's poses before its telemetry
+                    self._route(self.link.receive(self.mocap_endpoint))
+                self._route(self.link.receive(i))
+                self._serve([i])
+                served.add(i)
+            ready = self.link.ready(0.0)
+        self._request_timesync()
+        self._serve([i for i in range(len(self.agents)) if i not in served])
+
+    def _route(self, received: list) -> None:
+        """Hand each topic to its vehicle's agent (mocap poses by the body's system id)."""
         for r in received:
             if r.endpoint == self.mocap_endpoint:
                 if isinstance(r.topic, PoseMeasurement) and r.topic.part == 0:
@@ -128,19 +150,27 @@ class Companion:
                 agent.sys_id = r.src_system
             if agent.sys_id is not None and r.src_system == agent.sys_id:
                 agent.on_topic(r.topic)
-        self._request_timesync()
+
+    def _serve(self, indices: list[int]) -> None:
+        """Advance these vehicles' scripts on their clocks, answer those whose telemetry advanced,
+        and run the mission's fleet update once the fleet has completed a period."""
         stamps = [e.newest_stamp_ms for e in self.link.endpoints[: len(self.agents)]]
         clocks = self._fleet_clocks(stamps)
         fleet_now = max(clocks)
-        for agent, now in zip(self.agents, clocks):
-            if now > -math.inf:
-                agent.advance(now, fleet_now)
+        for i in indices:
+            if clocks[i] > -math.inf:
+                self.agents[i].advance(clocks[i], fleet_now)
         self._start_mission_when_ready()
-        for agent, stamp in zip(self.agents, stamps):
-            if stamp > agent.answered_ms and self._clock_offsets_s[agent.index] is not None:
+        for i in indices:
+            agent, stamp = self.agents[i], stamps[i]
+            if stamp > agent.answered_ms and self._clock_offsets_s[i] is not None:
                 agent.answer(stamp)
                 self._write_log(agent, stamp)
-        if self._own_clocks or all(a.now == fleet_now for a in self.agents if not a.finished):
+        if self._own_clocks:
+            if indices:
+                self.mission.fleet_update(fleet_now, self.agents)
+        elif fleet_now > self._fleet_updated_s and all(a.now == fleet_now for a in self.agents if not a.finished):
+            self._fleet_updated_s = fleet_now
             self.mission.fleet_update(fleet_now, self.agents)
 
     def _request_timesync(self) -> None:

@@ -3,9 +3,9 @@
 Connections are given as `udpin://HOST:PORT` (bind there and answer whoever
 sends: a PX4's API link, or the SITL), `udpout://HOST:PORT` (send there
 first) or `serial:///dev/ttyUSB0:921600` (a flight controller's TELEM port, raw 8N1
-at that baud rate: a byte stream, parsed across reads). `poll(timeout)` drains every socket and returns what arrived as
-`Received` items, in arrival order per socket, with the topic already decoded
-and converted; nothing that arrives is dropped without being counted in
+at that baud rate: a byte stream, parsed across reads). `ready(timeout)` says which
+endpoints have data, `receive(i)` drains one and returns what arrived as `Received` items,
+in arrival order, with the topic already decoded and converted (`poll` drains them all); nothing that arrives is dropped without being counted in
 `counters` (by endpoint and reason).
 """
 
@@ -131,23 +131,32 @@ class MavlinkLink:
 
     def poll(self, timeout_s: float) -> list[Received]:
         """Everything that has arrived (waiting up to timeout_s for the first datagram)."""
-        socks = [e.sock for e in self.endpoints]
-        ready, _, _ = select.select(socks, [], [], max(0.0, timeout_s))
         out: list[Received] = []
+        ready = self.ready(timeout_s)
         while ready:
-            for s in ready:
-                i = self._fds[s.fileno()]
-                while True:
-                    try:
-                        data, addr = s.recvfrom(65535)
-                    except (BlockingIOError, InterruptedError):
-                        break
-                    except OSError:
-                        self.counters[f"{self.endpoints[i].name}: receive error"] += 1
-                        break
-                    self._datagram(i, data, addr, out)
-            ready, _, _ = select.select(socks, [], [], 0.0)
+            for i in ready:
+                out += self.receive(i)
+            ready = self.ready(0.0)
         return out
+
+    def ready(self, timeout_s: float) -> list[int]:
+        """The endpoints with something waiting, in index order (waiting up to timeout_s)."""
+        ready, _, _ = select.select([e.sock for e in self.endpoints], [], [], max(0.0, timeout_s))
+        return sorted(self._fds[s.fileno()] for s in ready)
+
+    def receive(self, i: int) -> list[Received]:
+        """Everything waiting on endpoint i, decoded, in arrival order."""
+        out: list[Received] = []
+        s = self.endpoints[i].sock
+        while True:
+            try:
+                data, addr = s.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                return out
+            except OSError:
+                self.counters[f"{self.endpoints[i].name}: receive error"] += 1
+                return out
+            self._datagram(i, data, addr, out)
 
     def _datagram(self, i: int, data: bytes, addr: Address, out: list[Received]) -> None:
         ep = self.endpoints[i]
