@@ -3,12 +3,17 @@
 Quaternions are (w, x, y, z), Hamilton convention; `q` rotates body FRD vectors
 into NED (as PX4's `vehicle_attitude.q`). Euler angles are ZYX (yaw, pitch,
 roll). Plain floats: for 3- and 4-vectors this is several times faster than
-numpy, whose per-call overhead dominates at this size.
+numpy, whose per-call overhead dominates at this size. The helpers marked
+`register_jitable` are also compiled into the numba kernels that call them (the
+per-period sensor kernel): one implementation, the same arithmetic in both, and no
+cost to Python callers (the decorator returns the function itself).
 """
 
 from __future__ import annotations
 
 import math
+
+from numba.extending import register_jitable
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
@@ -16,6 +21,7 @@ Quat = tuple[float, float, float, float]
 IDENTITY: Quat = (1.0, 0.0, 0.0, 0.0)
 
 
+@register_jitable
 def q_mul(a: Quat, b: Quat) -> Quat:
     aw, ax, ay, az = a
     bw, bx, by, bz = b
@@ -27,20 +33,24 @@ def q_mul(a: Quat, b: Quat) -> Quat:
     )
 
 
+@register_jitable
 def q_conj(q: Quat) -> Quat:
     return (q[0], -q[1], -q[2], -q[3])
 
 
+@register_jitable
 def q_normalize(q: Quat) -> Quat:
     n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
     return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
 
 
+@register_jitable
 def q_canonical(q: Quat) -> Quat:
     """The representative with w >= 0 (q and -q are the same rotation)."""
     return q if q[0] >= 0.0 else (-q[0], -q[1], -q[2], -q[3])
 
 
+@register_jitable
 def q_rotate(q: Quat, v: Vec3) -> Vec3:
     """R(q) v: a body vector expressed in NED."""
     w, x, y, z = q
@@ -56,6 +66,7 @@ def q_rotate(q: Quat, v: Vec3) -> Vec3:
     )
 
 
+@register_jitable
 def q_rotate_inv(q: Quat, v: Vec3) -> Vec3:
     """R(q)^T v: an NED vector expressed in the body frame."""
     return q_rotate(q_conj(q), v)
@@ -77,6 +88,7 @@ def dcm_z(q: Quat) -> Vec3:
     return (2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y))
 
 
+@register_jitable
 def q_from_euler(roll: float, pitch: float, yaw: float) -> Quat:
     cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
     cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
@@ -138,6 +150,7 @@ def q_from_rotation_matrix(x_axis: Vec3, y_axis: Vec3, z_axis: Vec3) -> Quat:
     return q_canonical(q_normalize(q))
 
 
+@register_jitable
 def q_log(q: Quat) -> Vec3:
     """Rotation vector (axis times angle, shortest way) of a unit quaternion."""
     w, x, y, z = q_canonical(q)

@@ -20,8 +20,9 @@ from sitl.dynamics import quadrotor as quad
 from sitl.runtime.setup import CableSetup, PayloadSetup, VehicleSetup
 from sitl.runtime.simulation import Simulation
 from sitl.scenario import SimSettings, default_scenario
+from sitl.sensors.fleet_step import sense_fleet
 
-KERNELS = (quad.step_fleet, quad.rotation_matrix, quad.rotor_wrench, cables.step_coupled)
+KERNELS = (quad.step_fleet, quad.rotation_matrix, quad.rotor_wrench, cables.step_coupled, sense_fleet)
 
 
 @dataclass(frozen=True)
@@ -39,8 +40,8 @@ class KernelReport:
 def compile_kernels() -> KernelReport:
     """Compile (or load from numba's cache) every kernel the simulation calls, with the
     argument types it calls them with: by building a `Simulation` of one vehicle carrying a
-    payload on one cable (its constructor runs both the vehicle and the coupled kernel once)
-    and stepping the truth log's helpers on it."""
+    payload on one cable (its constructor runs both the vehicle and the coupled kernel once),
+    stepping it once (the sensors' kernel) and the truth log's helpers on it."""
     t0 = time.perf_counter()
     sim_cfg = SimSettings()
     model = default_scenario().vehicles[0].model
@@ -49,6 +50,7 @@ def compile_kernels() -> KernelReport:
     sim = Simulation([VehicleSetup(model, (0.0, 0.0, 0.0))], [autopilot], sim_cfg.physics_dt_us,
                      sim_cfg.physics_steps_per_tick, payload=payload)
     quad.rotor_wrench(sim.X[0, quad.ROTORS], sim.P[0])
+    sim.step()  # the sensors' kernel
     return KernelReport(time.perf_counter() - t0, sum(sum(k.stats.cache_misses.values()) for k in KERNELS),
                         sum(sum(k.stats.cache_hits.values()) for k in KERNELS), KERNELS[0].stats.cache_path)
 

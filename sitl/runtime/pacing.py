@@ -78,9 +78,18 @@ def run(
 
 
 def _wait_for_lockstep(fleet: Fleet, timeout_s: float, clock, should_stop) -> None:
+    """Wait for every lockstep companion's answer; a vehicle whose companions have all answered
+    runs its autopilot for the next period at once (`Simulation.tick`), while the others'
+    companions are still working: the two processes then overlap instead of taking turns."""
     start = clock()
     while not should_stop():
-        pending = [(ep, addr) for ep in fleet.endpoints for addr in ep.lockstep_pending()]
+        pending = []
+        for i, ep in enumerate(fleet.endpoints):
+            waiting = ep.lockstep_pending()
+            if waiting:
+                pending += [(ep, addr) for addr in waiting]
+            elif ep.answers.peers:
+                fleet.sim.tick(i)
         if not pending:
             return
         remaining = start + timeout_s - clock()

@@ -1,7 +1,7 @@
 """The simulation loop without I/O: N vehicles' physics, sensors and autopilots.
 
 One `step()` is one control period: every autopilot reads its estimate and
-commands its rotors, the physics advances `physics_steps_per_tick` RK4 steps,
+commands its rotors (`tick(i)` runs one ahead of the others when its inputs are in), the physics advances `physics_steps_per_tick` RK4 steps,
 then each vehicle's IMU is sampled and its autopilot estimate formed from the
 new truth. The IMU sees what a delta-velocity / delta-angle IMU integrates over
 the period: the mean rate Log(q0^-1 q1) / T and the mean specific force
@@ -25,10 +25,10 @@ from sitl.dynamics import cables
 from sitl.dynamics import quadrotor as quad
 from sitl.dynamics.battery import CELL_FULL_V, BatteryState, battery_step
 from sitl.dynamics.manipulator import Manipulator
-from sitl.rotation import q_conj, q_log, q_mul, q_normalize, q_rotate_inv
 from sitl.runtime.setup import (AerialArmsSetup, ArmSetup, DisturbanceSetup, PayloadSetup, SensorSettings,
                                 VehicleSetup)
 from sitl.sensors.estimate_error import EstimateErrorProcess
+from sitl.sensors.fleet_step import ESTIMATE_ROW, sense_fleet
 from sitl.sensors.imu import Imu, ImuSample
 from sitl.vehicle_model import GRAVITY_M_S2
 
@@ -79,6 +79,16 @@ class Simulation:
         self.payload = payload
         if payload is not None:
             self._init_payload(payload)
+        self._ticked = [False] * n  # autopilots already run for the coming period
+        # the sensors' state and work arrays, one row per vehicle (`sitl.sensors.fleet_step`)
+        self._origins = np.array(self.origins, dtype=float)
+        self._accel_bias = np.array([imu.accel_bias for imu in self.imus])
+        self._gyro_bias = np.array([imu.gyro_bias for imu in self.imus])
+        self._est_e = np.array([p.e for p in self.estimate_errors])
+        self._z_imu, self._z_est = np.zeros((n, 12)), np.zeros((n, 12))
+        self._force, self._imu = np.zeros((n, 3)), np.zeros((n, 6))
+        self._est = np.zeros((n, ESTIMATE_ROW))
+        self._sensor_dt_s: float | None = None
 
         # compile (or load from cache) the physics kernel now, not in the first period
         quad.step_fleet(self.X.copy(), self.W_cmd, self.P, self.F_ext, self.Tau_ext, 1e-3, 0)
@@ -182,33 +192,53 @@ class Simulation:
         for ap in self.autopilots:
             ap.t_us = self.t_us
 
+    def tick(self, i: int) -> None:
+        """Run vehicle i's autopilot for the coming period, once its inputs are in (in lockstep,
+        as soon as its companion has answered: the others' answers need not be waited for)."""
+        if not self._ticked[i]:
+            self.autopilots[i].t_us = self.t_us
+            self.W_cmd[i] = self.autopilots[i].tick(self.estimates[i])
+            self._ticked[i] = True
+
     def step(self) -> None:
-        """Advance one control period."""
-        for i, ap in enumerate(self.autopilots):
-            self.W_cmd[i] = ap.tick(self.estimates[i])
+        """Advance one control period (every autopilot not yet ticked for it is ticked first)."""
+        for i in range(len(self.autopilots)):
+            self.tick(i)
+        self._ticked = [False] * len(self.autopilots)
         self._apply_schedules()
         v_before = self.X[:, quad.VEL].copy()
-        q_before = self.X[:, quad.QUAT].tolist()
+        q_before = self.X[:, quad.QUAT].copy()
         self._step_physics(self.steps)
         self.t_us += self.tick_us
-        dt_s = self.tick_us * 1e-6
-        accel = (self.X[:, quad.VEL] - v_before) / dt_s
+        self._sense(v_before, q_before, self.tick_us * 1e-6)
+
+    def _sense(self, v_before: np.ndarray, q_before: np.ndarray, dt_s: float) -> None:
+        """Every vehicle's IMU sample and autopilot estimate over the period just stepped
+        (`sitl.sensors.fleet_step`), then its battery."""
+        n = len(self.vehicles)
+        if self._sensor_dt_s != dt_s:
+            self._sensor_dt_s = dt_s
+            noise = self.imus[0].noise
+            root = math.sqrt(dt_s)
+            self._imu_coeffs = np.array([noise.accel_noise_density / root, noise.gyro_noise_density / root,
+                                         noise.accel_bias_random_walk * root, noise.gyro_bias_random_walk * root])
+            self._phi, self._gain = self.estimate_errors[0].coefficients(dt_s)
+        for i in range(n):
+            self.imus[i].rng.standard_normal(out=self._z_imu[i])
+            self.estimate_errors[i].rng.standard_normal(out=self._z_est[i])
+        sense_fleet(self.X, v_before, q_before, self._origins, dt_s, GRAVITY_M_S2, self._accel_bias, self._gyro_bias,
+                    self._z_imu, self._imu_coeffs, self._est_e, self._z_est, self._phi, self._gain, self._force,
+                    self._imu, self._est)
+        forces, imus, ests = self._force.tolist(), self._imu.tolist(), self._est.tolist()
         for i, v in enumerate(self.vehicles):
-            a = accel[i]
-            x = self.X[i]
-            q0, q1 = tuple(q_before[i]), (x[6], x[7], x[8], x[9])
-            q_mid = q_normalize(tuple(c0 + c1 for c0, c1 in zip(q0, q1)))
-            f = q_rotate_inv(q_mid, (a[0], a[1], a[2] - GRAVITY_M_S2))
-            self.specific_force_frd[i] = f
-            rotation = q_log(q_mul(q_conj(q0), q1))
-            rates = (rotation[0] / dt_s, rotation[1] / dt_s, rotation[2] / dt_s)
-            imu = self.imu_samples[i] = self.imus[i].sample(self.t_us, f, rates, dt_s)
-            b = self.imus[i].last_gyro_bias
-            self.estimate_errors[i].step(dt_s)
-            g = imu.gyro_frd_rad_s
-            self.estimates[i] = self._estimate(i, (g[0] - b[0], g[1] - b[1], g[2] - b[2]))
+            self.specific_force_frd[i] = tuple(forces[i])
+            r = imus[i]
+            self.imu_samples[i] = ImuSample(self.t_us, (r[0], r[1], r[2]), (r[3], r[4], r[5]))
+            e = ests[i]
+            self.estimates[i] = Estimate(self.t_us, (e[0], e[1], e[2]), (e[3], e[4], e[5]), (e[6], e[7], e[8], e[9]),
+                                         (e[10], e[11], e[12]))
             m = v.model
             self.batteries[i] = battery_step(
-                self.batteries[i], x[quad.ROTORS].tolist(), m.hover_rotor_speed_rad_s,
+                self.batteries[i], self.X[i, quad.ROTORS].tolist(), m.hover_rotor_speed_rad_s,
                 m.hover_current_a, m.battery_cells, m.battery_capacity_mah, dt_s,
             )

@@ -64,11 +64,15 @@ class EstimateErrorProcess:
         self.e = self._sigma * rng.standard_normal(12)  # start in the stationary distribution
         self._dt = None
 
+    def coefficients(self, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """The Gauss-Markov step over dt_s: e <- phi e + gain z, z standard normal."""
+        phi = np.exp(-dt_s / self._tau)
+        return phi, self._sigma * np.sqrt(1.0 - phi * phi)
+
     def step(self, dt_s: float) -> None:
         if self._dt != dt_s:
             self._dt = dt_s
-            self._phi = np.exp(-dt_s / self._tau)
-            self._gain = self._sigma * np.sqrt(1.0 - self._phi * self._phi)
+            self._phi, self._gain = self.coefficients(dt_s)
         self.e = self._phi * self.e + self._gain * self.rng.standard_normal(12)
 
     def apply(self, t_us: int, position: Vec3, velocity: Vec3, q: Quat, gyro_unbiased: Vec3) -> Estimate:

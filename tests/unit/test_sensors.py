@@ -70,3 +70,57 @@ def test_mocap_rate_latency_and_noise():
     # a rotation with independent N(0, s^2) components has an angle with RMS s sqrt(3)
     assert np.sqrt(np.mean(np.square(angles))) == pytest.approx(math.radians(0.5) * math.sqrt(3), rel=0.1)
     assert released[0][1].body.comp_id == 25
+
+
+def test_the_fleet_kernel_is_the_per_vehicle_classes_bit_for_bit():
+    """sitl.sensors.fleet_step.sense_fleet against Imu.sample, EstimateErrorProcess.step/apply and
+    the IMU kinematics in plain Python (the simulation's loop before it was compiled)."""
+    from sitl.rotation import q_conj, q_log, q_mul, q_normalize, q_rotate_inv
+    from sitl.sensors.fleet_step import ESTIMATE_ROW, sense_fleet
+
+    rng = np.random.default_rng(3)
+    n, dt, g = 4, 0.004, 9.80665
+    q0 = rng.standard_normal((n, 4))
+    q0 /= np.linalg.norm(q0, axis=1, keepdims=True)
+    q1 = q0 + 0.01 * rng.standard_normal((n, 4))
+    q1 /= np.linalg.norm(q1, axis=1, keepdims=True)
+    X = np.zeros((n, 17))
+    X[:, 0:6] = rng.standard_normal((n, 6))
+    X[:, 6:10] = q1
+    v0 = X[:, 3:6] + 0.01 * rng.standard_normal((n, 3))
+    origins = rng.standard_normal((n, 3))
+    imus = [Imu(ImuNoise(), np.random.default_rng(10 + i)) for i in range(n)]
+    errs = [EstimateErrorProcess(EstimateErrors(), np.random.default_rng(20 + i)) for i in range(n)]
+    accel_bias, gyro_bias = np.array([m.accel_bias for m in imus]), np.array([m.gyro_bias for m in imus])
+    est_e = np.array([p.e for p in errs])
+    z_imu = np.zeros((n, 12))
+    z_est = np.zeros((n, 12))
+    for i in range(n):  # the kernel's draws come from generators in the same state as the classes'
+        r_imu, r_est = np.random.default_rng(10 + i), np.random.default_rng(20 + i)
+        r_imu.standard_normal(6)  # the initial biases
+        r_est.standard_normal(12)  # the initial error
+        r_imu.standard_normal(out=z_imu[i])
+        r_est.standard_normal(out=z_est[i])
+    noise, root = ImuNoise(), math.sqrt(dt)
+    coeffs = np.array([noise.accel_noise_density / root, noise.gyro_noise_density / root,
+                       noise.accel_bias_random_walk * root, noise.gyro_bias_random_walk * root])
+    phi, gain = errs[0].coefficients(dt)
+    force, imu_out, est_out = np.zeros((n, 3)), np.zeros((n, 6)), np.zeros((n, ESTIMATE_ROW))
+    sense_fleet(X, v0, q0, origins, dt, g, accel_bias, gyro_bias, z_imu, coeffs, est_e, z_est, phi, gain,
+                force, imu_out, est_out)
+    for i in range(n):
+        a = (X[i, 3:6] - v0[i]) / dt
+        qa, qb = tuple(q0[i].tolist()), tuple(q1[i].tolist())
+        f = q_rotate_inv(q_normalize(tuple(c0 + c1 for c0, c1 in zip(qa, qb))), (a[0], a[1], a[2] - g))
+        rotation = q_log(q_mul(q_conj(qa), qb))
+        sample = imus[i].sample(0, f, tuple(r / dt for r in rotation), dt)
+        b = imus[i].last_gyro_bias
+        errs[i].step(dt)
+        x = X[i].tolist()
+        est = errs[i].apply(0, tuple(x[k] - origins[i, k] for k in range(3)), tuple(x[3:6]), tuple(x[6:10]),
+                            tuple(sample.gyro_frd_rad_s[k] - b[k] for k in range(3)))
+        assert tuple(force[i]) == f
+        assert tuple(imu_out[i]) == sample.accel_frd_m_s2 + sample.gyro_frd_rad_s
+        assert tuple(est_out[i]) == est.position_ned_m + est.velocity_ned_m_s + est.q + est.rates_frd_rad_s
+        assert tuple(accel_bias[i]) == tuple(imus[i].accel_bias) and tuple(gyro_bias[i]) == tuple(imus[i].gyro_bias)
+        assert tuple(est_e[i]) == tuple(errs[i].e)
