@@ -58,7 +58,10 @@ def _fly(companion: subprocess.Popen, sitl: subprocess.Popen, fleet: FleetStatus
         rtf = view.sim_time_s / wall if wall > 0 else 0.0
         status.show(f"{label}{view.summary()} | t = {view.sim_time_s:.1f} s simulated | x{rtf:.2f} real time | "
                     f"{wall:.0f} s")
-        time.sleep(PROGRESS_PERIOD_S)
+        try:  # returns as soon as it exits (the flight's wall time is measured to ~50 ms, not 0.25 s)
+            return companion.wait(PROGRESS_PERIOD_S)
+        except subprocess.TimeoutExpired:
+            pass
     return code
 
 

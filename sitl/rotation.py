@@ -82,6 +82,7 @@ def dcm(q: Quat) -> tuple[Vec3, Vec3, Vec3]:
     )
 
 
+@register_jitable
 def dcm_z(q: Quat) -> Vec3:
     """Third column of R(q): the body z axis in NED (thrust acts along its negative)."""
     w, x, y, z = q
@@ -116,6 +117,7 @@ def yaw_of(q: Quat) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
+@register_jitable
 def q_from_two_vectors(a: Vec3, b: Vec3) -> Quat:
     """Shortest rotation taking unit vector a onto unit vector b."""
     cx = a[1] * b[2] - a[2] * b[1]
@@ -125,7 +127,7 @@ def q_from_two_vectors(a: Vec3, b: Vec3) -> Quat:
     if d < -1.0 + 1e-9:
         # opposite vectors: rotate by pi about any axis orthogonal to a
         axis = (0.0, -a[2], a[1]) if abs(a[0]) < 0.9 else (-a[2], 0.0, a[0])
-        return q_normalize((0.0, *axis))
+        return q_normalize((0.0, axis[0], axis[1], axis[2]))
     return q_normalize((1.0 + d, cx, cy, cz))
 
 

@@ -18,6 +18,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from numba import njit
+
 from sitl.rotation import Vec3
 
 
@@ -40,18 +42,26 @@ class Allocation:
 
 
 def allocate(thrust: float, torque_frd: Vec3, m: AirframeModel) -> Allocation:
-    """Rotor speed commands for normalised thrust (0..1) and torques [N m]."""
-    lo, hi = m.w_min * m.w_min, m.w_max * m.w_max
-    c = thrust * m.thrust_max_n / (4.0 * m.b)  # a_i for zero torque
-    rx = torque_frd[0] / (2.0 * m.d * m.b)
-    ry = torque_frd[1] / (2.0 * m.d * m.b)
-    yz = torque_frd[2] / (4.0 * m.k)
+    """Rotor speed commands for normalised thrust (0..1) and torques [N m] (compiled: `_allocate`)."""
+    w0, w1, w2, w3, limited_rp, limited_y = _allocate(float(thrust), float(torque_frd[0]), float(torque_frd[1]),
+                                                      float(torque_frd[2]), m.b, m.d, m.k, m.w_min, m.w_max,
+                                                      m.thrust_max_n)
+    return Allocation((w0, w1, w2, w3), (limited_rp, limited_rp, limited_y))
+
+
+@njit(cache=True)
+def _allocate(thrust, tx, ty, tz, b, arm, k, w_min, w_max, thrust_max_n):
+    lo, hi = w_min * w_min, w_max * w_max
+    c = thrust * thrust_max_n / (4.0 * b)  # a_i for zero torque
+    rx = tx / (2.0 * arm * b)
+    ry = ty / (2.0 * arm * b)
+    yz = tz / (4.0 * k)
     rp = (rx, ry, -rx, -ry)  # roll/pitch differential per rotor
     yw = (yz, -yz, yz, -yz)  # yaw differential per rotor
     # 1. roll/pitch scaled down if it alone cannot fit the rotor range
     spread = max(rp) - min(rp)
     s_rp = min(1.0, (hi - lo) / spread) if spread > 0.0 else 1.0
-    d = [s_rp * r for r in rp]
+    d = (s_rp * rp[0], s_rp * rp[1], s_rp * rp[2], s_rp * rp[3])
     # 2. collective shifted so that roll/pitch fit (attitude before thrust)
     low, high = c + min(d), c + max(d)
     if low < lo:
@@ -67,5 +77,8 @@ def allocate(thrust: float, torque_frd: Vec3, m: AirframeModel) -> Allocation:
         elif y < 0.0:
             s_y = min(s_y, (lo - a) / y)
     s_y = max(0.0, s_y)
-    w = tuple(math.sqrt(min(hi, max(lo, c + d[i] + s_y * yw[i]))) for i in range(4))
-    return Allocation(w, (s_rp < 1.0, s_rp < 1.0, s_y < 1.0))
+    w0 = math.sqrt(min(hi, max(lo, c + d[0] + s_y * yw[0])))
+    w1 = math.sqrt(min(hi, max(lo, c + d[1] + s_y * yw[1])))
+    w2 = math.sqrt(min(hi, max(lo, c + d[2] + s_y * yw[2])))
+    w3 = math.sqrt(min(hi, max(lo, c + d[3] + s_y * yw[3])))
+    return w0, w1, w2, w3, s_rp < 1.0, s_y < 1.0

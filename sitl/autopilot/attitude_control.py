@@ -16,6 +16,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from numba import njit
+
 from sitl.rotation import Quat, Vec3, dcm_z, q_canonical, q_conj, q_from_two_vectors, q_mul, q_rotate_inv
 
 
@@ -37,7 +39,14 @@ class RateGains:
 
 
 def attitude_rate_setpoint(q: Quat, q_sp: Quat, yawspeed_ff: float, g: AttitudeGains) -> Vec3:
-    """Body rate setpoint [rad/s] that turns attitude q towards q_sp."""
+    """Body rate setpoint [rad/s] that turns attitude q towards q_sp (compiled: `_rate_setpoint`)."""
+    return _rate_setpoint(q, q_sp, float(yawspeed_ff), g.p, g.rate_max, g.yaw_weight)
+
+
+@njit(cache=True)
+def _rate_setpoint(q, q_sp, yawspeed_ff, p, rate_max, yaw_weight):
+    """PX4's AttitudeControl: the tilt first (the shortest rotation of the thrust axis), the
+    yaw left over weighted by yaw_weight, then P on the attitude error, clipped per axis."""
     e_z = dcm_z(q)
     e_z_d = dcm_z(q_sp)
     q_red = q_from_two_vectors(e_z, e_z_d)
@@ -50,19 +59,19 @@ def attitude_rate_setpoint(q: Quat, q_sp: Quat, yawspeed_ff: float, g: AttitudeG
     q_mix = q_canonical(q_mul(q_conj(q_red), q_sp))
     w = max(-1.0, min(1.0, q_mix[0]))
     z = max(-1.0, min(1.0, q_mix[3]))
-    a = g.yaw_weight * math.acos(w)
-    b = g.yaw_weight * math.asin(z)
+    a = yaw_weight * math.acos(w)
+    b = yaw_weight * math.asin(z)
     q_sp_mixed = q_mul(q_red, (math.cos(a), 0.0, 0.0, math.sin(b)))
     q_err = q_canonical(q_mul(q_conj(q), q_sp_mixed))
-    rate = [2.0 * q_err[1] * g.p[0], 2.0 * q_err[2] * g.p[1], 2.0 * q_err[3] * g.p[2]]
-    if yawspeed_ff:
+    r0, r1, r2 = 2.0 * q_err[1] * p[0], 2.0 * q_err[2] * p[1], 2.0 * q_err[3] * p[2]
+    if yawspeed_ff != 0.0:
         # yaw rate feed-forward about the world z axis, in body coordinates
         ff = q_rotate_inv(q, (0.0, 0.0, yawspeed_ff))
-        rate = [rate[0] + ff[0], rate[1] + ff[1], rate[2] + ff[2]]
+        r0, r1, r2 = r0 + ff[0], r1 + ff[1], r2 + ff[2]
     return (
-        max(-g.rate_max[0], min(g.rate_max[0], rate[0])),
-        max(-g.rate_max[1], min(g.rate_max[1], rate[1])),
-        max(-g.rate_max[2], min(g.rate_max[2], rate[2])),
+        max(-rate_max[0], min(rate_max[0], r0)),
+        max(-rate_max[1], min(rate_max[1], r1)),
+        max(-rate_max[2], min(rate_max[2], r2)),
     )
 
 

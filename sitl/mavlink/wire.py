@@ -17,6 +17,7 @@ pymavlink on random field values.
 from __future__ import annotations
 
 import struct
+from operator import attrgetter
 
 from fastcrc.crc16 import mcrf4xx
 from pymavlink.dialects.v20 import common as mavlink
@@ -107,16 +108,38 @@ def packs(msg: mavlink.MAVLink_message) -> bool:
 def pack(msg: mavlink.MAVLink_message, seq: int, sys_id: int, comp_id: int) -> bytes:
     """The unsigned MAVLink 2 frame `msg.pack(mav)` gives for a MAVLink(seq, sys_id, comp_id),
     for a message that `packs`."""
-    values = []
-    for name, length in zip(msg.ordered_fieldnames, msg.lengths):
-        if length == 1:
-            values.append(getattr(msg, name))
-        else:
-            values.extend(getattr(msg, name))
-    payload = msg.unpacker.pack(*values)
-    plen = len(payload)
-    while plen > 1 and payload[plen - 1] == 0:
-        plen -= 1
-    msgid = msg._header.msgId  # (not msg.id: a field of some messages)
-    body = _HEADER.pack(_MAGIC_V2, plen, 0, 0, seq, sys_id, comp_id, msgid & 0xFFFF, msgid >> 16) + payload[:plen]
-    return body + _CRC.pack(mcrf4xx(bytes([msg.crc_extra]), mcrf4xx(body[1:], 0xFFFF)))
+    p = _PACKERS.get(type(msg)) or _packer(msg)
+    values = p.fields(msg)
+    if p.arrays:
+        values = [v for field, n in zip(values, p.lengths) for v in (field if n > 1 else (field,))]
+    payload = p.unpacker.pack(*values)
+    payload = payload.rstrip(b"\0") or payload[:1]  # MAVLink 2 drops trailing zeros, keeps one byte
+    body = p.head(len(payload), seq, sys_id, comp_id) + payload
+    return body + _CRC.pack(mcrf4xx(p.crc_extra, mcrf4xx(body[1:], 0xFFFF)))
+
+
+class _Packer:
+    """What packing one message type needs: its fields in wire order (one C call), its struct."""
+
+    __slots__ = ("fields", "arrays", "lengths", "unpacker", "crc_extra", "head")
+
+    def __init__(self, msg: mavlink.MAVLink_message):
+        cls = type(msg)
+        names = cls.ordered_fieldnames
+        getter = attrgetter(*names)
+        self.fields = getter if len(names) > 1 else (lambda m: (getter(m),))
+        self.lengths = tuple(cls.lengths)
+        self.arrays = any(n > 1 for n in self.lengths)
+        self.unpacker = cls.unpacker
+        self.crc_extra = bytes([cls.crc_extra])
+        msgid = msg._header.msgId  # (not msg.id: a field of some messages)
+        self.head = lambda plen, seq, sys_id, comp_id: _HEADER.pack(_MAGIC_V2, plen, 0, 0, seq, sys_id, comp_id,
+                                                                     msgid & 0xFFFF, msgid >> 16)
+
+
+_PACKERS: dict[type, _Packer] = {}
+
+
+def _packer(msg: mavlink.MAVLink_message) -> _Packer:
+    p = _PACKERS[type(msg)] = _Packer(msg)
+    return p
