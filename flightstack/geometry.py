@@ -10,9 +10,14 @@ import math
 import numpy as np
 
 
+def _floats(v) -> list | tuple:
+    """A small vector's entries as Python floats (numpy's scalars cost ~3x in arithmetic)."""
+    return v.tolist() if isinstance(v, np.ndarray) else v
+
+
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
+    aw, ax, ay, az = _floats(a)
+    bw, bx, by, bz = _floats(b)
     return np.array([
         aw * bw - ax * bx - ay * by - az * bz,
         aw * bx + ax * bw + ay * bz - az * by,
@@ -22,12 +27,13 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def quat_conj(q: np.ndarray) -> np.ndarray:
-    return np.array([q[0], -q[1], -q[2], -q[3]])
+    w, x, y, z = _floats(q)
+    return np.array([w, -x, -y, -z])
 
 
 def rotation(q: np.ndarray) -> np.ndarray:
     """R(q): body vectors into the world."""
-    w, x, y, z = q
+    w, x, y, z = _floats(q)
     return np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
@@ -70,7 +76,7 @@ def rotation_of_vector(x: float, y: float, z: float) -> np.ndarray:
 
 
 def skew(v: np.ndarray) -> np.ndarray:
-    x, y, z = v
+    x, y, z = _floats(v)
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
