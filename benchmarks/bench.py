@@ -19,7 +19,8 @@ Cases:
 Real-time factor = simulated seconds / wall seconds. The sitl_* cases run pinned to
 one core (median of repeats); the loop and scenario cases use both cores, one run each.
 Each case with a goal (issue 17) prints it beside its figure; results.json also records the
-commit and the machine's core count.
+commit and the machine's core count. `python -m benchmarks.bench --scaling` runs the payload
+physics, the full SITL and the closed loop at 1, 3, 10 and 30 vehicles instead (scaling.json).
 """
 
 from __future__ import annotations
@@ -48,6 +49,7 @@ from sitl.vehicle_model import load_vehicle_model
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results.json"
+SCALING = ROOT / "benchmarks" / "scaling.json"  # `python -m benchmarks.bench --scaling`
 REPEATS = 3
 #: case -> (the figure, the goal it must reach or stay under)
 GOALS = {
@@ -215,19 +217,32 @@ def commit() -> str:
         return "unknown"
 
 
-def main() -> int:
+def plan(directory: Path, status: StatusLine, scaling: bool) -> list[tuple]:
+    """The cases to run: (name, case, vehicles, pinned to one core). The sitl_* cases on one core,
+    as the goals say; the loop cases are two processes: both cores. scaling: physics, full SITL
+    and the closed loop at 1, 3, 10 and 30 vehicles instead (docs/performance.md)."""
+    loop = lambda n: loop_lockstep_case(n, directory, status)  # noqa: E731
+    if scaling:
+        counts = (1, 3, 10, 30)
+        return ([("sitl_physics_payload", payload_case, n, True) for n in counts]
+                + [("sitl_full", full_case, n, True) for n in counts]
+                + [("loop_lockstep", loop, n, False) for n in counts])
+    cases = [("sitl_physics", physics_case, n, True) for n in (1, 3, 10)]
+    cases += [("sitl_physics_payload", payload_case, n, True) for n in (1, 3, 10)]
+    cases += [("sitl_full", full_case, n, True) for n in (1, 3, 10)]
+    cases += [("loop_lockstep", loop, n, False) for n in (1, 3, 10)]
+    cases.append(("loop_realtime_latency", lambda n: loop_latency_case(n, directory, status), 10, False))
+    cases += [(name, lambda n, name=name, sc=sc, m=m: scenario_case(name, sc, m, directory, status), None, False)
+              for name, sc, m in SCENARIOS]
+    return cases
+
+
+def main(argv: list[str] | None = None) -> int:
+    scaling = "--scaling" in (sys.argv[1:] if argv is None else argv)
     cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
     status = StatusLine(sys.stderr)  # progress on stderr, the table and JSON on stdout
     with tempfile.TemporaryDirectory() as tmp:
-        directory = Path(tmp)
-        # the sitl_* cases on one core, as the goals say; the loop cases are two processes: both cores
-        cases = [("sitl_physics", physics_case, n, True) for n in (1, 3, 10)]
-        cases += [("sitl_physics_payload", payload_case, n, True) for n in (1, 3, 10)]
-        cases += [("sitl_full", full_case, n, True) for n in (1, 3, 10)]
-        cases += [("loop_lockstep", lambda n: loop_lockstep_case(n, directory, status), n, False) for n in (1, 3, 10)]
-        cases.append(("loop_realtime_latency", lambda n: loop_latency_case(n, directory, status), 10, False))
-        cases += [(name, lambda n, name=name, sc=sc, m=m: scenario_case(name, sc, m, directory, status), None, False)
-                  for name, sc, m in SCENARIOS]
+        cases = plan(Path(tmp), status, scaling)
         print(f"{'case':<26} {'vehicles':>8} {'sim s':>8} {'wall s':>8} {'x real time':>12}  {'goal':<22} other",
               flush=True)
         results = []
@@ -243,7 +258,7 @@ def main() -> int:
     run = {"commit": commit(), "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
            "cpu_count": os.cpu_count(), "cores_used": len(cores) or None, "machine": platform.machine(),
            "python": platform.python_version(), "results": results}
-    RESULTS.write_text(json.dumps(run, indent=2) + "\n")
+    (SCALING if scaling else RESULTS).write_text(json.dumps(run, indent=2) + "\n")
     print(json.dumps(run))
     return 0
 
