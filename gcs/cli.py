@@ -123,13 +123,18 @@ def main(argv: list[str] | None = None) -> int:
     demo.add_argument("--report", type=Path, default=Path("runs/demo"))
     args = parser.parse_args(argv)
     if args.command == "run":
-        from gcs.processes import ConfigError
+        from gcs.processes import ConfigError, Interrupted, raise_on_signals
 
+        raise_on_signals()
         try:
             return run_command(args)
         except ConfigError as exc:
             print(f"gcs run: {args.config}: refused, nothing started:\n{exc}", file=sys.stderr)
             return 2
+        except Interrupted as exc:
+            print(f"\ngcs run: interrupted by {exc}: every process stopped; what was flown is in {args.out} "
+                  "(flight.tlog, logs, summary.json)", file=sys.stderr)
+            return 128 + exc.signum
     if args.command == "report":
         import json
 

@@ -26,6 +26,26 @@ class ConfigError(ValueError):
     """The scenario file is refused (by the processes' own checks): nothing was started."""
 
 
+class Interrupted(Exception):
+    """SIGTERM or SIGINT reached a ground tool: it stops its children, writes what it has, exits."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def raise_on_signals() -> None:
+    """SIGTERM and SIGINT raise `Interrupted` once; later ones are ignored, so that the cleanup
+    they started (stopping every child, writing the logs) is not cut short."""
+    def handler(signum, _frame):
+        for s in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(s, signal.SIG_IGN)
+        raise Interrupted(signum)
+
+    for s in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(s, handler)
+
+
 PROGRESS_PERIOD_S = 0.25
 
 

@@ -24,7 +24,7 @@ from pathlib import Path
 from gcs import dual_arm_report, manipulator_report, swing_report
 from gcs.manifests import COMPANION_FILE, SITL_FILE, RunManifests
 from gcs.ports import sitl_port_bases
-from gcs.processes import PROGRESS_PERIOD_S, check_scenario, stop, wait_until_running
+from gcs.processes import PROGRESS_PERIOD_S, Interrupted, check_scenario, stop, wait_until_running
 from gcs.progress import FleetStatus, StatusLine
 from gcs.report import load_tracks, plot, vehicle_metrics
 from gcs.tlog import TlogRecorder
@@ -44,6 +44,18 @@ class RunResult:
     sitl_exit_code: int
     companion_exit_code: int
     method_run: object = None  # a compared scenario's loaded run (swing_report / manipulator_report)
+
+
+def _write_interrupted_summary(out_dir: Path, config: Path, pace: str, why: Interrupted, sitl_code: int,
+                               companion_code: int | None, frames: int) -> None:
+    """summary.json of a run stopped by a signal: what was flown until then (no figures or plots)."""
+    summary = {"scenario": config.stem, "pace": pace, "outcome": f"interrupted: {why}", "sitl_exit_code": sitl_code,
+               "companion_exit_code": companion_code, "tlog_frames": frames}
+    try:
+        summary["sim_time_s"] = RunManifests.load(out_dir).sim_time_s
+    except (OSError, ValueError, KeyError):
+        pass  # a process stopped before it wrote its manifest
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
 
 
 def _fly(companion: subprocess.Popen, sitl: subprocess.Popen, fleet: FleetStatus, status: StatusLine, label: str,
@@ -164,6 +176,7 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
     companion_log = open(out_dir / "companion.log", "w")
     sitl = subprocess.Popen(sitl_cmd, stdout=sitl_log, stderr=subprocess.STDOUT)
     companion = None
+    interrupted: Interrupted | None = None
     try:
         wait_until_running(sitl, out_dir / "sitl.log", status, label)
         status.say(f"gcs run: {label}{config.name}: sitl running ({pace}), starting the companion")
@@ -172,40 +185,52 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
         companion_code = _fly(companion, sitl, fleet, status, label, wall0, timeout_s)
         flown = time.monotonic()
         wall = flown - wall0
+    except Interrupted as exc:
+        interrupted = exc
     finally:
-        if companion is not None:
-            stop(companion)
+        companion_code = stop(companion) if companion is not None else None
         sitl_code = stop(sitl)
         sitl_log.close()
         companion_log.close()
         frames = recorder.stop(out_dir / "flight.tlog")
-    status.show(f"{label}report: summary and plots")
-    if not (out_dir / "companion.csv").exists() or not (out_dir / COMPANION_FILE).exists():
-        raise RuntimeError(f"the companion exited ({companion_code}) before flying:\n"
-                           f"{(out_dir / 'companion.log').read_text()[-3000:]}")
-    run = RunManifests.load(out_dir)
-    sim_s = run.sim_time_s
-    summary = {
-        "scenario": run.companion["name"],
-        "seed": run.sitl["seed"],
-        "pace": pace,
-        "start_time_unix_s": start_unix_us * 1e-6,
-        "start_time_utc": datetime.fromtimestamp(start_unix_us * 1e-6, timezone.utc).isoformat(),
-        "sim_time_s": sim_s,
-        "wall_time_s": round(wall, 3),  # from the companion's start to its end
-        "real_time_factor": round(sim_s / wall, 3) if wall > 0 else None,
-        "companion_exit_code": companion_code,
-        "sitl_exit_code": sitl_code,
-        "tlog_frames": frames,
-    }
-    evaluation, method_run = evaluate(out_dir, run)
-    summary.update(evaluation)
-    first = fleet.view().first_wall_s
-    # wall seconds from the start of this run to each step (docs/performance.md, "Start-up")
-    summary["wall_timeline_s"] = {name: round(t - run0, 3) for name, t in (
-        ("sitl_running", wall0), ("first_takeoff", first.get("taking off")), ("mission", first.get("mission")),
-        ("flight_done", flown), ("report_done", time.monotonic())) if t is not None}
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    status.close()
+    if interrupted is not None:
+        _write_interrupted_summary(out_dir, config, pace, interrupted, sitl_code, companion_code, frames)
+        status.close()
+        raise interrupted
+    try:
+        status.show(f"{label}report: summary and plots")
+        if not (out_dir / "companion.csv").exists() or not (out_dir / COMPANION_FILE).exists():
+            raise RuntimeError(f"the companion exited ({companion_code}) before flying:\n"
+                               f"{(out_dir / 'companion.log').read_text()[-3000:]}")
+        run = RunManifests.load(out_dir)
+        sim_s = run.sim_time_s
+        summary = {
+            "scenario": run.companion["name"],
+            "seed": run.sitl["seed"],
+            "pace": pace,
+            "start_time_unix_s": start_unix_us * 1e-6,
+            "start_time_utc": datetime.fromtimestamp(start_unix_us * 1e-6, timezone.utc).isoformat(),
+            "sim_time_s": sim_s,
+            "wall_time_s": round(wall, 3),  # from the companion's start to its end
+            "real_time_factor": round(sim_s / wall, 3) if wall > 0 else None,
+            "companion_exit_code": companion_code,
+            "sitl_exit_code": sitl_code,
+            "outcome": ("completed" if companion_code == 0 and sitl_code == 0 else
+                        f"aborted: {run.companion.get('exit_reason', 'the companion exited ' + str(companion_code))}"
+                        if companion_code != 0 else f"aborted: the sitl exited {sitl_code}"),
+            "tlog_frames": frames,
+        }
+        evaluation, method_run = evaluate(out_dir, run)
+        summary.update(evaluation)
+        first = fleet.view().first_wall_s
+        # wall seconds from the start of this run to each step (docs/performance.md, "Start-up")
+        summary["wall_timeline_s"] = {name: round(t - run0, 3) for name, t in (
+            ("sitl_running", wall0), ("first_takeoff", first.get("taking off")), ("mission", first.get("mission")),
+            ("flight_done", flown), ("report_done", time.monotonic())) if t is not None}
+        (out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        status.close()
+    except Interrupted as exc:  # while the report was being written: the flight's files are all there
+        _write_interrupted_summary(out_dir, config, pace, exc, sitl_code, companion_code, frames)
+        raise
     return RunResult(summary, out_dir, sitl_code, companion_code, method_run)
 

@@ -1,0 +1,65 @@
+"""A signal to `gcs run` mid-flight stops every process it started, writes a readable tlog and a
+summary that says the run was interrupted, and prints no traceback (issue 18)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from pymavlink import mavutil
+
+pytestmark = pytest.mark.slow
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def processes_mentioning(text: str) -> list[int]:
+    """Live processes whose command line contains text (the run's folder is in its children's)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            state = (entry / "stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if text in cmdline and state != "Z":
+            found.append(int(entry.name))
+    return found
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_mid_flight_stops_everything_and_keeps_the_record(tmp_path, signum):
+    out = tmp_path / "out"
+    gcs = subprocess.Popen([sys.executable, "-m", "gcs", "run", str(ROOT / "configs" / "scenarios" / "square1.toml"),
+                            "--out", str(out), "--lockstep"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True)
+    try:
+        deadline = time.monotonic() + 240
+        log = out / "companion.csv"
+        while not (log.exists() and log.read_text().count("\n") > 100):  # flying: 2 s of its log
+            assert gcs.poll() is None and time.monotonic() < deadline, "the flight did not start"
+            time.sleep(0.2)
+        assert len(set(processes_mentioning(str(out))) - {gcs.pid}) == 2  # the SITL and the companion
+        gcs.send_signal(signum)
+        _, err = gcs.communicate(timeout=60)
+    finally:
+        if gcs.poll() is None:
+            gcs.kill()
+    assert gcs.returncode == 128 + signum
+    assert "Traceback" not in err and f"interrupted by {signal.Signals(signum).name}" in err
+    assert processes_mentioning(str(out)) == []
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["outcome"] == f"interrupted: {signal.Signals(signum).name}"
+    assert summary["sim_time_s"] > 2.0
+    tlog = mavutil.mavlink_connection(str(out / "flight.tlog"))
+    kinds = []
+    while (m := tlog.recv_msg()) is not None:
+        kinds.append(m.get_type())
+    assert summary["tlog_frames"] == len(kinds) > 500 and "BAD_DATA" not in kinds and "HEARTBEAT" in kinds
