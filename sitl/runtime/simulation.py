@@ -1,9 +1,10 @@
 """The simulation loop without I/O: N vehicles' physics, sensors and autopilots.
 
 One `step()` is one control period: every autopilot reads its estimate and
-commands its rotors (`tick(i)` runs one ahead of the others when its inputs are in), the physics advances `physics_steps_per_tick` RK4 steps,
-then each vehicle's IMU is sampled and its autopilot estimate formed from the
-new truth. The IMU sees what a delta-velocity / delta-angle IMU integrates over
+commands its rotors (`tick(i)` runs one ahead of the others when its inputs are in),
+the physics advances `physics_steps_per_tick` RK4 steps, then each vehicle's IMU
+is sampled and its autopilot estimate formed from the new truth, all vehicles in
+one compiled call (`sitl.sensors.fleet_step`). The IMU sees what a delta-velocity / delta-angle IMU integrates over
 the period: the mean rate Log(q0^-1 q1) / T and the mean specific force
 (v1 - v0) / T - g expressed at the mid-period attitude. With a payload the
 vehicles and the payload are one coupled system (`sitl.dynamics.cables`). Time is
@@ -80,7 +81,8 @@ class Simulation:
         if payload is not None:
             self._init_payload(payload)
         self._ticked = [False] * n  # autopilots already run for the coming period
-        # the sensors' state and work arrays, one row per vehicle (`sitl.sensors.fleet_step`)
+        # the sensors' state and work arrays, one row per vehicle (`sitl.sensors.fleet_step`): the
+        # Imu and EstimateErrorProcess objects give the initial state and the generators only
         self._origins = np.array(self.origins, dtype=float)
         self._accel_bias = np.array([imu.accel_bias for imu in self.imus])
         self._gyro_bias = np.array([imu.gyro_bias for imu in self.imus])
