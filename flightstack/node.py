@@ -116,16 +116,15 @@ class Companion:
         served: set[int] = set()
         ready = self.link.ready(timeout_s)
         while ready:
-            if self.mocap_endpoint is not None and ready == [self.mocap_endpoint]:
+            # the SITL sends a period's poses before its telemetry: with a vehicle's telemetry
+            # readable, the poses of that period are too (one socket buffer each)
+            if self.mocap_endpoint in ready:
                 self._route(self.link.receive(self.mocap_endpoint))
             for i in ready:
-                if i == self.mocap_endpoint:
-                    continue
-                if self.mocap_endpoint is not None:  # the SITL sends a period's poses before its telemetry
-                    self._route(self.link.receive(self.mocap_endpoint))
-                self._route(self.link.receive(i))
-                self._serve([i])
-                served.add(i)
+                if i != self.mocap_endpoint:
+                    self._route(self.link.receive(i))
+                    self._serve([i])
+                    served.add(i)
             ready = self.link.ready(0.0)
         self._request_timesync()
         self._serve([i for i in range(len(self.agents)) if i not in served])
