@@ -63,6 +63,7 @@ class Phase(Enum):
     MISSION = "mission"
     LAND = "land"
     DONE = "done"
+    FAILSAFE = "failsafe"  # the autopilot left OFFBOARD on its own: its failsafe flies the vehicle
     FAILED = "failed"
 
 
@@ -164,7 +165,7 @@ class Agent:
     # ----------------------------------------------------------------- stepping
     @property
     def finished(self) -> bool:
-        return self.phase in (Phase.DONE, Phase.FAILED)
+        return self.phase in (Phase.DONE, Phase.FAILSAFE, Phase.FAILED)
 
     def start_mission(self) -> None:
         """The node started the fleet's mission: fly it until its end_s."""
@@ -184,6 +185,9 @@ class Agent:
         if self.sys_id is not None and fleet_now_s - self.last_heartbeat_s > self.cfg.companion.link_timeout_s:
             self._fail(f"link lost: no heartbeat for {fleet_now_s - self.last_heartbeat_s:.1f} s")
             return
+        if self.phase in (Phase.READY, Phase.MISSION) and self.status.main_mode != encode.PX4_OFFBOARD:
+            self._autopilot_took_over()
+            return
         if now_s >= self._next_heartbeat_s:
             self._send(encode.heartbeat())
             self._next_heartbeat_s = now_s + 1.0
@@ -196,7 +200,7 @@ class Agent:
 
     def answer(self, stamp_ms: int) -> None:
         """Send the current setpoint stamped with the newest telemetry time (the lockstep answer)."""
-        if stamp_ms <= self.answered_ms or self.sys_id is None or self.phase == Phase.FAILED:
+        if stamp_ms <= self.answered_ms or self.sys_id is None or self.phase in (Phase.FAILED, Phase.FAILSAFE):
             return
         self.answered_ms = stamp_ms
         msg = self._setpoint_message(stamp_ms)
@@ -240,6 +244,16 @@ class Agent:
         if self._estimate is None or self._estimate[0] != t:
             self._estimate = (t, self.estimator.estimate())
         return self._estimate[1]
+
+    def _autopilot_took_over(self) -> None:
+        """The autopilot left OFFBOARD by itself (its offboard-loss or another failsafe, or a
+        pilot): the companion stops claiming the vehicle and says so; the vehicle is the
+        autopilot's to fly."""
+        mode = encode.px4_mode_name(self.status.main_mode, self.status.sub_mode)
+        self.phase = Phase.FAILSAFE
+        self.failure = f"failsafe: sysid {self.sys_id}, {mode}, t={self.now:.3f} s"
+        self.active = False
+        self.log(f"the autopilot left OFFBOARD for {mode}: its failsafe flies the vehicle; not commanding it further")
 
     def _fail(self, why: str) -> None:
         self.phase = Phase.FAILED

@@ -106,8 +106,8 @@ class Companion:
                 return 2
             self.step(0.05)
         failed = [a for a in self.agents if a.phase != Phase.DONE]
-        self.exit_reason = ("every vehicle landed" if not failed else
-                            "; ".join(f"vehicle {a.index} failed: {a.failure}" for a in failed))
+        self.exit_reason = ("every vehicle landed" if not failed else "; ".join(
+            a.failure if a.phase == Phase.FAILSAFE else f"vehicle {a.index} failed: {a.failure}" for a in failed))
         return 0 if not failed else 1
 
     def step(self, timeout_s: float) -> None:
@@ -203,7 +203,7 @@ class Companion:
     def _start_mission_when_ready(self) -> None:
         if self.mission_started:
             return
-        flying = [a for a in self.agents if a.phase != Phase.FAILED]
+        flying = [a for a in self.agents if not a.finished]
         if not flying or not all(a.phase == Phase.READY for a in flying):
             return
         t0 = max(a.now for a in flying) + MISSION_LEAD_S

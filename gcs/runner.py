@@ -46,6 +46,20 @@ class RunResult:
     method_run: object = None  # a compared scenario's loaded run (swing_report / manipulator_report)
 
 
+def outcome(run: RunManifests, companion_code: int, sitl_code: int) -> str:
+    """The run's outcome: "completed", "failsafe: <sysid, mode, time>" (an autopilot took a
+    vehicle over: the companion stopped claiming it) or "aborted: <why>"."""
+    if companion_code == 0 and sitl_code == 0:
+        return "completed"
+    failsafes = [v["failure"].removeprefix("failsafe: ") for v in run.companion.get("vehicles", [])
+                 if v.get("phase") == "failsafe"]
+    if failsafes:
+        return "failsafe: " + "; ".join(failsafes)
+    if companion_code != 0:
+        return f"aborted: {run.companion.get('exit_reason', f'the companion exited {companion_code}')}"
+    return f"aborted: the sitl exited {sitl_code}"
+
+
 def _write_interrupted_summary(out_dir: Path, config: Path, pace: str, why: Interrupted, sitl_code: int,
                                companion_code: int | None, frames: int) -> None:
     """summary.json of a run stopped by a signal: what was flown until then (no figures or plots)."""
@@ -215,9 +229,7 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
             "real_time_factor": round(sim_s / wall, 3) if wall > 0 else None,
             "companion_exit_code": companion_code,
             "sitl_exit_code": sitl_code,
-            "outcome": ("completed" if companion_code == 0 and sitl_code == 0 else
-                        f"aborted: {run.companion.get('exit_reason', 'the companion exited ' + str(companion_code))}"
-                        if companion_code != 0 else f"aborted: the sitl exited {sitl_code}"),
+            "outcome": outcome(run, companion_code, sitl_code),
             "tlog_frames": frames,
         }
         evaluation, method_run = evaluate(out_dir, run)

@@ -108,6 +108,15 @@ def land(target: int) -> Command:
 
 PX4_OFFBOARD = 6  # PX4 main mode (custom_mode bits 16-23)
 PX4_AUTO, PX4_AUTO_LOITER = 4, 3
+_PX4_MAIN_MODES = {1: "MANUAL", 2: "ALTCTL", 3: "POSCTL", 4: "AUTO", 5: "ACRO", 6: "OFFBOARD", 7: "STABILIZED"}
+_PX4_AUTO_MODES = {1: "READY", 2: "TAKEOFF", 3: "LOITER", 4: "MISSION", 5: "RTL", 6: "LAND", 8: "FOLLOW_TARGET",
+                   9: "PRECLAND"}
+
+
+def px4_mode_name(main_mode: int, sub_mode: int) -> str:
+    """PX4's name of a heartbeat's custom mode: POSCTL, AUTO.LOITER, ..."""
+    name = _PX4_MAIN_MODES.get(main_mode, f"mode {main_mode}")
+    return f"{name}.{_PX4_AUTO_MODES.get(sub_mode, sub_mode)}" if main_mode == PX4_AUTO else name
 
 
 def offboard(target: int) -> Command:

@@ -94,6 +94,10 @@ def test_a_stopped_companion_leaves_px4_holding(px4, tmp_path):
             gs.collect(0.2)
         gs.collect(1.0)
         assert gs.beat().main_mode == OFFBOARD
+        # killed in level flight: PX4's Hold keeps the altitude where it engages, so a kill during
+        # a climb would be followed by a return to that altitude (a 0.4 m move in the check below)
+        while abs(gs.position().vz) > 0.1:
+            assert time.monotonic() < deadline + 20.0, "never in level flight"
         companion.send_signal(signal.SIGKILL)
         companion.wait()
         t_killed = time.monotonic()

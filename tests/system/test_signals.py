@@ -63,3 +63,37 @@ def test_a_signal_mid_flight_stops_everything_and_keeps_the_record(tmp_path, sig
     while (m := tlog.recv_msg()) is not None:
         kinds.append(m.get_type())
     assert summary["tlog_frames"] == len(kinds) > 500 and "BAD_DATA" not in kinds and "HEARTBEAT" in kinds
+
+
+def test_a_stalled_companion_ends_in_the_autopilots_failsafe_and_says_so(tmp_path):
+    """In real time, a companion stopped for 2 s mid-mission: the autopilot's offboard-loss
+    failsafe (COM_OF_LOSS_T 1 s, then COM_OBL_RC_ACT: Hold) takes the vehicle; the companion,
+    resumed, stops claiming it, and the run's outcome and exit code say so (issue 18)."""
+    out = tmp_path / "out"
+    gcs = subprocess.Popen([sys.executable, "-m", "gcs", "run", str(ROOT / "configs" / "scenarios" / "square1.toml"),
+                            "--out", str(out), "--realtime"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True)
+    try:
+        deadline = time.monotonic() + 240
+        log = out / "companion.csv"
+        while not (log.exists() and ",mission," in log.read_text()):
+            assert gcs.poll() is None and time.monotonic() < deadline, "the mission did not start"
+            time.sleep(0.2)
+        time.sleep(1.0)
+        companion = [p for p in processes_mentioning(str(out)) if "flightstack" in
+                     Path(f"/proc/{p}/cmdline").read_bytes().decode(errors="replace")]
+        assert len(companion) == 1
+        os.kill(companion[0], signal.SIGSTOP)
+        time.sleep(2.0)
+        os.kill(companion[0], signal.SIGCONT)
+        stdout, err = gcs.communicate(timeout=120)
+    finally:
+        if gcs.poll() is None:
+            gcs.kill()
+    assert gcs.returncode == 1, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["outcome"].startswith("failsafe: sysid 1, AUTO.LOITER, t="), summary["outcome"]
+    assert summary["companion_exit_code"] == 1
+    companion_log = (out / "companion.log").read_text()
+    assert "the autopilot left OFFBOARD for AUTO.LOITER" in companion_log
+    assert processes_mentioning(str(out)) == []
