@@ -18,6 +18,19 @@ pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parents[2]
 
 
+def stop_all(gcs: subprocess.Popen, out: Path) -> None:
+    """Teardown of a test that failed midway: gcs stopped as a user would (its children with it),
+    then anything of the run left over."""
+    if gcs.poll() is None:
+        gcs.send_signal(signal.SIGTERM)
+        try:
+            gcs.wait(30)
+        except subprocess.TimeoutExpired:
+            gcs.kill()
+    for pid in processes_mentioning(str(out)):
+        os.kill(pid, signal.SIGKILL)
+
+
 def processes_mentioning(text: str) -> list[int]:
     """Live processes whose command line contains text (the run's folder is in its children's)."""
     found = []
@@ -50,8 +63,7 @@ def test_a_signal_mid_flight_stops_everything_and_keeps_the_record(tmp_path, sig
         gcs.send_signal(signum)
         _, err = gcs.communicate(timeout=60)
     finally:
-        if gcs.poll() is None:
-            gcs.kill()
+        stop_all(gcs, out)
     assert gcs.returncode == 128 + signum
     assert "Traceback" not in err and f"interrupted by {signal.Signals(signum).name}" in err
     assert processes_mentioning(str(out)) == []
@@ -88,8 +100,7 @@ def test_a_stalled_companion_ends_in_the_autopilots_failsafe_and_says_so(tmp_pat
         os.kill(companion[0], signal.SIGCONT)
         stdout, err = gcs.communicate(timeout=120)
     finally:
-        if gcs.poll() is None:
-            gcs.kill()
+        stop_all(gcs, out)
     assert gcs.returncode == 1, err
     summary = json.loads((out / "summary.json").read_text())
     assert summary["outcome"].startswith("failsafe: sysid 1, AUTO.LOITER, t="), summary["outcome"]
