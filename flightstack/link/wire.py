@@ -29,20 +29,23 @@ _MAGIC_V2 = mavlink.PROTOCOL_MARKER_V2
 _OVERHEAD = 12  # header 10 + CRC 2
 
 
-class _Spec:
-    """What unpacking one message type needs, from its pymavlink class."""
+class _Codec:
+    """What packing and unpacking one message type needs, from its pymavlink class."""
 
-    __slots__ = ("cls", "unpacker", "size", "crc_extra", "fields", "plain")
+    __slots__ = ("cls", "msgid", "unpacker", "size", "crc_extra", "lengths", "arrays", "fields", "values")
 
-    def __init__(self, cls):
-        self.cls = cls
+    def __init__(self, msgid: int, cls):
+        self.cls, self.msgid = cls, msgid
         self.unpacker = cls.unpacker
         self.size = cls.unpacker.size
         self.crc_extra = bytes([cls.crc_extra])
+        self.lengths = tuple(cls.lengths)  # per field in wire order: 1, or an array's length
+        self.arrays = any(n > 1 for n in self.lengths)
         # declaration order -> (start, length) in the wire-ordered tuple the struct unpacks
-        starts = [sum(cls.lengths[:k]) for k in range(len(cls.lengths))]
-        self.fields = tuple((starts[o], cls.lengths[o]) for o in cls.orders)
-        self.plain = all(length == 1 for length in cls.lengths)
+        starts = [sum(self.lengths[:k]) for k in range(len(self.lengths))]
+        self.fields = tuple((starts[o], self.lengths[o]) for o in cls.orders)
+        getter = attrgetter(*cls.ordered_fieldnames)  # the fields in wire order, one C call
+        self.values = getter if len(cls.ordered_fieldnames) > 1 else (lambda m: (getter(m),))
 
 
 def has_text(cls) -> bool:
@@ -51,11 +54,7 @@ def has_text(cls) -> bool:
     return b"c" in bytes(cls.native_format)
 
 
-def _spec_table() -> dict[int, _Spec]:
-    return {msgid: _Spec(cls) for msgid, cls in mavlink.mavlink_map.items() if not has_text(cls)}
-
-
-_SPECS = _spec_table()
+_CODECS = {msgid: _Codec(msgid, cls) for msgid, cls in mavlink.mavlink_map.items() if not has_text(cls)}
 
 
 def read_datagram(data: bytes, fallback: mavlink.MAVLink) -> list[mavlink.MAVLink_message] | None:
@@ -72,27 +71,27 @@ def read_datagram(data: bytes, fallback: mavlink.MAVLink) -> list[mavlink.MAVLin
         if incompat != 0 or end > n:
             return None
         msgid = lo | hi << 16
-        spec = _SPECS.get(msgid)
+        codec = _CODECS.get(msgid)
         frame = data[i:end]
         i = end
-        if spec is None:
+        if codec is None:
             try:
                 out.append(fallback.decode(bytearray(frame)))
             except mavlink.MAVError:
                 return None
             continue
-        if mcrf4xx(spec.crc_extra, mcrf4xx(frame[1:-2], 0xFFFF)) != _CRC.unpack_from(frame, mlen + 10)[0]:
+        if mcrf4xx(codec.crc_extra, mcrf4xx(frame[1:-2], 0xFFFF)) != _CRC.unpack_from(frame, mlen + 10)[0]:
             return None
         payload = frame[10:-2]
-        if mlen < spec.size:
-            payload += bytes(spec.size - mlen)
-        elif mlen > spec.size:
-            payload = payload[:spec.size]
-        t = spec.unpacker.unpack(payload)
-        if spec.plain:
-            m = spec.cls(*(t[s] for s, _ in spec.fields))
+        if mlen < codec.size:
+            payload += bytes(codec.size - mlen)
+        elif mlen > codec.size:
+            payload = payload[:codec.size]
+        t = codec.unpacker.unpack(payload)
+        if not codec.arrays:
+            m = codec.cls(*(t[s] for s, _ in codec.fields))
         else:
-            m = spec.cls(*(t[s] if length == 1 else list(t[s:s + length]) for s, length in spec.fields))
+            m = codec.cls(*(t[s] if length == 1 else list(t[s:s + length]) for s, length in codec.fields))
         m._msgbuf = bytearray(frame)
         m._payload = m._msgbuf[6:-2]  # as pymavlink's decode sets it
         m._crc = _CRC.unpack_from(frame, mlen + 10)[0]
@@ -103,44 +102,17 @@ def read_datagram(data: bytes, fallback: mavlink.MAVLink) -> list[mavlink.MAVLin
 
 def packs(msg: mavlink.MAVLink_message) -> bool:
     """Whether `pack` takes this message (no text fields)."""
-    return msg._header.msgId in _SPECS
+    return msg._header.msgId in _CODECS  # (not msg.id: a field of some messages)
 
 
 def pack(msg: mavlink.MAVLink_message, seq: int, sys_id: int, comp_id: int) -> bytes:
     """The unsigned MAVLink 2 frame `msg.pack(mav)` gives for a MAVLink(seq, sys_id, comp_id),
     for a message that `packs`."""
-    p = _PACKERS.get(type(msg)) or _packer(msg)
-    values = p.fields(msg)
-    if p.arrays:
-        values = [v for field, n in zip(values, p.lengths) for v in (field if n > 1 else (field,))]
-    payload = p.unpacker.pack(*values)
+    c = _CODECS[msg._header.msgId]
+    values = c.values(msg)
+    if c.arrays:
+        values = [v for field, n in zip(values, c.lengths) for v in (field if n > 1 else (field,))]
+    payload = c.unpacker.pack(*values)
     payload = payload.rstrip(b"\0") or payload[:1]  # MAVLink 2 drops trailing zeros, keeps one byte
-    body = p.head(len(payload), seq, sys_id, comp_id) + payload
-    return body + _CRC.pack(mcrf4xx(p.crc_extra, mcrf4xx(body[1:], 0xFFFF)))
-
-
-class _Packer:
-    """What packing one message type needs: its fields in wire order (one C call), its struct."""
-
-    __slots__ = ("fields", "arrays", "lengths", "unpacker", "crc_extra", "head")
-
-    def __init__(self, msg: mavlink.MAVLink_message):
-        cls = type(msg)
-        names = cls.ordered_fieldnames
-        getter = attrgetter(*names)
-        self.fields = getter if len(names) > 1 else (lambda m: (getter(m),))
-        self.lengths = tuple(cls.lengths)
-        self.arrays = any(n > 1 for n in self.lengths)
-        self.unpacker = cls.unpacker
-        self.crc_extra = bytes([cls.crc_extra])
-        msgid = msg._header.msgId  # (not msg.id: a field of some messages)
-        self.head = lambda plen, seq, sys_id, comp_id: _HEADER.pack(_MAGIC_V2, plen, 0, 0, seq, sys_id, comp_id,
-                                                                     msgid & 0xFFFF, msgid >> 16)
-
-
-_PACKERS: dict[type, _Packer] = {}
-
-
-def _packer(msg: mavlink.MAVLink_message) -> _Packer:
-    p = _PACKERS[type(msg)] = _Packer(msg)
-    return p
+    body = _HEADER.pack(_MAGIC_V2, len(payload), 0, 0, seq, sys_id, comp_id, c.msgid & 0xFFFF, c.msgid >> 16) + payload
+    return body + _CRC.pack(mcrf4xx(c.crc_extra, mcrf4xx(body[1:], 0xFFFF)))

@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Callable
 
 import pytest
 from pymavlink import mavutil
@@ -47,18 +48,25 @@ def processes_mentioning(text: str) -> list[int]:
     return found
 
 
+def fly_square1(out: Path, pace: str, until: Callable[[str], bool]) -> subprocess.Popen:
+    """`gcs run square1.toml --PACE`, returned once the companion's log satisfies until."""
+    gcs = subprocess.Popen([sys.executable, "-m", "gcs", "run", str(ROOT / "configs" / "scenarios" / "square1.toml"),
+                            "--out", str(out), f"--{pace}"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 240
+    log = out / "companion.csv"
+    while not (log.exists() and until(log.read_text())):
+        if gcs.poll() is not None or time.monotonic() > deadline:
+            stop_all(gcs, out)
+            raise AssertionError(f"the flight did not get there: {gcs.communicate()[1][-2000:]}")
+        time.sleep(0.2)
+    return gcs
+
+
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
 def test_a_signal_mid_flight_stops_everything_and_keeps_the_record(tmp_path, signum):
     out = tmp_path / "out"
-    gcs = subprocess.Popen([sys.executable, "-m", "gcs", "run", str(ROOT / "configs" / "scenarios" / "square1.toml"),
-                            "--out", str(out), "--lockstep"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                           text=True)
+    gcs = fly_square1(out, "lockstep", lambda log: log.count("\n") > 100)  # flying: 2 s of its log
     try:
-        deadline = time.monotonic() + 240
-        log = out / "companion.csv"
-        while not (log.exists() and log.read_text().count("\n") > 100):  # flying: 2 s of its log
-            assert gcs.poll() is None and time.monotonic() < deadline, "the flight did not start"
-            time.sleep(0.2)
         assert len(set(processes_mentioning(str(out))) - {gcs.pid}) == 2  # the SITL and the companion
         gcs.send_signal(signum)
         _, err = gcs.communicate(timeout=60)
@@ -82,15 +90,8 @@ def test_a_stalled_companion_ends_in_the_autopilots_failsafe_and_says_so(tmp_pat
     failsafe (COM_OF_LOSS_T 1 s, then COM_OBL_RC_ACT: Hold) takes the vehicle; the companion,
     resumed, stops claiming it, and the run's outcome and exit code say so (issue 18)."""
     out = tmp_path / "out"
-    gcs = subprocess.Popen([sys.executable, "-m", "gcs", "run", str(ROOT / "configs" / "scenarios" / "square1.toml"),
-                            "--out", str(out), "--realtime"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                           text=True)
+    gcs = fly_square1(out, "realtime", lambda log: ",mission," in log)
     try:
-        deadline = time.monotonic() + 240
-        log = out / "companion.csv"
-        while not (log.exists() and ",mission," in log.read_text()):
-            assert gcs.poll() is None and time.monotonic() < deadline, "the mission did not start"
-            time.sleep(0.2)
         time.sleep(1.0)
         companion = [p for p in processes_mentioning(str(out)) if "flightstack" in
                      Path(f"/proc/{p}/cmdline").read_bytes().decode(errors="replace")]
@@ -98,7 +99,7 @@ def test_a_stalled_companion_ends_in_the_autopilots_failsafe_and_says_so(tmp_pat
         os.kill(companion[0], signal.SIGSTOP)
         time.sleep(2.0)
         os.kill(companion[0], signal.SIGCONT)
-        stdout, err = gcs.communicate(timeout=120)
+        _, err = gcs.communicate(timeout=120)
     finally:
         stop_all(gcs, out)
     assert gcs.returncode == 1, err
