@@ -42,6 +42,7 @@ from flightstack.timesync import TimeSync
 from flightstack.topics import PoseMeasurement, Timesync, VehicleStatus
 
 MISSION_LEAD_S = 0.5
+PASS_S = 0.05  # the longest pass of `Companion.step` [s of wall time]
 TIMESYNC_PERIOD_NS = 1_000_000_000  # a TIMESYNC request to each vehicle every second (wall clock)
 # one row per vehicle and log period, then the mission's columns; a mission may add rows of
 # its own (sysid 0, phase its name, only the ref columns: a reference the mission also tracks)
@@ -112,8 +113,12 @@ class Companion:
 
     def step(self, timeout_s: float) -> None:
         """One pass: serve each vehicle as its telemetry arrives (route what came, advance its
-        script, answer it), then advance the vehicles nothing came from (their link checks)."""
+        script, answer it), then advance the vehicles nothing came from (their link checks).
+        The pass ends when nothing more is waiting, when the fleet has finished (so that the
+        run ends in the period it finishes, however fast the SITL answers) or after PASS_S of
+        wall time (so that `run` checks for a signal)."""
         served: set[int] = set()
+        end = time.monotonic() + PASS_S
         ready = self.link.ready(timeout_s)
         while ready:
             # the SITL sends a period's poses before its telemetry: with a vehicle's telemetry
@@ -125,6 +130,8 @@ class Companion:
                     self._route(self.link.receive(i))
                     self._serve([i])
                     served.add(i)
+            if self.finished or time.monotonic() > end:
+                break
             ready = self.link.ready(0.0)
         self._request_timesync()
         self._serve([i for i in range(len(self.agents)) if i not in served])
