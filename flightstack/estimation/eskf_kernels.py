@@ -72,33 +72,26 @@ def predict_through(x, t_s, samples, first, last, g):
 
 
 @njit(cache=True)
-def _mul(A, B, out):
-    """out = A B, skipping A's zeros (F and I - K H are mostly identity)."""
-    n, m = A.shape
-    p = B.shape[1]
-    for i in range(n):
-        for j in range(p):
-            out[i, j] = 0.0
-        for k in range(m):
+def _congruence(A, P, scratch):
+    """P <- A P A^T in place (scratch: a work array of P's shape), skipping A's zeros: F, I - K H
+    and the reset Jacobian are mostly identity."""
+    n = P.shape[0]
+    for i in range(n):  # scratch = A P
+        for j in range(n):
+            scratch[i, j] = 0.0
+        for k in range(n):
             a = A[i, k]
             if a != 0.0:
-                for j in range(p):
-                    out[i, j] += a * B[k, j]
-
-
-@njit(cache=True)
-def _mul_bt(A, B, out):
-    """out = A B^T, skipping B's zeros."""
-    n, m = A.shape
-    p = B.shape[0]
-    for i in range(n):
-        for j in range(p):
+                for j in range(n):
+                    scratch[i, j] += a * P[k, j]
+    for i in range(n):  # P = scratch A^T
+        for j in range(n):
             s = 0.0
-            for k in range(m):
-                b = B[j, k]
-                if b != 0.0:
-                    s += A[i, k] * b
-            out[i, j] = s
+            for k in range(n):
+                a = A[j, k]
+                if a != 0.0:
+                    s += scratch[i, k] * a
+            P[i, j] = s
 
 
 @njit(cache=True)
@@ -138,8 +131,7 @@ def propagate(x, P, f0, f1, f2, w0, w1, w2, dt, g, q_density, F, scratch):
     F[6, 6], F[7, 6], F[8, 6] = 1.0 - c * (wy * wy + wz * wz), -s * wz + c * wx * wy, s * wy + c * wx * wz
     F[6, 7], F[7, 7], F[8, 7] = s * wz + c * wx * wy, 1.0 - c * (wx * wx + wz * wz), -s * wx + c * wy * wz
     F[6, 8], F[7, 8], F[8, 8] = -s * wy + c * wx * wz, s * wx + c * wy * wz, 1.0 - c * (wx * wx + wy * wy)
-    _mul(F, P, scratch)
-    _mul_bt(scratch, F, P)
+    _congruence(F, P, scratch)
     for i in range(ERROR_SIZE):
         P[i, i] += q_density[i] * dt
 
@@ -185,8 +177,7 @@ def correct(x, P, p_m, q_m, var_p, var_a, scratch):
     for i in range(n):
         for j in range(6):
             IKH[i, MEASURED[j]] -= K[i, j]
-    _mul(IKH, P, scratch)
-    _mul_bt(scratch, IKH, P)
+    _congruence(IKH, P, scratch)
     for i in range(n):
         for j in range(n):
             s = 0.0
@@ -217,6 +208,5 @@ def correct(x, P, p_m, q_m, var_p, var_a, scratch):
     G[6, 7], G[6, 8] = 0.5 * t2, -0.5 * t1
     G[7, 6], G[7, 8] = -0.5 * t2, 0.5 * t0
     G[8, 6], G[8, 7] = 0.5 * t1, -0.5 * t0
-    _mul(G, P, scratch)
-    _mul_bt(scratch, G, P)
+    _congruence(G, P, scratch)
     return nis

@@ -22,7 +22,7 @@ class DatagramDecoder:
         """(decoded messages, malformed frames or junk runs, frames of unknown message ids)."""
         mav = self._mav
         fast = wire.read_datagram(datagram, mav)
-        if fast is not None and not any(isinstance(m, mavlink.MAVLink_unknown) for m in fast):
+        if fast is not None:
             return fast, 0, 0
         mav.buf = bytearray()
         mav.buf_index = 0

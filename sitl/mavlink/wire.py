@@ -58,8 +58,8 @@ _CODECS = {msgid: _Codec(msgid, cls) for msgid, cls in mavlink.mavlink_map.items
 
 def read_datagram(data: bytes, fallback: mavlink.MAVLink) -> list[mavlink.MAVLink_message] | None:
     """The messages of a datagram of whole MAVLink 2 frames, or None (hand it to pymavlink's
-    parser). A well-formed frame of a type this path does not unpack (text fields, an unknown
-    id) is decoded by pymavlink's `decode` on its own."""
+    parser: also for a frame of an id the dialect does not know). A well-formed frame of a type
+    with text fields is decoded by pymavlink's `decode` on its own."""
     out = []
     i, n = 0, len(data)
     while i < n:
@@ -70,6 +70,8 @@ def read_datagram(data: bytes, fallback: mavlink.MAVLink) -> list[mavlink.MAVLin
         if incompat != 0 or end > n:
             return None
         msgid = lo | hi << 16
+        if msgid not in mavlink.mavlink_map:  # unknown to the dialect: counted by pymavlink's parser
+            return None
         codec = _CODECS.get(msgid)
         frame = data[i:end]
         i = end

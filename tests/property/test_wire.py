@@ -89,7 +89,7 @@ def test_text_frames_go_to_pymavlinks_decoder_within_a_datagram(wire):
 
 
 @WIRES
-@pytest.mark.parametrize("damage", ["crc", "cut", "garbage", "v1", "signed"])
+@pytest.mark.parametrize("damage", ["crc", "cut", "garbage", "v1", "signed", "unknown id"])
 def test_anything_irregular_is_left_to_pymavlinks_parser(wire, damage):
     frame = bytearray(_frame(IMU))
     if damage == "crc":
@@ -100,8 +100,11 @@ def test_anything_irregular_is_left_to_pymavlinks_parser(wire, damage):
         frame = b"\x00\x01" + frame
     elif damage == "v1":
         frame = IMU.pack(mavlink.MAVLink(None, srcSystem=1, srcComponent=1), force_mavlink1=True)
-    else:
+    elif damage == "signed":
         frame[2] |= mavlink.MAVLINK_IFLAG_SIGNED
+    else:  # an id beyond the common dialect (PX4's EVENT and the like): pymavlink's to count
+        frame[7:10] = (60000).to_bytes(3, "little")
+        assert 60000 not in mavlink.mavlink_map
     assert wire.read_datagram(bytes(frame), mavlink.MAVLink(None)) is None
 
 
