@@ -87,7 +87,7 @@ class Agent:
         self.tracked: Reference | None = None  # the reference of the last control step
         self.params: dict[str, float] = {}
         self.vehicle: VehicleParameters | None = None
-        self.estimator = Eskf(cfg.companion.estimator)
+        self.estimator = Eskf(cfg.companion.estimator, imu_period_s=1.0 / cfg.companion.imu_rate_hz)
         self._from_autopilot = cfg.companion.estimator.source == "autopilot"
         self._origin_enu_m = np.array(cfg.origins_enu_m[index] if cfg.origins_enu_m else (0.0, 0.0, 0.0))
         self.controller: Controller | None = None
@@ -237,12 +237,13 @@ class Agent:
         return self.hold
 
     def estimate(self) -> StateEstimate | None:
-        """The estimator's output at the newest IMU sample (computed once per sample)."""
+        """The estimator's output now: at the newest IMU sample, carried on to the vehicle's clock
+        when the link delayed the samples behind the telemetry's stamp (computed once per time)."""
         if not self.estimator.initialised:
             return None
-        t = self.estimator.last_imu_t_s
+        t = max(self.estimator.last_imu_t_s or -math.inf, self.now)
         if self._estimate is None or self._estimate[0] != t:
-            self._estimate = (t, self.estimator.estimate())
+            self._estimate = (t, self.estimator.estimate(t))
         return self._estimate[1]
 
     def _autopilot_took_over(self) -> None:

@@ -16,8 +16,9 @@
 Every field, its default, range and unit is declared once, in its model (`flightstack
 schema` prints them all as JSON Schema; docs/configuration.md lists them). Of the rest of
 the file the companion reads only the number of vehicles (`[[vehicles]]`), the name and
-seed, for its default connections the ports of `[network]` and `[mocap]`, and each vehicle's
-`start_ned_m` (where its autopilot's local frame is in the world, for source = "autopilot");
+seed, for its default connections the ports of `[network]` and `[mocap]`, `[network.impairment]
+to_companion` (what the network does to the vehicles' telemetry: the companion applies it as it
+receives, `flightstack.link.impairment`), and each vehicle's `start_ned_m` (where its autopilot's local frame is in the world, for source = "autopilot");
 everything else about a vehicle it learns over MAVLink.
 
 `with_method(cfg, name)` is what `flightstack run --controller NAME` applies: the mission's
@@ -38,6 +39,7 @@ from pydantic import Field, ValidationError, create_model, model_validator
 
 from flightstack.control import CONTROLLER_GAINS, PidGains
 from flightstack.estimation.eskf import EskfNoise
+from flightstack.link.impairment import LinkModel
 from flightstack.missions import MissionRegistry, builtin_missions
 from flightstack.schema import (ConfigError, Int, Real, Schema, Text, check_against, describe, described, integer,
                                 load_scenario_file, real)
@@ -111,6 +113,9 @@ class CompanionConfig:
     comp_id: int = 191  # MAV_COMP_ID_ONBOARD_COMPUTER
     #: where each vehicle's autopilot has its local frame's origin, world ENU (its start point)
     origins_enu_m: tuple[tuple[float, float, float], ...] = ()
+    #: [network.impairment] to_companion, applied to what each vehicle's link receives, and its seed
+    impairment: LinkModel = LinkModel()
+    impairment_seed: int = 0
 
     @property
     def n_vehicles(self) -> int:
@@ -206,9 +211,13 @@ def parse(doc: dict, where: str, connections: list[str] | None = None, mocap: st
     if mocap is None and mocap_t.get("enabled", True):
         mocap = f"udpin://{net.get('remote_host', '127.0.0.1')}:{mocap_t.get('remote_port', 14620)}"
     origins = tuple(_start_enu(v) for v in vehicles)
+    seed = int(_table(doc, "sim", where).get("seed", 0))
+    impairment = net.get("impairment", {})  # validated by the world's schema (`load`)
+    seed_of_links = impairment.get("seed")
     return CompanionConfig(tuple(connections), mocap, table, name=str(doc.get("name", Path(where).stem)),
-                           seed=int(_table(doc, "sim", where).get("seed", 0)), scenario_dir=scenario_dir,
-                           origins_enu_m=origins)
+                           seed=seed, scenario_dir=scenario_dir, origins_enu_m=origins,
+                           impairment=LinkModel(**impairment.get("to_companion", {})),
+                           impairment_seed=seed if seed_of_links is None else int(seed_of_links))
 
 
 def _start_enu(vehicle) -> tuple[float, float, float]:

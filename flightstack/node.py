@@ -36,6 +36,7 @@ import numpy as np
 from flightstack.agent import Agent, Phase
 from flightstack.config import CompanionConfig
 from flightstack.link import encode
+from flightstack.link.impairment import seeded
 from flightstack.link.mavlink_link import MavlinkLink
 from flightstack.missions import FleetSettings, MissionRegistry, builtin_missions
 from flightstack.timesync import TimeSync
@@ -63,6 +64,8 @@ class Companion:
             names.append("mocap")
             urls.append(cfg.mocap)
         self.link = MavlinkLink(urls, names, cfg.companion.sys_id, cfg.comp_id)
+        for i in range(cfg.n_vehicles):  # [network.impairment] to_companion, as the SITL's links are seeded
+            self.link.endpoints[i].inbound = seeded(cfg.impairment, cfg.impairment_seed, "to_companion", i)
         self.mocap_endpoint = cfg.n_vehicles if cfg.mocap else None
         mission_type = (registry or builtin_missions()).get(cfg.mission.kind)
         fleet = FleetSettings(cfg.n_vehicles, cfg.companion.control_rate_hz, cfg.scenario_dir)

@@ -70,6 +70,10 @@ def run_command(args) -> int:
         print(json.dumps(result.summary, indent=2))
         print(f"gcs run: report in {args.out}")
         return 0 if result.companion_exit_code == 0 and result.sitl_exit_code == 0 else 1
+    if args.link_loss or args.link_jitter_ms or args.link_seed is not None:
+        from gcs.link_overlay import write_link_overlay
+
+        args.config = write_link_overlay(args.config, args.out, args.link_loss, args.link_jitter_ms, args.link_seed)
     if args.compare:
         summary = compare_controllers(args.config, args.out, args.pace or "lockstep", args.timeout,
                                       start_unix_s=args.start_time)
@@ -81,6 +85,15 @@ def run_command(args) -> int:
     print(json.dumps(result.summary, indent=2))
     print(f"gcs run: report in {args.out}")
     return 0 if result.companion_exit_code == 0 and result.sitl_exit_code == 0 else 1
+
+
+def _remove_link_overlay(out_dir: Path) -> None:
+    """A refused run leaves nothing behind: not the --link-loss overlay, nor the folder it made."""
+    from gcs.link_overlay import LINK_FILE
+
+    (out_dir / LINK_FILE).unlink(missing_ok=True)
+    if out_dir.is_dir() and not any(out_dir.iterdir()):
+        out_dir.rmdir()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -113,6 +126,13 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--estimate", choices=("mocap", "autopilot"), default="mocap",
                      help="--autopilot px4: the companion's pose source: PX4 SIH's ground truth as motion "
                           "capture, or PX4's own estimate (ODOMETRY)")
+    run.add_argument("--link-loss", type=float, default=0.0, metavar="P",
+                     help="the companion's links lose each datagram with probability P, both directions "
+                          "([network.impairment], docs/faults.md)")
+    run.add_argument("--link-jitter-ms", type=float, default=0.0, metavar="J",
+                     help="... and delay each by a time uniform in [0, J] ms (simulated time)")
+    run.add_argument("--link-seed", type=int, default=None, metavar="S",
+                     help="the impaired links' draws (default: the scenario's seed)")
     report = sub.add_parser("report", help="evaluate a flown run's folder again and print its figures")
     report.add_argument("dir", type=Path)
     docs = sub.add_parser("config-docs", help="write the configuration reference from configs/schema/")
@@ -130,6 +150,7 @@ def main(argv: list[str] | None = None) -> int:
             return run_command(args)
         except ConfigError as exc:
             print(f"gcs run: {args.config}: refused, nothing started:\n{exc}", file=sys.stderr)
+            _remove_link_overlay(args.out)
             return 2
         except Interrupted as exc:
             print(f"\ngcs run: interrupted by {exc}: every process stopped; what was flown is in {args.out} "

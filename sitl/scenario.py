@@ -7,6 +7,9 @@
     [home]      lat_deg, lon_deg, alt_m             (the scenario's NED origin)
     [network]   bind_host, remote_host, onboard_bind_base, onboard_remote_base,
                 gcs_bind_base, gcs_remote_port, px4_sim_port_base
+    [network.impairment]  seed, and per link and direction (to_companion, from_companion,
+                to_gcs, from_gcs, mocap): loss, duplicate, reorder, delay_ms, jitter_ms,
+                bandwidth_kbps, queue_ms
     [sensors.imu]       accel/gyro noise density, bias random walk, initial bias
     [sensors.estimate]  the autopilot estimate's error sigmas and correlation times
     [sensors.cable]     rate_hz, noise_deg     (cable direction, per cable)
@@ -41,6 +44,7 @@ from typing import Any, Literal
 
 from pydantic import Field, ValidationError, model_validator
 
+from sitl.mavlink.impairment import LinkModel
 from sitl.mavlink.serial_link import parse_serial_url
 
 from sitl.autopilot.params import Parameters, ParamType, default_specs, outside_range
@@ -128,6 +132,37 @@ class HomeTable(Schema):
 Port = Int
 
 
+class LinkImpairmentTable(Schema):
+    """One direction of one link (`sitl.mavlink.impairment`): all zero, a perfect link."""
+
+    loss: Real = real(0.0, ge=0.0, le=1.0, doc="probability that a datagram is lost")
+    duplicate: Real = real(0.0, ge=0.0, le=1.0, doc="probability that a datagram arrives twice")
+    reorder: Real = real(0.0, ge=0.0, le=1.0, doc="probability that a datagram skips the delay (overtakes the ones "
+                                                  "before it, as netem's reorder)")
+    delay_ms: Real = real(0.0, ge=0.0, le=10000.0, unit="ms", doc="every datagram's delay, on simulated time")
+    jitter_ms: Real = real(0.0, ge=0.0, le=10000.0, unit="ms", doc="added to the delay, uniform in [0, jitter_ms]")
+    bandwidth_kbps: Real = real(0.0, ge=0.0, le=1.0e7, unit="kbit/s", doc="0: unlimited; else each datagram's bytes "
+                                                                          "take their time, queued behind the ones before")
+    queue_ms: Real = real(1000.0, ge=0.0, le=60000.0, unit="ms", doc="a datagram that would wait longer than this "
+                                                                     "for the bandwidth is dropped")
+
+    def model(self) -> LinkModel:
+        return LinkModel(**self.model_dump())
+
+
+class ImpairmentSettings(Schema):
+    """[network.impairment]: what the network does to each direction of each link, seeded and on
+    simulated time (deterministic in lockstep). to_companion is applied by the companion as it
+    receives (its vehicle links), the others by the SITL (docs/faults.md, "Link impairment")."""
+
+    seed: Int | None = integer(None, ge=0, le=2**63 - 1, doc="the links' random draws (default: [sim] seed)")
+    to_companion: LinkImpairmentTable = described(LinkImpairmentTable(), doc="the vehicles' telemetry to the companion")
+    from_companion: LinkImpairmentTable = described(LinkImpairmentTable(), doc="the companion's commands and setpoints")
+    to_gcs: LinkImpairmentTable = described(LinkImpairmentTable(), doc="the vehicles' GCS links, outbound")
+    from_gcs: LinkImpairmentTable = described(LinkImpairmentTable(), doc="the GCS links, inbound")
+    mocap: LinkImpairmentTable = described(LinkImpairmentTable(), doc="the motion-capture stream")
+
+
 class NetworkSettings(Schema):
     """[network]: PX4's multi-instance ports; vehicle i binds BASE + i."""
 
@@ -142,6 +177,7 @@ class NetworkSettings(Schema):
     onboard_serial: tuple[Text, ...] = described(
         (), doc="serial URLs (serial:///dev/ttyUSB0:921600) for the onboard links of vehicles 0, 1, ... instead of "
                 "their UDP ports")
+    impairment: ImpairmentSettings = ImpairmentSettings()
 
     @model_validator(mode="after")
     def _serial_urls(self) -> "NetworkSettings":

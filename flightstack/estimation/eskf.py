@@ -25,6 +25,18 @@ captured up to `delay_s` ago is fused exactly at its capture time, with no
 re-propagation. The output for the controllers (`estimate()`) is the filter
 state carried forward to the newest IMU sample through the buffered samples
 (nominal state only, as PX4's output predictor).
+
+On a link that loses, delays and reorders datagrams (docs/faults.md) the same horizon
+serves: an IMU sample that arrives after newer ones is put in the buffer at its time while
+the filter has not reached it; a pose for which the buffer holds no sample newer than its
+capture time waits until one arrives (up to IMU_STALL_S), so that it is fused where its time is; a pose (or a
+sample) older than the filter's horizon is refused and counted (`late`). A sample that
+covers a gap (dt longer than the IMU period: samples lost) is integrated over the whole
+interval: the samples in between are interpolated from the ones on either side (the gap is
+behind the delayed horizon, so both are in), with the noise the two samples' share gives
+them; without the sample before (or room in the buffer) the one sample covers the gap, its
+white-noise terms grown by dt / T_imu (it is the mean of one period T_imu, not of the gap:
+the increments it gives carry sigma^2 dt^2 / T_imu of noise, not sigma^2 dt).
 """
 
 from __future__ import annotations
@@ -41,6 +53,7 @@ from flightstack.schema import Real, Schema, described, real
 from flightstack.topics import ImuSample, PoseMeasurement
 
 GRAVITY_ENU = np.array([0.0, 0.0, -9.80665])
+IMU_STALL_S = 0.1  # a pose this far ahead of the newest IMU sample does not wait for the samples before it
 
 
 class EskfNoise(Schema):
@@ -106,12 +119,15 @@ class Eskf:
 
     BUFFER_ROWS = 256
 
-    def __init__(self, noise: EskfNoise = EskfNoise(), delay_s: float = 0.012):
+    def __init__(self, noise: EskfNoise = EskfNoise(), delay_s: float = 0.012, imu_period_s: float = 0.004):
         self.noise = noise
         self.delay_s = delay_s
+        self.imu_period_s = imu_period_s
         n = noise
         self._x: np.ndarray | None = None  # the nominal state at the delayed horizon; None until a pose
         self._t_s = 0.0  # its time
+        self._sample_t_s = 0.0  # the time of the last sample it has taken whole (the next one covers from there)
+        self._gap = (-math.inf, 1.0)  # the last interpolated gap: its end [s], its noise factor
         self.P = np.zeros((15, 15))
         self._q_density = np.concatenate([
             np.zeros(3), np.full(3, n.accel_noise_density**2), np.full(3, n.gyro_noise_density**2),
@@ -122,7 +138,9 @@ class Eskf:
         self._F = np.zeros((15, 15))
         self._scratch = np.zeros((15, 15))
         self._last_imu: ImuSample | None = None
+        self._waiting: list[PoseMeasurement] = []  # poses newer than every buffered sample, by time
         self.nis: list[float] = []  # normalised innovation squared of every update (6 dof)
+        self.late = {"imu": 0, "pose": 0}  # refused: older than the filter's horizon when they came
 
     @property
     def initialised(self) -> bool:
@@ -140,7 +158,7 @@ class Eskf:
     def initialise(self, pose: PoseMeasurement) -> None:
         n = self.noise
         self._x = np.concatenate([pose.position_enu_m, np.zeros(3), pose.q_enu_flu, np.zeros(6)])
-        self._t_s = pose.t_s
+        self._t_s = self._sample_t_s = pose.t_s
         sp, sa = self._pose_sigmas(pose)
         self.P = np.diag(np.concatenate([
             np.full(3, sp**2), np.full(3, 0.1**2), np.full(3, sa**2),
@@ -153,18 +171,40 @@ class Eskf:
     def predict(self, imu: ImuSample) -> None:
         """Take an IMU sample (specific force and rates over the period ending at imu.t_s)."""
         if self._last_imu is not None and imu.t_s <= self._last_imu.t_s:
+            self._insert_late(imu)
             return
         self._last_imu = imu
+        self._make_room()
+        self._write_row(self._last, imu)
+        self._last += 1
+        self._advance_to(imu.t_s - self.delay_s)
+
+    def _make_room(self) -> None:
         if self._last == self.BUFFER_ROWS:  # full: move what is left to the front
             k = self._last - self._first
             self._samples[:k] = self._samples[self._first:self._last]
             self._first, self._last = 0, k
-        row = self._samples[self._last]
+
+    def _write_row(self, k: int, imu: ImuSample) -> None:
+        row = self._samples[k]
         row[0] = imu.t_s
         row[1:4] = imu.accel_flu_m_s2
         row[4:7] = imu.gyro_flu_rad_s
+
+    def _insert_late(self, imu: ImuSample) -> None:
+        """A sample that arrived after newer ones: into the buffer at its time, unless the filter
+        has passed it (refused, counted) or the buffer has it (a duplicate)."""
+        if self._x is not None and imu.t_s <= self._t_s:
+            self.late["imu"] += 1
+            return
+        self._make_room()
+        S = self._samples
+        k = self._first + int(np.searchsorted(S[self._first:self._last, 0], imu.t_s))
+        if k < self._last and S[k, 0] == imu.t_s:
+            return
+        S[k + 1:self._last + 1] = S[k:self._last].copy()
+        self._write_row(k, imu)
         self._last += 1
-        self._advance_to(imu.t_s - self.delay_s)
 
     def _advance_to(self, t_s: float) -> None:
         """Propagate the filter (state and covariance) through the buffered samples up to t_s."""
@@ -174,21 +214,86 @@ class Eskf:
                 self._first += 1
             return
         while self._first < self._last and S[self._first, 0] <= t_s + 1e-9:
-            f0, f1, f2, w0, w1, w2 = S[self._first, 1:7].tolist()
-            dt = S[self._first, 0] - self._t_s
-            if dt > 0.0:
-                kernels.propagate(self._x, self.P, f0, f1, f2, w0, w1, w2, dt, GRAVITY_ENU[2], self._q_density,
-                                  self._F, self._scratch)
-                self._t_s = S[self._first, 0]
+            self._fill_gap()
+            while self._waiting and self._waiting[0].t_s < S[self._first, 0]:
+                self._fuse_at(self._waiting.pop(0))  # its time has come: the next sample is newer
+            self._step_to(S[self._first, 0])
+            self._sample_t_s = S[self._first, 0]
             self._first += 1
+
+    def _fill_gap(self) -> None:
+        """Before the filter takes a sample that follows lost ones: samples interpolated between
+        the one before the gap and this one, one per IMU period, in the buffer's free rows (the
+        gap is behind the horizon: no sample of it can still come). Without room, or without a
+        sample before the gap, the one sample covers the gap (its noise grown, `_q_over`)."""
+        S, k, T = self._samples, self._first, self.imu_period_s
+        span = S[k, 0] - self._sample_t_s
+        m = int(round(span / T))
+        if span <= 1.5 * T or k < m or k == 0 or S[k - 1, 0] != self._sample_t_s:
+            return
+        before, after = S[k - 1].copy(), S[k].copy()
+        for j in range(1, m):
+            S[k - m + j] = before + (after - before) * (j / m)
+        self._first = k - m + 1
+        # the gap's m increments share the two samples' noise: T sigma^2 ((m-1)^2 + (m+1)^2) / 4 of
+        # it in all, against m T sigma^2 for m independent samples
+        self._gap = (after[0], (m * m + 1) / (2.0 * m))
+
+    def _step_to(self, t_s: float) -> None:
+        """Propagate with the next buffered sample (the mean over the interval ending at its time)
+        up to t_s, its time or earlier (a pose between two samples is fused at its own time)."""
+        dt = t_s - self._t_s
+        if dt <= 0.0:
+            return
+        f0, f1, f2, w0, w1, w2 = self._samples[self._first, 1:7].tolist()
+        t_row = self._samples[self._first, 0]
+        span = t_row - self._sample_t_s
+        factor = (self._gap[1] if t_row <= self._gap[0] else
+                  span / self.imu_period_s if span > 1.5 * self.imu_period_s else 1.0)
+        kernels.propagate(self._x, self.P, f0, f1, f2, w0, w1, w2, dt, GRAVITY_ENU[2], self._q_grown(factor),
+                          self._F, self._scratch)
+        self._t_s = t_s
+
+    def _q_grown(self, factor: float) -> np.ndarray:
+        """The noise densities, the white-noise terms (accelerometer, gyro) times factor."""
+        if factor == 1.0:
+            return self._q_density
+        q = self._q_density.copy()
+        q[3:9] *= factor
+        return q
 
     # ------------------------------------------------------------------- update
     def update(self, pose: PoseMeasurement) -> float | None:
-        """Fuse a mocap pose taken at pose.t_s; returns its NIS (None when it initialised the filter)."""
+        """Fuse a mocap pose taken at pose.t_s, at the newest sample not after it; returns its NIS
+        (None when it initialised the filter, waits for a newer sample, or came too late)."""
         if self._x is None:
             self.initialise(pose)
             return None
+        if pose.t_s < self._t_s - 1e-9:
+            self.late["pose"] += 1
+            return None
         self._advance_to(pose.t_s)  # a pose fresher than the horizon: bring the filter up to it
+        ahead_s = pose.t_s - (self._last_imu.t_s if self._last_imu is not None else -math.inf)
+        if ahead_s > IMU_STALL_S:  # no IMU stream, or it has stopped: nothing to wait for
+            while self._waiting:
+                self._fuse_at(self._waiting.pop(0))
+        elif self._waiting or ahead_s > 0.0:
+            # the IMU is behind this pose (a delayed link): wait for the samples before it, in time order
+            self._waiting.append(pose)
+            self._waiting.sort(key=lambda p: p.t_s)
+            return None
+        return self._fuse_at(pose)
+
+    def _fuse_at(self, pose: PoseMeasurement) -> float:
+        """The Joseph update at the pose's time: between two samples, the state is first carried
+        to it with the later one."""
+        if self._first < self._last and pose.t_s > self._t_s:
+            self._fill_gap()
+            while self._samples[self._first, 0] < pose.t_s:  # interpolated samples before it
+                self._step_to(self._samples[self._first, 0])
+                self._sample_t_s = self._samples[self._first, 0]
+                self._first += 1
+            self._step_to(pose.t_s)
         sp, sa = self._pose_sigmas(pose)
         nis = kernels.correct(self._x, self.P, pose.position_enu_m, pose.q_enu_flu, sp**2, sa**2, self._scratch)
         self.nis.append(nis)
@@ -204,14 +309,19 @@ class Eskf:
         """The filter itself, at its delayed horizon, with its covariance (for consistency checks)."""
         return self._output(self._x.copy(), self._t_s)
 
-    def estimate(self) -> StateEstimate:
+    def estimate(self, t_s: float | None = None) -> StateEstimate:
         """The state at the newest IMU sample: the filter carried forward through the buffered
-        samples (nominal state only, as PX4's output predictor)."""
+        samples (nominal state only, as PX4's output predictor); given a later t_s (samples
+        delayed on the link), on to t_s with the newest sample held."""
         x = self._x.copy()
-        t_s = self._t_s
+        t = self._t_s
         if self._first < self._last:
-            t_s = kernels.predict_through(x, t_s, self._samples, self._first, self._last, GRAVITY_ENU[2])
-        return self._output(x, t_s)
+            t = kernels.predict_through(x, t, self._samples, self._first, self._last, GRAVITY_ENU[2])
+        if t_s is not None and t_s > t + 1e-9 and self._last > 0:
+            held = self._samples[self._last - 1:self._last].copy()
+            held[0, 0] = t_s
+            t = kernels.predict_through(x, t, held, 0, 1, GRAVITY_ENU[2])
+        return self._output(x, t)
 
     def _output(self, x: np.ndarray, t_s: float) -> StateEstimate:
         gyro = self._last_imu.gyro_flu_rad_s if self._last_imu is not None else np.zeros(3)

@@ -6,7 +6,10 @@ first) or `serial:///dev/ttyUSB0:921600` (a flight controller's TELEM port, raw 
 at that baud rate: a byte stream, parsed across reads). `ready(timeout)` says which
 endpoints have data, `receive(i)` drains one and returns what arrived as `Received` items,
 in arrival order, with the topic already decoded and converted (`poll` drains them all); nothing that arrives is dropped without being counted in
-`counters` (by endpoint and reason).
+`counters` (by endpoint and reason). An endpoint given an inbound `Impairment`
+(`impair`: `[network.impairment] to_companion`) takes each datagram's stamp and sender when
+it arrives and hands its messages to the model, timed by the endpoint's stamps; `receive`
+returns what the model has delivered.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import common as mavlink
 
 from flightstack.link import decode, wire
+from flightstack.link.impairment import Impairment
 from flightstack.topics import Topic
 
 Address = tuple[str, int]
@@ -88,6 +92,7 @@ class Endpoint:
         self.parser = mavlink.MAVLink(None)
         self.parser.robust_parsing = True
         self.newest_stamp_ms = -1  # newest stamped telemetry from this endpoint
+        self.inbound: Impairment[tuple[list, Address]] | None = None  # what the network does to what arrives
         if self.stream:
             self.sock = SerialPort(*addr)
             self.peer: Address | None = SERIAL_PEER
@@ -163,6 +168,21 @@ class MavlinkLink:
         msgs = None if ep.stream else wire.read_datagram(data, ep.parser)
         if msgs is None:  # not a plain run of MAVLink 2 frames (or a byte stream): pymavlink's robust parser
             msgs = self._parse(ep, data)
+        if ep.inbound is None:
+            self._messages(i, msgs, addr, out)
+            return
+        for m in msgs:  # the stamp (lockstep) and the sender are seen on arrival, whatever the network does
+            if not isinstance(m, (mavlink.MAVLink_bad_data, mavlink.MAVLink_unknown)):
+                ep.peer = ep.peer or addr
+                stamp = decode.stamp_ms(m)
+                if stamp is not None and stamp > ep.newest_stamp_ms and m.get_msgId() != mavlink.MAVLINK_MSG_ID_ATT_POS_MOCAP:
+                    ep.newest_stamp_ms = stamp
+        ep.inbound.offer((msgs, addr), len(data), ep.newest_stamp_ms * 1000)
+        for held, sender in ep.inbound.due(ep.newest_stamp_ms * 1000):
+            self._messages(i, held, sender, out)
+
+    def _messages(self, i: int, msgs: list, addr: Address, out: list[Received]) -> None:
+        ep = self.endpoints[i]
         for m in msgs:
             if isinstance(m, mavlink.MAVLink_unknown):  # well formed, of a dialect beyond common (PX4's EVENT, ...)
                 self.counters[f"{ep.name}: ignored message id {m.get_msgId()}"] += 1

@@ -27,6 +27,7 @@ from sitl.geo import LocalFrame
 from sitl.mavlink import ftp, inbound, streams, wire
 from sitl.mavlink.commands import UNSUPPORTED, Commands
 from sitl.mavlink.decoder import DatagramDecoder
+from sitl.mavlink.impairment import Impairment
 from sitl.mavlink.inbound import Rejected, Rejection
 from sitl.mavlink.link import Address, UdpLink
 from sitl.mavlink.lockstep import Answers
@@ -37,6 +38,7 @@ from sitl.mavlink.serial_link import SerialLink
 from sitl.mavlink.snapshot import LinkErrors, VehicleSnapshot
 
 Transport = UdpLink | SerialLink  # what a vehicle's onboard link runs on
+STAMPED_SETPOINTS = (mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET, mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED)
 STATUSTEXT_CHUNK = 50
 
 
@@ -50,6 +52,8 @@ class VehicleLink:
         self.decoder = DatagramDecoder()
         self.mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=inbound.AUTOPILOT_COMPONENT)
         self.last_stamp_ms = -1  # newest time_boot_ms of stamped telemetry sent
+        # what the network does to what arrives ([network.impairment]): (messages, sender), held
+        self.inbound: Impairment[tuple[list, Address]] | None = None
 
     def _frame(self, msg: mavlink.MAVLink_message) -> bytes:
         mav = self.mav
@@ -115,6 +119,23 @@ class VehicleEndpoint:
         self.errors["unsupported"] += unknown
         if msgs:
             link.transport.learn(addr)
+        if link.inbound is None:
+            self._dispatch_all(link, msgs, addr, t_us)
+            return
+        if link is self.onboard:  # lockstep: an answer joins the clocks when it arrives, whatever the network
+            for m in msgs:
+                if m.get_msgId() in STAMPED_SETPOINTS and m.target_system == self.sys_id:
+                    self._answered(link, addr, m.time_boot_ms)
+        link.inbound.offer((msgs, addr), len(data), t_us)
+
+    def release(self, t_us: int) -> None:
+        """Act on what the impaired links have delivered by t_us (`[network.impairment]`)."""
+        for link in self.links:
+            if link.inbound is not None:
+                for msgs, addr in link.inbound.due(t_us):
+                    self._dispatch_all(link, msgs, addr, t_us)
+
+    def _dispatch_all(self, link: VehicleLink, msgs: list, addr: Address, t_us: int) -> None:
         for m in msgs:
             try:
                 self._dispatch(link, m, addr, t_us)

@@ -5,12 +5,17 @@ port (14540+i or 14550) and also to every address that has sent us valid
 MAVLink (a GCS that connected with `udpout:` to our port). Frames queued during
 a control period go out batched, several frames per datagram (MAVLink over UDP
 allows it; MAVSDK, QGC and pymavlink parse them), which saves a system call per
-message. Send errors are counted, never raised.
+message. Send errors are counted, never raised. A link given an outbound
+`Impairment` (`[network.impairment]`) hands it every datagram and sends what it
+releases, on the simulated clock, at each flush.
 """
 
 from __future__ import annotations
 
 import socket
+from typing import Callable
+
+from sitl.mavlink.impairment import Impairment
 
 #: Keep datagrams within a typical Ethernet MTU even on loopback.
 MAX_DATAGRAM_BYTES = 1400
@@ -31,6 +36,12 @@ class UdpLink:
         self._queue: list[bytes] = []
         self.send_errors = 0
         self.datagrams_sent = 0
+        self.outbound: Impairment[tuple[bytes, Address]] | None = None
+        self._clock_us: Callable[[], int] = lambda: 0
+
+    def impair(self, outbound: Impairment, clock_us: Callable[[], int]) -> None:
+        """From now on every datagram goes through outbound, timed by clock_us (simulated time)."""
+        self.outbound, self._clock_us = outbound, clock_us
 
     def fileno(self) -> int:
         return self.sock.fileno()
@@ -58,18 +69,32 @@ class UdpLink:
 
     def send_to(self, frame: bytes, addr: Address) -> None:
         """One frame to one peer only, now (an answer meant for its requester)."""
+        if self.outbound is not None:
+            self.outbound.offer((frame, addr), len(frame), self._clock_us())
+            self._release()
+            return
+        self._sendto(frame, addr)
+
+    def _sendto(self, data: bytes, addr: Address) -> None:
         try:
-            self.sock.sendto(frame, addr)
+            self.sock.sendto(data, addr)
             self.datagrams_sent += 1
         except OSError:
             self.send_errors += 1
+
+    def _release(self) -> None:
+        for data, addr in self.outbound.due(self._clock_us()):
+            self._sendto(data, addr)
 
     def queue(self, frame: bytes) -> None:
         self._queue.append(frame)
 
     def flush(self) -> None:
-        """Send the queued frames, batched into datagrams, to the remote and learned peers."""
+        """Send the queued frames, batched into datagrams, to the remote and learned peers (and
+        what the impairment releases by now)."""
         if not self._queue:
+            if self.outbound is not None:
+                self._release()
             return
         datagrams, current, size = [], [], 0
         for frame in self._queue:
@@ -82,11 +107,12 @@ class UdpLink:
         self._queue.clear()
         for dest in (self.remote, *self.peers):
             for d in datagrams:
-                try:
-                    self.sock.sendto(d, dest)
-                    self.datagrams_sent += 1
-                except OSError:
-                    self.send_errors += 1
+                if self.outbound is None:
+                    self._sendto(d, dest)
+                else:
+                    self.outbound.offer((d, dest), len(d), self._clock_us())
+        if self.outbound is not None:
+            self._release()
 
     def close(self) -> None:
         self.sock.close()

@@ -31,6 +31,7 @@ from sitl.mavlink.arm_telemetry import ArmTelemetry
 from sitl.mavlink.cable_arm_telemetry import CableArmTelemetry
 from sitl.geo import LocalFrame
 from sitl.mavlink.endpoint import VehicleEndpoint
+from sitl.mavlink.impairment import Impairment, seeded
 from sitl.mavlink.link import UdpLink
 from sitl.mavlink.serial_link import SerialLink
 from sitl.mavlink.payload_telemetry import PayloadTelemetry
@@ -93,6 +94,7 @@ class Fleet:
                 self.payload_telemetry = PayloadTelemetry(self.sim, scenario.payload_system, link, scenario.home,
                                                           scenario.cable_sensor, scenario.load_cell, sim_cfg.seed)
             self._open_vehicle_links()
+            self._impair_links()
         except OSError:
             self.close()
             raise
@@ -140,6 +142,35 @@ class Fleet:
             for link in ep.links:
                 self.selector.register(link.transport, selectors.EVENT_READ, (ep, link))
 
+    def _impair_links(self) -> None:
+        """[network.impairment]: each direction of each link given, its own seeded draws. The
+        companion applies to_companion itself, as it receives."""
+        settings = self.scenario.network.impairment
+        seed = settings.seed if settings.seed is not None else self.scenario.sim.seed
+        self.impairments: dict[str, Impairment] = {}
+
+        def make(direction: str, k: int) -> Impairment | None:
+            imp = seeded(getattr(settings, direction).model(), seed, direction, k)
+            if imp is not None:
+                self.impairments[f"{direction} {k}"] = imp
+            return imp
+
+        clock = lambda: self.sim.t_us  # noqa: E731
+        for k, ep in enumerate(self.endpoints):
+            ep.onboard.inbound = make("from_companion", k)
+            gcs = ep.links[1]
+            gcs.inbound = make("from_gcs", k)
+            if (out := make("to_gcs", k)) is not None:
+                gcs.transport.impair(out, clock)
+        if self.payload_telemetry is not None and (out := make("to_gcs", len(self.endpoints))) is not None:
+            self.payload_telemetry.link.impair(out, clock)
+        if self.mocap_link is not None and (out := make("mocap", 0)) is not None:
+            self.mocap_link.impair(out, clock)
+
+    def impairment_counts(self) -> dict[str, dict[str, int]]:
+        """What each impaired link did (the manifest's `impairment`)."""
+        return {name: dict(imp.counts) for name, imp in self.impairments.items()}
+
     @property
     def t_us(self) -> int:
         return self.sim.t_us
@@ -163,9 +194,15 @@ class Fleet:
                 handled += 1
         return handled
 
+    def release(self) -> None:
+        """Act on what the impaired inbound links have delivered by now."""
+        for ep in self.endpoints:
+            ep.release(self.sim.t_us)
+
     def step(self) -> None:
         self.sim.sync_clocks()
         self.poll(0.0)
+        self.release()
         self.sim.step()
         t = self.sim.t_us
         if self.mocap is not None:
@@ -197,6 +234,7 @@ class Fleet:
     def _send_mocap(self, poses: list[MocapPose]) -> None:
         """One ATT_POS_MOCAP per pose, from the body's system id and component (docs/mocap.md)."""
         if not poses:
+            self.mocap_link.flush()  # what an impaired link holds may be due
             return
         var_p = self.scenario.mocap.position_noise_m ** 2
         var_a = self.scenario.mocap.attitude_noise_rad ** 2

@@ -87,6 +87,7 @@ def write(path: Path, fleet: Fleet, config_path: Path | None, wall_s: float, exi
         "exit_reason": exit_reason,
         "vehicles": vehicles,
         "vehicle_sysids": fleet.vehicle_sys_ids(),
+        "impairment": fleet.impairment_counts(),  # [network.impairment]: what each impaired link did
         "versions": versions(),
     }
     path.write_text(json.dumps(manifest, indent=1) + "\n")

@@ -89,6 +89,7 @@ def _wait_for_lockstep(fleet: Fleet, timeout_s: float, clock, should_stop) -> No
             if waiting:
                 pending += [(ep, addr) for addr in waiting]
             elif ep.answers.peers:
+                ep.release(fleet.t_us)  # an impaired link's setpoints due now, before the autopilot runs
                 fleet.sim.tick(i)
         if not pending:
             return
