@@ -52,16 +52,19 @@ MODEL_PARAMS = {"mass_kg": "VEH_MASS", "max_thrust_n": "VEH_THR_MAX"}
 
 
 OFFBOARD_LOSS_HOLD = 5  # COM_OBL_RC_ACT: Hold
+ABORT_HOLD_S = 2.0  # a stopped mission: how long the vehicles hold before they land
 
 
 class Phase(Enum):
     CONNECT = "connect"
     CONFIGURE = "configure"
+    PREFLIGHT = "preflight"  # configured, on the ground: a coupled fleet waits here to take off together
     TAKEOFF = "takeoff"
     OFFBOARD = "offboard"
     READY = "ready"  # in OFFBOARD, holding, waiting for the fleet
     MISSION = "mission"
     LAND = "land"
+    ABORT = "abort"  # the fleet's mission stopped (another vehicle's fault): holding, then landing
     DONE = "done"
     FAILSAFE = "failsafe"  # the autopilot left OFFBOARD on its own: its failsafe flies the vehicle
     FAILED = "failed"
@@ -94,15 +97,17 @@ class Agent:
         self.phase = Phase.CONNECT
         self.now = -1.0  # this vehicle's clock: its newest telemetry stamp [s]
         self.answered_ms = -1
-        self.last_heartbeat_s = 0.0
+        self.last_heard_s = 0.0  # fleet clock when anything last came from the vehicle
         self.mission_started = False  # the node started the mission for this vehicle
         self.hold: Reference | None = None  # the reference while not flying the mission
         self.active = False  # the controller drives the vehicle (setpoints matter)
+        self.cleared_for_takeoff = False  # set by the node (a coupled fleet takes off together)
+        self.aborted = ""  # why the mission was stopped for this vehicle (another's fault)
         self.setpoint = AttitudeThrust(LEVEL, 0.0)
         self._next_control_s = 0.0
         self._next_heartbeat_s = 0.0
         self._acks: list[CommandAck] = []
-        self._heard = False  # a heartbeat arrived since the last advance()
+        self._heard = False  # something arrived from the vehicle since the last advance()
         self._text_chunks: dict[int, str] = {}
         self._estimate: tuple[float | None, StateEstimate] | None = None  # STATUSTEXT chunks by id, until the last one
         self._script = self._fly()
@@ -110,11 +115,11 @@ class Agent:
 
     # ----------------------------------------------------------------- inputs
     def on_topic(self, topic) -> None:
+        self._heard = True
         if isinstance(topic, ImuSample):
             self.estimator.predict(topic)
         elif isinstance(topic, VehicleStatus):
             self.status = topic
-            self._heard = True
         elif isinstance(topic, LandedState):
             self.landed = topic
         elif isinstance(topic, CommandAck):
@@ -179,13 +184,13 @@ class Agent:
         """
         self.now = now_s
         if self._heard:
-            self.last_heartbeat_s, self._heard = fleet_now_s, False
+            self.last_heard_s, self._heard = fleet_now_s, False
         if self.finished:
             return
-        if self.sys_id is not None and fleet_now_s - self.last_heartbeat_s > self.cfg.companion.link_timeout_s:
-            self._fail(f"link lost: no heartbeat for {fleet_now_s - self.last_heartbeat_s:.1f} s")
+        if self.sys_id is not None and fleet_now_s - self.last_heard_s > self.cfg.companion.link_timeout_s:
+            self._fail(f"link lost: nothing heard for {fleet_now_s - self.last_heard_s:.1f} s")
             return
-        if self.phase in (Phase.READY, Phase.MISSION) and self.status.main_mode != encode.PX4_OFFBOARD:
+        if self.phase in (Phase.READY, Phase.MISSION, Phase.ABORT) and self.status.main_mode != encode.PX4_OFFBOARD:
             self._autopilot_took_over()
             return
         if now_s >= self._next_heartbeat_s:
@@ -200,9 +205,12 @@ class Agent:
 
     def answer(self, stamp_ms: int) -> None:
         """Send the current setpoint stamped with the newest telemetry time (the lockstep answer)."""
-        if stamp_ms <= self.answered_ms or self.sys_id is None or self.phase in (Phase.FAILED, Phase.FAILSAFE):
+        if stamp_ms <= self.answered_ms or self.sys_id is None:
             return
         self.answered_ms = stamp_ms
+        if self.phase in (Phase.FAILED, Phase.FAILSAFE):
+            self._send(self._standing_answer(stamp_ms))
+            return
         msg = self._setpoint_message(stamp_ms)
         for m in self.mission.messages(self):  # before the answer: the SITL handles them before its next period
             self._send(m)
@@ -223,6 +231,14 @@ class Agent:
         if in_offboard:
             return None  # nothing safe to say: let the autopilot's offboard-loss failsafe act
         return encode.attitude_target(stamp_ms, self.sys_id, AttitudeThrust(LEVEL, 0.0))  # ignored outside OFFBOARD
+
+    def _standing_answer(self, stamp_ms: int):
+        """The answer to a vehicle the companion no longer flies (in lockstep its clock must go on
+        with the fleet's): hold where the autopilot says it is, which an autopilot outside OFFBOARD
+        ignores and one switched back to OFFBOARD by a pilot would hold."""
+        if self.autopilot_position is not None:
+            return encode.position_hold(stamp_ms, self.sys_id, self.autopilot_position.position_enu_m)
+        return encode.attitude_target(stamp_ms, self.sys_id, AttitudeThrust(LEVEL, 0.0))
 
     def tracked_reference(self) -> Reference:
         """What the controller tracks: in the mission, the reference of the last control step
@@ -245,6 +261,36 @@ class Agent:
         if self._estimate is None or self._estimate[0] != t:
             self._estimate = (t, self.estimator.estimate(t))
         return self._estimate[1]
+
+    def abort(self, why: str) -> None:
+        """Stop this vehicle's part of the mission (another vehicle's fault, `Companion`): on the
+        ground it does not take off (failed, with why); flying, it holds where its reference is,
+        then lands; already landing, it lands."""
+        if self.finished or self.aborted or self.phase == Phase.LAND:
+            return
+        self.aborted = why
+        if self.phase in (Phase.CONNECT, Phase.CONFIGURE, Phase.PREFLIGHT):
+            self._fail(f"not taking off: {why}")
+            return
+        self.log(f"{why}: holding, then landing")
+        self._script = self._hold_and_land()
+
+    def _hold_and_land(self) -> Iterator[None]:
+        try:
+            if self.active:
+                est = self.estimate()
+                self.hold = Reference(self.tracked_reference().position_enu_m, np.zeros(3), np.zeros(3),
+                                      heading(est.q_enu_flu))
+                self.phase = Phase.ABORT
+                yield from self._sleep(ABORT_HOLD_S)
+            self.phase = Phase.LAND
+            yield from self._command(encode.land(self.sys_id))
+            self.active = False
+            yield from self._wait(lambda: not self.status.armed, 60.0, "landing and disarming")
+            self.phase = Phase.DONE
+            self.log("landed and disarmed (the mission was stopped)")
+        except VehicleFailed as exc:
+            self._fail(str(exc))
 
     def _autopilot_took_over(self) -> None:
         """The autopilot left OFFBOARD by itself (its offboard-loss or another failsafe, or a
@@ -295,6 +341,9 @@ class Agent:
             self.log("already flying: taking over")
         else:
             yield from self._set_param("MIS_TAKEOFF_ALT", cfg.companion.takeoff_alt_m)
+            self.phase = Phase.PREFLIGHT
+            if self.mission.coupled:
+                yield from self._wait(lambda: self.cleared_for_takeoff, 1e9, "the fleet to take off together")
             yield from self._command(encode.arm(self.sys_id), patience_s=15.0)
             self.phase = Phase.TAKEOFF
             yield from self._command(encode.takeoff(self.sys_id))
@@ -347,10 +396,10 @@ class Agent:
         cfg = self.cfg.companion
         give_up = self.now + patience_s
         while True:
-            for attempt in range(cfg.command_retries + 1):
+            for attempt, timeout_s in enumerate(self._try_timeouts()):
                 self._acks.clear()
                 self._send(cmd.build(attempt))
-                deadline = self.now + cfg.command_timeout_s
+                deadline = self.now + timeout_s
                 while self.now < deadline and not any(a.command == cmd.command_id for a in self._acks):
                     yield
                 ack = next((a for a in self._acks if a.command == cmd.command_id), None)
@@ -366,11 +415,19 @@ class Agent:
                 continue
             raise VehicleFailed(f"{cmd.what}: refused with {ack.result_name}")
 
+    def _try_timeouts(self) -> list[float]:
+        """How long each try of a command or parameter waits: command_timeout_s, then longer by
+        command_backoff each retry, up to command_timeout_max_s (a lossy link is ridden through,
+        as MAVSDK and QGroundControl retry)."""
+        c = self.cfg.companion
+        return [min(c.command_timeout_s * c.command_backoff ** k, max(c.command_timeout_s, c.command_timeout_max_s))
+                for k in range(c.command_retries + 1)]
+
     def _read_param(self, name: str) -> Iterator[None]:
-        for _ in range(self.cfg.companion.command_retries + 1):
+        for timeout_s in self._try_timeouts():
             self.params.pop(name, None)
             self._send(encode.param_read(self.sys_id, name))
-            deadline = self.now + self.cfg.companion.command_timeout_s
+            deadline = self.now + timeout_s
             while self.now < deadline and name not in self.params:
                 yield
             if name in self.params:
@@ -378,10 +435,10 @@ class Agent:
         raise VehicleFailed(f"parameter {name}: no answer")
 
     def _set_param(self, name: str, value: float, build=encode.param_set_float) -> Iterator[None]:
-        for _ in range(self.cfg.companion.command_retries + 1):
+        for timeout_s in self._try_timeouts():
             self.params.pop(name, None)
             self._send(build(self.sys_id, name, value))
-            deadline = self.now + self.cfg.companion.command_timeout_s
+            deadline = self.now + timeout_s
             while self.now < deadline and name not in self.params:
                 yield
             if name in self.params:

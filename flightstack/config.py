@@ -66,9 +66,13 @@ class CompanionTable(Schema):
     control_rate_hz: Real = real(250.0, ge=10.0, le=1000.0, unit="Hz")
     imu_rate_hz: Real = real(250.0, ge=10.0, le=1000.0, unit="Hz", doc="HIGHRES_IMU asked of each vehicle")
     takeoff_alt_m: Real = real(2.5, ge=0.5, le=80.0, unit="m", doc="MIS_TAKEOFF_ALT set before the takeoff")
-    command_timeout_s: Real = real(0.5, ge=0.01, le=10.0, unit="s", doc="per try, on the vehicle's clock")
-    command_retries: Int = integer(3, ge=0, le=20)
-    link_timeout_s: Real = real(3.0, ge=0.1, le=60.0, unit="s", doc="no heartbeat for this long: link lost")
+    command_timeout_s: Real = real(0.5, ge=0.01, le=10.0, unit="s", doc="the first try's, on the vehicle's clock")
+    command_backoff: Real = real(1.5, ge=1.0, le=4.0, doc="each retry of a command or parameter waits this much "
+                                                          "longer than the one before")
+    command_timeout_max_s: Real = real(2.0, ge=0.01, le=30.0, unit="s", doc="the longest a try waits")
+    command_retries: Int = integer(8, ge=0, le=20, doc="tries after the first (9 tries: ~14 s with the defaults)")
+    link_timeout_s: Real = real(3.0, ge=0.1, le=60.0, unit="s", doc="nothing heard from the vehicle for this long: "
+                                                                    "link lost")
     vehicle_clocks: Literal["shared", "per_vehicle"] = described(
         "shared", doc="shared: the vehicles stamp telemetry with one clock (this project's SITL); per_vehicle: each "
                       "with its own (real PX4, real vehicles), aligned at first contact")

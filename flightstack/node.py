@@ -110,8 +110,10 @@ class Companion:
                 return 2
             self.step(0.05)
         failed = [a for a in self.agents if a.phase != Phase.DONE]
+        stopped = [a for a in self.agents if a.phase == Phase.DONE and a.aborted]
         self.exit_reason = ("every vehicle landed" if not failed else "; ".join(
-            a.failure if a.phase == Phase.FAILSAFE else f"vehicle {a.index} failed: {a.failure}" for a in failed))
+            a.failure if a.phase == Phase.FAILSAFE else f"vehicle {a.index} failed: {a.failure}" for a in failed)
+            + (f"; vehicle(s) {', '.join(str(a.index) for a in stopped)} held and landed" if stopped else ""))
         return 0 if not failed else 1
 
     def step(self, timeout_s: float) -> None:
@@ -177,10 +179,27 @@ class Companion:
                 self._write_log(agent, stamp)
         if self._own_clocks:
             if indices:
+                self._fleet_policy()
                 self.mission.fleet_update(fleet_now, self.agents)
         elif fleet_now > self._fleet_updated_s and all(a.now == fleet_now for a in self.agents if not a.finished):
             self._fleet_updated_s = fleet_now
+            self._fleet_policy()
             self.mission.fleet_update(fleet_now, self.agents)
+
+    def _fleet_policy(self) -> None:
+        """A coupled fleet (a tethered payload, `Mission.coupled`) takes off only when every vehicle
+        of it is ready to, and one vehicle's failure or failsafe stops the mission for all: those
+        on the ground stay there, those flying hold, then land (docs/faults.md, "Fault policy")."""
+        if not self.mission.coupled:
+            return
+        down = next((a for a in self.agents if a.phase in (Phase.FAILED, Phase.FAILSAFE)), None)
+        if down is not None:
+            who = f"sysid {down.sys_id}" if down.sys_id is not None else f"vehicle {down.index}"
+            for a in self.agents:
+                a.abort(f"the fleet is coupled and {who} is out ({down.failure})")
+        elif all(a.phase == Phase.PREFLIGHT or a.cleared_for_takeoff for a in self.agents):
+            for a in self.agents:
+                a.cleared_for_takeoff = True
 
     def _request_timesync(self) -> None:
         """Once a second (wall clock), a TIMESYNC request to every vehicle heard (`flightstack.timesync`)."""

@@ -81,6 +81,7 @@ class Mission(Protocol):
     Config: ClassVar[type[Schema]]
     METHODS: ClassVar[tuple[str, ...]]  # names for `flightstack run --controller`
     end_s: float  # when the mission ends (set by `start`)
+    coupled: ClassVar[bool]  # the vehicles are joined: they take off together, a fault stops all
 
     def controller(self, i: int, gains: Schema, vehicle: VehicleParameters) -> Controller: ...
 
@@ -130,6 +131,9 @@ class MissionBase:
 
     METHODS: ClassVar[tuple[str, ...]] = ()
     end_s: float = 0.0
+    #: the vehicles are joined (a tethered payload): they take off only together, and a fault of
+    #: one stops the mission for all (the others hold, then land; docs/faults.md)
+    coupled: ClassVar[bool] = False
 
     def controller(self, i: int, gains: Schema, vehicle: VehicleParameters) -> Controller:
         return make_controller(gains, vehicle)

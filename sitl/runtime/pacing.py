@@ -16,7 +16,9 @@ every vehicle has a lockstep companion, `lockstep_idle` decides: "wait"
 freezes simulated time and repeats the current stamped telemetry every
 `BEACON_PERIOD_S` so that companions can join (runs are then deterministic
 from t = 0); "run" advances at the `speedup` pace, waiting for those that
-have joined.
+have joined. Once time has started, "wait" needs only one vehicle in lockstep:
+a companion that left one vehicle (it gave up on it) does not freeze the
+others; with none left time freezes again until a companion joins (a restarted one).
 
 Unpaced: as fast as the machine can, handling traffic between periods.
 """
@@ -48,10 +50,12 @@ def run(
     factor = pace.speedup if lockstep else pace.wall_factor
     end_us = int(duration_s * 1e6) if duration_s > 0 else None
     wall0, sim0 = clock(), fleet.t_us
+    sim0_us = fleet.t_us  # before it: every vehicle must join ("wait")
     next_beacon = wall0
     while not should_stop() and (end_us is None or fleet.t_us < end_us):
         joined = [bool(ep.answers.peers) for ep in fleet.endpoints] if lockstep else []
-        if lockstep and (all(joined) if pace.lockstep_idle == "wait" else any(joined)):
+        everyone = pace.lockstep_idle == "wait" and fleet.t_us == sim0_us
+        if lockstep and (all(joined) if everyone else any(joined)):
             fleet.step()
             _wait_for_lockstep(fleet, pace.lockstep_timeout_s, clock, should_stop)
             wall0, sim0 = clock(), fleet.t_us

@@ -24,6 +24,7 @@ from flightstack.topics import PoseMeasurement
 class TransportMission(MissionBase):
     kind = "transport"
     Config = TransportConfig
+    coupled = True  # the payload hangs from every vehicle
 
     def __init__(self, cfg: TransportConfig, fleet: FleetSettings, say: Callable[[str], None]):
         self.cfg = cfg
