@@ -20,6 +20,7 @@ retried, DENIED (or too many timeouts) fails the vehicle, and the others fly on.
 from __future__ import annotations
 
 import math
+import traceback
 from enum import Enum
 from typing import Callable, Iterator
 
@@ -103,6 +104,8 @@ class Agent:
         self.active = False  # the controller drives the vehicle (setpoints matter)
         self.cleared_for_takeoff = False  # set by the node (a coupled fleet takes off together)
         self.aborted = ""  # why the mission was stopped for this vehicle (another's fault)
+        self.taken_over = False  # found flying (a restarted companion): the mission resumes
+        self._first_hold_enu_m: np.ndarray | None = None  # where a vehicle found in OFFBOARD is held
         self.setpoint = AttitudeThrust(LEVEL, 0.0)
         self._next_control_s = 0.0
         self._next_heartbeat_s = 0.0
@@ -202,6 +205,9 @@ class Agent:
             pass
         except VehicleFailed as exc:
             self._fail(str(exc))
+        except Exception as exc:  # noqa: BLE001 - a bug in one vehicle's script must not take the fleet down
+            traceback.print_exc()
+            self._fail(f"internal error: {type(exc).__name__}: {exc}")
 
     def answer(self, stamp_ms: int) -> None:
         """Send the current setpoint stamped with the newest telemetry time (the lockstep answer)."""
@@ -226,8 +232,11 @@ class Agent:
                 self.setpoint = self.controller.update(self.now, self.estimate(), reference)
             return encode.attitude_target(stamp_ms, self.sys_id, self.setpoint)
         if in_offboard and self.autopilot_position is not None:
-            # flying in OFFBOARD without an estimate yet (a restarted companion): hold where the autopilot is
-            return encode.position_hold(stamp_ms, self.sys_id, self.autopilot_position.position_enu_m)
+            # flying in OFFBOARD before the controller runs (a restarted companion): hold the point
+            # where the autopilot first said it was (a point, not its position as it moves on)
+            if self._first_hold_enu_m is None:
+                self._first_hold_enu_m = self.autopilot_position.position_enu_m
+            return encode.position_hold(stamp_ms, self.sys_id, self._first_hold_enu_m)
         if in_offboard:
             return None  # nothing safe to say: let the autopilot's offboard-loss failsafe act
         return encode.attitude_target(stamp_ms, self.sys_id, AttitudeThrust(LEVEL, 0.0))  # ignored outside OFFBOARD
@@ -336,7 +345,10 @@ class Agent:
         # if this companion stops, the autopilot holds (AUTO.LOITER): PX4's default (0, Position)
         # without RC sticks descends and lands
         yield from self._set_param("COM_OBL_RC_ACT", OFFBOARD_LOSS_HOLD, encode.param_set_int)
-        airborne = self.status.armed and self.landed is not None and not self.landed.on_ground
+        # flying or not is the landed state's to say (a restarted companion must not take off again)
+        yield from self._wait(lambda: self.landed is not None, 10.0, "the landed state (EXTENDED_SYS_STATE)")
+        airborne = self.status.armed and not self.landed.on_ground
+        self.taken_over = airborne
         if airborne:
             self.log("already flying: taking over")
         else:

@@ -235,8 +235,14 @@ class Companion:
         flying = [a for a in self.agents if not a.finished]
         if not flying or not all(a.phase == Phase.READY for a in flying):
             return
-        t0 = max(a.now for a in flying) + MISSION_LEAD_S
-        end = self.mission.start(flying, t0)
+        now = max(a.now for a in flying)
+        taken_over = any(a.taken_over for a in flying)
+        if taken_over and not self.mission.ready_to_resume(now):
+            return  # holding until the fleet is ready to go on (a payload still swinging)
+        t0 = now + MISSION_LEAD_S
+        end = self.mission.resume(flying, t0) if taken_over else None
+        if end is None:
+            end = self.mission.start(flying, t0)
         for a in flying:
             a.start_mission()
         self.mission_started, self.mission_t0_s = True, t0

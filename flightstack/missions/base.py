@@ -97,6 +97,13 @@ class Mission(Protocol):
     def start(self, vehicles: Sequence[FlyingVehicle], t0: float) -> float:
         """Begin at t0 with the vehicles still flying, each holding at `hold`; returns end_s."""
 
+    def resume(self, vehicles: Sequence[FlyingVehicle], t0: float) -> float | None:
+        """A restarted companion found the fleet flying: resume the mission from the fleet's state
+        at t0 and return its end, or None to fly it from its start (`start`)."""
+
+    def ready_to_resume(self, now_s: float) -> bool:
+        """Whether a restarted companion's fleet, holding, is ready for `resume` (a payload settled)."""
+
     def reference(self, i: int, t: float) -> Reference: ...
 
     def control_reference(self, vehicle: FlyingVehicle, reference: Reference) -> Reference:
@@ -137,6 +144,12 @@ class MissionBase:
 
     def controller(self, i: int, gains: Schema, vehicle: VehicleParameters) -> Controller:
         return make_controller(gains, vehicle)
+
+    def resume(self, vehicles: Sequence[FlyingVehicle], t0: float) -> float | None:
+        return None  # flown again from its start
+
+    def ready_to_resume(self, now_s: float) -> bool:
+        return True
 
     def autopilot_settings(self, i: int) -> tuple[ParamSetting, ...]:
         return ()

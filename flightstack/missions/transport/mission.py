@@ -17,8 +17,15 @@ from flightstack.control.formation_damping import FormationDamping
 from flightstack.control.load_sharing import LoadSharing, cable_force_enu
 from flightstack.missions.base import FleetSettings, FlyingVehicle, MissionBase
 from flightstack.missions.transport.config import TransportConfig
+from flightstack.missions.transport.resume import Settling, TimeWarp, nearest_plan_time
 from flightstack.missions.transport.plan import make_transport_plan, transport_payload_reference, transport_references
 from flightstack.topics import PoseMeasurement
+
+
+RESUME_MAX_M = 0.5  # a restarted companion resumes the carry if the payload is this near the plan
+RESUME_RAMP_S = 3.0  # ... the plan's clock brought from rest to its rate over this long
+RESUME_STILL_M_S, RESUME_STILL_S = 0.15, 0.5  # ... once the payload has been slower than this for this long
+RESUME_SETTLE_MAX_S = 20.0  # ... or after this long
 
 
 class TransportMission(MissionBase):
@@ -40,6 +47,8 @@ class TransportMission(MissionBase):
                         if cfg.load_sharing_m_per_n > 0.0 else None)
         self.payload_position: np.ndarray | None = None
         self._t0 = 0.0
+        self._warp: TimeWarp | None = None  # a resumed carry's clock
+        self._settling = Settling(RESUME_STILL_M_S)  # the payload's speed, for a resumed carry
         self._refs: dict[int, Callable[[float], Reference]] = {}
         self._payload_start: np.ndarray | None = None
         self._base_refs: list | None = None  # the references before the damping's and sharing's shifts
@@ -60,18 +69,52 @@ class TransportMission(MissionBase):
                 if abs(value - planned) > 0.05 * planned:
                     v.log(f"warning: {name} {value:g}, the plan assumed {planned:g}")
         refs, self.end_s, self._payload_start = transport_references(self.plan, m, [v.hold for v in vehicles], t0)
+        self._install(vehicles, refs)
+        return self.end_s
+
+    def _install(self, vehicles: Sequence[FlyingVehicle], refs: list) -> None:
+        """The vehicles' references (functions of time), with the formation's shifts if any."""
         if self.damping is not None or self.sharing is not None:
             self._base_refs = refs
             refs = [lambda t, i=i, base=base: self._shifted(i, base(t)) for i, base in enumerate(refs)]
         self._refs = {v.index: ref for v, ref in zip(vehicles, refs)}
+
+    def resume(self, vehicles: Sequence[FlyingVehicle], t0: float) -> float | None:
+        """A restarted companion found the fleet flying: fly on from the plan's time nearest to
+        where the payload is, the plan's clock started from rest (`resume`); None (fly the
+        mission from its start) when a vehicle is missing or the payload is not seen on the plan."""
+        m, plan = self.cfg, self.plan
+        if len(vehicles) < self.fleet.n_vehicles or self.payload_position is None:
+            return None
+        tau, distance = nearest_plan_time(lambda t: plan.payload_state(t)[0], plan.end_s, self.payload_position)
+        if distance > RESUME_MAX_M:
+            self.say(f"flightstack: the payload is {distance:.2f} m from the plan: flying the mission from its start")
+            return None
+        refs, _, self._payload_start = transport_references(plan, m, [v.hold for v in vehicles], 0.0)
+        self._warp = TimeWarp(t0, m.approach_s + tau, RESUME_RAMP_S)
+        refs = [lambda t, r=r: self._warp.warped(r, t) for r in refs]
+        self._install(vehicles, refs)
+        self.end_s = self._warp.end(m.approach_s + plan.end_s + m.hold_s + m.put_down_s + 1.0)
+        self.say(f"flightstack: resuming the carry at plan time {tau:.2f} s (the payload {distance * 100:.1f} cm "
+                 f"from it), the plan's clock from rest over {RESUME_RAMP_S:g} s")
         return self.end_s
+
+    def _tau(self, t: float) -> float:
+        """The mission's clock at t: t - t0, or the warped clock of a resumed carry."""
+        return self._warp.at(t)[0] if self._warp is not None else t - self._t0
 
     def reference(self, i: int, t: float) -> Reference:
         return self._refs[i](t)
 
     def on_body_pose(self, pose: PoseMeasurement) -> None:
-        if self.damping is not None and pose.sys_id == self.payload_sys_id:
+        if pose.sys_id == self.payload_sys_id:
             self.payload_position = pose.position_enu_m
+            self._settling.add(pose.t_s, pose.position_enu_m)
+
+    def ready_to_resume(self, now_s: float) -> bool:
+        """A restarted companion resumes the carry once the payload has stopped swinging (the
+        autopilots' hold braked the fleet), or after RESUME_SETTLE_MAX_S."""
+        return self._settling.still_since(now_s) >= RESUME_STILL_S or self._settling.waited(now_s) > RESUME_SETTLE_MAX_S
 
     def carried(self, tau: float) -> bool:
         """Whether the payload is carried tau after the mission's start (approach, plan and
@@ -93,7 +136,7 @@ class TransportMission(MissionBase):
         if self._base_refs is None or now_s < self._next_formation_s:
             return
         self._next_formation_s = now_s + 1.0 / self.fleet.control_rate_hz - 1e-9
-        m, tau = self.cfg, now_s - self._t0
+        m, tau = self.cfg, self._tau(now_s)
         flying = [(v, self._base_refs[v.index](v.now).position_enu_m) for v in vehicles if v.in_mission]
         carried = self.carried(tau) and bool(flying)
         r_pd = transport_payload_reference(self.plan, m, tau, self._payload_start)[0] if carried else None
@@ -115,7 +158,7 @@ class TransportMission(MissionBase):
 
     def log_rows(self, vehicle: FlyingVehicle) -> list[tuple[str, np.ndarray]]:
         """The payload's reference while it is carried (logged with the first vehicle's rows)."""
-        tau = vehicle.now - self._t0
+        tau = self._tau(vehicle.now)
         if vehicle.index != 0 or not vehicle.in_mission or not self.carried(tau):
             return []
         return [("payload", transport_payload_reference(self.plan, self.cfg, tau, self._payload_start)[0])]

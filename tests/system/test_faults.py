@@ -1,0 +1,169 @@
+"""Issue 18 end to end: a tethered fleet rides through a lossy link, and stops together when
+one of its vehicles is taken from the companion (docs/faults.md).
+
+Both fly tether3 in lockstep through `gcs run`. The loss runs are deterministic (the link's
+draws are seeded, on simulated time): each seed is one fixed run, and the five differ in
+where their losses fall.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink import mavutil
+
+from tests.system.test_signals import stop_all
+
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("faults")]
+ROOT = Path(__file__).resolve().parents[2]
+TETHER3 = ROOT / "configs" / "scenarios" / "tether3.toml"
+PX4_AUTO, PX4_AUTO_LOITER = 4, 3
+
+
+def fly(out: Path, *args: str) -> dict:
+    run = subprocess.run([sys.executable, "-m", "gcs", "run", str(TETHER3), "--out", str(out), "--lockstep",
+                          "--timeout", "300", *args], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    summary = json.loads((out / "summary.json").read_text())
+    summary["_exit"], summary["_log"] = run.returncode, (out / "companion.log").read_text()
+    return summary
+
+
+@pytest.fixture(scope="module")
+def clean_run(tmp_path_factory) -> dict:
+    return fly(tmp_path_factory.mktemp("clean") / "run")
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
+def test_tether3_completes_through_20_percent_loss_and_20_ms_jitter(tmp_path, clean_run, seed):
+    """Every datagram between companion and SITL lost with p = 0.2, the rest delayed 0-20 ms
+    (both directions): commands are retried, lost IMU samples bridged, late poses fused at their
+    time. The carry completes with payload RMS within 2x the clean run's."""
+    s = fly(tmp_path / "run", "--link-loss", "0.2", "--link-jitter-ms", "20", "--link-seed", str(seed))
+    assert s["_exit"] == 0 and s["outcome"] == "completed", s["_log"][-3000:]
+    assert clean_run["outcome"] == "completed"
+    assert s["payload"]["airborne_while_carried"]
+    assert s["payload"]["pos_rms_error_m"] <= 2.0 * clean_run["payload"]["pos_rms_error_m"]
+    sitl = json.loads((tmp_path / "run" / "sitl.run.json").read_text())
+    lost = sum(c.get("lost", 0) for c in sitl["impairment"].values())
+    offered = sum(c["offered"] for c in sitl["impairment"].values())
+    assert 0.17 < lost / offered < 0.23  # the link really lost a fifth of the companion's datagrams
+
+
+def gcs_port(sitl_log: str, sysid: int) -> int:
+    return int(re.search(rf"sysid {sysid} .* gcs 127\.0\.0\.1:(\d+)", sitl_log).group(1))
+
+
+def test_a_vehicle_taken_out_of_offboard_mid_carry_stops_the_fleet(tmp_path):
+    """A ground station switches vehicle 2 of the tethered fleet to Hold in the middle of the
+    carry: its autopilot flies it; the companion stops claiming it, the two others hold, then
+    land; the outcome is that failsafe and the exit code non-zero."""
+    out = tmp_path / "run"
+    gcs = subprocess.Popen([sys.executable, "-m", "gcs", "run", str(TETHER3), "--out", str(out), "--lockstep"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    gs = None
+    try:
+        deadline = time.monotonic() + 240
+        log = out / "companion.csv"
+        while not (log.exists() and log.read_text().count(",mission,") > 3 * 50 * 3):  # 3 s into the carry
+            assert gcs.poll() is None and time.monotonic() < deadline, gcs.communicate()[1][-2000:]
+            time.sleep(0.2)
+        gs = mavutil.mavlink_connection(f"udpout:127.0.0.1:{gcs_port((out / 'sitl.log').read_text(), 2)}",
+                                        source_system=255)
+        gs.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        gs.mav.command_long_send(2, 1, mavutil.mavlink.MAV_CMD_DO_SET_MODE, 0,
+                                 mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_AUTO, PX4_AUTO_LOITER,
+                                 0, 0, 0, 0)
+        gcs.communicate(timeout=300)
+    finally:
+        if gs is not None:
+            gs.close()
+        stop_all(gcs, out)
+    assert gcs.returncode != 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["outcome"].startswith("failsafe: sysid 2, AUTO.LOITER"), summary["outcome"]
+    companion = json.loads((out / "companion.run.json").read_text())
+    phases = {v["sysid"]: v["phase"] for v in companion["vehicles"]}
+    assert phases == {1: "done", 2: "failsafe", 3: "done"}
+    text = (out / "companion.log").read_text()
+    assert text.count("the fleet is coupled and sysid 2 is out") == 2 and "holding, then landing" in text
+    # the two landed: on the ground at the end of the truth log, and the tensions stayed bounded
+    last = {}
+    for line in (out / "truth.csv").read_text().splitlines()[1:]:
+        f = line.split(",")
+        last[int(f[1])] = (float(f[4]), float(f[12]))
+    assert last[1][0] > -0.1 and last[3][0] > -0.1  # z NED: on the ground
+    assert last[2][0] < -1.0  # held in the air by its autopilot
+    assert summary["payload"]["tension_max_n"] < 3 * 2.07  # the plan's tensions: 2.00 .. 2.07 N
+
+
+def payload_track(truth: Path, payload_sysid: int = 4) -> tuple[np.ndarray, np.ndarray, float]:
+    """The payload's truth (t, ENU position) and the highest cable tension of any vehicle."""
+    t, p, tensions = [], [], []
+    for line in truth.read_text().splitlines()[1:]:
+        f = line.split(",")
+        if int(f[1]) == payload_sysid:
+            t.append(float(f[0]))
+            p.append((float(f[3]), float(f[2]), -float(f[4])))
+        else:
+            tensions.append(float(f[12]))
+    return np.array(t), np.array(p), max(tensions)
+
+
+def test_a_companion_killed_mid_carry_resumes_where_the_payload_is(sitl, tmp_path):
+    """SIGKILL to the companion 9 s into tether3's carry, in lockstep: the SITL freezes time
+    when its last lockstep peer is gone; a new companion joins, takes the three vehicles over
+    in the air, finds the plan's time nearest to where the payload is and flies on from there
+    (the plan's clock started from rest), then holds, puts down and lands. Not back to the
+    first waypoint: the payload's error to the plan stays small and no cable is pulled hard."""
+    truth = tmp_path / "truth.csv"
+    sim = sitl(str(TETHER3), "--lockstep", "--truth-log", str(truth), n=3)
+    ports = [f"udpin://127.0.0.1:{sim.ports.onboard_remote + i}" for i in range(3)]
+
+    def companion(name: str) -> subprocess.Popen:
+        return subprocess.Popen([sys.executable, "-m", "flightstack", "run", str(TETHER3), "--log",
+                                 str(tmp_path / f"{name}.csv"), "--mocap", f"udpin://127.0.0.1:{sim.ports.mocap_remote}",
+                                 *[a for p in ports for a in ("--connect", p)]],
+                                stdout=open(tmp_path / f"{name}.log", "w"), stderr=subprocess.STDOUT, cwd=ROOT)
+
+    first = companion("first")
+    try:
+        deadline = time.monotonic() + 240
+        log = tmp_path / "first.csv"
+        while not (log.exists() and log.read_text().count(",mission,") > 9 * 50 * 3):  # 9 s into the carry
+            assert first.poll() is None and time.monotonic() < deadline, (tmp_path / "first.log").read_text()
+            time.sleep(0.1)
+        first.kill()
+        first.wait()
+    finally:
+        if first.poll() is None:
+            first.kill()
+    second = companion("second")
+    try:
+        assert second.wait(300) == 0, (tmp_path / "second.log").read_text()
+    finally:
+        if second.poll() is None:
+            second.kill()
+            second.wait()
+    said = (tmp_path / "second.log").read_text()
+    assert said.count("already flying: taking over") == 3 and said.count("landed and disarmed") == 3
+    resumed = re.search(r"resuming the carry at plan time ([0-9.]+) s", said)
+    assert resumed and float(resumed.group(1)) > 2.0, said  # from where it was, not the start
+    t, p, tension_max = payload_track(truth)
+    errors = []
+    for line in (tmp_path / "second.csv").read_text().splitlines()[1:]:
+        f = line.split(",")
+        if f[1] == "0" and f[2] == "payload":
+            at = float(f[0])
+            truth_at = np.array([np.interp(at, t, p[:, k]) for k in range(3)])
+            errors.append(np.linalg.norm(np.array([float(x) for x in f[9:12]]) - truth_at))
+    assert len(errors) > 200
+    assert math.sqrt(np.mean(np.square(errors))) <= 0.05
+    assert tension_max <= 3 * 2.07  # the plan's tensions: 2.00 .. 2.07 N
