@@ -32,7 +32,7 @@ demo: $(KERNELS)
 # flights (9 min against 12.9 with two workers, measured on this 2-core machine).
 test: $(KERNELS)
 	$(VENV)/bin/lint-imports
-	$(PY) -m pytest -n 3 --dist loadgroup --durations=12
+	$(PY) -m pytest -n 3 --dist loadgroup --durations=40
 
 bench: $(KERNELS)
 	$(PY) -m benchmarks.bench

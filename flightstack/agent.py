@@ -54,12 +54,14 @@ MODEL_PARAMS = {"mass_kg": "VEH_MASS", "max_thrust_n": "VEH_THR_MAX"}
 
 OFFBOARD_LOSS_HOLD = 5  # COM_OBL_RC_ACT: Hold
 ABORT_HOLD_S = 2.0  # a stopped mission: how long the vehicles hold before they land
+FLEET_ARM_S = 60.0  # a coupled fleet: how long the armed wait for the others to arm
 
 
 class Phase(Enum):
     CONNECT = "connect"
     CONFIGURE = "configure"
     PREFLIGHT = "preflight"  # configured, on the ground: a coupled fleet waits here to take off together
+    ARMED = "armed"  # ... and here, armed, until every vehicle of it is
     TAKEOFF = "takeoff"
     OFFBOARD = "offboard"
     READY = "ready"  # in OFFBOARD, holding, waiting for the fleet
@@ -102,7 +104,8 @@ class Agent:
         self.mission_started = False  # the node started the mission for this vehicle
         self.hold: Reference | None = None  # the reference while not flying the mission
         self.active = False  # the controller drives the vehicle (setpoints matter)
-        self.cleared_for_takeoff = False  # set by the node (a coupled fleet takes off together)
+        self.cleared_for_takeoff = False  # set by the node (a coupled fleet takes off together) ...
+        self.cleared_to_climb = False  # ... once every vehicle is armed
         self.aborted = ""  # why the mission was stopped for this vehicle (another's fault)
         self.taken_over = False  # found flying (a restarted companion): the mission resumes
         self._first_hold_enu_m: np.ndarray | None = None  # where a vehicle found in OFFBOARD is held
@@ -278,8 +281,8 @@ class Agent:
         if self.finished or self.aborted or self.phase == Phase.LAND:
             return
         self.aborted = why
-        if self.phase in (Phase.CONNECT, Phase.CONFIGURE, Phase.PREFLIGHT):
-            self._fail(f"not taking off: {why}")
+        if self.phase in (Phase.CONNECT, Phase.CONFIGURE, Phase.PREFLIGHT, Phase.ARMED):
+            self._fail(f"not taking off: {why}")  # an armed one disarms by itself (PX4's auto-disarm)
             return
         self.log(f"{why}: holding, then landing")
         self._script = self._hold_and_land()
@@ -357,6 +360,9 @@ class Agent:
             if self.mission.coupled:
                 yield from self._wait(lambda: self.cleared_for_takeoff, 1e9, "the fleet to take off together")
             yield from self._command(encode.arm(self.sys_id), patience_s=15.0)
+            if self.mission.coupled:  # ... and climb together: one left behind climbs into the tether
+                self.phase = Phase.ARMED
+                yield from self._wait_armed_for_the_fleet()
             self.phase = Phase.TAKEOFF
             yield from self._command(encode.takeoff(self.sys_id))
             yield from self._wait(lambda: self.landed.in_air and self.status.main_mode == encode.PX4_AUTO
@@ -389,6 +395,17 @@ class Agent:
         yield from self._wait(lambda: not self.status.armed, 60.0, "landing and disarming")
         self.phase = Phase.DONE
         self.log("landed and disarmed")
+
+    def _wait_armed_for_the_fleet(self) -> Iterator[None]:
+        """Armed, on the ground, until every vehicle of the coupled fleet is (the node clears it);
+        armed again if the autopilot's auto-disarm (COM_DISARM_PRFLT) came first."""
+        end = self.now + FLEET_ARM_S
+        while not self.cleared_to_climb:
+            if self.now > end:
+                raise VehicleFailed(f"the fleet did not arm within {FLEET_ARM_S:g} s")
+            if not self.status.armed:
+                yield from self._command(encode.arm(self.sys_id), patience_s=15.0)
+            yield
 
     def _sleep(self, seconds: float) -> Iterator[None]:
         end = self.now + seconds

@@ -19,8 +19,9 @@ fleet state of period k - 1.
 
 Vehicles with clocks of their own (`vehicle_clocks = "per_vehicle"`: real PX4) are put on
 the fleet's clock by an offset measured when each is first heard; the fleet update then runs
-every pass. Once a second (wall clock) each vehicle gets a TIMESYNC request; the answers
-measure the link (`flightstack.timesync`, in the manifest), they do not steer the flight.
+every pass. Once a second of its clock each vehicle gets a TIMESYNC request (before its
+answer); the answers measure the link (`flightstack.timesync`, in the manifest), they do not
+steer the flight.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ from flightstack.topics import PoseMeasurement, Timesync, VehicleStatus
 
 MISSION_LEAD_S = 0.5
 PASS_S = 0.05  # the longest pass of `Companion.step` [s of wall time]
-TIMESYNC_PERIOD_NS = 1_000_000_000  # a TIMESYNC request to each vehicle every second (wall clock)
+TIMESYNC_PERIOD_S = 1.0  # a TIMESYNC request to each vehicle every second of its clock
 # one row per vehicle and log period, then the mission's columns; a mission may add rows of
 # its own (sysid 0, phase its name, only the ref columns: a reference the mission also tracks)
 VEHICLE_FIELDS = ("t_s", "sysid", "phase", "est_x_m", "est_y_m", "est_z_m", "est_vx_m_s", "est_vy_m_s", "est_vz_m_s",
@@ -75,7 +76,7 @@ class Companion:
             for i in range(cfg.n_vehicles)
         ]
         self.timesync = [TimeSync() for _ in range(cfg.n_vehicles)]
-        self._next_timesync_ns = 0
+        self._next_timesync_s = [-math.inf] * cfg.n_vehicles  # on each vehicle's clock
         self._own_clocks = cfg.companion.vehicle_clocks == "per_vehicle"
         self._clock_offsets_s: list[float | None] = [None if self._own_clocks else 0.0] * cfg.n_vehicles
         self._clock_ref: int | None = None
@@ -138,7 +139,6 @@ class Companion:
             if self.finished or time.monotonic() > end:
                 break
             ready = self.link.ready(0.0)
-        self._request_timesync()
         self._serve([i for i in range(len(self.agents)) if i not in served])
 
     def _route(self, received: list) -> None:
@@ -175,6 +175,7 @@ class Companion:
         for i in indices:
             agent, stamp = self.agents[i], stamps[i]
             if stamp > agent.answered_ms and self._clock_offsets_s[i] is not None:
+                self._request_timesync(agent)
                 agent.answer(stamp)
                 self._write_log(agent, stamp)
         if self._own_clocks:
@@ -200,16 +201,18 @@ class Companion:
         elif all(a.phase == Phase.PREFLIGHT or a.cleared_for_takeoff for a in self.agents):
             for a in self.agents:
                 a.cleared_for_takeoff = True
+            if all(a.phase == Phase.ARMED or a.cleared_to_climb for a in self.agents):
+                for a in self.agents:
+                    a.cleared_to_climb = True
 
-    def _request_timesync(self) -> None:
-        """Once a second (wall clock), a TIMESYNC request to every vehicle heard (`flightstack.timesync`)."""
-        now = time.monotonic_ns()
-        if now < self._next_timesync_ns:
+    def _request_timesync(self, agent: Agent) -> None:
+        """Once a second of the vehicle's clock, a TIMESYNC request (`flightstack.timesync`), sent
+        before its answer: on the vehicle's clock, not the wall's, so that in lockstep what goes
+        to the SITL, and in what order, is the same every run (an impaired link's draws too)."""
+        if agent.sys_id is None or agent.finished or agent.now < self._next_timesync_s[agent.index]:
             return
-        self._next_timesync_ns = now + TIMESYNC_PERIOD_NS
-        for a in self.agents:
-            if a.sys_id is not None and not a.finished:
-                self.link.send(a.index, encode.timesync_request(time.monotonic_ns()))
+        self._next_timesync_s[agent.index] = agent.now + TIMESYNC_PERIOD_S
+        self.link.send(agent.index, encode.timesync_request(time.monotonic_ns()))
 
     def _fleet_clocks(self, stamps_ms: list[int]) -> list[float]:
         """Each vehicle's newest stamp on the fleet's clock [s] (-inf: none yet). With one shared
@@ -237,8 +240,8 @@ class Companion:
             return
         now = max(a.now for a in flying)
         taken_over = any(a.taken_over for a in flying)
-        if taken_over and not self.mission.ready_to_resume(now):
-            return  # holding until the fleet is ready to go on (a payload still swinging)
+        if taken_over and not self.mission.ready_to_go(now):
+            return  # a restarted companion holds until the fleet is ready to go on (a payload swinging)
         t0 = now + MISSION_LEAD_S
         end = self.mission.resume(flying, t0) if taken_over else None
         if end is None:

@@ -101,8 +101,8 @@ class Mission(Protocol):
         """A restarted companion found the fleet flying: resume the mission from the fleet's state
         at t0 and return its end, or None to fly it from its start (`start`)."""
 
-    def ready_to_resume(self, now_s: float) -> bool:
-        """Whether a restarted companion's fleet, holding, is ready for `resume` (a payload settled)."""
+    def ready_to_go(self, now_s: float) -> bool:
+        """Whether a restarted companion's fleet, holding in OFFBOARD, is ready for `resume` (a payload settled)."""
 
     def reference(self, i: int, t: float) -> Reference: ...
 
@@ -148,7 +148,7 @@ class MissionBase:
     def resume(self, vehicles: Sequence[FlyingVehicle], t0: float) -> float | None:
         return None  # flown again from its start
 
-    def ready_to_resume(self, now_s: float) -> bool:
+    def ready_to_go(self, now_s: float) -> bool:
         return True
 
     def autopilot_settings(self, i: int) -> tuple[ParamSetting, ...]:

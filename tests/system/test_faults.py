@@ -1,10 +1,7 @@
-"""Issue 18 end to end: a tethered fleet rides through a lossy link, and stops together when
-one of its vehicles is taken from the companion (docs/faults.md).
-
-Both fly tether3 in lockstep through `gcs run`. The loss runs are deterministic (the link's
-draws are seeded, on simulated time): each seed is one fixed run, and the five differ in
-where their losses fall.
-"""
+"""Issue 18 end to end: a tethered fleet stops together when one of its vehicles is taken from
+the companion, and a killed companion's successor resumes the carry (docs/faults.md). The
+flights through a lossy link are in tests/system/test_transport.py (beside the clean run
+they are measured against)."""
 
 from __future__ import annotations
 
@@ -26,35 +23,6 @@ pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("faults")]
 ROOT = Path(__file__).resolve().parents[2]
 TETHER3 = ROOT / "configs" / "scenarios" / "tether3.toml"
 PX4_AUTO, PX4_AUTO_LOITER = 4, 3
-
-
-def fly(out: Path, *args: str) -> dict:
-    run = subprocess.run([sys.executable, "-m", "gcs", "run", str(TETHER3), "--out", str(out), "--lockstep",
-                          "--timeout", "300", *args], capture_output=True, text=True, cwd=ROOT, timeout=600)
-    summary = json.loads((out / "summary.json").read_text())
-    summary["_exit"], summary["_log"] = run.returncode, (out / "companion.log").read_text()
-    return summary
-
-
-@pytest.fixture(scope="module")
-def clean_run(tmp_path_factory) -> dict:
-    return fly(tmp_path_factory.mktemp("clean") / "run")
-
-
-@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
-def test_tether3_completes_through_20_percent_loss_and_20_ms_jitter(tmp_path, clean_run, seed):
-    """Every datagram between companion and SITL lost with p = 0.2, the rest delayed 0-20 ms
-    (both directions): commands are retried, lost IMU samples bridged, late poses fused at their
-    time. The carry completes with payload RMS within 2x the clean run's."""
-    s = fly(tmp_path / "run", "--link-loss", "0.2", "--link-jitter-ms", "20", "--link-seed", str(seed))
-    assert s["_exit"] == 0 and s["outcome"] == "completed", s["_log"][-3000:]
-    assert clean_run["outcome"] == "completed"
-    assert s["payload"]["airborne_while_carried"]
-    assert s["payload"]["pos_rms_error_m"] <= 2.0 * clean_run["payload"]["pos_rms_error_m"]
-    sitl = json.loads((tmp_path / "run" / "sitl.run.json").read_text())
-    lost = sum(c.get("lost", 0) for c in sitl["impairment"].values())
-    offered = sum(c["offered"] for c in sitl["impairment"].values())
-    assert 0.17 < lost / offered < 0.23  # the link really lost a fifth of the companion's datagrams
 
 
 def gcs_port(sitl_log: str, sysid: int) -> int:
@@ -167,3 +135,18 @@ def test_a_companion_killed_mid_carry_resumes_where_the_payload_is(sitl, tmp_pat
     assert len(errors) > 200
     assert math.sqrt(np.mean(np.square(errors))) <= 0.05
     assert tension_max <= 3 * 2.07  # the plan's tensions: 2.00 .. 2.07 N
+
+
+def test_a_lockstep_run_through_an_impaired_link_is_the_same_run_twice(tmp_path):
+    """The link's draws are seeded and on simulated time, and what the companion sends is timed
+    by the vehicles' clocks (TIMESYNC too): square1 through 20 % loss and 0-20 ms jitter flown
+    twice gives byte-identical logs."""
+    for name in ("a", "b"):
+        run = subprocess.run([sys.executable, "-m", "gcs", "run", str(ROOT / "configs" / "scenarios" / "square1.toml"),
+                              "--out", str(tmp_path / name), "--lockstep", "--link-loss", "0.2", "--link-jitter-ms", "20"],
+                             capture_output=True, text=True, cwd=ROOT, timeout=300)
+        assert run.returncode == 0, run.stderr[-2000:]
+    for log in ("companion.csv", "truth.csv"):
+        assert (tmp_path / "a" / log).read_bytes() == (tmp_path / "b" / log).read_bytes(), log
+    counts = json.loads((tmp_path / "a" / "companion.run.json").read_text())["impairment"]
+    assert counts["vehicle 0"]["lost"] > 0.15 * counts["vehicle 0"]["offered"]

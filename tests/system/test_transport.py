@@ -62,3 +62,31 @@ def test_tether3_carries_the_payload_through_the_plan(tether3_first_run):
         assert v["pos_rms_error_m"] < 0.10
     for name in ("transport_3d.png", "transport_errors.png", "attitudes.png", "tensions.png", "flight.tlog"):
         assert (out / name).stat().st_size > 1000
+
+
+def fly_through_loss(out: Path, seed: int) -> dict:
+    run = subprocess.run([sys.executable, "-m", "gcs", "run", str(ROOT / "configs" / "scenarios" / "tether3.toml"),
+                          "--out", str(out), "--lockstep", "--timeout", "300", "--link-loss", "0.2",
+                          "--link-jitter-ms", "20", "--link-seed", str(seed)],
+                         capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
+    return json.loads((out / "summary.json").read_text())
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
+def test_tether3_completes_through_20_percent_loss_and_20_ms_jitter(tether3_first_run, tmp_path, seed):
+    """Issue 18: every datagram between companion and SITL lost with p = 0.2, the rest delayed
+    0-20 ms (both directions), seeded and on simulated time (each seed one fixed run, the five
+    differing in where their losses fall): commands are retried, lost IMU samples bridged, late
+    poses fused at their time, the carry starts once the payload is still. It completes with
+    payload RMS within 2x the clean run's [seeds 1-5 measured 0.016-0.017 m against 0.0145]."""
+    _, clean_out = tether3_first_run
+    clean = json.loads((clean_out / "summary.json").read_text())
+    s = fly_through_loss(tmp_path / "run", seed)
+    assert clean["outcome"] == "completed" and s["outcome"] == "completed"
+    assert s["payload"]["airborne_while_carried"]
+    assert s["payload"]["pos_rms_error_m"] <= 2.0 * clean["payload"]["pos_rms_error_m"]
+    sitl = json.loads((tmp_path / "run" / "sitl.run.json").read_text())
+    lost = sum(c.get("lost", 0) for c in sitl["impairment"].values())
+    offered = sum(c["offered"] for c in sitl["impairment"].values())
+    assert 0.17 < lost / offered < 0.23  # the link really lost a fifth of the companion's datagrams

@@ -24,8 +24,8 @@ from flightstack.topics import PoseMeasurement
 
 RESUME_MAX_M = 0.5  # a restarted companion resumes the carry if the payload is this near the plan
 RESUME_RAMP_S = 3.0  # ... the plan's clock brought from rest to its rate over this long
-RESUME_STILL_M_S, RESUME_STILL_S = 0.15, 0.5  # ... once the payload has been slower than this for this long
-RESUME_SETTLE_MAX_S = 20.0  # ... or after this long
+STILL_M_S, STILL_S = 0.15, 0.5  # a carry resumes once the payload has been slower than this for this long
+SETTLE_MAX_S = 10.0  # ... or after this long (a fleet holding may keep it swinging)
 
 
 class TransportMission(MissionBase):
@@ -48,7 +48,8 @@ class TransportMission(MissionBase):
         self.payload_position: np.ndarray | None = None
         self._t0 = 0.0
         self._warp: TimeWarp | None = None  # a resumed carry's clock
-        self._settling = Settling(RESUME_STILL_M_S)  # the payload's speed, for a resumed carry
+        self._settling = Settling(STILL_M_S)  # the payload's speed, before a carry resumes
+        self._asked_s: float | None = None  # when the fleet was first ready but for the payload
         self._refs: dict[int, Callable[[float], Reference]] = {}
         self._payload_start: np.ndarray | None = None
         self._base_refs: list | None = None  # the references before the damping's and sharing's shifts
@@ -111,10 +112,13 @@ class TransportMission(MissionBase):
             self.payload_position = pose.position_enu_m
             self._settling.add(pose.t_s, pose.position_enu_m)
 
-    def ready_to_resume(self, now_s: float) -> bool:
+    def ready_to_go(self, now_s: float) -> bool:
         """A restarted companion resumes the carry once the payload has stopped swinging (the
-        autopilots' hold braked the fleet), or after RESUME_SETTLE_MAX_S."""
-        return self._settling.still_since(now_s) >= RESUME_STILL_S or self._settling.waited(now_s) > RESUME_SETTLE_MAX_S
+        autopilots' hold braked the fleet), or after SETTLE_MAX_S."""
+        if self._asked_s is None:
+            self._asked_s = now_s  # every vehicle holding in OFFBOARD: from now on it must be still
+        waited = now_s - self._asked_s
+        return min(waited, self._settling.still_since(now_s)) >= STILL_S or waited > SETTLE_MAX_S
 
     def carried(self, tau: float) -> bool:
         """Whether the payload is carried tau after the mission's start (approach, plan and

@@ -73,12 +73,9 @@ class Settling:
         self._last: tuple[float, np.ndarray] | None = None
         self._velocity: np.ndarray | None = None
         self._still_from: float | None = None
-        self._first_s: float | None = None
 
     def add(self, t_s: float, position: np.ndarray) -> None:
         position = np.asarray(position, dtype=float)
-        if self._first_s is None:
-            self._first_s = t_s
         if self._last is not None and t_s > self._last[0]:
             dt = t_s - self._last[0]
             v = (position - self._last[1]) / dt
@@ -92,6 +89,3 @@ class Settling:
     def still_since(self, now_s: float) -> float:
         """For how long the body has been still [s] (0 if it is not)."""
         return 0.0 if self._still_from is None else max(0.0, now_s - self._still_from)
-
-    def waited(self, now_s: float) -> float:
-        return 0.0 if self._first_s is None else now_s - self._first_s
