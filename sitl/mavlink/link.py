@@ -20,6 +20,10 @@ from sitl.mavlink.impairment import Impairment
 #: Keep datagrams within a typical Ethernet MTU even on loopback.
 MAX_DATAGRAM_BYTES = 1400
 MAX_LEARNED_PEERS = 8
+#: Datagrams handled per control period from peers other than the link's remote (a flood from
+#: anyone else is read and dropped, counted, beyond this: it cannot stall simulated time)
+MAX_DATAGRAMS_PER_PERIOD = 64
+MAX_READS_PER_CALL = 1024  # and no more than this read per call (the rest waits in the socket)
 
 Address = tuple[str, int]
 
@@ -30,8 +34,14 @@ class UdpLink:
         self.remote = remote
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
-        self.sock.bind(bind)
+        try:
+            self.sock.bind(bind)
+        except OSError as exc:  # name the port: "Address already in use" alone does not
+            self.sock.close()
+            raise OSError(exc.errno, f"{bind[0]}:{bind[1]}: {exc.strerror}") from None
         self.sock.setblocking(False)
+        self.over_budget = 0  # datagrams dropped unread: beyond MAX_DATAGRAMS_PER_PERIOD
+        self._budget = MAX_DATAGRAMS_PER_PERIOD
         self.peers: list[Address] = []
         self._queue: list[bytes] = []
         self.send_errors = 0
@@ -53,10 +63,16 @@ class UdpLink:
                 self.peers.pop(0)
             self.peers.append(addr)
 
+    def new_period(self) -> None:
+        """A control period begins: its budget of datagrams from other peers than the remote."""
+        self._budget = MAX_DATAGRAMS_PER_PERIOD
+
     def receive(self) -> list[tuple[bytes, Address]]:
-        """Every datagram waiting on the socket."""
+        """The datagrams waiting on the socket: all from the remote (the companion, the ground
+        station the link sends to), from anyone else this period's budget, the rest dropped and
+        counted (`over_budget`)."""
         out = []
-        while True:
+        for _ in range(MAX_READS_PER_CALL):
             try:
                 data, addr = self.sock.recvfrom(65535)
             except (BlockingIOError, InterruptedError):
@@ -65,7 +81,13 @@ class UdpLink:
                 # e.g. ECONNREFUSED reported for an earlier send: not data, keep reading
                 self.send_errors += 1
                 continue
+            if addr != self.remote:
+                if self._budget <= 0:
+                    self.over_budget += 1
+                    continue
+                self._budget -= 1
             out.append((data, addr))
+        return out
 
     def send_to(self, frame: bytes, addr: Address) -> None:
         """One frame to one peer only, now (an answer meant for its requester)."""

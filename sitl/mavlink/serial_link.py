@@ -53,6 +53,11 @@ class SerialLink:
     def learn(self, addr) -> None:
         """A serial line has one peer: nothing to learn."""
 
+    def new_period(self) -> None:
+        """A serial line is bounded by its baud rate: no budget to renew."""
+
+    over_budget = 0
+
     def receive(self) -> list[tuple[bytes, tuple[str, int]]]:
         """Every whole frame that has arrived, each as its own 'datagram'."""
         out = []

@@ -201,6 +201,9 @@ class Fleet:
 
     def step(self) -> None:
         self.sim.sync_clocks()
+        for ep in self.endpoints:
+            for link in ep.links:
+                link.transport.new_period()
         self.poll(0.0)
         self.release()
         self.sim.step()

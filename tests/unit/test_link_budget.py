@@ -1,0 +1,47 @@
+"""A flooding peer gets a bounded share of a vehicle link's work per control period; the link's
+remote (the companion, the ground station it sends to) is always read (issue 18, load safety)."""
+
+import socket
+
+import pytest
+
+from gcs.ports import free_port_block
+from sitl.mavlink.link import MAX_DATAGRAMS_PER_PERIOD, UdpLink
+
+
+@pytest.fixture
+def link():
+    bind = free_port_block(2)
+    remote = bind + 1
+    lk = UdpLink(("127.0.0.1", bind), ("127.0.0.1", remote))
+    yield lk
+    lk.close()
+
+
+def test_a_flood_is_cut_at_the_budget_and_counted_and_the_remote_still_gets_through(link):
+    flood = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    peer.bind(link.remote)
+    try:
+        for k in range(500):
+            flood.sendto(b"junk %d" % k, link.bind_address)
+        for k in range(5):
+            peer.sendto(b"setpoint %d" % k, link.bind_address)
+        got = []
+        for _ in range(20):  # until the socket is drained
+            got += link.receive()
+        from_flood = [d for d, a in got if a != link.remote]
+        assert len(from_flood) == MAX_DATAGRAMS_PER_PERIOD
+        assert link.over_budget == 500 - MAX_DATAGRAMS_PER_PERIOD
+        assert [d for d, a in got if a == link.remote] == [b"setpoint %d" % k for k in range(5)]
+        link.new_period()
+        flood.sendto(b"again", link.bind_address)
+        assert [d for d, _ in link.receive()] == [b"again"]  # a new period, a new budget
+    finally:
+        flood.close()
+        peer.close()
+
+
+def test_a_port_in_use_is_named(link):
+    with pytest.raises(OSError, match=f"127.0.0.1:{link.bind_address[1]}"):
+        UdpLink(link.bind_address, link.remote)
