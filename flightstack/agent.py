@@ -14,7 +14,10 @@ The agent knows no mission: it asks the `Mission` for its controller, the autopi
 settings it needs, the reference at each control step and the messages it sends, and
 hands it every topic (`flightstack.missions.base`).
 Refused commands are reported with their MAV_RESULT; TEMPORARILY_REJECTED is
-retried, DENIED (or too many timeouts) fails the vehicle, and the others fly on.
+retried, DENIED (or too many timeouts: commands are resent with back-off) fails the vehicle,
+and the others fly on, unless the mission is coupled (a tethered payload): then its vehicles
+take off and climb only together (phases preflight, armed) and one vehicle's failure stops
+the mission for all (`abort`: hold, then land; docs/faults.md).
 """
 
 from __future__ import annotations
@@ -282,7 +285,9 @@ class Agent:
             return
         self.aborted = why
         if self.phase in (Phase.CONNECT, Phase.CONFIGURE, Phase.PREFLIGHT, Phase.ARMED):
-            self._fail(f"not taking off: {why}")  # an armed one disarms by itself (PX4's auto-disarm)
+            if self.phase == Phase.ARMED:  # on the ground, armed: disarm (once; else PX4's auto-disarm)
+                self._send(encode.disarm(self.sys_id).build(0))
+            self._fail(f"not taking off: {why}")
             return
         self.log(f"{why}: holding, then landing")
         self._script = self._hold_and_land()

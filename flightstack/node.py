@@ -9,7 +9,9 @@ does not wait for the others' processing, and in lockstep the companion works on
 while the SITL still encodes vehicle 1. Vehicles nothing came from are advanced at the end of
 the pass (their link checks). When every vehicle still
 flying is holding in OFFBOARD, the node starts the mission for all of them at
-once. It ends when every vehicle has landed or failed.
+once (a restarted companion resumes it: `Mission.resume`). A coupled fleet is flown as one
+(`_fleet_policy`). It ends when every vehicle has landed, failed or been taken over by its
+autopilot.
 
 In lockstep the same scenario gives the same run bit for bit, however the datagrams of a
 period arrive: the motion capture's poses are taken before each vehicle's telemetry (the

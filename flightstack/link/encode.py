@@ -97,6 +97,10 @@ def arm(target: int) -> Command:
     return command(target, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, "arm", 1.0, 0.0)
 
 
+def disarm(target: int) -> Command:
+    return command(target, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, "disarm", 0.0, 0.0)
+
+
 def takeoff(target: int) -> Command:
     """NAV_TAKEOFF to MIS_TAKEOFF_ALT (altitude NaN, as MAVSDK)."""
     return command(target, mavlink.MAV_CMD_NAV_TAKEOFF, "takeoff")
