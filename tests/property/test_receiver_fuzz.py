@@ -169,3 +169,50 @@ def test_the_same_messages_valid_do_act(fleet):
     ep.handle(ep.onboard, frame(mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0, 0, 0, 0, 0, 0)), ADDR, fleet.t_us)
     assert not fleet.autopilots[0].armed
     assert rejected(fleet) == before
+
+
+FUZZ_INPUTS = 100_000
+
+
+def test_a_hundred_thousand_fuzzed_inputs_move_nothing_and_are_all_counted(fleet):
+    """Issue 18: 100 000 inputs from one fixed seed, on both links: random bytes, the valid
+    messages above corrupted (bits flipped or cut short), and the well-formed invalid ones
+    (each case drawn with numpy, not hypothesis, to afford the count). Nothing escapes the
+    boundary (no internal error), nothing arms or moves the vehicle, and every input is refused
+    and counted (a corrupted frame that still checks out is as likely as a CRC-16 collision)."""
+    rng = np.random.default_rng(18)
+    ep = fleet.endpoints[0]
+    hover = ep.params["MPC_THR_HOVER"]
+    templates = [bytearray(frame(m)) for m in valid_messages()]
+    bad_frames = [
+        frame(mavlink.MAVLink_set_attitude_target_message(0, 1, 1, 0, (1, 0, 0, 0), 0, 0, 0, NAN)),
+        frame(mavlink.MAVLink_set_attitude_target_message(0, 7, 1, 0, (1, 0, 0, 0), 0, 0, 0, 0.9)),
+        frame(mavlink.MAVLink_command_long_message(9, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)),
+        frame(mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, INF, 0, 0, 0, 0, 0, 0)),
+        frame(mavlink.MAVLink_param_set_message(1, 1, b"MPC_THR_HOVER", NAN, mavlink.MAV_PARAM_TYPE_REAL32)),
+        frame(mavlink.MAVLink_set_position_target_local_ned_message(0, 1, 1, 1, 0, INF, 0, -5, 0, 0, 0, 0, 0, 0, 0, 0)),
+    ]
+    before = rejected(fleet)
+    for k in range(FUZZ_INPUTS):
+        kind = rng.integers(3)
+        if kind == 0:
+            data = rng.bytes(int(rng.integers(1, 300)))
+        elif kind == 1:
+            raw = bytearray(templates[int(rng.integers(len(templates)))])
+            if rng.random() < 0.5:
+                for pos in rng.choice(np.arange(1, len(raw)), size=int(rng.integers(1, 5)), replace=False):
+                    raw[pos] ^= 1 << int(rng.integers(8))
+                data = bytes(raw)
+            else:
+                data = bytes(raw[: int(rng.integers(1, len(raw)))])
+        else:
+            data = bad_frames[int(rng.integers(len(bad_frames)))]
+        ep.handle(ep.links[int(rng.integers(2))], data, ADDR, fleet.t_us)
+        if k % 5000 == 0:
+            for lk in ep.links:
+                lk.transport._queue.clear()  # replies to the fuzzer (COMMAND_ACK of refusals) are not the point
+            fleet.step()
+    assert ep.errors["internal"] == 0
+    assert rejected(fleet) - before >= FUZZ_INPUTS - 2  # all refused, but for a CRC collision or two
+    assert ep.params["MPC_THR_HOVER"] == hover
+    assert_still(fleet)
