@@ -47,6 +47,12 @@ def param_name(raw) -> str:
     return raw.split("\x00", 1)[0]
 
 
+def printable(name: str) -> str:
+    """A parameter id as it may be echoed back (STATUSTEXT): PX4's characters only, the rest
+    as '?', so that a peer's garbage does not travel on to every ground station."""
+    return "".join(c if c.isascii() and (c.isalnum() or c == "_") else "?" for c in name)
+
+
 class ParameterProtocol:
     """reject(Rejected) counts a refused message; say(severity, text) sends a STATUSTEXT."""
 
@@ -112,7 +118,7 @@ class ParameterProtocol:
         name = param_name(m.param_id)
         if self.params.spec(name) is None:
             self._reject(Rejected(Rejection.INVALID_VALUE, f"unknown param {name}"))
-            return self._say(mavlink.MAV_SEVERITY_WARNING, f"Unknown parameter {name}")
+            return self._say(mavlink.MAV_SEVERITY_WARNING, f"Unknown parameter {printable(name)}")
         value = bytewise_float_to_int(m.param_value) if m.param_type in _INT_PARAM_TYPES else m.param_value
         refusal = self.params.set(name, value)
         if refusal is not None:

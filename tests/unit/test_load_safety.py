@@ -1,5 +1,7 @@
-"""A flooding peer gets a bounded share of a vehicle link's work per control period; the link's
-remote (the companion, the ground station it sends to) is always read (issue 18, load safety)."""
+"""Issue 18, load safety and the boundary's manners: a flooding peer gets a bounded share of a
+vehicle link's work per control period while the link's remote (the companion, the ground
+station it sends to) is always read; a port in use is named; a peer's garbage parameter id is
+not echoed as it came."""
 
 import socket
 
@@ -45,3 +47,10 @@ def test_a_flood_is_cut_at_the_budget_and_counted_and_the_remote_still_gets_thro
 def test_a_port_in_use_is_named(link):
     with pytest.raises(OSError, match=f"127.0.0.1:{link.bind_address[1]}"):
         UdpLink(link.bind_address, link.remote)
+
+
+def test_a_garbage_parameter_id_is_not_echoed_as_it_came():
+    from sitl.mavlink.param_protocol import printable
+
+    assert printable("MPC_THR_HOVER") == "MPC_THR_HOVER"
+    assert printable("\x1b[2J\ufffd<x>") == "??2J??x?"
