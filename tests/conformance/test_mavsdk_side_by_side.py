@@ -38,6 +38,9 @@ def fly(port: int):
         assert system is not None, "MAVSDK discovered no autopilot"
         tel, action, mission = Telemetry(system), Action(system), Mission(system)
         healthy = wait_until(tel.health_all_ok, 30.0) is not None
+        # MAVSDK's GPS info is its default (NO_GPS, 0 satellites) until a GPS_RAW_INT has come:
+        # on a busy machine that can be after health is ok (a fresh clone's suite read the default)
+        wait_until(lambda: tel.gps_info().num_satellites > 0, 10.0)
         gps = tel.gps_info()
         home = tel.position()
         items = []
