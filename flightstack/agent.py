@@ -293,21 +293,13 @@ class Agent:
         self._script = self._hold_and_land()
 
     def _hold_and_land(self) -> Iterator[None]:
-        try:
-            if self.active:
-                est = self.estimate()
-                self.hold = Reference(self.tracked_reference().position_enu_m, np.zeros(3), np.zeros(3),
-                                      heading(est.q_enu_flu))
-                self.phase = Phase.ABORT
-                yield from self._sleep(ABORT_HOLD_S)
-            self.phase = Phase.LAND
-            yield from self._command(encode.land(self.sys_id))
-            self.active = False
-            yield from self._wait(lambda: not self.status.armed, 60.0, "landing and disarming")
-            self.phase = Phase.DONE
-            self.log("landed and disarmed (the mission was stopped)")
-        except VehicleFailed as exc:
-            self._fail(str(exc))
+        if self.active:
+            est = self.estimate()
+            self.hold = Reference(self.tracked_reference().position_enu_m, np.zeros(3), np.zeros(3),
+                                  heading(est.q_enu_flu))
+            self.phase = Phase.ABORT
+            yield from self._sleep(ABORT_HOLD_S)
+        yield from self._land(" (the mission was stopped)")
 
     def _autopilot_took_over(self) -> None:
         """The autopilot left OFFBOARD by itself (its offboard-loss or another failsafe, or a
@@ -394,12 +386,16 @@ class Agent:
         est = self.estimate()
         self.hold = Reference(self.mission.reference(self.index, self.now).position_enu_m, np.zeros(3), np.zeros(3),
                               heading(est.q_enu_flu))
+        yield from self._land()
+
+    def _land(self, note: str = "") -> Iterator[None]:
+        """LAND, then wait for the disarm: the flight's end, or a stopped mission's."""
         self.phase = Phase.LAND
         yield from self._command(encode.land(self.sys_id))
         self.active = False
         yield from self._wait(lambda: not self.status.armed, 60.0, "landing and disarming")
         self.phase = Phase.DONE
-        self.log("landed and disarmed")
+        self.log("landed and disarmed" + note)
 
     def _wait_armed_for_the_fleet(self) -> Iterator[None]:
         """Armed, on the ground, until every vehicle of the coupled fleet is (the node clears it);

@@ -225,7 +225,7 @@ class Eskf:
         """Before the filter takes a sample that follows lost ones: samples interpolated between
         the one before the gap and this one, one per IMU period, in the buffer's free rows (the
         gap is behind the horizon: no sample of it can still come). Without room, or without a
-        sample before the gap, the one sample covers the gap (its noise grown, `_q_over`)."""
+        sample before the gap, the one sample covers the gap (its noise grown by span / T_imu)."""
         S, k, T = self._samples, self._first, self.imu_period_s
         span = S[k, 0] - self._sample_t_s
         m = int(round(span / T))
