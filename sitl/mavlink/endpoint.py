@@ -40,6 +40,7 @@ from sitl.mavlink.snapshot import LinkErrors, VehicleSnapshot
 Transport = UdpLink | SerialLink  # what a vehicle's onboard link runs on
 STAMPED_SETPOINTS = (mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET, mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED)
 STATUSTEXT_CHUNK = 50
+SYS_STATUS_COUNTER_MAX = 65535  # SYS_STATUS errors_comm / errors_count1-4 are uint16
 
 
 class VehicleLink:
@@ -104,6 +105,7 @@ class VehicleEndpoint:
         self.mission_protocol = MissionProtocol(sys_id, autopilot, frame, self._reject, self._statustext)
         self.commands = Commands(sys_id, autopilot, frame, snapshot_fn, self.mission_protocol.current,
                                  lambda: self.errors.update((Rejection.INVALID_VALUE.value,)))
+        self._saturation_said = False  # the STATUSTEXT that SYS_STATUS's error counters saturate
         self.arm: tuple[int, Callable[[tuple[float, ...]], None]] | None = None  # (joints, command) if it has one
         # a cable-driven arm's motors: (their torque limits, command), if it has one
         self.arm_motors: tuple[tuple[float, ...], Callable[[tuple[float, ...]], None]] | None = None
@@ -325,6 +327,10 @@ class VehicleEndpoint:
         """Send what is due this period, the autopilot's STATUSTEXTs, and flush both links."""
         self.mission_protocol.tick(t_us)
         self.param_protocol.tick(t_us)
+        if not self._saturation_said and self.link_errors().total > SYS_STATUS_COUNTER_MAX:
+            self._saturation_said = True  # said once: SYS_STATUS's uint16 error counters stop here
+            self._statustext(mavlink.MAV_SEVERITY_WARNING, f"Rejected messages passed {SYS_STATUS_COUNTER_MAX}: "
+                             "SYS_STATUS counters saturate, the run manifest has the full counts")
         snapshot = None
         for lk in self.links:
             due = lk.schedule.due(t_us)

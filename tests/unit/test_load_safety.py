@@ -54,3 +54,27 @@ def test_a_garbage_parameter_id_is_not_echoed_as_it_came():
 
     assert printable("MPC_THR_HOVER") == "MPC_THR_HOVER"
     assert printable("\x1b[2J\ufffd<x>") == "??2J??x?"
+
+
+def test_saturating_error_counters_are_said_once():
+    """SYS_STATUS's error counters are uint16: past 65535 the vehicle says so, once (STATUSTEXT),
+    and the manifest keeps the full count."""
+    from gcs.ports import sitl_port_bases
+    from sitl.runtime.fleet import Fleet
+    from sitl.scenario import default_scenario
+
+    fleet = Fleet(default_scenario(1).on_ports(*sitl_port_bases(1)))
+    try:
+        ep = fleet.endpoints[0]
+        said = []
+        ep._statustext = lambda severity, text: said.append(text)
+        ep.errors["malformed"] = 65535
+        fleet.step()
+        assert not said
+        ep.errors["malformed"] += 2
+        for _ in range(3):
+            fleet.step()
+        assert len(said) == 1 and "65535" in said[0]
+        assert ep.link_errors().total == 65537
+    finally:
+        fleet.close()
