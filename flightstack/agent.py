@@ -189,8 +189,12 @@ class Agent:
         """Run the flight script up to its next wait; check the link.
 
         now_s is this vehicle's clock (its newest stamp), fleet_now_s the newest time any
-        vehicle reports: a vehicle whose link dropped stops its own clock, not the fleet's.
+        vehicle reports: a vehicle whose link dropped stops its own clock, not the fleet's. The
+        script moves once per new stamp of the vehicle's: advanced again at the same time (a pass
+        in which only others' telemetry came), only the link is checked, so that what it sends,
+        and when, does not depend on how the datagrams fell into passes (lockstep determinism).
         """
+        fresh = now_s != self.now
         self.now = now_s
         if self._heard:
             self.last_heard_s, self._heard = fleet_now_s, False
@@ -201,6 +205,8 @@ class Agent:
             return
         if self.phase in (Phase.READY, Phase.MISSION, Phase.ABORT) and self.status.main_mode != encode.PX4_OFFBOARD:
             self._autopilot_took_over()
+            return
+        if not fresh:
             return
         if now_s >= self._next_heartbeat_s:
             self._send(encode.heartbeat())

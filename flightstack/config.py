@@ -117,9 +117,15 @@ class CompanionConfig:
     comp_id: int = 191  # MAV_COMP_ID_ONBOARD_COMPUTER
     #: where each vehicle's autopilot has its local frame's origin, world ENU (its start point)
     origins_enu_m: tuple[tuple[float, float, float], ...] = ()
-    #: [network.impairment] to_companion, applied to what each vehicle's link receives, and its seed
+    #: [network.impairment] to_companion, applied to what each vehicle's link receives (its
+    #: `vehicles`: the ones it applies to, empty for all), and its seed
     impairment: LinkModel = LinkModel()
+    impairment_vehicles: tuple[int, ...] = ()
     impairment_seed: int = 0
+
+    def impairment_of(self, i: int) -> LinkModel:
+        """Vehicle i's to_companion model (a perfect link if the table names other vehicles)."""
+        return self.impairment if not self.impairment_vehicles or i in self.impairment_vehicles else LinkModel()
 
     @property
     def n_vehicles(self) -> int:
@@ -218,9 +224,11 @@ def parse(doc: dict, where: str, connections: list[str] | None = None, mocap: st
     seed = int(_table(doc, "sim", where).get("seed", 0))
     impairment = net.get("impairment", {})  # validated by the world's schema (`load`)
     seed_of_links = impairment.get("seed")
+    to_companion = impairment.get("to_companion", {})
     return CompanionConfig(tuple(connections), mocap, table, name=str(doc.get("name", Path(where).stem)),
                            seed=seed, scenario_dir=scenario_dir, origins_enu_m=origins,
-                           impairment=LinkModel(**impairment.get("to_companion", {})),
+                           impairment=LinkModel(**{k: v for k, v in to_companion.items() if k != "vehicles"}),
+                           impairment_vehicles=tuple(to_companion.get("vehicles", ())),
                            impairment_seed=seed if seed_of_links is None else int(seed_of_links))
 
 

@@ -68,7 +68,7 @@ class Companion:
             urls.append(cfg.mocap)
         self.link = MavlinkLink(urls, names, cfg.companion.sys_id, cfg.comp_id)
         for i in range(cfg.n_vehicles):  # [network.impairment] to_companion, as the SITL's links are seeded
-            self.link.endpoints[i].inbound = seeded(cfg.impairment, cfg.impairment_seed, "to_companion", i)
+            self.link.endpoints[i].inbound = seeded(cfg.impairment_of(i), cfg.impairment_seed, "to_companion", i)
         self.mocap_endpoint = cfg.n_vehicles if cfg.mocap else None
         mission_type = (registry or builtin_missions()).get(cfg.mission.kind)
         fleet = FleetSettings(cfg.n_vehicles, cfg.companion.control_rate_hz, cfg.scenario_dir)

@@ -145,9 +145,15 @@ class LinkImpairmentTable(Schema):
                                                                           "take their time, queued behind the ones before")
     queue_ms: Real = real(1000.0, ge=0.0, le=60000.0, unit="ms", doc="a datagram that would wait longer than this "
                                                                      "for the bandwidth is dropped")
+    vehicles: tuple[Int, ...] = described((), doc="the vehicles (indices) whose links this applies to; empty: all "
+                                                  "(the mocap stream and the payload's link are no vehicle's)")
 
-    def model(self) -> LinkModel:
-        return LinkModel(**self.model_dump())
+    def model(self, vehicle: int | None = None) -> LinkModel:
+        """The model of a vehicle's link (a perfect one if this table names other vehicles), or
+        of a link that is no vehicle's (vehicle None: the mocap stream, the payload's)."""
+        if self.vehicles and vehicle is not None and vehicle not in self.vehicles:
+            return LinkModel()
+        return LinkModel(**self.model_dump(exclude={"vehicles"}))
 
 
 class ImpairmentSettings(Schema):

@@ -149,8 +149,8 @@ class Fleet:
         seed = settings.seed if settings.seed is not None else self.scenario.sim.seed
         self.impairments: dict[str, Impairment] = {}
 
-        def make(direction: str, k: int) -> Impairment | None:
-            imp = seeded(getattr(settings, direction).model(), seed, direction, k)
+        def make(direction: str, k: int, vehicle: bool = True) -> Impairment | None:
+            imp = seeded(getattr(settings, direction).model(k if vehicle else None), seed, direction, k)
             if imp is not None:
                 self.impairments[f"{direction} {k}"] = imp
             return imp
@@ -162,9 +162,9 @@ class Fleet:
             gcs.inbound = make("from_gcs", k)
             if (out := make("to_gcs", k)) is not None:
                 gcs.transport.impair(out, clock)
-        if self.payload_telemetry is not None and (out := make("to_gcs", len(self.endpoints))) is not None:
+        if self.payload_telemetry is not None and (out := make("to_gcs", len(self.endpoints), False)) is not None:
             self.payload_telemetry.link.impair(out, clock)
-        if self.mocap_link is not None and (out := make("mocap", 0)) is not None:
+        if self.mocap_link is not None and (out := make("mocap", 0, False)) is not None:
             self.mocap_link.impair(out, clock)
 
     def impairment_counts(self) -> dict[str, dict[str, int]]:

@@ -8,6 +8,7 @@ clock stopped).
 """
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -88,3 +89,25 @@ def test_same_seed_same_fates_and_perfect_before_time_starts(twin):
 def test_a_perfect_link_is_not_impaired(twin):
     assert twin.seeded(twin.LinkModel(), 1, "to_companion", 0) is None
     assert twin.seeded(twin.LinkModel(loss=0.1), 1, "to_companion", 0) is not None
+
+
+def test_a_table_can_name_the_vehicles_whose_links_it_impairs(tmp_path):
+    """[network.impairment.*] vehicles = [1]: only vehicle 1's links, in both processes."""
+    from flightstack import config as companion_config
+    from gcs.ports import sitl_port_bases
+    from sitl.runtime.fleet import Fleet
+    from sitl.scenario import load_scenario
+
+    root = Path(__file__).resolve().parents[2]
+    path = tmp_path / "lossy.toml"
+    path.write_text(f'extends = "{root / "configs" / "scenarios" / "formation3.toml"}"\n'
+                    "[network.impairment.to_companion]\nloss = 0.3\nvehicles = [1]\n"
+                    "[network.impairment.from_companion]\nloss = 0.3\nvehicles = [1]\n"
+                    "[network.impairment.mocap]\njitter_ms = 5.0\nvehicles = [1]\n")
+    fleet = Fleet(load_scenario(path).on_ports(*sitl_port_bases(3)))
+    try:
+        assert sorted(fleet.impairments) == ["from_companion 1", "mocap 0"]  # mocap is no vehicle's link
+    finally:
+        fleet.close()
+    cfg = companion_config.load(path)
+    assert [cfg.impairment_of(i).loss for i in range(3)] == [0.0, 0.3, 0.0]
