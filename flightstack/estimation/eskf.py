@@ -214,12 +214,18 @@ class Eskf:
                 self._first += 1
             return
         while self._first < self._last and S[self._first, 0] <= t_s + 1e-9:
-            self._fill_gap()
+            if S[self._first, 0] - self._sample_t_s > 1.5 * self.imu_period_s:
+                self._fill_gap()
             while self._waiting and self._waiting[0].t_s < S[self._first, 0]:
                 self._fuse_at(self._waiting.pop(0))  # its time has come: the next sample is newer
-            self._step_to(S[self._first, 0])
-            self._sample_t_s = S[self._first, 0]
-            self._first += 1
+            self._take_sample()
+
+    def _take_sample(self) -> None:
+        """Propagate through the next buffered sample, whole."""
+        t = self._samples[self._first, 0]
+        self._step_to(t)
+        self._sample_t_s = t
+        self._first += 1
 
     def _fill_gap(self) -> None:
         """Before the filter takes a sample that follows lost ones: samples interpolated between
@@ -290,9 +296,7 @@ class Eskf:
         if self._first < self._last and pose.t_s > self._t_s:
             self._fill_gap()
             while self._samples[self._first, 0] < pose.t_s:  # interpolated samples before it
-                self._step_to(self._samples[self._first, 0])
-                self._sample_t_s = self._samples[self._first, 0]
-                self._first += 1
+                self._take_sample()
             self._step_to(pose.t_s)
         sp, sa = self._pose_sigmas(pose)
         nis = kernels.correct(self._x, self.P, pose.position_enu_m, pose.q_enu_flu, sp**2, sa**2, self._scratch)
