@@ -19,6 +19,7 @@ import argparse
 import json
 import signal
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from flightstack import config
@@ -35,6 +36,8 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--manifest", type=Path, metavar="JSON",
                      help="write the run manifest here at the end (resolved configuration, method, outcome)")
     run.add_argument("--timeout", type=float, default=1e9, metavar="S", help="give up after S wall seconds")
+    run.add_argument("--signing-key", type=Path, metavar="FILE",
+                     help="MAVLink 2 signing with this key file (default: the scenario's [security] signing_key_file)")
     run.add_argument("--controller", metavar="METHOD",
                      help="fly the mission's method METHOD: paper 001's correction, hierarchical, sliding_mode "
                           "(swing); paper 003's compensated, uncompensated, compensated_unfiltered (manipulator)")
@@ -70,6 +73,8 @@ def main(argv: list[str] | None = None) -> int:
         cfg = config.load(args.config, args.connect, args.mocap)
         if args.controller:
             cfg = config.with_method(cfg, args.controller)
+        if args.signing_key:
+            cfg = replace(cfg, signing_key_file=config.signing_key_path(args.signing_key, "--signing-key"))
         print(f"flightstack: {compile_kernels()}", flush=True)
         companion = Companion(cfg, args.log)
     except (config.ConfigError, ValueError) as exc:

@@ -40,6 +40,7 @@ from pydantic import Field, ValidationError, create_model, model_validator
 from flightstack.control import CONTROLLER_GAINS, PidGains
 from flightstack.estimation.eskf import EskfNoise
 from flightstack.link.impairment import LinkModel
+from flightstack.link.signing import read_key_file
 from flightstack.missions import MissionRegistry, builtin_missions
 from flightstack.schema import (ConfigError, Int, Real, Schema, Text, check_against, describe, described, integer,
                                 load_scenario_file, real)
@@ -122,6 +123,9 @@ class CompanionConfig:
     impairment: LinkModel = LinkModel()
     impairment_vehicles: tuple[int, ...] = ()
     impairment_seed: int = 0
+    #: [security] signing_key_file (or `flightstack run --signing-key`): sign with it, refuse
+    #: what is not signed with it, give it to a vehicle without one (flightstack.link.signing)
+    signing_key_file: Path | None = None
 
     def impairment_of(self, i: int) -> LinkModel:
         """Vehicle i's to_companion model (a perfect link if the table names other vehicles)."""
@@ -225,11 +229,23 @@ def parse(doc: dict, where: str, connections: list[str] | None = None, mocap: st
     impairment = net.get("impairment", {})  # validated by the world's schema (`load`)
     seed_of_links = impairment.get("seed")
     to_companion = impairment.get("to_companion", {})
+    key_file = _table(doc, "security", where).get("signing_key_file")
     return CompanionConfig(tuple(connections), mocap, table, name=str(doc.get("name", Path(where).stem)),
                            seed=seed, scenario_dir=scenario_dir, origins_enu_m=origins,
                            impairment=LinkModel(**{k: v for k, v in to_companion.items() if k != "vehicles"}),
                            impairment_vehicles=tuple(to_companion.get("vehicles", ())),
-                           impairment_seed=seed if seed_of_links is None else int(seed_of_links))
+                           impairment_seed=seed if seed_of_links is None else int(seed_of_links),
+                           signing_key_file=None if key_file is None else signing_key_path(
+                               scenario_dir / Path(key_file).expanduser(), f"{where}: security.signing_key_file"))
+
+
+def signing_key_path(path: Path, what: str) -> Path:
+    """A signing key file, checked readable and well formed now (a ConfigError naming `what`)."""
+    try:
+        read_key_file(path)
+    except ValueError as exc:
+        raise ConfigError(f"{what}: {exc}") from None
+    return path.resolve()
 
 
 def _start_enu(vehicle) -> tuple[float, float, float]:

@@ -60,6 +60,7 @@ def write(path: Path, companion: Companion, config_path: Path, exit_code: int) -
         "vehicles": [{"index": a.index, "sysid": a.sys_id, "phase": a.phase.value, "failure": a.failure or None,
                       "timesync": _timesync(ts)} for a, ts in zip(companion.agents, companion.timesync)],
         "link": dict(sorted(companion.link.counters.items())),
+        "signing": None if (v := companion.link.verifier) is None else {"accepted": v.accepted, **v.refused},
         "impairment": {e.name: dict(e.inbound.counts) for e in companion.link.endpoints if e.inbound is not None},
         "exit_code": exit_code,
         "exit_reason": companion.exit_reason,

@@ -41,6 +41,7 @@ from flightstack.config import CompanionConfig
 from flightstack.link import encode
 from flightstack.link.impairment import seeded
 from flightstack.link.mavlink_link import MavlinkLink
+from flightstack.link.signing import read_key_file
 from flightstack.missions import FleetSettings, MissionRegistry, builtin_missions
 from flightstack.timesync import TimeSync
 from flightstack.topics import PoseMeasurement, Timesync, VehicleStatus
@@ -69,6 +70,8 @@ class Companion:
         self.link = MavlinkLink(urls, names, cfg.companion.sys_id, cfg.comp_id)
         for i in range(cfg.n_vehicles):  # [network.impairment] to_companion, as the SITL's links are seeded
             self.link.endpoints[i].inbound = seeded(cfg.impairment_of(i), cfg.impairment_seed, "to_companion", i)
+        if cfg.signing_key_file is not None:
+            self.link.sign_with(read_key_file(cfg.signing_key_file), cfg.n_vehicles)
         self.mocap_endpoint = cfg.n_vehicles if cfg.mocap else None
         mission_type = (registry or builtin_missions()).get(cfg.mission.kind)
         fleet = FleetSettings(cfg.n_vehicles, cfg.companion.control_rate_hz, cfg.scenario_dir)

@@ -23,6 +23,7 @@
                 servo_kd_nm_s_rad, servo_torque_max_nm, servo_rate_max_rad_s, telemetry_rate_hz
     [[arm.loads]]        t_s, mass_kg       (a grasped mass at the tool from t_s on)
     [[disturbances]]     vehicle, t_s, duration_s (0: to the end), torque_frd_nm
+    [security]  signing_key_file    (MAVLink 2 signing: the vehicles boot with that key)
     [params]    parameter overrides for every vehicle, e.g. COM_OF_LOSS_T = 0.5
     [[vehicles]] model, start_ned_m, yaw_deg, [vehicles.params]
     [companion] the companion's (validated by its own schema)
@@ -46,6 +47,7 @@ from pydantic import Field, ValidationError, model_validator
 
 from sitl.mavlink.impairment import LinkModel
 from sitl.mavlink.serial_link import parse_serial_url
+from sitl.mavlink.signing import read_key_file
 
 from sitl.autopilot.params import Parameters, ParamType, default_specs, outside_range
 from sitl.dynamics.arm import ServoLimits, load_arm, load_cable_driven_arm
@@ -291,6 +293,16 @@ class DisturbanceTable(Schema):
     torque_frd_nm: vec3(-100.0, 100.0) = described(unit="N m")
 
 
+class SecurityTable(Schema):
+    """[security]: MAVLink 2 message signing (docs/faults.md, "Signing")."""
+
+    signing_key_file: Text | None = described(
+        None, doc="a key file (PX4's mavlink-signing-key.bin: 32-byte key, then a little-endian uint64 timestamp), "
+                  "relative to the scenario, kept outside it: the vehicles boot with it (sign everything, refuse what is "
+                  "not signed with it) and the companion flies with it. Without it a vehicle has no key until "
+                  "SETUP_SIGNING on its onboard link gives it one")
+
+
 class ScenarioFile(Schema):
     """A scenario file, as written."""
 
@@ -311,6 +323,7 @@ class ScenarioFile(Schema):
     arms: CableArmsTable | None = None
     rod: RodTable | None = None
     disturbances: tuple[DisturbanceTable, ...] = ()
+    security: SecurityTable = SecurityTable()
     companion: dict[str, Any] = described({}, doc="the companion's table: configs/schema/flightstack.schema.json")
     model_errors: tuple[Text, ...] = described(
         (), doc="companion.mission fields meant to differ from the world (a model-error study), e.g. payload_mass_kg")
@@ -344,6 +357,7 @@ class Scenario:
     aerial_arms: AerialArmsSetup | None = None  # [arms] and [rod]
     arms_telemetry_rate_hz: float = 250.0
     disturbances: tuple[DisturbanceSetup, ...] = ()
+    signing_key_file: Path | None = None  # [security]: read by the fleet (the key itself is never in the manifest)
 
     @property
     def payload_system(self) -> int:
@@ -434,7 +448,21 @@ def parse_scenario(table: dict, where: str, base_dir: Path) -> Scenario:
         aerial_arms=aerial_arms,
         arms_telemetry_rate_hz=f.arms.telemetry_rate_hz if f.arms is not None else 250.0,
         disturbances=tuple(_disturbance(d) for d in f.disturbances),
+        signing_key_file=_signing_key_file(f.security, where, base_dir),
     )
+
+
+def _signing_key_file(t: SecurityTable, where: str, base_dir: Path) -> Path | None:
+    """[security] signing_key_file resolved beside the scenario and read once now: a missing or
+    malformed key stops the run before anything starts."""
+    if t.signing_key_file is None:
+        return None
+    path = (base_dir / Path(t.signing_key_file).expanduser()).resolve()
+    try:
+        read_key_file(path)
+    except ValueError as exc:
+        raise ConfigError(f"{where}: security.signing_key_file = {t.signing_key_file!r}: {exc}") from None
+    return path
 
 
 #: the world's table of the arm a mission flies, by mission kind (the rest: [arm], paper 003's)

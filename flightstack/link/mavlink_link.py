@@ -10,6 +10,14 @@ in arrival order, with the topic already decoded and converted (`poll` drains th
 (`impair`: `[network.impairment] to_companion`) takes each datagram's stamp and sender when
 it arrives and hands its messages to the model, timed by the endpoint's stamps; `receive`
 returns what the model has delivered.
+
+Given a signing key (`sign_with`: MAVLink 2 signing, `flightstack.link.signing`) the link signs
+all it sends (link id: the endpoint's index) and refuses, counted, every message not signed
+with the key before anything else looks at it (its stamp, its sender). A vehicle whose
+heartbeat comes unsigned has no key yet: the link gives it the key with SETUP_SIGNING, at
+most once a second, on the vehicle's own link (the companion's wire to its autopilot, the
+link PX4 takes SETUP_SIGNING on), and only where that link's peer is configured (serial,
+udpout): on udpin the peer is whoever spoke first, and the key travels in clear.
 """
 
 from __future__ import annotations
@@ -18,6 +26,7 @@ import os
 import select
 import socket
 import termios
+import time
 import tty
 from collections import Counter
 from dataclasses import dataclass
@@ -26,6 +35,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from flightstack.link import decode, wire
 from flightstack.link.impairment import Impairment
+from flightstack.link.signing import Signer, SigningKey, Verifier
 from flightstack.topics import Topic
 
 Address = tuple[str, int]
@@ -82,6 +92,7 @@ class SerialPort:
 
 
 SERIAL_PEER = ("serial", 0)
+SETUP_SIGNING_PERIOD_S = 1.0
 
 
 class Endpoint:
@@ -93,6 +104,10 @@ class Endpoint:
         self.parser.robust_parsing = True
         self.newest_stamp_ms = -1  # newest stamped telemetry from this endpoint
         self.inbound: Impairment[tuple[list, Address]] | None = None  # what the network does to what arrives
+        self.signer: Signer | None = None
+        self.configured_peer = scheme != "udpin"  # the key may be given to this peer (SETUP_SIGNING)
+        self.signed_seen = False  # a message signed with our key has come (signing on)
+        self.setup_sent_s = -SETUP_SIGNING_PERIOD_S
         if self.stream:
             self.sock = SerialPort(*addr)
             self.peer: Address | None = SERIAL_PEER
@@ -117,6 +132,16 @@ class MavlinkLink:
         self.mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=comp_id)
         self.counters: Counter[str] = Counter()
         self._fds = {e.sock.fileno(): i for i, e in enumerate(self.endpoints)}
+        self.key: SigningKey | None = None
+        self.verifier: Verifier | None = None
+        self._wall_s = time.time
+
+    def sign_with(self, key: SigningKey, vehicles: int) -> None:
+        """Sign what every endpoint sends, refuse what is not signed with key, and give the
+        first `vehicles` endpoints' autopilots the key if they have none."""
+        self.key, self.verifier, self._vehicles = key, Verifier(key), vehicles
+        for i, ep in enumerate(self.endpoints):
+            ep.signer = Signer(key, i, self._wall_s)
 
     def send(self, endpoint: int, msg: mavlink.MAVLink_message) -> bool:
         """Send to the endpoint's peer; False (counted) if no peer is known yet or the send failed."""
@@ -127,6 +152,8 @@ class MavlinkLink:
         mav = self.mav
         data = wire.pack(msg, mav.seq, mav.srcSystem, mav.srcComponent) if wire.packs(msg) else msg.pack(mav)
         self.mav.seq = (self.mav.seq + 1) % 256
+        if ep.signer is not None:
+            data = ep.signer.sign(data)
         try:
             ep.sock.sendto(data, ep.peer)
         except OSError:
@@ -168,6 +195,8 @@ class MavlinkLink:
         msgs = None if ep.stream else wire.read_datagram(data, ep.parser)
         if msgs is None:  # not a plain run of MAVLink 2 frames (or a byte stream): pymavlink's robust parser
             msgs = self._parse(ep, data)
+        if self.verifier is not None:
+            msgs = [m for m in msgs if self._signed(i, m)]
         if ep.inbound is None:
             self._messages(i, msgs, addr, out)
             return
@@ -180,6 +209,33 @@ class MavlinkLink:
         ep.inbound.offer((msgs, addr), len(data), ep.newest_stamp_ms * 1000)
         for held, sender in ep.inbound.due(ep.newest_stamp_ms * 1000):
             self._messages(i, held, sender, out)
+
+    def _signed(self, i: int, m) -> bool:
+        """Whether m is signed with our key (malformed and unknown frames pass, to be counted as
+        such); an unsigned autopilot heartbeat on a vehicle's link is answered with the key."""
+        if isinstance(m, (mavlink.MAVLink_bad_data, mavlink.MAVLink_unknown)):
+            return True
+        ep = self.endpoints[i]
+        why = self.verifier.refusal(m)
+        if why is None:
+            ep.signed_seen = True
+            return True
+        self.counters[f"{ep.name}: refused {why} {m.get_type()}"] += 1
+        if (why == "unsigned" and i < self._vehicles and ep.configured_peer and not ep.signed_seen
+                and m.get_msgId() == mavlink.MAVLINK_MSG_ID_HEARTBEAT
+                and m.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1):
+            self._give_key(i, m.get_srcSystem())
+        return False
+
+    def _give_key(self, i: int, sys_id: int) -> None:
+        """SETUP_SIGNING to a vehicle without our key (at most once per SETUP_SIGNING_PERIOD_S)."""
+        ep, now = self.endpoints[i], self._wall_s()
+        if now - ep.setup_sent_s < SETUP_SIGNING_PERIOD_S:
+            return
+        ep.setup_sent_s = now
+        if self.send(i, mavlink.MAVLink_setup_signing_message(sys_id, mavlink.MAV_COMP_ID_AUTOPILOT1,
+                                                               list(self.key.secret), ep.signer.timestamp + 1)):
+            self.counters[f"{ep.name}: SETUP_SIGNING sent"] += 1
 
     def _messages(self, i: int, msgs: list, addr: Address, out: list[Received]) -> None:
         ep = self.endpoints[i]

@@ -8,8 +8,9 @@ at the frames' length bytes, checks each CRC (fastcrc, as pymavlink uses it) and
 payload with the class's own struct; `pack` builds a frame from a message object the way
 `MAVLink_message._pack` does (trailing zeros of the payload stripped, CRC extra, unsigned).
 
-`read_datagram` returns None for anything that is not a plain sequence of well-formed,
-unsigned MAVLink 2 frames (a MAVLink 1 frame, a signature, garbage, a bad CRC, a cut frame):
+`read_datagram` returns None for anything that is not a plain sequence of well-formed
+MAVLink 2 frames, signed or not (a MAVLink 1 frame, garbage, a bad CRC, a cut frame; the
+signature is the link's to check, `flightstack.link.signing`):
 the caller then hands the datagram to pymavlink's robust parser, which finds and counts what
 it can, so such datagrams are treated exactly as before. tests/unit/test_wire.py checks both
 directions against pymavlink on random field values.
@@ -27,6 +28,8 @@ _HEADER = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys,
 _CRC = struct.Struct("<H")
 _MAGIC_V2 = mavlink.PROTOCOL_MARKER_V2
 _OVERHEAD = 12  # header 10 + CRC 2
+_SIGNED = mavlink.MAVLINK_IFLAG_SIGNED
+_SIGNATURE_LEN = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN
 
 
 class _Codec:
@@ -67,8 +70,11 @@ def read_datagram(data: bytes, fallback: mavlink.MAVLink) -> list[mavlink.MAVLin
         if n - i < _OVERHEAD or data[i] != _MAGIC_V2:
             return None
         _, mlen, incompat, compat, seq, sysid, compid, lo, hi = _HEADER.unpack_from(data, i)
-        end = i + _OVERHEAD + mlen
-        if incompat != 0 or end > n:
+        if incompat & ~_SIGNED:
+            return None
+        sig = _SIGNATURE_LEN if incompat else 0  # a signed frame: checked by the link's `signing.Verifier`
+        end = i + _OVERHEAD + mlen + sig
+        if end > n:
             return None
         msgid = lo | hi << 16
         if msgid not in mavlink.mavlink_map:  # unknown to the dialect: counted by pymavlink's parser
@@ -82,9 +88,10 @@ def read_datagram(data: bytes, fallback: mavlink.MAVLink) -> list[mavlink.MAVLin
             except mavlink.MAVError:
                 return None
             continue
-        if mcrf4xx(codec.crc_extra, mcrf4xx(frame[1:-2], 0xFFFF)) != _CRC.unpack_from(frame, mlen + 10)[0]:
+        crc = _CRC.unpack_from(frame, mlen + 10)[0]
+        if mcrf4xx(codec.crc_extra, mcrf4xx(frame[1:mlen + 10], 0xFFFF)) != crc:
             return None
-        payload = frame[10:-2]
+        payload = frame[10:mlen + 10]
         if mlen < codec.size:
             payload += bytes(codec.size - mlen)
         elif mlen > codec.size:
@@ -95,8 +102,8 @@ def read_datagram(data: bytes, fallback: mavlink.MAVLink) -> list[mavlink.MAVLin
         else:
             m = codec.cls(*(t[s] if length == 1 else list(t[s:s + length]) for s, length in codec.fields))
         m._msgbuf = bytearray(frame)
-        m._payload = m._msgbuf[6:-2]  # as pymavlink's decode sets it
-        m._crc = _CRC.unpack_from(frame, mlen + 10)[0]
+        m._payload = m._msgbuf[6:mlen + 10]  # as pymavlink's decode sets it
+        m._crc = crc
         m._header = mavlink.MAVLink_header(msgid, incompat, compat, mlen, seq, sysid, compid)
         out.append(m)
     return out

@@ -7,7 +7,9 @@ replies (COMMAND_ACK, PARAM_VALUE, TIMESYNC, MISSION_COUNT), STATUSTEXT.
 
 Commands are in `sitl.mavlink.commands`, the parameter protocol in
 `sitl.mavlink.param_protocol`, the mission protocol in `sitl.mavlink.mission_protocol`,
-FTP in `sitl.mavlink.ftp`, the answers to stamped telemetry (lockstep peers,
+FTP in `sitl.mavlink.ftp`, MAVLink 2 signing in `sitl.mavlink.signing` (a vehicle with a key
+signs what it sends and refuses what is not signed with it, before anything else looks at it;
+SETUP_SIGNING on the onboard link sets or clears the key while disarmed), the answers to stamped telemetry (lockstep peers,
 latency) in `sitl.mavlink.lockstep`; the newest stamp sent on each link is here.
 """
 
@@ -15,6 +17,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 import traceback
 from collections import Counter
 from typing import Callable
@@ -35,6 +38,7 @@ from sitl.mavlink.mission_protocol import MissionProtocol
 from sitl.mavlink.param_protocol import ParameterProtocol
 from sitl.mavlink.rates import LinkKind, StreamSchedule
 from sitl.mavlink.serial_link import SerialLink
+from sitl.mavlink.signing import Signer, SigningKey, Verifier
 from sitl.mavlink.snapshot import LinkErrors, VehicleSnapshot
 
 Transport = UdpLink | SerialLink  # what a vehicle's onboard link runs on
@@ -105,6 +109,8 @@ class VehicleEndpoint:
         self.mission_protocol = MissionProtocol(sys_id, autopilot, frame, self._reject, self._statustext)
         self.commands = Commands(sys_id, autopilot, frame, snapshot_fn, self.mission_protocol.current,
                                  lambda: self.errors.update((Rejection.INVALID_VALUE.value,)))
+        self.verifier: Verifier | None = None  # MAVLink 2 signing: None while the vehicle has no key
+        self.signing = Counter()  # accepted, and refused by why (`Verifier`), over the run
         self._saturation_said = False  # the STATUSTEXT that SYS_STATUS's error counters saturate
         self.arm: tuple[int, Callable[[tuple[float, ...]], None]] | None = None  # (joints, command) if it has one
         # a cable-driven arm's motors: (their torque limits, command), if it has one
@@ -115,10 +121,24 @@ class VehicleEndpoint:
         e = self.errors
         return LinkErrors(e["malformed"], e["wrong_target"], e["invalid_value"], e["unsupported"])
 
+    def set_signing(self, key: SigningKey | None, wall_s: Callable[[], float] = time.time) -> None:
+        """Sign what this vehicle sends (link id: the link's index) and refuse what is not
+        signed with key; None: signing off (PX4: no key on the SD card)."""
+        self.verifier = None if key is None else Verifier(key)
+        for k, lk in enumerate(self.links):
+            lk.transport.signer = None if key is None else Signer(key, k, wall_s)
+
+    def _signed(self, m) -> bool:
+        why = self.verifier.refusal(m)
+        self.signing["accepted" if why is None else why] += 1
+        return why is None
+
     def handle(self, link: VehicleLink, data: bytes, addr: Address, t_us: int) -> None:
         msgs, malformed, unknown = link.decoder.decode(data)
         self.errors["malformed"] += malformed
         self.errors["unsupported"] += unknown
+        if self.verifier is not None:
+            msgs = [m for m in msgs if self._signed(m)]
         if msgs:
             link.transport.learn(addr)
         if link.inbound is None:
@@ -266,7 +286,24 @@ class VehicleEndpoint:
         link.send(ftp.reply_message(m, reply))
 
 
+    def _on_setup_signing(self, link, m, addr, t_us):
+        """SETUP_SIGNING: the key (and initial timestamp) this vehicle signs and checks with from
+        now on, all zero to stop signing. As PX4: refused while armed, and taken on the onboard
+        link only (the companion's wire: PX4 takes it on USB only); with a key already set it has
+        passed the signature check like any message, so only the key's holder changes it."""
+        if not inbound.targets_us(m.target_system, m.target_component, self.sys_id):
+            return self._reject(Rejected(Rejection.WRONG_TARGET, "setup signing"))
+        if link is not self.onboard or self.ap.armed:
+            self.signing["setup_refused"] += 1
+            why = "while armed" if self.ap.armed else "on the GCS link"
+            return self._statustext(mavlink.MAV_SEVERITY_WARNING, f"Signing: key change refused {why}")
+        key = SigningKey(bytes(m.secret_key), m.initial_timestamp)
+        self.set_signing(None if key.blank else key)
+        self.signing["setup"] += 1
+        self._statustext(mavlink.MAV_SEVERITY_INFO, "Signing: off" if key.blank else "Signing: on")
+
     _HANDLERS: dict[int, Callable] = {
+        mavlink.MAVLINK_MSG_ID_SETUP_SIGNING: _on_setup_signing,
         mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET: _on_set_attitude_target,
         mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED: _on_set_position_target,
         mavlink.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET: _on_set_actuator_control_target,

@@ -7,7 +7,8 @@ a control period go out batched, several frames per datagram (MAVLink over UDP
 allows it; MAVSDK, QGC and pymavlink parse them), which saves a system call per
 message. Send errors are counted, never raised. A link given an outbound
 `Impairment` (`[network.impairment]`) hands it every datagram and sends what it
-releases, on the simulated clock, at each flush.
+releases, on the simulated clock, at each flush. A link given a `Signer` (MAVLink 2 signing)
+signs every frame it sends.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import socket
 from typing import Callable
 
 from sitl.mavlink.impairment import Impairment
+from sitl.mavlink.signing import Signer
 
 #: Keep datagrams within a typical Ethernet MTU even on loopback.
 MAX_DATAGRAM_BYTES = 1400
@@ -48,6 +50,7 @@ class UdpLink:
         self.datagrams_sent = 0
         self.outbound: Impairment[tuple[bytes, Address]] | None = None
         self._clock_us: Callable[[], int] = lambda: 0
+        self.signer: Signer | None = None
 
     def impair(self, outbound: Impairment, clock_us: Callable[[], int]) -> None:
         """From now on every datagram goes through outbound, timed by clock_us (simulated time)."""
@@ -91,6 +94,8 @@ class UdpLink:
 
     def send_to(self, frame: bytes, addr: Address) -> None:
         """One frame to one peer only, now (an answer meant for its requester)."""
+        if self.signer is not None:
+            frame = self.signer.sign(frame)
         if self.outbound is not None:
             self.outbound.offer((frame, addr), len(frame), self._clock_us())
             self._release()
@@ -109,7 +114,7 @@ class UdpLink:
             self._sendto(data, addr)
 
     def queue(self, frame: bytes) -> None:
-        self._queue.append(frame)
+        self._queue.append(frame if self.signer is None else self.signer.sign(frame))
 
     def flush(self) -> None:
         """Send the queued frames, batched into datagrams, to the remote and learned peers (and

@@ -46,6 +46,7 @@ class SerialLink:
         self._queue: list[bytes] = []
         self.send_errors = 0
         self.datagrams_sent = 0  # writes
+        self.signer = None  # a `sitl.mavlink.signing.Signer`: every frame written is signed
 
     def fileno(self) -> int:
         return self.fd
@@ -80,7 +81,7 @@ class SerialLink:
         self.queue(frame)
 
     def queue(self, frame: bytes) -> None:
-        self._queue.append(frame)
+        self._queue.append(frame if self.signer is None else self.signer.sign(frame))
 
     def flush(self) -> None:
         """Write the queued frames; what the line cannot take now is dropped and counted."""

@@ -18,6 +18,7 @@ from __future__ import annotations
 import csv
 import math
 import selectors
+import time
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +35,7 @@ from sitl.mavlink.endpoint import VehicleEndpoint
 from sitl.mavlink.impairment import Impairment, seeded
 from sitl.mavlink.link import UdpLink
 from sitl.mavlink.serial_link import SerialLink
+from sitl.mavlink.signing import Signer, read_key_file
 from sitl.mavlink.payload_telemetry import PayloadTelemetry
 from sitl.mavlink.snapshot import Home, VehicleSnapshot
 from sitl.runtime.setup import VehicleSetup
@@ -95,6 +97,7 @@ class Fleet:
                                                           scenario.cable_sensor, scenario.load_cell, sim_cfg.seed)
             self._open_vehicle_links()
             self._impair_links()
+            self._sign_links()
         except OSError:
             self.close()
             raise
@@ -166,6 +169,19 @@ class Fleet:
             self.payload_telemetry.link.impair(out, clock)
         if self.mocap_link is not None and (out := make("mocap", 0, False)) is not None:
             self.mocap_link.impair(out, clock)
+
+    def _sign_links(self) -> None:
+        """[security] signing_key_file: every vehicle boots with the key (PX4 with it on its SD
+        card), and the mocap stream and the payload's telemetry are signed with it too."""
+        if self.scenario.signing_key_file is None:
+            return
+        key = read_key_file(self.scenario.signing_key_file)
+        for ep in self.endpoints:
+            ep.set_signing(key)
+        others = [self.mocap_link, self.payload_telemetry.link if self.payload_telemetry else None]
+        for k, link in enumerate(others):
+            if link is not None:
+                link.signer = Signer(key, 2 + k, time.time)
 
     def impairment_counts(self) -> dict[str, dict[str, int]]:
         """What each impaired link did (the manifest's `impairment`)."""

@@ -72,7 +72,11 @@ def write(path: Path, fleet: Fleet, config_path: Path | None, wall_s: float, exi
                                                           "unsupported": e.unsupported},
                          "ignored": dict(ep.ignored), "latency_ms": latency_ms(ep.answers.latency_s),
                          # datagrams from peers other than a link's remote beyond a period's budget (a flood)
-                         "dropped_over_budget": sum(link.transport.over_budget for link in ep.links)})
+                         "dropped_over_budget": sum(link.transport.over_budget for link in ep.links),
+                         # MAVLink 2 signing: on at the end?, what was accepted and refused (by why)
+                         "signing": {"on": ep.verifier is not None, **dict(ep.signing),
+                                     "signed_sent": sum(lk.transport.signer.signed for lk in ep.links
+                                                        if lk.transport.signer is not None)}})
     for i, link in enumerate(getattr(fleet, "px4_links", ())):  # real PX4 in the loop (hil_fleet)
         vehicles.append({"sysid": i + 1, "autopilot": "px4-hil", "px4_lockstep": dataclasses.asdict(link.counts),
                          "px4_disconnected_at_s": None if link.closed_at_us is None else link.closed_at_us * 1e-6})
