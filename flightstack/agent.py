@@ -38,6 +38,7 @@ from flightstack.link import encode
 from flightstack.missions import Mission
 from flightstack.topics import (
     AttitudeThrust,
+    Health,
     AutopilotOdometry,
     AutopilotPosition,
     AutopilotThrust,
@@ -109,7 +110,8 @@ class Agent:
         self.active = False  # the controller drives the vehicle (setpoints matter)
         self.cleared_for_takeoff = False  # set by the node (a coupled fleet takes off together) ...
         self.cleared_to_climb = False  # ... once every vehicle is armed
-        self.aborted = ""  # why the mission was stopped for this vehicle (another's fault)
+        self.aborted = ""  # why the mission was stopped for this vehicle (its fault, or another's)
+        self.fault = ""  # what the autopilot reported wrong with this vehicle (a motor failure)
         self.taken_over = False  # found flying (a restarted companion): the mission resumes
         self._first_hold_enu_m: np.ndarray | None = None  # where a vehicle found in OFFBOARD is held
         self.setpoint = AttitudeThrust(LEVEL, 0.0)
@@ -131,6 +133,10 @@ class Agent:
             self.status = topic
         elif isinstance(topic, LandedState):
             self.landed = topic
+        elif isinstance(topic, Health):
+            if not topic.motors_ok and not self.fault:
+                self.fault = f"sysid {self.sys_id}: the autopilot reports a motor failure"
+                self.abort(self.fault)
         elif isinstance(topic, CommandAck):
             self._acks.append(topic)
         elif isinstance(topic, ParamValue):

@@ -117,10 +117,13 @@ class Companion:
             self.step(0.05)
         failed = [a for a in self.agents if a.phase != Phase.DONE]
         stopped = [a for a in self.agents if a.phase == Phase.DONE and a.aborted]
-        self.exit_reason = ("every vehicle landed" if not failed else "; ".join(
-            a.failure if a.phase == Phase.FAILSAFE else f"vehicle {a.index} failed: {a.failure}" for a in failed)
-            + (f"; vehicle(s) {', '.join(str(a.index) for a in stopped)} held and landed" if stopped else ""))
-        return 0 if not failed else 1
+        faults = [a.fault for a in self.agents if a.fault]
+        self.exit_reason = "; ".join(
+            faults + [a.failure if a.phase == Phase.FAILSAFE else f"vehicle {a.index} failed: {a.failure}"
+                      for a in failed]) or "every vehicle landed"
+        if stopped:
+            self.exit_reason += f"; vehicle(s) {', '.join(str(a.index) for a in stopped)} held and landed"
+        return 0 if not failed and not stopped else 1
 
     def step(self, timeout_s: float) -> None:
         """One pass: serve each vehicle as its telemetry arrives (route what came, advance its
@@ -198,11 +201,11 @@ class Companion:
         on the ground stay there, those flying hold, then land (docs/faults.md, "Fault policy")."""
         if not self.mission.coupled:
             return
-        down = next((a for a in self.agents if a.phase in (Phase.FAILED, Phase.FAILSAFE)), None)
+        down = next((a for a in self.agents if a.phase in (Phase.FAILED, Phase.FAILSAFE) or a.fault), None)
         if down is not None:
             who = f"sysid {down.sys_id}" if down.sys_id is not None else f"vehicle {down.index}"
             for a in self.agents:
-                a.abort(f"the fleet is coupled and {who} is out ({down.failure})")
+                a.abort(f"the fleet is coupled and {who} is out ({down.failure or down.fault})")
         elif all(a.phase == Phase.PREFLIGHT or a.cleared_for_takeoff for a in self.agents):
             for a in self.agents:
                 a.cleared_for_takeoff = True

@@ -46,6 +46,15 @@ class VehicleStatus:
 
 
 @dataclass(frozen=True)
+class Health:
+    """SYS_STATUS: what the autopilot reports unhealthy of what it has (present and enabled)."""
+
+    motors_ok: bool  # MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS (PX4: its failure detector's motor failure)
+    battery_ok: bool
+    battery_remaining: float | None  # 0..1, None if not known
+
+
+@dataclass(frozen=True)
 class LandedState:
     """EXTENDED_SYS_STATE.landed_state."""
 
@@ -164,5 +173,5 @@ class AttitudeThrust:
     thrust: float  # 0..1 of the vehicle's VEH_THR_MAX
 
 
-Topic = (ImuSample | PoseMeasurement | VehicleStatus | LandedState | CommandAck | ParamValue | StatusText
+Topic = (ImuSample | PoseMeasurement | VehicleStatus | Health | LandedState | CommandAck | ParamValue | StatusText
          | AutopilotPosition | AutopilotOdometry | Timesync)

@@ -23,6 +23,9 @@
                 servo_kd_nm_s_rad, servo_torque_max_nm, servo_rate_max_rad_s, telemetry_rate_hz
     [[arm.loads]]        t_s, mass_kg       (a grasped mass at the tool from t_s on)
     [[disturbances]]     vehicle, t_s, duration_s (0: to the end), torque_frd_nm
+    [wind]      mean_ned_m_s, sigma_horizontal_m_s, sigma_vertical_m_s, length_horizontal_m, length_vertical_m
+    [[faults]]  kind = "motor" | "battery" | "mocap", vehicle, t_s, duration_s, motor,
+                thrust_fraction, drain_a
     [security]  signing_key_file    (MAVLink 2 signing: the vehicles boot with that key)
     [params]    parameter overrides for every vehicle, e.g. COM_OF_LOSS_T = 0.5
     [[vehicles]] model, start_ned_m, yaw_deg, [vehicles.params]
@@ -52,8 +55,8 @@ from sitl.mavlink.signing import read_key_file
 from sitl.autopilot.params import Parameters, ParamType, default_specs, outside_range
 from sitl.dynamics.arm import ServoLimits, load_arm, load_cable_driven_arm
 from sitl.geo import GeoReference
-from sitl.runtime.setup import (AerialArmsSetup, ArmSetup, CableSetup, DisturbanceSetup, PayloadSetup, RodSetup,
-                                SensorSettings)
+from sitl.runtime.setup import (AerialArmsSetup, ArmSetup, CableSetup, DisturbanceSetup, FaultSetup, PayloadSetup,
+                                RodSetup, SensorSettings, WindSetup)
 from sitl.schema import (Bool, ConfigError, Int, Real, Schema, Text, check_against, described, describe, integer,
                          load_scenario_file, real, vec3, vector)
 from sitl.sensors.cable_sensors import CableSensorSettings, LoadCellSettings
@@ -293,6 +296,33 @@ class DisturbanceTable(Schema):
     torque_frd_nm: vec3(-100.0, 100.0) = described(unit="N m")
 
 
+class WindTable(Schema):
+    """[wind]: a mean wind and Dryden gusts (`sitl.environment.DrydenGusts`), on the vehicles'
+    drag (their model's linear_drag_n_s_m, on the air-relative velocity) and the payload's."""
+
+    mean_ned_m_s: vec3(-30.0, 30.0) = described((0.0, 0.0, 0.0), unit="m/s", doc="where the air goes, NED")
+    sigma_horizontal_m_s: Real = real(0.0, ge=0.0, le=10.0, unit="m/s", doc="the gusts' standard deviation along "
+                                                                           "and across the mean wind (0: none)")
+    sigma_vertical_m_s: Real = real(0.0, ge=0.0, le=10.0, unit="m/s", doc="... vertical (MIL-F-8785C near the "
+                                                                         "ground: about half the horizontal)")
+    length_horizontal_m: Real = real(23.0, ge=0.1, le=1000.0, unit="m", doc="Dryden's L_u = L_v (MIL-F-8785C at 3 m: 23 m)")
+    length_vertical_m: Real = real(3.0, ge=0.1, le=1000.0, unit="m", doc="Dryden's L_w (the height: 3 m)")
+
+
+class FaultTable(Schema):
+    """[[faults]]: a scheduled fault (docs/faults.md, "Vehicle faults")."""
+
+    kind: Literal["motor", "battery", "mocap"] = described(
+        doc="motor: a rotor gives thrust_fraction of its thrust; battery: drain_a more current; mocap: the "
+            "motion-capture stream stops")
+    vehicle: Int = integer(0, ge=-1, le=249, doc="its index (mocap: -1 for every body)")
+    t_s: Real = real(ge=0.0, le=1e7, unit="s")
+    duration_s: Real = real(0.0, ge=0.0, le=1e7, unit="s", doc="0: to the end")
+    motor: Int = integer(0, ge=0, le=7, doc="motor: which (PX4's order)")
+    thrust_fraction: Real = real(0.0, ge=0.0, le=1.0, doc="motor: what is left of its thrust (0: it stops)")
+    drain_a: Real = real(0.0, ge=0.0, le=1000.0, unit="A", doc="battery: the extra current")
+
+
 class SecurityTable(Schema):
     """[security]: MAVLink 2 message signing (docs/faults.md, "Signing")."""
 
@@ -323,6 +353,8 @@ class ScenarioFile(Schema):
     arms: CableArmsTable | None = None
     rod: RodTable | None = None
     disturbances: tuple[DisturbanceTable, ...] = ()
+    wind: WindTable = WindTable()
+    faults: tuple[FaultTable, ...] = ()
     security: SecurityTable = SecurityTable()
     companion: dict[str, Any] = described({}, doc="the companion's table: configs/schema/flightstack.schema.json")
     model_errors: tuple[Text, ...] = described(
@@ -357,6 +389,8 @@ class Scenario:
     aerial_arms: AerialArmsSetup | None = None  # [arms] and [rod]
     arms_telemetry_rate_hz: float = 250.0
     disturbances: tuple[DisturbanceSetup, ...] = ()
+    wind: WindSetup | None = None  # [wind], None when still
+    faults: tuple[FaultSetup, ...] = ()
     signing_key_file: Path | None = None  # [security]: read by the fleet (the key itself is never in the manifest)
 
     @property
@@ -431,6 +465,11 @@ def parse_scenario(table: dict, where: str, base_dir: Path) -> Scenario:
     aerial_arms = _aerial_arms(f, where, base_dir)
     for k, d in enumerate(f.disturbances):
         _index(d.vehicle, len(vehicles), f"{where}: disturbances[{k}].vehicle")
+    faults = tuple(_fault(t, f"{where}: faults[{k}]", len(vehicles)) for k, t in enumerate(f.faults))
+    wind = _wind(f.wind)
+    if (wind is not None or any(x.kind == "motor" for x in faults)) and (arm is not None or aerial_arms is not None):
+        raise ConfigError(f"{where}: wind, faults: not modelled with an [arm] or [arms] (their physics has no "
+                          "wind or rotor faults)")
     _check_companion_model(f, vehicles, where)
     return Scenario(
         name=f.name if f.name is not None else Path(where).stem,
@@ -449,7 +488,26 @@ def parse_scenario(table: dict, where: str, base_dir: Path) -> Scenario:
         arms_telemetry_rate_hz=f.arms.telemetry_rate_hz if f.arms is not None else 250.0,
         disturbances=tuple(_disturbance(d) for d in f.disturbances),
         signing_key_file=_signing_key_file(f.security, where, base_dir),
+        wind=wind,
+        faults=faults,
     )
+
+
+def _wind(t: WindTable) -> WindSetup | None:
+    if not any(t.mean_ned_m_s) and not (t.sigma_horizontal_m_s or t.sigma_vertical_m_s):
+        return None  # still air
+    return WindSetup(tuple(t.mean_ned_m_s), t.sigma_horizontal_m_s, t.sigma_vertical_m_s, t.length_horizontal_m,
+                     t.length_vertical_m)
+
+
+def _fault(t: FaultTable, where: str, n_vehicles: int) -> FaultSetup:
+    if not (t.kind == "mocap" and t.vehicle == -1):
+        _index(t.vehicle, n_vehicles, f"{where}.vehicle")
+    if t.kind == "motor" and t.motor > 3:
+        raise ConfigError(f"{where}.motor = {t.motor}: out of range (allowed 0 .. 3: a quadrotor's)")
+    start = int(round(1e6 * t.t_s))
+    return FaultSetup(t.kind, t.vehicle, start, start + int(round(1e6 * t.duration_s)) if t.duration_s > 0 else 0,
+                      t.motor, t.thrust_fraction, t.drain_a)
 
 
 def _signing_key_file(t: SecurityTable, where: str, base_dir: Path) -> Path | None:

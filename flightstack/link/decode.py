@@ -23,6 +23,7 @@ from flightstack.topics import (
     JointAngles,
     JointState,
     CommandAck,
+    Health,
     ImuSample,
     LandedState,
     ParamValue,
@@ -127,6 +128,14 @@ def timesync(m) -> Topic | Rejected:
 RESULT_NAMES = {v: k for k, v in vars(mavlink).items() if k.startswith("MAV_RESULT_") and isinstance(v, int)}
 
 
+def sys_status(m) -> Topic | Rejected:
+    """A sensor is unhealthy when present and enabled but not healthy (MAVLink's SYS_STATUS)."""
+    bad = m.onboard_control_sensors_present & m.onboard_control_sensors_enabled & ~m.onboard_control_sensors_health
+    remaining = None if m.battery_remaining < 0 else min(m.battery_remaining, 100) / 100.0
+    return Health(not bad & mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS, not bad & mavlink.MAV_SYS_STATUS_SENSOR_BATTERY,
+                  remaining)
+
+
 def extended_sys_state(m) -> Topic | Rejected:
     return LandedState(m.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND,
                        m.landed_state == mavlink.MAV_LANDED_STATE_IN_AIR)
@@ -221,6 +230,7 @@ DECODERS = {
     mavlink.MAVLINK_MSG_ID_HIGHRES_IMU: highres_imu,
     mavlink.MAVLINK_MSG_ID_ATT_POS_MOCAP: att_pos_mocap,
     mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: extended_sys_state,
+    mavlink.MAVLINK_MSG_ID_SYS_STATUS: sys_status,
     mavlink.MAVLINK_MSG_ID_COMMAND_ACK: command_ack,
     mavlink.MAVLINK_MSG_ID_PARAM_VALUE: param_value,
     mavlink.MAVLINK_MSG_ID_STATUSTEXT: statustext,

@@ -103,6 +103,11 @@ _LOSS_ACTIONS = {
     7: ("Disarm", None),
 }
 
+#: COM_ACT_FAIL_ACT (a motor failure) and the battery failsafe's actions: (label, mode; None: terminate)
+_MOTOR_FAILURE_ACTIONS = {1: ("Hold", modes.AUTO_LOITER), 2: ("Land", modes.AUTO_LAND), 3: ("Return", modes.AUTO_RTL),
+                          4: ("Terminate", None)}
+BATTERY_OK, BATTERY_LOW, BATTERY_CRITICAL, BATTERY_EMERGENCY = 0, 1, 2, 3
+
 
 @dataclass(frozen=True)
 class CommandOutcome:
@@ -170,6 +175,12 @@ class Autopilot:
         self._takeoff_alt_m: float | None = None  # asked for by NAV_TAKEOFF (None: MIS_TAKEOFF_ALT)
         self._takeoff_us = 0  # when the current takeoff began
         self._armed_us = 0
+        # power inputs, given each period by the simulation (`power_status`)
+        self.battery_remaining = 1.0
+        self.esc_current_a: tuple[float, ...] | None = None
+        self.battery_level = BATTERY_OK  # the highest reached (PX4's warning only rises)
+        self.motor_failed: tuple[int, ...] = ()  # motors the failure detector declared failed (latched)
+        self._motor_low_since_us: dict[int, int] = {}
         self._rebuild_gains()
 
     # ------------------------------------------------------------------ status
@@ -249,6 +260,10 @@ class Autopilot:
     def _arming_refusal(self) -> str | None:
         if self.terminated:
             return "flight terminated, reboot required"
+        if self.motor_failed:
+            return "motor failure detected"
+        if self.battery_level >= BATTERY_CRITICAL:
+            return "battery level critical"
         if not self.ready:
             return "system not ready (estimator initialising)"
         if self.mode in (modes.AUTO_LAND, modes.AUTO_RTL):
@@ -434,6 +449,8 @@ class Autopilot:
         if self._hold is None:
             self._hold_here()
         self._check_offboard_loss()
+        self._check_motors()
+        self._check_battery()
         thrust_prev = self.attitude_target.thrust
         landed = self.land.update(est.t_us, -est.position_ned_m[2], est.velocity_ned_m_s, thrust_prev, self._pos_g.hover_thrust)
         if not landed:
@@ -719,6 +736,64 @@ class Autopilot:
         else:
             self._disarm("Disarmed by failsafe")
             self.mode = modes.AUTO_LOITER
+        self.failsafe = True
+
+    def power_status(self, battery_remaining: float, esc_current_a: tuple[float, ...]) -> None:
+        """The battery's remaining charge (0..1) and each ESC's current [A], measured over the
+        period just stepped: the battery failsafe's and the failure detector's inputs."""
+        self.battery_remaining, self.esc_current_a = battery_remaining, esc_current_a
+
+    def _check_motors(self) -> None:
+        """PX4's actuator failure check (FailureDetector, FD_ACT_*): a motor commanded above
+        FD_ACT_MOT_THR (normalised thrust: the rotor speed command's fraction, squared) whose ESC
+        draws less than command x FD_ACT_MOT_C2T for FD_ACT_MOT_TOUT has failed; then
+        COM_ACT_FAIL_ACT (PX4's default: a warning only)."""
+        if not self.armed or not self.params["FD_ACT_EN"] or self.motor_outputs is None or self.esc_current_a is None:
+            self._motor_low_since_us.clear()
+            return
+        threshold, c2t = self.params["FD_ACT_MOT_THR"], self.params["FD_ACT_MOT_C2T"]
+        for k, (u, current) in enumerate(zip(self.motor_outputs, self.esc_current_a)):
+            command = u * u
+            if k in self.motor_failed or not (command > threshold and current < command * c2t):
+                self._motor_low_since_us.pop(k, None)
+                continue
+            since = self._motor_low_since_us.setdefault(k, self.t_us)
+            if self.t_us - since >= self.params["FD_ACT_MOT_TOUT"] * 1000:
+                self._motor_failure(k)
+
+    def _motor_failure(self, k: int) -> None:
+        self.motor_failed += (k,)
+        self._say(SEV_CRITICAL, f"Motor failure detected: motor {k + 1}")
+        action = _MOTOR_FAILURE_ACTIONS.get(int(self.params["COM_ACT_FAIL_ACT"]))
+        if action is not None:
+            self._failsafe("motor failure", *action)
+
+    def _check_battery(self) -> None:
+        """PX4's battery failsafe: a warning below BAT_LOW_THR; below BAT_CRIT_THR COM_LOW_BAT_ACT
+        (2: land, 3: return), below BAT_EMERGEN_THR land (2, 3); the level only rises."""
+        r, P = self.battery_remaining, self.params
+        level = (BATTERY_EMERGENCY if r < P["BAT_EMERGEN_THR"] else BATTERY_CRITICAL if r < P["BAT_CRIT_THR"]
+                 else BATTERY_LOW if r < P["BAT_LOW_THR"] else BATTERY_OK)
+        if level <= self.battery_level:
+            return
+        self.battery_level = level
+        name = {BATTERY_LOW: "Low", BATTERY_CRITICAL: "Critical", BATTERY_EMERGENCY: "Emergency"}[level]
+        action = int(P["COM_LOW_BAT_ACT"])
+        if not self.armed or level == BATTERY_LOW or action == 0:
+            self._say(SEV_WARNING if level == BATTERY_LOW else SEV_CRITICAL, f"{name} battery level!")
+            return
+        if level == BATTERY_CRITICAL and action == 3:
+            self._failsafe("critical battery", "Return", modes.AUTO_RTL)
+        elif self.mode != modes.AUTO_LAND:
+            self._failsafe(f"{name.lower()} battery", "Land", modes.AUTO_LAND)
+
+    def _failsafe(self, why: str, label: str, mode: FlightMode | None) -> None:
+        """A failsafe of the commander's: announced, then the mode (None: flight termination)."""
+        self._say(SEV_CRITICAL, f"Failsafe activated: {why}, action: {label}")
+        if mode is None:
+            self.terminated = True
+        else:
+            self._enter(mode)
         self.failsafe = True
 
     def _auto_disarm(self, landed: bool) -> None:

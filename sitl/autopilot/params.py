@@ -118,6 +118,19 @@ def _own_specs(model: VehicleModel, sys_id: int) -> list[ParamSpec]:
         _f("COM_RC_LOSS_T", 1.0, 0.0, 35.0, "s", "manual control (MANUAL_CONTROL) loss timeout"),
         _f("COM_FAIL_ACT_T", 5.0, 0.0, 25.0, "s", "a manual-control loss holds this long before NAV_RCL_ACT"),
         _i("NAV_RCL_ACT", 2, 0, 6, "manual control loss action: 0/1 hold, 2 return, 3 land, 5 terminate, 6 disarm"),
+        # failure detector and battery failsafe (PX4 v1.16 names, defaults as PX4 SIH reports them;
+        # FD_ACT_*: PX4's documented defaults)
+        _i("FD_ACT_EN", 1, 0, 1, "motor failure detection from the ESCs' current (1: on)"),
+        _f("FD_ACT_MOT_THR", 0.2, 0.0, 1.0, "", "a motor is checked above this normalised thrust command"),
+        _f("FD_ACT_MOT_C2T", 2.0, 0.0, 100.0, "A", "ESC current expected at full thrust command: a motor drawing "
+           "less than command x this is failing"),
+        _i("FD_ACT_MOT_TOUT", 100, 10, 10000, "ms, for this long before it is declared failed"),
+        _i("COM_ACT_FAIL_ACT", 0, 0, 4, "motor failure action: 0 warning only, 1 hold, 2 land, 3 return, 4 terminate"),
+        _f("BAT_LOW_THR", 0.15, 0.12, 0.5, "", "low battery warning below this remaining charge"),
+        _f("BAT_CRIT_THR", 0.07, 0.05, 0.5, "", "critical battery: COM_LOW_BAT_ACT"),
+        _f("BAT_EMERGEN_THR", 0.05, 0.03, 0.5, "", "emergency battery: land"),
+        _i("COM_LOW_BAT_ACT", 3, 0, 3, "battery failsafe: 0 warning, 2 land at critical, 3 return at critical and "
+           "land at emergency"),
         _f("MIS_TAKEOFF_ALT", 2.5, 0.5, 80.0, "m", "takeoff altitude above home (the minimum of NAV_TAKEOFF)"),
         _f("NAV_ACC_RAD", 2.0, 0.05, 200.0, "m", "mission waypoint acceptance radius (PX4 SIH's; PX4's generic default 10)"),
         _f("NAV_MC_ALT_RAD", 0.8, 0.05, 200.0, "m", "mission waypoint altitude acceptance"),

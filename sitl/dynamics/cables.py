@@ -71,7 +71,8 @@ PAYLOAD_STATE_SIZE = 6
 PAYLOAD_POS, PAYLOAD_VEL = slice(0, 3), slice(3, 6)  # the payload state's parts (position, velocity NED)
 # payload parameters
 PP_MASS, PP_DRAG, PP_GROUND_Z, PP_G, PP_FRICTION, PP_ALPHA, PP_BETA = 0, 1, 2, 3, 4, 5, 6
-PAYLOAD_PARAM_SIZE = 7
+PP_WIND = slice(7, 10)  # the air's velocity, NED [m/s]: the drag is on the payload's velocity through it
+PAYLOAD_PARAM_SIZE = 10
 SLACK_GAP_M = 1e-3  # a taut cable shorter than L by more than this is slack
 REDUNDANT_PIVOT = 1e-9  # a Cholesky pivot this small (relative) marks a redundant constraint
 ZERO3 = np.zeros(3)
@@ -368,9 +369,9 @@ def _free_derivative(X, W, P, Xp, Pp, on_ground, F_ext, dX, dXp):
         quad.derivative_into(X[i], W[i], P[i], F_ext[i], ZERO3, dX[i])
     mp = Pp[PP_MASS]
     dXp[0], dXp[1], dXp[2] = Xp[3], Xp[4], Xp[5]
-    dXp[3] = -Pp[PP_DRAG] * Xp[3] / mp
-    dXp[4] = -Pp[PP_DRAG] * Xp[4] / mp
-    dXp[5] = -Pp[PP_DRAG] * Xp[5] / mp + Pp[PP_G]
+    dXp[3] = -Pp[PP_DRAG] * (Xp[3] - Pp[7]) / mp
+    dXp[4] = -Pp[PP_DRAG] * (Xp[4] - Pp[8]) / mp
+    dXp[5] = -Pp[PP_DRAG] * (Xp[5] - Pp[9]) / mp + Pp[PP_G]
     if on_ground:
         dXp[3] -= Pp[PP_FRICTION] * Xp[3] / mp
         dXp[4] -= Pp[PP_FRICTION] * Xp[4] / mp

@@ -76,6 +76,8 @@ class VehicleSnapshot:
         self.offboard_attitude = autopilot.offboard_attitude
         self.motor_outputs = autopilot.motor_outputs
         self.mission_seq = autopilot.mission_seq
+        self.motor_failed = autopilot.motor_failed
+        self.battery_level = autopilot.battery_level
         self.mission_total = len(autopilot.mission)
         self._ap = autopilot
 

@@ -14,6 +14,7 @@ from typing import Callable
 from pymavlink.dialects.v20 import common as mavlink
 
 from sitl.autopilot.modes import base_mode
+from sitl.autopilot.autopilot import BATTERY_CRITICAL, BATTERY_EMERGENCY, BATTERY_LOW, BATTERY_OK
 from sitl.mavlink.snapshot import VehicleSnapshot
 from sitl.rotation import q_rotate_inv
 
@@ -66,9 +67,15 @@ def heartbeat(s: VehicleSnapshot) -> mavlink.MAVLink_message:
 
 def sys_status(s: VehicleSnapshot) -> mavlink.MAVLink_message:
     health = SENSORS_HEALTHY if s.ready else SENSORS_HEALTHY & ~NEEDS_CONVERGENCE
+    present, enabled = SENSORS_PRESENT, SENSORS_ENABLED
+    if s.motor_failed:  # PX4: the failure detector's motor failure, its motors_escs health component
+        present, enabled = present | _S.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS, enabled | _S.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+        health &= ~_S.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    if s.battery_level >= BATTERY_CRITICAL:
+        health &= ~_S.MAV_SYS_STATUS_SENSOR_BATTERY
     e = s.errors
     return mavlink.MAVLink_sys_status_message(
-        SENSORS_PRESENT, SENSORS_ENABLED, health,
+        present, enabled, health,
         150,  # load, per mille
         int(s.battery.voltage_v * 1000.0),
         int(s.battery.current_a * 100.0),
@@ -236,6 +243,12 @@ def vfr_hud(s: VehicleSnapshot) -> mavlink.MAVLink_message:
     return mavlink.MAVLink_vfr_hud_message(ground, ground, heading, throttle, s.alt_amsl_m, -vd)
 
 
+#: the battery failsafe's level (BAT_*_THR) as BATTERY_STATUS says it
+CHARGE_STATES = {BATTERY_OK: mavlink.MAV_BATTERY_CHARGE_STATE_OK, BATTERY_LOW: mavlink.MAV_BATTERY_CHARGE_STATE_LOW,
+                 BATTERY_CRITICAL: mavlink.MAV_BATTERY_CHARGE_STATE_CRITICAL,
+                 BATTERY_EMERGENCY: mavlink.MAV_BATTERY_CHARGE_STATE_EMERGENCY}
+
+
 def battery_status(s: VehicleSnapshot) -> mavlink.MAVLink_message:
     b = s.battery
     cell_mv = int(b.voltage_v / s.battery_cells * 1000.0)
@@ -250,7 +263,7 @@ def battery_status(s: VehicleSnapshot) -> mavlink.MAVLink_message:
         -1,
         int(round(b.remaining * 100.0)),
         remaining_s,
-        mavlink.MAV_BATTERY_CHARGE_STATE_OK,
+        CHARGE_STATES[s.battery_level],
     )
 
 

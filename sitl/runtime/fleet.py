@@ -71,7 +71,7 @@ class Fleet:
         setups = [VehicleSetup(ve.model, ve.start_ned_m, math.radians(ve.yaw_deg)) for ve in scenario.vehicles]
         self.sim = Simulation(setups, self.autopilots, sim_cfg.physics_dt_us, sim_cfg.physics_steps_per_tick,
                               scenario.sensors, sim_cfg.seed, scenario.payload, scenario.arm, scenario.disturbances,
-                              scenario.aerial_arms)
+                              scenario.aerial_arms, scenario.wind, scenario.faults)
         mocap_seed = np.random.SeedSequence([sim_cfg.seed, 0x6D6F636170])  # "mocap": apart from the vehicles'
         self.mocap = Mocap(scenario.mocap, np.random.default_rng(mocap_seed)) if scenario.mocap.enabled else None
         self._mocap_mav = mavlink.MAVLink(None)
@@ -243,10 +243,12 @@ class Fleet:
         return [i + 1 for i in range(len(self.scenario.vehicles))]
 
     def _tracked_bodies(self):
+        """The bodies the mocap sees now (not a vehicle whose mocap has dropped out: [[faults]])."""
         X = self.sim.X
         ids = self.vehicle_sys_ids()
-        bodies = [(BodyId(ids[i]), tuple(X[i, quad.POS].tolist()), tuple(X[i, quad.QUAT].tolist())) for i in range(len(X))]
-        if self.sim.payload is not None:
+        bodies = [(BodyId(ids[i]), tuple(X[i, quad.POS].tolist()), tuple(X[i, quad.QUAT].tolist())) for i in range(len(X))
+                  if not self.sim.fault_active("mocap", i)]
+        if self.sim.payload is not None and not self.sim.fault_active("mocap", -1):
             bodies.append((BodyId(self.scenario.payload_system), tuple(self.sim.Xp[cables.PAYLOAD_POS].tolist()), (1.0, 0.0, 0.0, 0.0)))
         return bodies
 

@@ -92,6 +92,36 @@ class DisturbanceSetup:
 
 
 @dataclass(frozen=True)
+class FaultSetup:
+    """A scheduled fault ([[faults]], docs/faults.md "Vehicle faults"), from start_us to end_us
+    (0: to the end). kind "motor": that rotor gives only thrust_fraction of its thrust (it
+    turns at sqrt(thrust_fraction) of its command); "battery": drain_a more current drawn;
+    "mocap": the motion-capture stream stops (vehicle -1: every body)."""
+
+    kind: str
+    vehicle: int
+    start_us: int
+    end_us: int
+    motor: int = 0
+    thrust_fraction: float = 1.0
+    drain_a: float = 0.0
+
+    def active(self, t_us: int) -> bool:
+        return t_us >= self.start_us and (self.end_us == 0 or t_us < self.end_us)
+
+
+@dataclass(frozen=True)
+class WindSetup:
+    """[wind]: a mean wind plus Dryden turbulence (`sitl.environment.DrydenGusts`)."""
+
+    mean_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    sigma_horizontal_m_s: float = 0.0
+    sigma_vertical_m_s: float = 0.0
+    length_horizontal_m: float = 23.0
+    length_vertical_m: float = 3.0
+
+
+@dataclass(frozen=True)
 class SensorSettings:
     imu: ImuNoise = field(default_factory=ImuNoise)
     estimate: EstimateErrors = field(default_factory=EstimateErrors)

@@ -24,10 +24,11 @@ from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.inputs import Estimate
 from sitl.dynamics import cables
 from sitl.dynamics import quadrotor as quad
-from sitl.dynamics.battery import CELL_FULL_V, BatteryState, battery_step
+from sitl.dynamics.battery import CELL_FULL_V, BatteryState, battery_step, esc_currents_a
 from sitl.dynamics.manipulator import Manipulator
-from sitl.runtime.setup import (AerialArmsSetup, ArmSetup, DisturbanceSetup, PayloadSetup, SensorSettings,
-                                VehicleSetup)
+from sitl.environment import DrydenGusts
+from sitl.runtime.setup import (AerialArmsSetup, ArmSetup, DisturbanceSetup, FaultSetup, PayloadSetup, SensorSettings,
+                                VehicleSetup, WindSetup)
 from sitl.sensors.estimate_error import EstimateErrorProcess
 from sitl.sensors.fleet_step import ESTIMATE_ROW, sense_fleet
 from sitl.sensors.imu import Imu, ImuSample
@@ -47,6 +48,8 @@ class Simulation:
         arm: ArmSetup | None = None,
         disturbances: tuple[DisturbanceSetup, ...] = (),
         aerial_arms: AerialArmsSetup | None = None,
+        wind: WindSetup | None = None,
+        faults: tuple[FaultSetup, ...] = (),
     ):
         n = len(vehicles)
         self.vehicles = vehicles
@@ -81,6 +84,16 @@ class Simulation:
         if payload is not None:
             self._init_payload(payload)
         self._ticked = [False] * n  # autopilots already run for the coming period
+        # [[faults]] and [wind] (docs/faults.md, "Vehicle faults")
+        self.faults = faults
+        self._rotor_scale = np.ones((n, 4))  # each rotor's speed per its command (a motor fault)
+        self._drain_a = [0.0] * n  # extra battery current (a battery fault)
+        self.gusts = None if wind is None else DrydenGusts(
+            wind.mean_ned_m_s, wind.sigma_horizontal_m_s, wind.sigma_vertical_m_s, wind.length_horizontal_m,
+            wind.length_vertical_m, self.tick_us * 1e-6,
+            np.random.default_rng(np.random.SeedSequence([seed, 0x77696E64])))  # "wind": apart from the others
+        self.wind_ned_m_s = np.zeros(3)
+        self._drag = np.array([np.diag(v.model.linear_drag_n_s_m) for v in vehicles])
         # the sensors' state and work arrays, one row per vehicle (`sitl.sensors.fleet_step`): the
         # Imu and EstimateErrorProcess objects give the initial state and the generators only
         self._origins = np.array(self.origins, dtype=float)
@@ -142,6 +155,31 @@ class Simulation:
     @property
     def arm_joints_rad(self) -> np.ndarray:
         return self.arm_q[7:].copy()
+
+    def fault_active(self, kind: str, vehicle: int) -> bool:
+        """Whether a fault of this kind is on for this vehicle now (mocap: vehicle -1 is every body)."""
+        return any(f.kind == kind and f.vehicle in (vehicle, -1) and f.active(self.t_us) for f in self.faults)
+
+    def _apply_faults_and_wind(self) -> None:
+        """A motor fault slows its rotor to sqrt(thrust_fraction) of its command (thrust ~ w^2);
+        the wind pushes each vehicle through its drag on the air's velocity (the dynamics' drag
+        -R D R^T v, with the wind: -R D R^T (v - w)) and the payload through its own."""
+        if self.faults:
+            self._rotor_scale[:] = 1.0
+            self._drain_a = [0.0] * len(self.vehicles)
+            for f in self.faults:
+                if f.active(self.t_us) and f.kind == "motor":
+                    self._rotor_scale[f.vehicle, f.motor] = math.sqrt(f.thrust_fraction)
+                elif f.active(self.t_us) and f.kind == "battery":
+                    self._drain_a[f.vehicle] += f.drain_a
+            self.W_cmd *= self._rotor_scale
+        if self.gusts is not None:
+            self.wind_ned_m_s = w = self.gusts.step()
+            for i in range(len(self.vehicles)):
+                R = quad.rotation_matrix(self.X[i, quad.QUAT])
+                self.F_ext[i] = R @ self._drag[i] @ R.T @ w
+            if self.payload is not None:
+                self.Pp[cables.PP_WIND] = w
 
     def _apply_schedules(self) -> None:
         for d in self.disturbances:
@@ -208,6 +246,7 @@ class Simulation:
             self.tick(i)
         self._ticked = [False] * len(self.autopilots)
         self._apply_schedules()
+        self._apply_faults_and_wind()
         v_before = self.X[:, quad.VEL].copy()
         q_before = self.X[:, quad.QUAT].copy()
         self._step_physics(self.steps)
@@ -240,7 +279,10 @@ class Simulation:
             self.estimates[i] = Estimate(self.t_us, (e[0], e[1], e[2]), (e[3], e[4], e[5]), (e[6], e[7], e[8], e[9]),
                                          (e[10], e[11], e[12]))
             m = v.model
+            rotors = self.X[i, quad.ROTORS].tolist()
             self.batteries[i] = battery_step(
-                self.batteries[i], self.X[i, quad.ROTORS].tolist(), m.hover_rotor_speed_rad_s,
-                m.hover_current_a, m.battery_cells, m.battery_capacity_mah, dt_s,
+                self.batteries[i], rotors, m.hover_rotor_speed_rad_s,
+                m.hover_current_a, m.battery_cells, m.battery_capacity_mah, dt_s, self._drain_a[i],
             )
+            self.autopilots[i].power_status(self.batteries[i].remaining,
+                                            esc_currents_a(rotors, m.hover_rotor_speed_rad_s, m.hover_current_a))

@@ -150,3 +150,30 @@ def test_a_lockstep_run_through_an_impaired_link_is_the_same_run_twice(tmp_path)
         assert (tmp_path / "a" / log).read_bytes() == (tmp_path / "b" / log).read_bytes(), log
     counts = json.loads((tmp_path / "a" / "companion.run.json").read_text())["impairment"]
     assert counts["vehicle 0"]["lost"] > 0.15 * counts["vehicle 0"]["offered"]
+
+
+def test_a_motor_failure_on_one_vehicle_of_tether3_ends_in_a_controlled_descent(tmp_path):
+    """configs/scenarios/tether3_motor_failure.toml: 10.5 s into the carry vehicle 2's motor 1
+    loses 35 % of its thrust; its failure detector (PX4's FD_ACT_*) reports it in SYS_STATUS,
+    the companion stops the mission, and all three hold, then land together; the summary's
+    outcome names the motor failure. Controlled: every vehicle upright (tilt under 60 deg),
+    descending at under 2 m/s, landed and disarmed, the cables' tensions bounded."""
+    out = tmp_path / "run"
+    run = subprocess.run([sys.executable, "-m", "gcs", "run", str(ROOT / "configs" / "scenarios" /
+                                                                  "tether3_motor_failure.toml"),
+                          "--out", str(out), "--lockstep"], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert run.returncode == 1, run.stdout[-3000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["outcome"].startswith("aborted: sysid 2: the autopilot reports a motor failure"), summary["outcome"]
+    text = (out / "companion.log").read_text()
+    assert "Motor failure detected: motor 1" in text and text.count("the fleet is coupled and sysid 2 is out") == 2
+    companion = json.loads((out / "companion.run.json").read_text())
+    assert [v["phase"] for v in companion["vehicles"]] == ["done"] * 3  # all landed and disarmed
+    rows = [line.split(",") for line in (out / "truth.csv").read_text().splitlines()[1:]]
+    after = [f for f in rows if float(f[0]) >= 20.0]
+    vehicles = [f for f in after if int(f[1]) != 4]
+    tilt_deg = max(2 * math.degrees(math.asin(min(1.0, math.hypot(float(f[9]), float(f[10]))))) for f in vehicles)
+    assert tilt_deg < 60.0 and max(float(f[7]) for f in vehicles) < 2.0  # upright, no fall
+    last = {int(f[1]): float(f[4]) for f in rows}
+    assert all(z > -0.1 for z in last.values())  # everything on the ground, the payload too
+    assert max(float(f[12]) for f in vehicles) < 4 * 2.07  # the plan's tensions: 2.00 .. 2.07 N
