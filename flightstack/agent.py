@@ -111,7 +111,8 @@ class Agent:
         self.cleared_for_takeoff = False  # set by the node (a coupled fleet takes off together) ...
         self.cleared_to_climb = False  # ... once every vehicle is armed
         self.aborted = ""  # why the mission was stopped for this vehicle (its fault, or another's)
-        self.fault = ""  # what the autopilot reported wrong with this vehicle (a motor failure)
+        self.fault = ""  # what is wrong with this vehicle (a motor failure its autopilot reports, lost poses)
+        self.last_pose_s = 0.0  # when its last motion-capture pose came (its clock)
         self.taken_over = False  # found flying (a restarted companion): the mission resumes
         self._first_hold_enu_m: np.ndarray | None = None  # where a vehicle found in OFFBOARD is held
         self.setpoint = AttitudeThrust(LEVEL, 0.0)
@@ -159,6 +160,20 @@ class Agent:
         """A motion-capture pose of this vehicle (ignored when the autopilot's estimate is the source)."""
         if not self._from_autopilot:
             self.estimator.update(pose)
+            self.last_pose_s = self.now
+
+    def _check_poses(self) -> None:
+        """Flown on motion capture, a vehicle whose poses stop for pose_timeout_s is flown on its IMU
+        alone: it is handed to its autopilot, which lands it on its own estimate, and the vehicle is
+        at fault (a coupled fleet stops: `Companion`)."""
+        silent_s = self.now - self.last_pose_s
+        if (self._from_autopilot or self.fault or silent_s <= self.cfg.companion.pose_timeout_s
+                or self.phase not in (Phase.OFFBOARD, Phase.READY, Phase.MISSION, Phase.ABORT)):
+            return
+        self.fault = f"sysid {self.sys_id}: no motion-capture pose for {silent_s:.1f} s"
+        self.aborted = self.fault
+        self.log(f"{self.fault}: its autopilot lands it")
+        self._script = self._land(" (by its autopilot: no pose)")
 
     def _odometry_pose(self, odometry: AutopilotOdometry) -> PoseMeasurement:
         """The autopilot's estimate as the filter's pose measurement, in the world frame."""
@@ -214,6 +229,7 @@ class Agent:
             return
         if not fresh:
             return
+        self._check_poses()
         if now_s >= self._next_heartbeat_s:
             self._send(encode.heartbeat())
             self._next_heartbeat_s = now_s + 1.0

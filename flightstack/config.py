@@ -74,6 +74,8 @@ class CompanionTable(Schema):
     command_retries: Int = integer(8, ge=0, le=20, doc="tries after the first (9 tries: ~14 s with the defaults)")
     link_timeout_s: Real = real(3.0, ge=0.1, le=60.0, unit="s", doc="nothing heard from the vehicle for this long: "
                                                                     "link lost")
+    pose_timeout_s: Real = real(1.0, ge=0.05, le=60.0, unit="s", doc="flown on motion capture, a vehicle with no "
+                                                                     "pose for this long is landed by its autopilot")
     vehicle_clocks: Literal["shared", "per_vehicle"] = described(
         "shared", doc="shared: the vehicles stamp telemetry with one clock (this project's SITL); per_vehicle: each "
                       "with its own (real PX4, real vehicles), aligned at first contact")

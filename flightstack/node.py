@@ -116,14 +116,14 @@ class Companion:
                 return 2
             self.step(0.05)
         failed = [a for a in self.agents if a.phase != Phase.DONE]
-        stopped = [a for a in self.agents if a.phase == Phase.DONE and a.aborted]
+        stopped = [a for a in self.agents if a.phase == Phase.DONE and a.aborted and not a.fault]
         faults = [a.fault for a in self.agents if a.fault]
         self.exit_reason = "; ".join(
             faults + [a.failure if a.phase == Phase.FAILSAFE else f"vehicle {a.index} failed: {a.failure}"
                       for a in failed]) or "every vehicle landed"
         if stopped:
             self.exit_reason += f"; vehicle(s) {', '.join(str(a.index) for a in stopped)} held and landed"
-        return 0 if not failed and not stopped else 1
+        return 0 if not (failed or stopped or faults) else 1
 
     def step(self, timeout_s: float) -> None:
         """One pass: serve each vehicle as its telemetry arrives (route what came, advance its

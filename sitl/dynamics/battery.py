@@ -37,5 +37,6 @@ def battery_step(
     current = AVIONICS_CURRENT_A + hover_current_a * power_ratio + extra_current_a
     consumed = s.consumed_mah + current * dt_s / 3.6
     remaining = max(0.0, 1.0 - consumed / capacity_mah)
-    voltage = cells * (CELL_EMPTY_V + (CELL_FULL_V - CELL_EMPTY_V) * remaining - INTERNAL_RESISTANCE_OHM_PER_CELL * current)
+    voltage = max(0.0, cells * (CELL_EMPTY_V + (CELL_FULL_V - CELL_EMPTY_V) * remaining
+                                - INTERNAL_RESISTANCE_OHM_PER_CELL * current))
     return BatteryState(consumed, current, voltage, remaining)

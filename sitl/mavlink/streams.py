@@ -65,6 +65,11 @@ def heartbeat(s: VehicleSnapshot) -> mavlink.MAVLink_message:
     )
 
 
+def _clamp(x: float, lo: int, hi: int) -> int:
+    """A value into its integer field's range (a heavy load or a fault's drain must not overflow it)."""
+    return max(lo, min(hi, int(x)))
+
+
 def sys_status(s: VehicleSnapshot) -> mavlink.MAVLink_message:
     health = SENSORS_HEALTHY if s.ready else SENSORS_HEALTHY & ~NEEDS_CONVERGENCE
     present, enabled = SENSORS_PRESENT, SENSORS_ENABLED
@@ -77,8 +82,8 @@ def sys_status(s: VehicleSnapshot) -> mavlink.MAVLink_message:
     return mavlink.MAVLink_sys_status_message(
         present, enabled, health,
         150,  # load, per mille
-        int(s.battery.voltage_v * 1000.0),
-        int(s.battery.current_a * 100.0),
+        _clamp(s.battery.voltage_v * 1000.0, 0, 65534),  # uint16 mV (UINT16_MAX: unknown)
+        _clamp(s.battery.current_a * 100.0, 0, 32767),  # int16 cA
         int(round(s.battery.remaining * 100.0)),
         0,  # drop_rate_comm
         min(e.total, 65535),  # errors_comm: all rejected inbound messages
@@ -251,15 +256,15 @@ CHARGE_STATES = {BATTERY_OK: mavlink.MAV_BATTERY_CHARGE_STATE_OK, BATTERY_LOW: m
 
 def battery_status(s: VehicleSnapshot) -> mavlink.MAVLink_message:
     b = s.battery
-    cell_mv = int(b.voltage_v / s.battery_cells * 1000.0)
+    cell_mv = _clamp(b.voltage_v / s.battery_cells * 1000.0, 0, 65534)
     voltages = [cell_mv if i < s.battery_cells else 65535 for i in range(10)]
     remaining_s = int(b.remaining * s.battery_capacity_mah / 1000.0 / max(b.current_a, 0.1) * 3600.0)
     return mavlink.MAVLink_battery_status_message(
         0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO,
         2500,  # temperature cdegC
         voltages,
-        int(b.current_a * 100.0),
-        int(b.consumed_mah),
+        _clamp(b.current_a * 100.0, 0, 32767),
+        _clamp(b.consumed_mah, 0, 2**31 - 1),
         -1,
         int(round(b.remaining * 100.0)),
         remaining_s,

@@ -177,3 +177,58 @@ def test_a_motor_failure_on_one_vehicle_of_tether3_ends_in_a_controlled_descent(
     last = {int(f[1]): float(f[4]) for f in rows}
     assert all(z > -0.1 for z in last.values())  # everything on the ground, the payload too
     assert max(float(f[12]) for f in vehicles) < 4 * 2.07  # the plan's tensions: 2.00 .. 2.07 N
+
+
+def test_a_mocap_dropout_is_ridden_through_and_a_long_one_lands_the_vehicle(tmp_path):
+    """square1 with two motion-capture dropouts ([[faults]] kind mocap): 0.5 s at t = 10 s, which
+    the filter rides through on its IMU (estimate error under 1 cm), then one from t = 14 s
+    that outlasts pose_timeout_s (1 s): the companion hands the vehicle to its autopilot, which
+    lands it on its own estimate; the outcome says why."""
+    scenario = tmp_path / "dropouts.toml"
+    scenario.write_text(f'extends = "{ROOT / "configs" / "scenarios" / "square1.toml"}"\n'
+                        '[[faults]]\nkind = "mocap"\nt_s = 10.0\nduration_s = 0.5\n'
+                        '[[faults]]\nkind = "mocap"\nt_s = 14.0\nduration_s = 10.0\n')
+    out = tmp_path / "run"
+    run = subprocess.run([sys.executable, "-m", "gcs", "run", str(scenario), "--out", str(out), "--lockstep"],
+                         capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert run.returncode == 1, run.stdout[-3000:]
+    outcome = json.loads((out / "summary.json").read_text())["outcome"]
+    assert outcome == "aborted: sysid 1: no motion-capture pose for 1.0 s", outcome
+    truth = {}
+    for line in (out / "truth.csv").read_text().splitlines()[1:]:
+        f = line.split(",")
+        truth[round(float(f[0]), 3)] = (float(f[3]), float(f[2]), -float(f[4]))  # ENU
+    errors = []
+    for line in (out / "companion.csv").read_text().splitlines()[1:]:
+        f = line.split(",")
+        t = round(float(f[0]), 3)
+        if 10.0 <= t <= 10.6 and t in truth:
+            errors.append(math.dist((float(f[3]), float(f[4]), float(f[5])), truth[t]))
+    assert errors and max(errors) < 0.01
+    assert "no motion-capture pose for 1.0 s: its autopilot lands it" in (out / "companion.log").read_text()
+    assert truth[max(truth)][2] < 0.05  # landed
+    assert json.loads((out / "companion.run.json").read_text())["vehicles"][0]["phase"] == "done"
+
+
+def test_square1_flies_through_gusts_and_a_draining_battery_ends_in_its_failsafe(tmp_path):
+    """configs/scenarios/square1_gusts.toml completes (its error above still air's: the wind is
+    felt); the same with a battery drain ([[faults]] kind battery) ends in PX4's battery failsafe:
+    Return at the critical level, Land at the emergency level (COM_LOW_BAT_ACT = 3), which the
+    companion respects and reports."""
+    gusts = ROOT / "configs" / "scenarios" / "square1_gusts.toml"
+    drain = tmp_path / "drain.toml"
+    drain.write_text(f'extends = "{gusts}"\n[[faults]]\nkind = "battery"\nt_s = 9.0\ndrain_a = 1000.0\n')
+    errors, outcomes = {}, {}
+    for name, scenario in (("gusts", gusts), ("drain", drain)):
+        run = subprocess.run([sys.executable, "-m", "gcs", "run", str(scenario), "--out", str(tmp_path / name),
+                              "--lockstep"], capture_output=True, text=True, cwd=ROOT, timeout=300)
+        summary = json.loads((tmp_path / name / "summary.json").read_text())
+        errors[name], outcomes[name] = summary["vehicles"][0]["pos_rms_error_m"], (run.returncode, summary["outcome"])
+    assert outcomes["gusts"] == (0, "completed") and 0.03 < errors["gusts"] < 0.15, (errors, outcomes)
+    code, outcome = outcomes["drain"]
+    # the drain (1000 A) takes the pack from critical to emergency in 0.36 s, within a heartbeat
+    # (1 Hz): the companion may first see Return or already Land
+    assert code == 1 and outcome.startswith(("failsafe: sysid 1, AUTO.RTL", "failsafe: sysid 1, AUTO.LAND")), outcome
+    text = (tmp_path / "drain" / "companion.log").read_text()
+    assert text.index("says: Low battery level!") < text.index("Failsafe activated: critical battery, action: Return") \
+        < text.index("Failsafe activated: emergency battery, action: Land")
