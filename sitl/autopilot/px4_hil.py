@@ -89,6 +89,9 @@ class Px4HilAutopilot:
     def tick(self, estimate: Estimate) -> tuple[float, float, float, float]:
         return rotor_speed_commands(self.outputs, self.model)
 
+    def power_status(self, battery_remaining: float, esc_current_a: tuple[float, ...]) -> None:
+        """PX4 in the loop simulates its own battery and has its own failure detector: nothing to do."""
+
 
 def px4_sys_ids(sim_port_base: int, n: int) -> list[int]:
     """The system ids PX4 SITL gives the vehicles whose simulator ports start at sim_port_base
