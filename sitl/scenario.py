@@ -24,7 +24,7 @@
     [[arm.loads]]        t_s, mass_kg       (a grasped mass at the tool from t_s on)
     [[disturbances]]     vehicle, t_s, duration_s (0: to the end), torque_frd_nm
     [wind]      mean_ned_m_s, sigma_horizontal_m_s, sigma_vertical_m_s, length_horizontal_m, length_vertical_m
-    [[faults]]  kind = "motor" | "battery" | "mocap", vehicle, t_s, duration_s, motor,
+    [[faults]]  kind = "motor" | "battery" | "mocap" | "gnss", vehicle, t_s, duration_s, motor,
                 thrust_fraction, drain_a
     [security]  signing_key_file    (MAVLink 2 signing: the vehicles boot with that key)
     [params]    parameter overrides for every vehicle, e.g. COM_OF_LOSS_T = 0.5
@@ -312,9 +312,9 @@ class WindTable(Schema):
 class FaultTable(Schema):
     """[[faults]]: a scheduled fault (docs/faults.md, "Vehicle faults")."""
 
-    kind: Literal["motor", "battery", "mocap"] = described(
+    kind: Literal["motor", "battery", "mocap", "gnss"] = described(
         doc="motor: a rotor gives thrust_fraction of its thrust; battery: drain_a more current; mocap: the "
-            "motion-capture stream stops")
+            "motion-capture stream stops; gnss: the vehicle's receiver loses its fix")
     vehicle: Int = integer(0, ge=-1, le=249, doc="its index (mocap: -1 for every body)")
     t_s: Real = real(ge=0.0, le=1e7, unit="s")
     duration_s: Real = real(0.0, ge=0.0, le=1e7, unit="s", doc="0: to the end")

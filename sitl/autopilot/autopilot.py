@@ -181,6 +181,9 @@ class Autopilot:
         self.battery_level = BATTERY_OK  # the highest reached (PX4's warning only rises)
         self.motor_failed: tuple[int, ...] = ()  # motors the failure detector declared failed (latched)
         self._motor_low_since_us: dict[int, int] = {}
+        self.gnss_fix = True
+        self._gnss_lost_us: int | None = None  # when the fix went (None: it has one)
+        self._position_lost_said = False
         self._rebuild_gains()
 
     # ------------------------------------------------------------------ status
@@ -264,6 +267,8 @@ class Autopilot:
             return "motor failure detected"
         if self.battery_level >= BATTERY_CRITICAL:
             return "battery level critical"
+        if not self.position_valid and self.mode not in modes.STICK_MODES:
+            return "no local position"
         if not self.ready:
             return "system not ready (estimator initialising)"
         if self.mode in (modes.AUTO_LAND, modes.AUTO_RTL):
@@ -451,6 +456,7 @@ class Autopilot:
         self._check_offboard_loss()
         self._check_motors()
         self._check_battery()
+        self._check_position()
         thrust_prev = self.attitude_target.thrust
         landed = self.land.update(est.t_us, -est.position_ned_m[2], est.velocity_ned_m_s, thrust_prev, self._pos_g.hover_thrust)
         if not landed:
@@ -742,6 +748,36 @@ class Autopilot:
         """The battery's remaining charge (0..1) and each ESC's current [A], measured over the
         period just stepped: the battery failsafe's and the failure detector's inputs."""
         self.battery_remaining, self.esc_current_a = battery_remaining, esc_current_a
+
+    def gnss_status(self, fix: bool) -> None:
+        """Whether the receiver has a fix this period (the estimator's aiding)."""
+        if fix:
+            self._gnss_lost_us, self._position_lost_said = None, False
+        elif self._gnss_lost_us is None:
+            self._gnss_lost_us = self.t_us
+        self.gnss_fix = fix
+
+    @property
+    def position_valid(self) -> bool:
+        """PX4's EKF2: the local position stays valid, dead-reckoned, for EKF2_NOAID_TOUT without aiding."""
+        return self._gnss_lost_us is None or self.t_us - self._gnss_lost_us < self.params["EKF2_NOAID_TOUT"]
+
+    def _needs_position(self) -> bool:
+        """The mode flies on the local position (PX4's mode requirements): the automatic modes,
+        POSCTL, and OFFBOARD on position or velocity setpoints (not on attitude ones)."""
+        if self.mode == modes.OFFBOARD:
+            return isinstance(self._offboard_sp, OffboardPosition)
+        return self.mode == modes.POSCTL or self.mode.name.startswith("AUTO.")
+
+    def _check_position(self) -> None:
+        """A local position gone invalid in a mode that needs it: PX4's Descend (land where it is,
+        sinking at MPC_LAND_SPEED)."""
+        if self.position_valid or self._position_lost_said or not self.armed or self.land.landed:
+            return
+        if self._needs_position() and not self._descend:
+            self._position_lost_said = True
+            self._failsafe("no local position", "Descend", modes.AUTO_LAND)
+            self._descend = True
 
     def _check_motors(self) -> None:
         """PX4's actuator failure check (FailureDetector, FD_ACT_*): a motor commanded above

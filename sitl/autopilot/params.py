@@ -126,6 +126,8 @@ def _own_specs(model: VehicleModel, sys_id: int) -> list[ParamSpec]:
            "less than command x this is failing"),
         _i("FD_ACT_MOT_TOUT", 100, 10, 10000, "ms, for this long before it is declared failed"),
         _i("COM_ACT_FAIL_ACT", 0, 0, 4, "motor failure action: 0 warning only, 1 hold, 2 land, 3 return, 4 terminate"),
+        _i("EKF2_NOAID_TOUT", 5000000, 500000, 10000000, "us without GNSS (or other aiding) before the local "
+           "position is invalid"),
         _f("BAT_LOW_THR", 0.15, 0.12, 0.5, "", "low battery warning below this remaining charge"),
         _f("BAT_CRIT_THR", 0.07, 0.05, 0.5, "", "critical battery: COM_LOW_BAT_ACT"),
         _f("BAT_EMERGEN_THR", 0.05, 0.03, 0.5, "", "emergency battery: land"),

@@ -144,6 +144,9 @@ def gps_raw_int(s: VehicleSnapshot) -> mavlink.MAVLink_message:
     ground = math.hypot(vn, ve)
     cog_cdeg = int(round(math.degrees(math.atan2(ve, vn)) * 100.0)) % 36000
     alt_mm = int(round(s.alt_amsl_m * 1000.0))
+    if not s.gnss_fix:  # the receiver has lost it ([[faults]] kind gnss): no fix, no satellites
+        return mavlink.MAVLink_gps_raw_int_message(s.t_us, mavlink.GPS_FIX_TYPE_NO_FIX, 0, 0, 0, 65535, 65535,
+                                                   65535, 65535, 0, 0, 0, 0, 0, 0, 0)
     return mavlink.MAVLink_gps_raw_int_message(
         s.t_us, mavlink.GPS_FIX_TYPE_3D_FIX, int(round(s.lat_deg * 1e7)), int(round(s.lon_deg * 1e7)), alt_mm,
         70, 110, int(round(ground * 100.0)), cog_cdeg, 10, alt_mm, 900, 1780, 400, 0, 0,
@@ -154,8 +157,12 @@ ESTIMATOR_OK = 0x3FF  # PX4 SIH's ESTIMATOR_STATUS.flags once converged (attitud
 
 
 def estimator_status(s: VehicleSnapshot) -> mavlink.MAVLink_message:
+    flags = ESTIMATOR_OK if s.ready else 0
+    if not s.position_valid:  # PX4: horizontal position (relative and absolute) no longer valid
+        flags &= ~(mavlink.ESTIMATOR_POS_HORIZ_REL | mavlink.ESTIMATOR_POS_HORIZ_ABS | mavlink.ESTIMATOR_PRED_POS_HORIZ_REL
+                   | mavlink.ESTIMATOR_PRED_POS_HORIZ_ABS)
     return mavlink.MAVLink_estimator_status_message(
-        s.t_us, ESTIMATOR_OK if s.ready else 0, 0.03, 0.03, 0.01, 0.06, 0.0, NAN, 0.29, 0.29,
+        s.t_us, flags, 0.03, 0.03, 0.01, 0.06, 0.0, NAN, 0.29, 0.29,
     )
 
 

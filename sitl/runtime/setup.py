@@ -96,7 +96,8 @@ class FaultSetup:
     """A scheduled fault ([[faults]], docs/faults.md "Vehicle faults"), from start_us to end_us
     (0: to the end). kind "motor": that rotor gives only thrust_fraction of its thrust (it
     turns at sqrt(thrust_fraction) of its command); "battery": drain_a more current drawn;
-    "mocap": the motion-capture stream stops (vehicle -1: every body)."""
+    "mocap": the motion-capture stream stops (vehicle -1: every body); "gnss": the vehicle's
+    receiver loses its fix (its autopilot's estimate dead-reckons)."""
 
     kind: str
     vehicle: int

@@ -35,6 +35,12 @@ from sitl.sensors.imu import Imu, ImuSample
 from sitl.vehicle_model import GRAVITY_M_S2
 
 
+#: the acceleration error a GNSS-less estimate integrates, per horizontal axis [m/s^2] (an
+#: accelerometer bias and tilt error the EKF no longer observes: 0.6 m after 5 s at one sigma)
+GNSS_DR_ACCEL_SIGMA = 0.05
+FAKE_POSITION_TAU_S = 1.0  # how fast the velocity error fades once the position is declared invalid
+
+
 class Simulation:
     def __init__(
         self,
@@ -93,6 +99,12 @@ class Simulation:
             wind.length_vertical_m, self.tick_us * 1e-6,
             np.random.default_rng(np.random.SeedSequence([seed, 0x77696E64])))  # "wind": apart from the others
         self.wind_ned_m_s = np.zeros(3)
+        # a GNSS outage: the autopilot's estimate dead-reckons (north, east, vn, ve error), from an
+        # acceleration error drawn when the fix is lost (`_dead_reckon`)
+        self._dr = np.zeros((n, 4))
+        self._dr_accel = np.zeros((n, 2))
+        self._gnss_fix = [True] * n
+        self._gnss_rngs = [np.random.default_rng(np.random.SeedSequence([seed, 0x676E7373, i])) for i in range(n)]
         self._drag = np.array([np.diag(v.model.linear_drag_n_s_m) for v in vehicles])
         # the sensors' state and work arrays, one row per vehicle (`sitl.sensors.fleet_step`): the
         # Imu and EstimateErrorProcess objects give the initial state and the generators only
@@ -173,6 +185,7 @@ class Simulation:
                 elif f.active(self.t_us) and f.kind == "battery":
                     self._drain_a[f.vehicle] += f.drain_a
             self.W_cmd *= self._rotor_scale
+            self._dead_reckon(self.tick_us * 1e-6)
         if self.gusts is not None:
             self.wind_ned_m_s = w = self.gusts.step()
             for i in range(len(self.vehicles)):
@@ -180,6 +193,28 @@ class Simulation:
                 self.F_ext[i] = R @ self._drag[i] @ R.T @ w
             if self.payload is not None:
                 self.Pp[cables.PP_WIND] = w
+
+    def _dead_reckon(self, dt_s: float) -> None:
+        """Without a GNSS fix the autopilot's estimator (PX4's EKF2) integrates its IMU alone: its
+        horizontal position drifts from an acceleration error it can no longer observe, drawn
+        (GNSS_DR_ACCEL_SIGMA per axis) when the fix goes; once it declares the position invalid
+        (EKF2_NOAID_TOUT) its fake-position fusion stops the velocity error growing; when the fix
+        comes back the estimate resets to it. Each autopilot is told whether it has a fix."""
+        for i, ap in enumerate(self.autopilots):
+            fix = not self.fault_active("gnss", i)
+            if fix:
+                self._dr[i] = 0.0
+            else:
+                if self._gnss_fix[i]:
+                    self._dr_accel[i] = GNSS_DR_ACCEL_SIGMA * self._gnss_rngs[i].standard_normal(2)
+                if getattr(ap, "position_valid", True):
+                    self._dr[i, 2:] += self._dr_accel[i] * dt_s
+                else:  # declared invalid, PX4 fuses a fake stationary position: the velocity error fades
+                    self._dr[i, 2:] *= math.exp(-dt_s / FAKE_POSITION_TAU_S)
+                self._dr[i, :2] += self._dr[i, 2:] * dt_s
+            self._gnss_fix[i] = fix
+            if hasattr(ap, "gnss_status"):  # real PX4 in the loop has its own GNSS
+                ap.gnss_status(fix)
 
     def _apply_schedules(self) -> None:
         for d in self.disturbances:
@@ -276,6 +311,9 @@ class Simulation:
             r = imus[i]
             self.imu_samples[i] = ImuSample(self.t_us, (r[0], r[1], r[2]), (r[3], r[4], r[5]))
             e = ests[i]
+            if not self._gnss_fix[i]:
+                d = self._dr[i]
+                e[0], e[1], e[3], e[4] = e[0] + d[0], e[1] + d[1], e[3] + d[2], e[4] + d[3]
             self.estimates[i] = Estimate(self.t_us, (e[0], e[1], e[2]), (e[3], e[4], e[5]), (e[6], e[7], e[8], e[9]),
                                          (e[10], e[11], e[12]))
             m = v.model

@@ -93,3 +93,39 @@ def test_a_steady_wind_leans_a_hovering_vehicle_into_it(quad_model):
     drag_n = quad_model.linear_drag_n_s_m[0] * 5.0
     assert -tilt_north == pytest.approx(math.atan(drag_n / (quad_model.mass_kg * GRAVITY_M_S2)), rel=0.1)
     assert np.linalg.norm(h.pos[:2]) < 0.05  # ... and the position held
+
+
+def test_a_gnss_outage_dead_reckons_then_descends_where_position_is_needed(quad_model):
+    """Holding in AUTO.LOITER, the fix goes at t = 9 s: the estimate drifts from truth; after
+    EKF2_NOAID_TOUT (5 s) the local position is invalid and PX4's Descend lands the vehicle."""
+    h = _with(Harness(quad_model), faults=(FaultSetup("gnss", 0, 9_000_000, 0),))
+    h.fly_to_hover()
+    drift = []
+    while h.t < 13.5:
+        h.run(0.5)
+        est, truth = h.sim.estimates[0].position_ned_m, h.sim.truth(0).position_ned_m
+        drift.append(math.dist(est[:2], truth[:2]))
+    assert h.ap.mode == modes.AUTO_LOITER and h.ap.position_valid and not h.ap.gnss_fix
+    assert drift[-1] > 0.05 and drift[-1] > drift[len(drift) // 2]  # dead reckoning: the error grows
+    h.run(0.6)
+    assert not h.ap.position_valid and h.ap.mode == modes.AUTO_LAND
+    assert "Failsafe activated: no local position, action: Descend" in _texts(h)
+    h.run(15.0, until=lambda: not h.ap.armed)
+    assert not h.ap.armed and h.sim.truth(0).position_ned_m[2] > -0.05  # on the ground
+
+
+def test_offboard_attitude_flies_on_through_a_gnss_outage(quad_model):
+    """A companion flying attitude setpoints needs no local position (PX4's mode requirements):
+    no failsafe, and with the fix back the estimate is truth's again."""
+    from sitl.autopilot.inputs import OffboardAttitude
+
+    h = _with(Harness(quad_model), faults=(FaultSetup("gnss", 0, 9_000_000, 16_000_000),))
+    h.fly_to_hover()
+    hover = OffboardAttitude((1.0, 0.0, 0.0, 0.0), (None, None, None), h.ap._pos_g.hover_thrust)
+    h.run(0.2, setpoint=hover)
+    assert h.ap.set_mode(modes.OFFBOARD).result == 0
+    h.run(16.5 - h.t, setpoint=hover)
+    assert h.ap.mode == modes.OFFBOARD and h.ap.gnss_fix and h.ap.position_valid
+    assert not any("no local position" in t for t in _texts(h))
+    est, truth = h.sim.estimates[0].position_ned_m, h.sim.truth(0).position_ned_m
+    assert math.dist(est, truth) < 0.05
