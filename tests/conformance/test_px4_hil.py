@@ -129,8 +129,11 @@ def test_real_px4_takes_off_holds_flies_a_square_and_lands_on_the_projects_physi
 @pytest.mark.slow
 def test_tether3_with_three_real_px4_carries_the_payload(tmp_path):
     """Paper 000's transport, the companion unchanged, three real PX4 on the project's physics,
-    cables and payload."""
-    result = run_px4_hil(TETHER3, tmp_path / "run", timeout_s=300.0, instance_base=1, speed=SPEED)
+    cables and payload. In real time: three PX4, the SITL and the companion share 2 cores with
+    the rest of the suite, and the companion (in lockstep with no one: PX4 answers in real
+    time) must keep up (at x2 under the suite's load the SITL fell to x1.26 and the payload's
+    error grew from 0.09 m alone to 0.74 m, one run each)."""
+    result = run_px4_hil(TETHER3, tmp_path / "run", timeout_s=300.0, instance_base=1, speed=1.0)
     s = result.summary
     assert s["companion_exit_code"] == 0 and s["sitl_exit_code"] == 0, (tmp_path / "run" / "companion.log").read_text()
     assert all(c["repeated"] == c["skipped"] == c["timeouts"] == 0 for c in s["px4_lockstep"])
