@@ -38,11 +38,11 @@ from flightstack.link import encode
 from flightstack.missions import Mission
 from flightstack.topics import (
     AttitudeThrust,
-    Health,
     AutopilotOdometry,
     AutopilotPosition,
     AutopilotThrust,
     CommandAck,
+    Health,
     ImuSample,
     LandedState,
     ParamValue,

@@ -47,11 +47,10 @@ class VehicleStatus:
 
 @dataclass(frozen=True)
 class Health:
-    """SYS_STATUS: what the autopilot reports unhealthy of what it has (present and enabled)."""
+    """SYS_STATUS: whether the autopilot reports its motors healthy (MOTOR_OUTPUTS present and
+    enabled but not healthy: PX4's failure detector has found a motor failure)."""
 
-    motors_ok: bool  # MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS (PX4: its failure detector's motor failure)
-    battery_ok: bool
-    battery_remaining: float | None  # 0..1, None if not known
+    motors_ok: bool
 
 
 @dataclass(frozen=True)

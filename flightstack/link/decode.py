@@ -131,9 +131,7 @@ RESULT_NAMES = {v: k for k, v in vars(mavlink).items() if k.startswith("MAV_RESU
 def sys_status(m) -> Topic | Rejected:
     """A sensor is unhealthy when present and enabled but not healthy (MAVLink's SYS_STATUS)."""
     bad = m.onboard_control_sensors_present & m.onboard_control_sensors_enabled & ~m.onboard_control_sensors_health
-    remaining = None if m.battery_remaining < 0 else min(m.battery_remaining, 100) / 100.0
-    return Health(not bad & mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS, not bad & mavlink.MAV_SYS_STATUS_SENSOR_BATTERY,
-                  remaining)
+    return Health(not bad & mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
 
 
 def extended_sys_state(m) -> Topic | Rejected:
