@@ -153,7 +153,7 @@ def test_a_lockstep_run_through_an_impaired_link_is_the_same_run_twice(tmp_path)
 
 
 def test_a_motor_failure_on_one_vehicle_of_tether3_ends_in_a_controlled_descent(tmp_path):
-    """configs/scenarios/tether3_motor_failure.toml: 10.5 s into the carry vehicle 2's motor 1
+    """configs/scenarios/tether3_motor_failure.toml: 11.5 s into the carry vehicle 2's motor 1
     loses 35 % of its thrust; its failure detector (PX4's FD_ACT_*) reports it in SYS_STATUS,
     the companion stops the mission, and all three hold, then land together; the summary's
     outcome names the motor failure. Controlled: every vehicle upright (tilt under 60 deg),
