@@ -89,8 +89,15 @@ class Px4HilAutopilot:
     def tick(self, estimate: Estimate) -> tuple[float, float, float, float]:
         return rotor_speed_commands(self.outputs, self.model)
 
+    #: PX4 in the loop judges its own position (its GNSS is the HIL_GPS stream, which a [[faults]]
+    #: gnss does not cut): the dead reckoning of `Simulation` never applies to it
+    position_valid = True
+
     def power_status(self, battery_remaining: float, esc_current_a: tuple[float, ...]) -> None:
         """PX4 in the loop simulates its own battery and has its own failure detector: nothing to do."""
+
+    def gnss_status(self, fix: bool) -> None:
+        """PX4 in the loop has its own GNSS (HIL_GPS): nothing to do."""
 
 
 def px4_sys_ids(sim_port_base: int, n: int) -> list[int]:

@@ -78,8 +78,8 @@ class VehicleSnapshot:
         self.mission_seq = autopilot.mission_seq
         self.motor_failed = autopilot.motor_failed
         self.battery_level = autopilot.battery_level
-        self.gnss_fix = getattr(autopilot, "gnss_fix", True)
-        self.position_valid = getattr(autopilot, "position_valid", True)
+        self.gnss_fix = autopilot.gnss_fix
+        self.position_valid = autopilot.position_valid
         self.mission_total = len(autopilot.mission)
         self._ap = autopilot
 

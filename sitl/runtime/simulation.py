@@ -179,10 +179,10 @@ class Simulation:
         if self.faults:
             self._rotor_scale[:] = 1.0
             self._drain_a = [0.0] * len(self.vehicles)
-            for f in self.faults:
-                if f.active(self.t_us) and f.kind == "motor":
+            for f in (f for f in self.faults if f.active(self.t_us)):
+                if f.kind == "motor":
                     self._rotor_scale[f.vehicle, f.motor] = math.sqrt(f.thrust_fraction)
-                elif f.active(self.t_us) and f.kind == "battery":
+                elif f.kind == "battery":
                     self._drain_a[f.vehicle] += f.drain_a
             self.W_cmd *= self._rotor_scale
             self._dead_reckon(self.tick_us * 1e-6)
@@ -207,14 +207,13 @@ class Simulation:
             else:
                 if self._gnss_fix[i]:
                     self._dr_accel[i] = GNSS_DR_ACCEL_SIGMA * self._gnss_rngs[i].standard_normal(2)
-                if getattr(ap, "position_valid", True):
+                if ap.position_valid:
                     self._dr[i, 2:] += self._dr_accel[i] * dt_s
                 else:  # declared invalid, PX4 fuses a fake stationary position: the velocity error fades
                     self._dr[i, 2:] *= math.exp(-dt_s / FAKE_POSITION_TAU_S)
                 self._dr[i, :2] += self._dr[i, 2:] * dt_s
             self._gnss_fix[i] = fix
-            if hasattr(ap, "gnss_status"):  # real PX4 in the loop has its own GNSS
-                ap.gnss_status(fix)
+            ap.gnss_status(fix)
 
     def _apply_schedules(self) -> None:
         for d in self.disturbances:
