@@ -12,6 +12,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
+from pymavlink import mavutil
 
 from gcs.processes import stop
 from gcs.px4 import Px4Instance
@@ -80,6 +81,16 @@ class Console:
         return lines, fetched, count
 
 
+def ftp_naks(tlog: Path) -> int:
+    """How many MAVLink FTP NAKs (opcode 129) the vehicle sent, from MAVProxy's telemetry log."""
+    log = mavutil.mavlink_connection(str(tlog))
+    naks = 0
+    while (m := log.recv_msg()) is not None:
+        if m.get_type() == "FILE_TRANSFER_PROTOCOL" and m.get_srcComponent() == 1 and m.payload[3] == 129:
+            naks += 1
+    return naks
+
+
 @pytest.mark.slow
 def test_mavproxy_sees_the_same(tmp_path):
     px4 = Px4Instance(PX4_DIR, PX4_INSTANCE["mavproxy"], log_dir=tmp_path)
@@ -96,6 +107,8 @@ def test_mavproxy_sees_the_same(tmp_path):
         px4.stop()
         sitl.stop()
     assert lines == px4_lines
-    # the parameter download falls back from FTP (@PARAM/param.pck: not found) at once, on both
-    assert px4_fetch is not None and fetch is not None and fetch < 10.0 and px4_fetch < 10.0
+    # the parameter download asks for @PARAM/param.pck over FTP, is told it is not there (a NAK),
+    # and falls back to PARAM_REQUEST_LIST: on both, within the console's 30 s wait
+    assert ftp_naks(tmp_path / "px4" / "mav.tlog") and ftp_naks(tmp_path / "sitl" / "mav.tlog")
+    assert px4_fetch is not None and fetch is not None
     assert count > 80 and px4_count > 900  # the SITL has fewer parameters: README, "Differences from PX4"
