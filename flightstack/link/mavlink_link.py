@@ -100,6 +100,9 @@ class Endpoint:
         self.name = name
         scheme, addr = parse_url(url)
         self.stream = scheme == "serial"  # bytes, not datagrams: frames may span reads
+        # a byte stream opened while the autopilot is talking starts inside a frame: what comes
+        # before the first whole frame is the joining, not a malformed frame
+        self.joined = not self.stream
         self.parser = mavlink.MAVLink(None)
         self.parser.robust_parsing = True
         self.newest_stamp_ms = -1  # newest stamped telemetry from this endpoint
@@ -244,8 +247,12 @@ class MavlinkLink:
                 self.counters[f"{ep.name}: ignored message id {m.get_msgId()}"] += 1
                 continue
             if isinstance(m, mavlink.MAVLink_bad_data):
-                self.counters[f"{ep.name}: malformed"] += 1
+                if ep.joined:
+                    self.counters[f"{ep.name}: malformed"] += 1
+                else:
+                    self.counters[f"{ep.name}: bytes before the first frame"] += len(m.data)
                 continue
+            ep.joined = True
             if ep.peer is None:
                 ep.peer = addr
             decoder = decode.DECODERS.get(m.get_msgId())

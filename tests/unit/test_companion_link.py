@@ -1,6 +1,7 @@
 """The companion's link layer: topics come out converted, bad messages are rejected and counted."""
 
 import math
+import os
 import struct
 import socket
 import time
@@ -79,6 +80,28 @@ def test_bad_messages_are_rejected_and_counted(link):
     assert sum(v for k, v in c.items() if k.startswith("vehicle 0: rejected HIGHRES_IMU")) == 2
     assert sum(v for k, v in c.items() if k.startswith("mocap: rejected ATT_POS_MOCAP")) == 2
     assert sum(v for k, v in c.items() if k.startswith("vehicle 0: rejected HEARTBEAT")) == 1
+
+
+def test_a_serial_line_joined_mid_frame_counts_the_cut_frame_apart_from_malformed_ones():
+    """A companion that opens the line while the autopilot talks starts inside a frame: those
+    bytes are the joining; a frame cut after the first whole one is malformed."""
+    master, slave = os.openpty()
+    lk = MavlinkLink([f"serial://{os.ttyname(slave)}:921600"], ["vehicle 0"], 245, 191)
+    try:
+        hb = frame(mavlink.MAVLink_heartbeat_message(2, 12, 0, 0, 4, 3))
+        os.write(master, hb[7:] + hb)  # the tail of a frame, then a whole one
+        got = receive(lk)
+        assert [type(r.topic) for r in got] == [VehicleStatus]
+        assert lk.counters["vehicle 0: bytes before the first frame"] == len(hb) - 7
+        assert "vehicle 0: malformed" not in lk.counters
+        os.write(master, hb[:9] + b"\x00" * 30 + hb)  # a frame cut short, then a whole one
+        got = receive(lk)
+        assert [type(r.topic) for r in got] == [VehicleStatus]
+        assert lk.counters["vehicle 0: malformed"] >= 1
+    finally:
+        lk.close()
+        os.close(master)
+        os.close(slave)
 
 
 def test_connection_urls():
