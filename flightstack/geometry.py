@@ -15,15 +15,18 @@ def _floats(v) -> list | tuple:
     return v.tolist() if isinstance(v, np.ndarray) else v
 
 
+def quat_product(a, b) -> tuple[float, float, float, float]:
+    """The Hamilton product a b of two quaternions given as sequences of floats."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw)
+
+
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    aw, ax, ay, az = _floats(a)
-    bw, bx, by, bz = _floats(b)
-    return np.array([
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    ])
+    return np.array(quat_product(_floats(a), _floats(b)))
 
 
 def quat_conj(q: np.ndarray) -> np.ndarray:

@@ -84,9 +84,9 @@ class FixedTimeGains(Schema):
         return first * (1.0 + M_bar / (m_bar * (1.0 - math.sqrt(2.0 * eta) / mu)))
 
 
-def sig(x: np.ndarray, a: float) -> np.ndarray:
-    """|x|^a sign(x), per component."""
-    return np.sign(x) * np.abs(x) ** a
+def sig(x: float, a: float) -> float:
+    """|x|^a sign(x)."""
+    return (1.0 if x > 0.0 else -1.0 if x < 0.0 else 0.0) * abs(x) ** a
 
 
 class FixedTimeSmc:
@@ -98,42 +98,50 @@ class FixedTimeSmc:
         self.reset()
 
     def reset(self, thrust_enu_n: np.ndarray | None = None) -> None:
-        self._int_u0 = np.zeros(3)
-        self._int_eta = np.zeros(3)
+        self._int_u0 = [0.0, 0.0, 0.0]
+        self._int_eta = [0.0, 0.0, 0.0]
         if thrust_enu_n is not None:
-            self._int_eta = GRAVITY_M_S2 * E3 - np.asarray(thrust_enu_n, float) / self.vehicle.mass_kg
+            self._int_eta = (GRAVITY_M_S2 * E3 - np.asarray(thrust_enu_n, float) / self.vehicle.mass_kg).tolist()
         self._saturated = False
-        self._v0: np.ndarray | None = None
-        self._vd0: np.ndarray | None = None
+        self._v0: list[float] | None = None
+        self._vd0: list[float] | None = None
         self._t_prev: float | None = None
         self.s = np.zeros(3)
 
     def acceleration(self, t_s: float, r: np.ndarray, v: np.ndarray, reference: Reference) -> np.ndarray:
         """u / m - g e3 of eq. 32: the acceleration the controller asks for (also for tests on
-        the double integrator)."""
+        the double integrator). Per axis on Python floats (numpy's 3-vectors cost ~45 us a step
+        here), in the vector formulas' order of operations."""
         g = self.g
         dt = 0.0 if self._t_prev is None else max(0.0, t_s - self._t_prev)
         self._t_prev = t_s
+        r, v, r_d, v_d = (np.asarray(x, float).tolist() for x in (r, v, reference.position_enu_m,
+                                                                   reference.velocity_enu_m_s))
         if self._v0 is None:
-            self._v0, self._vd0 = v.copy(), reference.velocity_enu_m_s.copy()
-        e, e_v = r - reference.position_enu_m, v - reference.velocity_enu_m_s
-        u0 = -g.k1 * (sig(e, g.alpha1) + sig(e_v, g.alpha2)) - g.k2 * (sig(e, g.beta1) + sig(e_v, g.beta2))
-        self._int_u0 += u0 * dt  # the integrals run up to this step (forward Euler)
-        s = (v - self._v0 - (reference.velocity_enu_m_s - self._vd0)) - self._int_u0
+            self._v0, self._vd0 = v, v_d
+        u0, s = [], []
+        for k in range(3):
+            e, e_v = r[k] - r_d[k], v[k] - v_d[k]
+            u0.append(-g.k1 * (sig(e, g.alpha1) + sig(e_v, g.alpha2)) - g.k2 * (sig(e, g.beta1) + sig(e_v, g.beta2)))
+            self._int_u0[k] += u0[k] * dt  # the integrals run up to this step (forward Euler)
+            s.append((v[k] - self._v0[k] - (v_d[k] - self._vd0[k])) - self._int_u0[k])  # eq. 28
         if self._saturated:  # restart the sliding mode where saturation leaves the vehicle: s = 0
-            self._int_u0 += s
-            s = np.zeros(3)
-        norm = float(np.linalg.norm(s))
+            self._int_u0 = [i + s_k for i, s_k in zip(self._int_u0, s)]
+            s = [0.0, 0.0, 0.0]
+        norm = math.sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2])
         if norm > 0.0:
-            self._int_eta += g.eta * s / norm * dt
-        u_st = (-g.mu * s / math.sqrt(norm) - g.lam * s * norm ** (g.p - 1.0) if norm > 0.0 else np.zeros(3)) - self._int_eta
-        self.s = s
-        return u_st + u0
+            self._int_eta = [i + g.eta * s_k / norm * dt for i, s_k in zip(self._int_eta, s)]
+            root, power = math.sqrt(norm), norm ** (g.p - 1.0)
+            u_st = [-g.mu * s_k / root - g.lam * s_k * power - i for s_k, i in zip(s, self._int_eta)]  # eq. 29
+        else:
+            u_st = [0.0 - i for i in self._int_eta]
+        self.s = np.array(s)
+        return np.array([a + b for a, b in zip(u_st, u0)])
 
     def update(self, t_s: float, estimate: StateEstimate, reference: Reference) -> AttitudeThrust:
-        a = self.acceleration(t_s, estimate.position_enu_m, estimate.velocity_enu_m_s, reference)
+        a = self.acceleration(t_s, estimate.position_enu_m, estimate.velocity_enu_m_s, reference).tolist()
         m = self.vehicle.mass_kg
-        u = m * (a + GRAVITY_M_S2 * E3)  # eq. 32
+        u = [m * (a_k + g_k) for a_k, g_k in zip(a, (0.0, 0.0, GRAVITY_M_S2))]  # eq. 32: m (a + g e3)
         u = limit_tilt(u, math.radians(self.g.tilt_max_deg), 0.2 * m * GRAVITY_M_S2)
-        self._saturated = float(np.linalg.norm(u)) > self.vehicle.thrust_max_n
+        self._saturated = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]) > self.vehicle.thrust_max_n
         return attitude_thrust(u, reference.yaw_rad, self.vehicle)

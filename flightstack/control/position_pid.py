@@ -42,27 +42,34 @@ class PositionPid:
     def __init__(self, gains: PidGains, vehicle: VehicleParameters):
         self.g = gains
         self.vehicle = vehicle
-        self._kp, self._kd, self._ki = (np.array(k) for k in (gains.kp, gains.kd, gains.ki))
+        self._gains = tuple(zip(gains.kp, gains.kd, gains.ki))  # per axis (k_p, k_d, k_i)
+        self._tilt_max_rad = math.radians(gains.tilt_max_deg)
         self.reset()
 
     def reset(self, thrust_enu_n: np.ndarray | None = None) -> None:
-        self._integral = np.zeros(3)
+        self._integral = [0.0, 0.0, 0.0]
         if thrust_enu_n is not None:
             lim = self.g.integral_limit_m_s2
             self._integral = np.clip(np.asarray(thrust_enu_n, float) / self.vehicle.mass_kg - GRAVITY_M_S2 * E3,
-                                     -lim, lim)
+                                     -lim, lim).tolist()
         self._t_prev: float | None = None
 
     def update(self, t_s: float, estimate: StateEstimate, reference: Reference) -> AttitudeThrust:
+        """One control step, per axis on Python floats (numpy's 3-vectors cost ~30 us a step here;
+        the arithmetic, and its order, is the vector formula's, to the bit)."""
         dt = 0.0 if self._t_prev is None else max(0.0, t_s - self._t_prev)
         self._t_prev = t_s
-        e = reference.position_enu_m - estimate.position_enu_m
-        e_v = reference.velocity_enu_m_s - estimate.velocity_enu_m_s
-        lim = self.g.integral_limit_m_s2
-        near = np.abs(e) < self.g.integral_zone_m
-        self._integral = np.clip(self._integral + near * self._ki * e * dt, -lim, lim)
-        a = reference.acceleration_enu_m_s2 + self._kp * e + self._kd * e_v + self._integral
+        lim, zone = self.g.integral_limit_m_s2, self.g.integral_zone_m
         m = self.vehicle.mass_kg
-        u = m * (a + GRAVITY_M_S2 * E3)
-        u = limit_tilt(u, math.radians(self.g.tilt_max_deg), 0.2 * m * GRAVITY_M_S2)
+        r_d, v_d, a_d, r, v = (np.asarray(x, float).tolist() for x in (
+            reference.position_enu_m, reference.velocity_enu_m_s, reference.acceleration_enu_m_s2,
+            estimate.position_enu_m, estimate.velocity_enu_m_s))
+        u = []
+        for k, (k_p, k_d, k_i) in enumerate(self._gains):
+            e, e_v = r_d[k] - r[k], v_d[k] - v[k]
+            near = 1.0 if abs(e) < zone else 0.0
+            self._integral[k] = min(max(self._integral[k] + near * k_i * e * dt, -lim), lim)
+            a = a_d[k] + k_p * e + k_d * e_v + self._integral[k]
+            u.append(m * (a + (GRAVITY_M_S2 if k == 2 else 0.0)))  # u = m (a + g e3)
+        u = limit_tilt(u, self._tilt_max_rad, 0.2 * m * GRAVITY_M_S2)
         return attitude_thrust(u, reference.yaw_rad, self.vehicle)

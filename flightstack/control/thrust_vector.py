@@ -23,15 +23,16 @@ from flightstack.geometry import quat_from_euler_zyx
 from flightstack.topics import AttitudeThrust
 
 
-def limit_tilt(u: np.ndarray, tilt_max_rad: float, u_z_min: float) -> np.ndarray:
-    """Keep the thrust vector within tilt_max of vertical and its vertical part above u_z_min."""
-    ux, uy, uz = u
+def limit_tilt(u, tilt_max_rad: float, u_z_min: float) -> tuple[float, float, float]:
+    """Keep the thrust vector within tilt_max of vertical and its vertical part above u_z_min
+    (a tuple of floats: what `attitude_thrust` takes, at a fraction of a 3-array's cost)."""
+    ux, uy, uz = (float(c) for c in u)
     uz = max(uz, u_z_min)
     horiz = math.hypot(ux, uy)
     limit = uz * math.tan(tilt_max_rad)
     if horiz > limit:
         ux, uy = ux * limit / horiz, uy * limit / horiz
-    return np.array([ux, uy, uz])
+    return ux, uy, uz
 
 
 def attitude_thrust(u: np.ndarray, psi_d: float, vehicle: VehicleParameters) -> AttitudeThrust:

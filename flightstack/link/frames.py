@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from flightstack.geometry import quat_conj, quat_mul
+from flightstack.geometry import quat_conj, quat_mul, quat_product
 
 _S = math.sqrt(0.5)
 Q_ENU_NED = np.array([0.0, _S, _S, 0.0])  # rotation taking NED coordinates to ENU
@@ -48,9 +48,14 @@ def q_ned_frd_to_enu_flu(q_ned_frd) -> np.ndarray:
     return q if q[0] >= 0.0 else -q
 
 
+_Q_NED_ENU = tuple(quat_conj(Q_ENU_NED).tolist())
+_Q_FLU_FRD = tuple(quat_conj(Q_FRD_FLU).tolist())
+
+
 def q_enu_flu_to_ned_frd(q_enu_flu) -> np.ndarray:
-    q = quat_mul(quat_mul(quat_conj(Q_ENU_NED), np.asarray(q_enu_flu, dtype=float)), quat_conj(Q_FRD_FLU))
-    return q if q[0] >= 0.0 else -q
+    """The setpoint's attitude, once per vehicle and period: on floats (a third of numpy's cost)."""
+    q = quat_product(quat_product(_Q_NED_ENU, [float(c) for c in q_enu_flu]), _Q_FLU_FRD)
+    return np.array(q) if q[0] >= 0.0 else -np.array(q)
 
 
 def yaw_ned_to_enu(yaw_ned: float) -> float:
