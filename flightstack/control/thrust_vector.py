@@ -16,8 +16,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from flightstack.control.base import VehicleParameters
 from flightstack.geometry import quat_from_euler_zyx
 from flightstack.topics import AttitudeThrust
@@ -35,7 +33,7 @@ def limit_tilt(u, tilt_max_rad: float, u_z_min: float) -> tuple[float, float, fl
     return ux, uy, uz
 
 
-def attitude_thrust(u: np.ndarray, psi_d: float, vehicle: VehicleParameters) -> AttitudeThrust:
+def attitude_thrust(u, psi_d: float, vehicle: VehicleParameters) -> AttitudeThrust:
     """Paper 000 eq. 20: force vector u [N] (ENU) and heading -> attitude setpoint and normalised thrust."""
     ux, uy, uz = u
     theta_d = math.atan((ux * math.cos(psi_d) + uy * math.sin(psi_d)) / uz)
