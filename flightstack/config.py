@@ -100,9 +100,9 @@ class CompanionTable(Schema):
 @lru_cache(maxsize=8)
 def companion_model(registry: MissionRegistry) -> type[CompanionTable]:
     """[companion] with `mission` one of the registry's missions (by kind)."""
-    configs = tuple(cls.Config for cls in registry.types.values())
+    configs = registry.configs
     mission = Annotated[Union[configs], Field(discriminator="kind")] if len(configs) > 1 else configs[0]
-    default = registry.get("square").Config() if "square" in registry.types else ...
+    default = registry.config("square")() if "square" in registry.kinds else ...
     return create_model("Companion", __base__=CompanionTable,
                         mission=(mission, described(default, doc="kind and the mission's fields")))
 

@@ -15,41 +15,66 @@ from importlib.metadata import entry_points
 
 from flightstack.missions.base import FleetSettings, FlyingVehicle, Mission, MissionBase, ParamSetting
 
-__all__ = ["FleetSettings", "FlyingVehicle", "Mission", "MissionBase", "MissionRegistry", "ParamSetting",
+__all__ = ["BuiltinMission", "FleetSettings", "FlyingVehicle", "Mission", "MissionBase", "MissionRegistry", "ParamSetting",
            "builtin_missions"]
 
-BUILTIN = ("square", "transport", "swing", "manipulator", "dual_arm")
+# kind, and the class in flightstack/missions/<kind>/config.py that validates its table
+BUILTIN = (("square", "SquareConfig"), ("transport", "TransportConfig"), ("swing", "SwingConfig"),
+           ("manipulator", "ManipulatorConfig"), ("dual_arm", "DualArmConfig"))
 ENTRY_POINT_GROUP = "flightstack.missions"
 
 
 @dataclass(frozen=True)
-class MissionRegistry:
-    missions: tuple[type, ...] = ()  # mission classes, each with its `kind`
+class BuiltinMission:
+    """A built-in mission before it is flown: its kind and configuration, its class imported by
+    `load` (a companion imports only the mission it flies, not every mission's planners)."""
 
-    @property
-    def types(self) -> dict[str, type]:
-        return {cls.kind: cls for cls in self.missions}
+    kind: str
+    Config: type
+    module: str  # the module whose MISSION is the mission's class
+
+    def load(self) -> type:
+        return import_module(self.module).MISSION
+
+
+@dataclass(frozen=True)
+class MissionRegistry:
+    missions: tuple = ()  # mission classes (each with its `kind` and `Config`), or BuiltinMission entries
 
     def with_mission(self, mission_type: type) -> "MissionRegistry":
         return MissionRegistry(tuple(c for c in self.missions if c.kind != mission_type.kind) + (mission_type,))
 
     def get(self, kind: str) -> type:
-        try:
-            return self.types[kind]
-        except KeyError:
-            raise KeyError(f"unknown mission kind {kind!r} (known: {', '.join(self.types)})") from None
+        """The mission class of `kind` (a built-in one imported now)."""
+        for entry in self.missions:
+            if entry.kind == kind:
+                return entry.load() if isinstance(entry, BuiltinMission) else entry
+        raise KeyError(f"unknown mission kind {kind!r} (known: {', '.join(self.kinds)})")
+
+    def config(self, kind: str) -> type:
+        """The configuration class of `kind`, without importing its mission."""
+        for entry in self.missions:
+            if entry.kind == kind:
+                return entry.Config
+        raise KeyError(f"unknown mission kind {kind!r} (known: {', '.join(self.kinds)})")
+
+    @property
+    def configs(self) -> tuple[type, ...]:
+        return tuple(entry.Config for entry in self.missions)
 
     @property
     def kinds(self) -> tuple[str, ...]:
-        return tuple(self.types)
+        return tuple(entry.kind for entry in self.missions)
 
 
 @lru_cache(maxsize=1)
 def builtin_missions() -> MissionRegistry:
     """The project's missions and those installed packages declare (entry points)."""
     registry = MissionRegistry()
-    for kind in BUILTIN:
-        registry = registry.with_mission(import_module(f"flightstack.missions.{kind}.mission").MISSION)
+    for kind, config in BUILTIN:
+        entry = BuiltinMission(kind, getattr(import_module(f"flightstack.missions.{kind}.config"), config),
+                               f"flightstack.missions.{kind}.mission")
+        registry = registry.with_mission(entry)
     for ep in entry_points(group=ENTRY_POINT_GROUP):
         registry = registry.with_mission(ep.load())
     return registry

@@ -1,6 +1,8 @@
 """The configuration schemas: published and current, overlays, the companion's model against the world."""
 
 import json
+import subprocess
+import sys
 import textwrap
 from pathlib import Path
 
@@ -87,3 +89,20 @@ def test_a_model_error_is_refused_unless_it_is_declared(tmp_path):
             load(wrong)
     meant = write(tmp_path, "meant.toml", 'model_errors = ["payload_mass_kg"]\n' + text)
     assert load_scenario(meant).payload.mass_kg == 0.5 and config.load(meant).mission.payload_mass_kg == 0.6
+
+
+def test_a_companion_imports_only_the_mission_it_flies():
+    """Loading a scenario validates its table against every mission's configuration, but imports
+    only the flown mission's module (a square flight does not pay for the planners, the QP solver
+    and scipy's splines at every start)."""
+    probe = (
+        "import sys\n"
+        "from pathlib import Path\n"
+        "from flightstack import config\n"
+        "from flightstack.missions import builtin_missions\n"
+        f"cfg = config.load(Path({str(SCENARIOS / 'square1.toml')!r}), None, None)\n"
+        "builtin_missions().get(cfg.mission.kind)\n"
+        "print(sorted(m for m in sys.modules if m.endswith('.mission') and m.startswith('flightstack.missions')))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, cwd=ROOT, check=True).stdout
+    assert out.strip() == "['flightstack.missions.square.mission']"
