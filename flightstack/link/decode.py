@@ -47,7 +47,7 @@ class Rejected:
 
 
 def _finite(*values) -> bool:
-    return all(math.isfinite(v) for v in values)
+    return all(map(math.isfinite, values))
 
 
 def heartbeat(m) -> Topic | Rejected:
@@ -72,13 +72,14 @@ def highres_imu(m) -> Topic | Rejected:
 
 def _pose(m, what: str) -> tuple[np.ndarray, np.ndarray] | Rejected:
     """A pose message's position (ENU) and unit attitude (FLU -> ENU), checked."""
-    p = (m.x, m.y, m.z)
-    if not _finite(*p, *m.q) or max(map(abs, p)) > MAX_POSITION_M:
+    p, q = (m.x, m.y, m.z), m.q
+    if not _finite(*p, *q) or max(map(abs, p)) > MAX_POSITION_M:
         return Rejected(f"{what} not finite or out of range")
-    n = math.sqrt(sum(c * c for c in m.q))
+    qw, qx, qy, qz = q
+    n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
     if abs(n - 1.0) > 0.05:
         return Rejected(f"{what} quaternion norm {n:.3g}")
-    return frames.ned_to_enu(p), frames.q_ned_frd_to_enu_flu(np.asarray(m.q) / n)
+    return frames.ned_to_enu(p), frames.q_ned_frd_to_enu_flu((qw / n, qx / n, qy / n, qz / n))
 
 
 def att_pos_mocap(m) -> Topic | Rejected:
@@ -104,7 +105,7 @@ def _pose_variances(cov) -> tuple[float | None, float | None]:
     """Mean position and attitude variances from a 6x6 pose covariance's upper triangle (21
     values, row-major: x, y, z, roll, pitch, yaw); None, None when it is unknown (NaN first, as
     MAVLink says, or any NaN) or its first variance is not positive."""
-    if not _finite(*(cov[i] for i in (0, 6, 11, 15, 18, 20))) or cov[0] <= 0.0:
+    if not _finite(cov[0], cov[6], cov[11], cov[15], cov[18], cov[20]) or cov[0] <= 0.0:
         return None, None
     return (cov[0] + cov[6] + cov[11]) / 3.0, (cov[15] + cov[18] + cov[20]) / 3.0
 

@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from flightstack.geometry import quat_conj, quat_mul, quat_product
+from flightstack.geometry import quat_conj, quat_product
 
 _S = math.sqrt(0.5)
 Q_ENU_NED = np.array([0.0, _S, _S, 0.0])  # rotation taking NED coordinates to ENU
@@ -43,9 +43,14 @@ def frd_to_flu(v) -> np.ndarray:
 flu_to_frd = frd_to_flu  # the same sign flip both ways
 
 
+_Q_ENU_NED = tuple(Q_ENU_NED.tolist())
+_Q_FRD_FLU = tuple(Q_FRD_FLU.tolist())
+
+
 def q_ned_frd_to_enu_flu(q_ned_frd) -> np.ndarray:
-    q = quat_mul(quat_mul(Q_ENU_NED, np.asarray(q_ned_frd, dtype=float)), Q_FRD_FLU)
-    return q if q[0] >= 0.0 else -q
+    """A received attitude (every pose): on floats, as `q_enu_flu_to_ned_frd`."""
+    q = quat_product(quat_product(_Q_ENU_NED, [float(c) for c in q_ned_frd]), _Q_FRD_FLU)
+    return np.array(q) if q[0] >= 0.0 else -np.array(q)
 
 
 _Q_NED_ENU = tuple(quat_conj(Q_ENU_NED).tolist())

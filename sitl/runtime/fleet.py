@@ -3,10 +3,11 @@
 `Fleet.step()` is one control period:
 
 1. give the autopilots the current time and handle every datagram waiting,
-2. run the autopilots and the physics (`Simulation.step`),
-3. send the motion-capture poses that are due, then each vehicle's telemetry,
-   stamped with the new simulated time (mocap first, so that a lockstep
-   companion has both when it answers the vehicle's period),
+2. run the autopilots and the physics (`Simulation.step_physics`),
+3. send the motion-capture poses that are due, then sample the sensors
+   (`Simulation.sense`) and send each vehicle's telemetry, stamped with the new
+   simulated time (mocap first, so that a lockstep companion has both when it
+   answers the vehicle's period, and works on the poses while the sensors run),
 4. append to the truth log if one is kept.
 
 Pacing (wall clock, lockstep) is in `sitl.runtime.pacing`; this module only
@@ -28,6 +29,7 @@ from sitl.dynamics import cables
 from sitl.dynamics import quadrotor as quad
 from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.params import Parameters, default_specs
+from sitl.mavlink import wire
 from sitl.mavlink.arm_telemetry import ArmTelemetry
 from sitl.mavlink.cable_arm_telemetry import CableArmTelemetry
 from sitl.geo import LocalFrame
@@ -74,7 +76,6 @@ class Fleet:
                               scenario.aerial_arms, scenario.wind, scenario.faults)
         mocap_seed = np.random.SeedSequence([sim_cfg.seed, 0x6D6F636170])  # "mocap": apart from the vehicles'
         self.mocap = Mocap(scenario.mocap, np.random.default_rng(mocap_seed)) if scenario.mocap.enabled else None
-        self._mocap_mav = mavlink.MAVLink(None)
         self._mocap_seq: dict[BodyId, int] = {}
         self.mocap_link: UdpLink | None = None
         self.payload_telemetry: PayloadTelemetry | None = None
@@ -222,10 +223,11 @@ class Fleet:
                 link.transport.new_period()
         self.poll(0.0)
         self.release()
-        self.sim.step()
+        self.sim.step_physics()
         t = self.sim.t_us
         if self.mocap is not None:
             self._send_mocap(self.mocap.update(t, self._tracked_bodies()))
+        self.sim.sense()
         if self.payload_telemetry is not None:
             self.payload_telemetry.send(t, self.endpoints)
         if self.arm_telemetry is not None:
@@ -262,14 +264,12 @@ class Fleet:
         cov = [0.0] * 21
         for k, var in zip((0, 6, 11, 15, 18, 20), (var_p, var_p, var_p, var_a, var_a, var_a)):
             cov[k] = var  # diagonal of the upper-triangular 6x6 (x, y, z, roll, pitch, yaw)
-        mav = self._mocap_mav
         for pose in poses:
-            mav.srcSystem, mav.srcComponent = pose.body.sys_id, pose.body.comp_id
-            mav.seq = self._mocap_seq.get(pose.body, 0)
+            seq = self._mocap_seq.get(pose.body, 0)
             x, y, z = pose.position_ned_m
             msg = mavlink.MAVLink_att_pos_mocap_message(pose.capture_us, pose.q, x, y, z, cov)
-            self.mocap_link.queue(msg.pack(mav))
-            self._mocap_seq[pose.body] = (mav.seq + 1) % 256
+            self.mocap_link.queue(wire.pack(msg, seq, pose.body.sys_id, pose.body.comp_id))
+            self._mocap_seq[pose.body] = (seq + 1) % 256
         self.mocap_link.flush()
 
     def _log_truth(self, t_us: int) -> None:

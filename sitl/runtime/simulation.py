@@ -90,6 +90,7 @@ class Simulation:
         if payload is not None:
             self._init_payload(payload)
         self._ticked = [False] * n  # autopilots already run for the coming period
+        self._before: tuple[np.ndarray, np.ndarray] | None = None  # velocities, attitudes before the period (`sense`)
         # [[faults]] and [wind] (docs/faults.md, "Vehicle faults")
         self.faults = faults
         self._rotor_scale = np.ones((n, 4))  # each rotor's speed per its command (a motor fault)
@@ -276,15 +277,26 @@ class Simulation:
 
     def step(self) -> None:
         """Advance one control period (every autopilot not yet ticked for it is ticked first)."""
+        self.step_physics()
+        self.sense()
+
+    def step_physics(self) -> None:
+        """The first half of `step`: the autopilots not yet ticked, then the physics over the
+        period; the clock moves on. Until `sense`, the vehicles' IMU samples and estimates are the
+        previous period's (the physics process sends the mocap poses in between: they depend on
+        the bodies' truth only, and the companion can start on them while the sensors run)."""
         for i in range(len(self.autopilots)):
             self.tick(i)
         self._ticked = [False] * len(self.autopilots)
         self._apply_schedules()
         self._apply_faults_and_wind()
-        v_before = self.X[:, quad.VEL].copy()
-        q_before = self.X[:, quad.QUAT].copy()
+        self._before = (self.X[:, quad.VEL].copy(), self.X[:, quad.QUAT].copy())
         self._step_physics(self.steps)
         self.t_us += self.tick_us
+
+    def sense(self) -> None:
+        """The second half of `step`: the IMU samples and estimates over the period just stepped."""
+        v_before, q_before = self._before
         self._sense(v_before, q_before, self.tick_us * 1e-6)
 
     def _sense(self, v_before: np.ndarray, q_before: np.ndarray, dt_s: float) -> None:
