@@ -10,7 +10,7 @@ import math
 import numpy as np
 
 
-def _floats(v) -> list | tuple:
+def floats(v) -> list | tuple:
     """A small vector's entries as Python floats (numpy's scalars cost ~3x in arithmetic)."""
     return v.tolist() if isinstance(v, np.ndarray) else v
 
@@ -26,17 +26,17 @@ def quat_product(a, b) -> tuple[float, float, float, float]:
 
 
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.array(quat_product(_floats(a), _floats(b)))
+    return np.array(quat_product(floats(a), floats(b)))
 
 
 def quat_conj(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = _floats(q)
+    w, x, y, z = floats(q)
     return np.array([w, -x, -y, -z])
 
 
 def rotation(q: np.ndarray) -> np.ndarray:
     """R(q): body vectors into the world."""
-    w, x, y, z = _floats(q)
+    w, x, y, z = floats(q)
     return np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
@@ -79,7 +79,7 @@ def rotation_of_vector(x: float, y: float, z: float) -> np.ndarray:
 
 
 def skew(v: np.ndarray) -> np.ndarray:
-    x, y, z = _floats(v)
+    x, y, z = floats(v)
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 

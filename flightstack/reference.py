@@ -9,11 +9,13 @@ Hogan, 1985). Paper 000's minimum-snap payload planning comes later
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from dataclasses import dataclass
 
 import numpy as np
 
 from flightstack.control.base import Reference
+from flightstack.geometry import floats
 
 
 def min_jerk_share(T: float, t: float) -> float:
@@ -23,28 +25,33 @@ def min_jerk_share(T: float, t: float) -> float:
 
 
 def min_jerk(p0: np.ndarray, p1: np.ndarray, T: float, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Position, velocity and acceleration of the move p0 -> p1 over T at t (on floats: once per
+    vehicle and control step)."""
     tau = min(max(t / T, 0.0), 1.0)
     s = min_jerk_share(T, t)
     ds = 30.0 * tau**2 * (1.0 - tau) ** 2 / T
     dds = 60.0 * tau * (1.0 - 3.0 * tau + 2.0 * tau * tau) / (T * T)
-    d = p1 - p0
-    return p0 + s * d, ds * d, dds * d
+    a0, a1, a2 = floats(p0)
+    b0, b1, b2 = floats(p1)
+    d0, d1, d2 = b0 - a0, b1 - a1, b2 - a2
+    return (np.array((a0 + s * d0, a1 + s * d1, a2 + s * d2)), np.array((ds * d0, ds * d1, ds * d2)),
+            np.array((dds * d0, dds * d1, dds * d2)))
 
 
 @dataclass(frozen=True)
 class WaypointTrajectory:
     """Waypoints (K x 3, ENU) reached at times (K,), starting at times[0], stopping at each."""
 
-    waypoints: np.ndarray
-    times: np.ndarray
+    waypoints: tuple[tuple[float, float, float], ...]
+    times: tuple[float, ...]
     yaw_rad: float
 
     @property
     def end_s(self) -> float:
-        return float(self.times[-1])
+        return self.times[-1]
 
     def at(self, t: float, offset: np.ndarray | None = None) -> Reference:
-        k = int(np.searchsorted(self.times, t, side="right")) - 1
+        k = bisect_right(self.times, t) - 1
         k = min(max(k, 0), len(self.times) - 2)
         p, v, a = min_jerk(self.waypoints[k], self.waypoints[k + 1], self.times[k + 1] - self.times[k], t - self.times[k])
         if offset is not None:
@@ -59,4 +66,4 @@ def square(start_enu: np.ndarray, altitude_m: float, side_m: float, segment_s: f
     corners = [c + [side_m, 0.0, 0.0], c + [side_m, side_m, 0.0], c + [0.0, side_m, 0.0], c]
     points = [np.asarray(start_enu, float), c] + corners * laps
     times = t0 + segment_s * np.arange(len(points))
-    return WaypointTrajectory(np.array(points), times, yaw_rad)
+    return WaypointTrajectory(tuple(map(tuple, np.array(points).tolist())), tuple(times.tolist()), yaw_rad)

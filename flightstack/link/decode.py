@@ -63,11 +63,12 @@ def heartbeat(m) -> Topic | Rejected:
 
 
 def highres_imu(m) -> Topic | Rejected:
-    acc = (m.xacc, m.yacc, m.zacc)
-    gyr = (m.xgyro, m.ygyro, m.zgyro)
-    if not _finite(*acc, *gyr) or max(map(abs, acc)) > MAX_ACCEL_M_S2 or max(map(abs, gyr)) > MAX_RATE_RAD_S:
+    ax, ay, az, gx, gy, gz = m.xacc, m.yacc, m.zacc, m.xgyro, m.ygyro, m.zgyro
+    if (not _finite(ax, ay, az, gx, gy, gz) or max(abs(ax), abs(ay), abs(az)) > MAX_ACCEL_M_S2
+            or max(abs(gx), abs(gy), abs(gz)) > MAX_RATE_RAD_S):
         return Rejected("IMU values not finite or out of range")
-    return ImuSample(m.time_usec * 1e-6, frames.frd_to_flu(acc), frames.frd_to_flu(gyr))
+    # FRD -> FLU (`frames.frd_to_flu`), written out: every IMU sample of every vehicle comes here
+    return ImuSample(m.time_usec * 1e-6, np.array((ax, -ay, -az)), np.array((gx, -gy, -gz)))
 
 
 def _pose(m, what: str) -> tuple[np.ndarray, np.ndarray] | Rejected:

@@ -17,7 +17,7 @@ pymavlink on random field values.
 from __future__ import annotations
 
 import struct
-from operator import attrgetter
+from operator import attrgetter, itemgetter
 
 from fastcrc.crc16 import mcrf4xx
 from pymavlink.dialects.v20 import common as mavlink
@@ -33,7 +33,7 @@ _SIGNATURE_LEN = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN
 class _Codec:
     """What packing and unpacking one message type needs, from its pymavlink class."""
 
-    __slots__ = ("cls", "msgid", "unpacker", "size", "crc_extra", "lengths", "arrays", "fields", "values")
+    __slots__ = ("cls", "msgid", "unpacker", "size", "crc_extra", "lengths", "arrays", "fields", "pick", "values")
 
     def __init__(self, msgid: int, cls):
         self.cls, self.msgid = cls, msgid
@@ -45,6 +45,10 @@ class _Codec:
         # declaration order -> (start, length) in the wire-ordered tuple the struct unpacks
         starts = [sum(self.lengths[:k]) for k in range(len(self.lengths))]
         self.fields = tuple((starts[o], self.lengths[o]) for o in cls.orders)
+        # without arrays: the unpacked tuple in declaration order (itself, when the orders agree)
+        at = [s for s, _ in self.fields]
+        self.pick = (None if self.arrays else (lambda t: t) if at == list(range(len(at)))
+                     else itemgetter(*at) if len(at) > 1 else (lambda t: (t[at[0]],)))
         getter = attrgetter(*cls.ordered_fieldnames)  # the fields in wire order, one C call
         self.values = getter if len(cls.ordered_fieldnames) > 1 else (lambda m: (getter(m),))
 
@@ -96,7 +100,7 @@ def read_datagram(data: bytes, fallback: mavlink.MAVLink) -> list[mavlink.MAVLin
             payload = payload[:codec.size]
         t = codec.unpacker.unpack(payload)
         if not codec.arrays:
-            m = codec.cls(*(t[s] for s, _ in codec.fields))
+            m = codec.cls(*codec.pick(t))
         else:
             m = codec.cls(*(t[s] if length == 1 else list(t[s:s + length]) for s, length in codec.fields))
         m._msgbuf = bytearray(frame)
