@@ -104,7 +104,7 @@ def read_datagram(data: bytes, fallback: mavlink.MAVLink) -> list[mavlink.MAVLin
         if not codec.arrays:
             m = codec.cls(*codec.pick(t))
         else:
-            m = codec.cls(*(t[s] if length == 1 else list(t[s:s + length]) for s, length in codec.fields))
+            m = codec.cls(*[t[s] if length == 1 else list(t[s:s + length]) for s, length in codec.fields])
         m._msgbuf = bytearray(frame)
         m._payload = m._msgbuf[6:mlen + 10]  # as pymavlink's decode sets it
         m._crc = crc

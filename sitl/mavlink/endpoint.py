@@ -41,6 +41,8 @@ from sitl.mavlink.serial_link import SerialLink
 from sitl.mavlink.signing import Signer, SigningKey, Verifier
 from sitl.mavlink.snapshot import LinkErrors, VehicleSnapshot
 
+NO_LINK_ERRORS = LinkErrors()
+
 Transport = UdpLink | SerialLink  # what a vehicle's onboard link runs on
 STAMPED_SETPOINTS = (mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET, mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED)
 STATUSTEXT_CHUNK = 50
@@ -119,6 +121,8 @@ class VehicleEndpoint:
     # ----------------------------------------------------------------- inbound
     def link_errors(self) -> LinkErrors:
         e = self.errors
+        if not e:  # nothing rejected (every period of a clean run asks)
+            return NO_LINK_ERRORS
         return LinkErrors(e["malformed"], e["wrong_target"], e["invalid_value"], e["unsupported"])
 
     def set_signing(self, key: SigningKey | None, wall_s: Callable[[], float] = time.time) -> None:
