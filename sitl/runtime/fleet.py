@@ -5,9 +5,10 @@
 1. give the autopilots the current time and handle every datagram waiting,
 2. run the autopilots and the physics (`Simulation.step_physics`),
 3. send the motion-capture poses that are due, then sample the sensors
-   (`Simulation.sense`) and send each vehicle's telemetry, stamped with the new
-   simulated time (mocap first, so that a lockstep companion has both when it
-   answers the vehicle's period, and works on the poses while the sensors run),
+   (`Simulation.sample_sensors`) and send each vehicle's telemetry, stamped with
+   the new simulated time, each vehicle's sensors read just before it (mocap
+   first, so that a lockstep companion has both when it answers the vehicle's
+   period, and works on the poses while the sensors run),
 4. append to the truth log if one is kept.
 
 Pacing (wall clock, lockstep) is in `sitl.runtime.pacing`; this module only
@@ -227,7 +228,7 @@ class Fleet:
         t = self.sim.t_us
         if self.mocap is not None:
             self._send_mocap(self.mocap.update(t, self._tracked_bodies()))
-        self.sim.sense()
+        self.sim.sample_sensors()
         if self.payload_telemetry is not None:
             self.payload_telemetry.send(t, self.endpoints)
         if self.arm_telemetry is not None:
@@ -237,7 +238,8 @@ class Fleet:
             self._log_truth(t)
 
     def _send_vehicle_telemetry(self, t_us: int) -> None:
-        for ep in self.endpoints:
+        for i, ep in enumerate(self.endpoints):
+            self.sim.read_sensors(i)
             ep.send_periodic(t_us)
 
     def vehicle_sys_ids(self) -> list[int]:

@@ -122,6 +122,8 @@ class Px4HilFleet(Fleet):
 
     def _send_vehicle_telemetry(self, t_us: int) -> None:
         sim, s = self.sim, self.scenario
+        for i in range(len(sim.vehicles)):
+            sim.read_sensors(i)
         for i, link in enumerate(self.px4_links):
             if not link.connected:
                 continue

@@ -91,6 +91,7 @@ class Simulation:
             self._init_payload(payload)
         self._ticked = [False] * n  # autopilots already run for the coming period
         self._before: tuple[np.ndarray, np.ndarray] | None = None  # velocities, attitudes before the period (`sense`)
+        self._sensed: tuple[list, list, list] | None = None  # `sample_sensors`' outputs, for `read_sensors`
         # [[faults]] and [wind] (docs/faults.md, "Vehicle faults")
         self.faults = faults
         self._rotor_scale = np.ones((n, 4))  # each rotor's speed per its command (a motor fault)
@@ -295,13 +296,19 @@ class Simulation:
         self.t_us += self.tick_us
 
     def sense(self) -> None:
-        """The second half of `step`: the IMU samples and estimates over the period just stepped."""
-        v_before, q_before = self._before
-        self._sense(v_before, q_before, self.tick_us * 1e-6)
+        """The second half of `step`: the IMU samples, estimates and batteries over the period
+        just stepped (`sample_sensors`, then `read_sensors` for each vehicle)."""
+        self.sample_sensors()
+        for i in range(len(self.vehicles)):
+            self.read_sensors(i)
 
-    def _sense(self, v_before: np.ndarray, q_before: np.ndarray, dt_s: float) -> None:
-        """Every vehicle's IMU sample and autopilot estimate over the period just stepped
-        (`sitl.sensors.fleet_step`), then its battery."""
+    def sample_sensors(self) -> None:
+        """Every vehicle's IMU sample and autopilot estimate over the period just stepped, in one
+        compiled call (`sitl.sensors.fleet_step`); `read_sensors(i)` hands vehicle i its own (the
+        physics process reads each just before that vehicle's telemetry, so that the first
+        vehicle's leaves without waiting for the others')."""
+        v_before, q_before = self._before
+        dt_s = self.tick_us * 1e-6
         n = len(self.vehicles)
         if self._sensor_dt_s != dt_s:
             self._sensor_dt_s = dt_s
@@ -316,22 +323,25 @@ class Simulation:
         sense_fleet(self.X, v_before, q_before, self._origins, dt_s, GRAVITY_M_S2, self._accel_bias, self._gyro_bias,
                     self._z_imu, self._imu_coeffs, self._est_e, self._z_est, self._phi, self._gain, self._force,
                     self._imu, self._est)
-        forces, imus, ests = self._force.tolist(), self._imu.tolist(), self._est.tolist()
-        for i, v in enumerate(self.vehicles):
-            self.specific_force_frd[i] = tuple(forces[i])
-            r = imus[i]
-            self.imu_samples[i] = ImuSample(self.t_us, (r[0], r[1], r[2]), (r[3], r[4], r[5]))
-            e = ests[i]
-            if not self._gnss_fix[i]:
-                d = self._dr[i]
-                e[0], e[1], e[3], e[4] = e[0] + d[0], e[1] + d[1], e[3] + d[2], e[4] + d[3]
-            self.estimates[i] = Estimate(self.t_us, (e[0], e[1], e[2]), (e[3], e[4], e[5]), (e[6], e[7], e[8], e[9]),
-                                         (e[10], e[11], e[12]))
-            m = v.model
-            rotors = self.X[i, quad.ROTORS].tolist()
-            self.batteries[i] = battery_step(
-                self.batteries[i], rotors, m.hover_rotor_speed_rad_s,
-                m.hover_current_a, m.battery_cells, m.battery_capacity_mah, dt_s, self._drain_a[i],
-            )
-            self.autopilots[i].power_status(self.batteries[i].remaining,
-                                            esc_currents_a(rotors, m.hover_rotor_speed_rad_s, m.hover_current_a))
+        self._sensed = (self._force.tolist(), self._imu.tolist(), self._est.tolist())
+
+    def read_sensors(self, i: int) -> None:
+        """Vehicle i's IMU sample, estimate and battery from `sample_sensors`."""
+        forces, imus, ests = self._sensed
+        self.specific_force_frd[i] = tuple(forces[i])
+        r = imus[i]
+        self.imu_samples[i] = ImuSample(self.t_us, (r[0], r[1], r[2]), (r[3], r[4], r[5]))
+        e = ests[i]
+        if not self._gnss_fix[i]:
+            d = self._dr[i]
+            e[0], e[1], e[3], e[4] = e[0] + d[0], e[1] + d[1], e[3] + d[2], e[4] + d[3]
+        self.estimates[i] = Estimate(self.t_us, (e[0], e[1], e[2]), (e[3], e[4], e[5]), (e[6], e[7], e[8], e[9]),
+                                     (e[10], e[11], e[12]))
+        m = self.vehicles[i].model
+        rotors = self.X[i, quad.ROTORS].tolist()
+        self.batteries[i] = battery_step(
+            self.batteries[i], rotors, m.hover_rotor_speed_rad_s,
+            m.hover_current_a, m.battery_cells, m.battery_capacity_mah, self.tick_us * 1e-6, self._drain_a[i],
+        )
+        self.autopilots[i].power_status(self.batteries[i].remaining,
+                                        esc_currents_a(rotors, m.hover_rotor_speed_rad_s, m.hover_current_a))
