@@ -34,8 +34,6 @@ import time
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
-
 from flightstack.agent import Agent, Phase
 from flightstack.config import CompanionConfig
 from flightstack.link import encode
@@ -271,12 +269,12 @@ class Companion:
         self._logged_ms[agent.index] = stamp_ms
         p, v = est.position_enu_m, est.velocity_enu_m_s
         r = ref.position_enu_m if ref is not None else (float("nan"),) * 3
-        var = np.diag(est.P)[0:3]
+        var = est.P.diagonal()[0:3].tolist()
         nis = agent.estimator.nis[self._logged_nis[agent.index]:]
         self._logged_nis[agent.index] = len(agent.estimator.nis)
         self._log.writerow([f"{stamp_ms * 1e-3:.3f}", agent.sys_id, agent.phase.value,
                             *(f"{x:.6f}" for x in (*p, *v, *r)), *(f"{x:.3e}" for x in var),
-                            f"{agent.setpoint.thrust:.5f}", f"{np.mean(nis):.4f}" if nis else "nan",
+                            f"{agent.setpoint.thrust:.5f}", f"{sum(nis) / len(nis):.4f}" if nis else "nan",
                             *(f"{x:.6f}" for x in agent.setpoint.q_enu_flu), *self.mission.log_values(agent.index)])
         ref_at = self.log_fields.index("ref_x_m")
         for name, r in self.mission.log_rows(agent):

@@ -47,8 +47,7 @@ class _Codec:
         self.fields = tuple((starts[o], self.lengths[o]) for o in cls.orders)
         # without arrays: the unpacked tuple in declaration order (itself, when the orders agree)
         at = [s for s, _ in self.fields]
-        self.pick = (None if self.arrays else (lambda t: t) if at == list(range(len(at)))
-                     else itemgetter(*at) if len(at) > 1 else (lambda t: (t[at[0]],)))
+        self.pick = None if self.arrays else (lambda t: t) if at == sorted(at) else itemgetter(*at)
         getter = attrgetter(*cls.ordered_fieldnames)  # the fields in wire order, one C call
         self.values = getter if len(cls.ordered_fieldnames) > 1 else (lambda m: (getter(m),))
 
