@@ -10,7 +10,6 @@ a period that only sends HIGHRES_IMU pays for nothing else. Frames: local NED
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
 
 from sitl import environment
 from sitl.autopilot.autopilot import Autopilot
@@ -19,6 +18,20 @@ from sitl.dynamics.battery import BatteryState
 from sitl.geo import GeoReference
 from sitl.rotation import Vec3, q_rotate_inv, q_to_euler
 from sitl.sensors.imu import ImuSample
+
+
+class lazy:  # noqa: N801 - a decorator, named like functools.cached_property
+    """`functools.cached_property` without the lock Python 3.11's takes at every first access (a
+    snapshot lives in one thread, a period): computed on first use, then an instance attribute."""
+
+    def __init__(self, fn):
+        self.fn, self.name = fn, fn.__name__
+
+    def __get__(self, obj, cls=None):
+        if obj is None:
+            return self
+        value = obj.__dict__[self.name] = self.fn(obj)
+        return value
 
 
 @dataclass(frozen=True)
@@ -87,19 +100,19 @@ class VehicleSnapshot:
     def time_boot_ms(self) -> int:
         return self.t_us // 1000
 
-    @cached_property
+    @lazy
     def system_status(self) -> int:
         return self._ap.system_status
 
-    @cached_property
+    @lazy
     def landed_state(self) -> int:
         return self._ap.landed_state
 
-    @cached_property
+    @lazy
     def euler_rad(self) -> Vec3:
         return q_to_euler(self.est.q)  # roll, pitch, yaw
 
-    @cached_property
+    @lazy
     def _lat_lon(self) -> tuple[float, float]:
         n, e, _ = self.est.position_ned_m
         return self._geo.to_global(n + self._origin[0], e + self._origin[1])
@@ -112,7 +125,7 @@ class VehicleSnapshot:
     def lon_deg(self) -> float:
         return self._lat_lon[1]
 
-    @cached_property
+    @lazy
     def alt_amsl_m(self) -> float:
         return self._geo.alt_amsl_m - self.est.position_ned_m[2]
 
@@ -120,14 +133,14 @@ class VehicleSnapshot:
     def relative_alt_m(self) -> float:
         return self.alt_amsl_m - self.home.alt_amsl_m
 
-    @cached_property
+    @lazy
     def mag_frd_gauss(self) -> Vec3:
         return q_rotate_inv(self.est.q, environment.MAG_FIELD_NED_GAUSS)
 
-    @cached_property
+    @lazy
     def pressure_hpa(self) -> float:
         return environment.pressure_pa(self.alt_amsl_m) / 100.0
 
-    @cached_property
+    @lazy
     def temperature_c(self) -> float:
         return environment.temperature_c(self.alt_amsl_m)
