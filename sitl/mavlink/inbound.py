@@ -56,7 +56,7 @@ def targets_us(target_system: int, target_component: int, sys_id: int) -> bool:
 
 
 def _finite(*values: float) -> bool:
-    return all(math.isfinite(v) for v in values)
+    return all(map(math.isfinite, values))
 
 
 def set_attitude_target(m, sys_id: int) -> OffboardAttitude | Rejected:
@@ -65,19 +65,21 @@ def set_attitude_target(m, sys_id: int) -> OffboardAttitude | Rejected:
         return Rejected(Rejection.WRONG_TARGET, f"for {m.target_system}:{m.target_component}")
     mask = m.type_mask
     ignore_att = bool(mask & ATT_IGNORE_ATTITUDE)
-    rate_bits = (ATT_IGNORE_ROLL_RATE, ATT_IGNORE_PITCH_RATE, ATT_IGNORE_YAW_RATE)
-    raw_rates = (m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate)
-    rates = tuple(None if mask & bit else r for bit, r in zip(rate_bits, raw_rates))
-    if ignore_att and all(r is None for r in rates):
+    # written out, not with generators: every vehicle's answer comes here every period
+    rates = (None if mask & ATT_IGNORE_ROLL_RATE else m.body_roll_rate,
+             None if mask & ATT_IGNORE_PITCH_RATE else m.body_pitch_rate,
+             None if mask & ATT_IGNORE_YAW_RATE else m.body_yaw_rate)
+    if ignore_att and rates == (None, None, None):
         return Rejected(Rejection.INVALID_VALUE, "type_mask ignores both attitude and rates")
     q = None
     if not ignore_att:
-        if not _finite(*m.q):
+        qw, qx, qy, qz = m.q
+        if not _finite(qw, qx, qy, qz):
             return Rejected(Rejection.INVALID_VALUE, "quaternion not finite")
-        n = math.sqrt(sum(c * c for c in m.q))
+        n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
         if abs(n - 1.0) > QUATERNION_NORM_TOLERANCE:
             return Rejected(Rejection.INVALID_VALUE, f"quaternion norm {n:.3g}")
-        q = q_normalize(tuple(m.q))
+        q = q_normalize((qw, qx, qy, qz))
     for r in rates:
         if r is not None and not (math.isfinite(r) and abs(r) <= MAX_RATE_RAD_S):
             return Rejected(Rejection.INVALID_VALUE, f"body rate {r!r}")
