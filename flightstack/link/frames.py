@@ -45,22 +45,22 @@ flu_to_frd = frd_to_flu  # the same sign flip both ways
 
 _Q_ENU_NED = tuple(Q_ENU_NED.tolist())
 _Q_FRD_FLU = tuple(Q_FRD_FLU.tolist())
-
-
-def q_ned_frd_to_enu_flu(q_ned_frd) -> np.ndarray:
-    """A received attitude (every pose): on floats, as `q_enu_flu_to_ned_frd`."""
-    q = quat_product(quat_product(_Q_ENU_NED, [float(c) for c in q_ned_frd]), _Q_FRD_FLU)
-    return np.array(q) if q[0] >= 0.0 else -np.array(q)
-
-
 _Q_NED_ENU = tuple(quat_conj(Q_ENU_NED).tolist())
 _Q_FLU_FRD = tuple(quat_conj(Q_FRD_FLU).tolist())
 
 
+def _between(world, q, body) -> np.ndarray:
+    """world q body, w >= 0: on floats (every pose and setpoint; a third of numpy's cost)."""
+    p = quat_product(quat_product(world, [float(c) for c in q]), body)
+    return np.array(p) if p[0] >= 0.0 else -np.array(p)
+
+
+def q_ned_frd_to_enu_flu(q_ned_frd) -> np.ndarray:
+    return _between(_Q_ENU_NED, q_ned_frd, _Q_FRD_FLU)
+
+
 def q_enu_flu_to_ned_frd(q_enu_flu) -> np.ndarray:
-    """The setpoint's attitude, once per vehicle and period: on floats (a third of numpy's cost)."""
-    q = quat_product(quat_product(_Q_NED_ENU, [float(c) for c in q_enu_flu]), _Q_FLU_FRD)
-    return np.array(q) if q[0] >= 0.0 else -np.array(q)
+    return _between(_Q_NED_ENU, q_enu_flu, _Q_FLU_FRD)
 
 
 def yaw_ned_to_enu(yaw_ned: float) -> float:

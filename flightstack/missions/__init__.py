@@ -15,8 +15,8 @@ from importlib.metadata import entry_points
 
 from flightstack.missions.base import FleetSettings, FlyingVehicle, Mission, MissionBase, ParamSetting
 
-__all__ = ["BuiltinMission", "FleetSettings", "FlyingVehicle", "Mission", "MissionBase", "MissionRegistry", "ParamSetting",
-           "builtin_missions"]
+__all__ = ["BuiltinMission", "FleetSettings", "FlyingVehicle", "Mission", "MissionBase", "MissionRegistry",
+           "ParamSetting", "builtin_missions"]
 
 # kind, and the class in flightstack/missions/<kind>/config.py that validates its table
 BUILTIN = (("square", "SquareConfig"), ("transport", "TransportConfig"), ("swing", "SwingConfig"),
@@ -44,19 +44,20 @@ class MissionRegistry:
     def with_mission(self, mission_type: type) -> "MissionRegistry":
         return MissionRegistry(tuple(c for c in self.missions if c.kind != mission_type.kind) + (mission_type,))
 
+    def _entry(self, kind: str):
+        entry = next((e for e in self.missions if e.kind == kind), None)
+        if entry is None:
+            raise KeyError(f"unknown mission kind {kind!r} (known: {', '.join(self.kinds)})")
+        return entry
+
     def get(self, kind: str) -> type:
         """The mission class of `kind` (a built-in one imported now)."""
-        for entry in self.missions:
-            if entry.kind == kind:
-                return entry.load() if isinstance(entry, BuiltinMission) else entry
-        raise KeyError(f"unknown mission kind {kind!r} (known: {', '.join(self.kinds)})")
+        entry = self._entry(kind)
+        return entry.load() if isinstance(entry, BuiltinMission) else entry
 
     def config(self, kind: str) -> type:
         """The configuration class of `kind`, without importing its mission."""
-        for entry in self.missions:
-            if entry.kind == kind:
-                return entry.Config
-        raise KeyError(f"unknown mission kind {kind!r} (known: {', '.join(self.kinds)})")
+        return self._entry(kind).Config
 
     @property
     def configs(self) -> tuple[type, ...]:

@@ -233,14 +233,15 @@ class Fleet:
             self.payload_telemetry.send(t, self.endpoints)
         if self.arm_telemetry is not None:
             self.arm_telemetry.send(t, self.endpoints)
-        self._send_vehicle_telemetry(t)
+        for i in range(len(self.sim.vehicles)):  # each vehicle's sensors read just before its telemetry
+            self.sim.read_sensors(i)
+            self._send_vehicle_telemetry(i, t)
         if self._truth_file is not None and t % self._truth_period_us == 0:
             self._log_truth(t)
 
-    def _send_vehicle_telemetry(self, t_us: int) -> None:
-        for i, ep in enumerate(self.endpoints):
-            self.sim.read_sensors(i)
-            ep.send_periodic(t_us)
+    def _send_vehicle_telemetry(self, i: int, t_us: int) -> None:
+        """Vehicle i's periodic telemetry, its sensors read for this period."""
+        self.endpoints[i].send_periodic(t_us)
 
     def vehicle_sys_ids(self) -> list[int]:
         """Each vehicle's MAVLink system id (its mocap body's too)."""

@@ -120,34 +120,31 @@ class Px4HilFleet(Fleet):
                 return
             self.poll(remaining)
 
-    def _send_vehicle_telemetry(self, t_us: int) -> None:
-        sim, s = self.sim, self.scenario
-        for i in range(len(sim.vehicles)):
-            sim.read_sensors(i)
-        for i, link in enumerate(self.px4_links):
-            if not link.connected:
-                continue
-            x = sim.X[i]
-            q = tuple(x[quad.QUAT].tolist())
-            imu = sim.imu_samples[i]
-            alt = s.home.alt_amsl_m - float(x[2])
-            mag = magnetometer_frd_gauss(q, s.sensors.mag, self._mag_rng[i]) if self._mag_due[i].due(t_us) else None
-            baro = None
-            if self._baro_due[i].due(t_us):
-                p = barometer_pa(alt, s.sensors.baro, self._baro_rng[i])
-                baro = (p, pressure_altitude_m(p), temperature_c(alt))
-            messages = [hil.hil_sensor(t_us, self._accelerometer(i, imu.accel_frd_m_s2), imu.gyro_frd_rad_s, mag, baro)]
-            if self._gnss_due[i].due(t_us):
-                g = s.sensors.gnss
-                fix = self.gnss[i].fix(tuple(x[0:3].tolist()), tuple(x[3:6].tolist()), 1.0 / g.rate_hz)
-                lat, lon = s.home.to_global(fix.position_ned_m[0], fix.position_ned_m[1])
-                messages.append(hil.hil_gps(t_us, lat, lon, s.home.alt_amsl_m - fix.position_ned_m[2],
-                                            fix.velocity_ned_m_s, g.eph_m, g.epv_m, g.satellites))
-            if link.truth_interval_us and t_us % _period_us(1e6 / link.truth_interval_us, sim.tick_us) == 0:
-                lat, lon = s.home.to_global(float(x[0]), float(x[1]))
-                messages.append(hil.hil_state_quaternion(t_us, q, tuple(x[quad.RATES].tolist()), lat, lon, alt,
-                                                         tuple(x[3:6].tolist()), sim.specific_force_frd[i]))
-            link.send(t_us, messages)
+    def _send_vehicle_telemetry(self, i: int, t_us: int) -> None:
+        sim, s, link = self.sim, self.scenario, self.px4_links[i]
+        if not link.connected:
+            return
+        x = sim.X[i]
+        q = tuple(x[quad.QUAT].tolist())
+        imu = sim.imu_samples[i]
+        alt = s.home.alt_amsl_m - float(x[2])
+        mag = magnetometer_frd_gauss(q, s.sensors.mag, self._mag_rng[i]) if self._mag_due[i].due(t_us) else None
+        baro = None
+        if self._baro_due[i].due(t_us):
+            p = barometer_pa(alt, s.sensors.baro, self._baro_rng[i])
+            baro = (p, pressure_altitude_m(p), temperature_c(alt))
+        messages = [hil.hil_sensor(t_us, self._accelerometer(i, imu.accel_frd_m_s2), imu.gyro_frd_rad_s, mag, baro)]
+        if self._gnss_due[i].due(t_us):
+            g = s.sensors.gnss
+            fix = self.gnss[i].fix(tuple(x[0:3].tolist()), tuple(x[3:6].tolist()), 1.0 / g.rate_hz)
+            lat, lon = s.home.to_global(fix.position_ned_m[0], fix.position_ned_m[1])
+            messages.append(hil.hil_gps(t_us, lat, lon, s.home.alt_amsl_m - fix.position_ned_m[2],
+                                        fix.velocity_ned_m_s, g.eph_m, g.epv_m, g.satellites))
+        if link.truth_interval_us and t_us % _period_us(1e6 / link.truth_interval_us, sim.tick_us) == 0:
+            lat, lon = s.home.to_global(float(x[0]), float(x[1]))
+            messages.append(hil.hil_state_quaternion(t_us, q, tuple(x[quad.RATES].tolist()), lat, lon, alt,
+                                                     tuple(x[3:6].tolist()), sim.specific_force_frd[i]))
+        link.send(t_us, messages)
 
     def vehicle_sys_ids(self) -> list[int]:
         """PX4's own (MAV_SYS_ID, from its HEARTBEAT on the simulator link; until heard, what PX4
