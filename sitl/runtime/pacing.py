@@ -35,6 +35,9 @@ from sitl.scenario import PaceSettings
 
 MAX_LAG_S = 0.25
 BEACON_PERIOD_S = 0.1
+#: the longest single wait for traffic: a signal (which only sets should_stop, and after which
+#: the interrupted wait resumes, PEP 475) is acted on within it, whatever lockstep_timeout_s is
+STOP_CHECK_S = 0.05
 
 
 def run(
@@ -105,4 +108,4 @@ def _wait_for_lockstep(fleet: Fleet, timeout_s: float, clock, should_stop) -> No
                     (mavlink.MAV_SEVERITY_WARNING, f"Lockstep: {addr[0]}:{addr[1]} did not answer in {timeout_s:g} s, left lockstep")
                 )
             return
-        fleet.poll(remaining)
+        fleet.poll(min(remaining, STOP_CHECK_S))
