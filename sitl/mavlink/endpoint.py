@@ -117,6 +117,8 @@ class VehicleEndpoint:
         self.arm: tuple[int, Callable[[tuple[float, ...]], None]] | None = None  # (joints, command) if it has one
         # a cable-driven arm's motors: (their torque limits, command), if it has one
         self.arm_motors: tuple[tuple[float, ...], Callable[[tuple[float, ...]], None]] | None = None
+        self._snapshot: VehicleSnapshot | None = None  # this period's, while its telemetry is sent
+        self._for_gcs: list[mavlink.MAVLink_message] = []  # sent on the onboard link, due on the GCS link
 
     # ----------------------------------------------------------------- inbound
     def link_errors(self) -> LinkErrors:
@@ -336,15 +338,18 @@ class VehicleEndpoint:
 
     # ---------------------------------------------------------------- outbound
     def _statustext(self, severity: int, text: str) -> None:
+        for m in self._statustext_messages(severity, text):
+            for lk in self.links:
+                lk.send(m)
+
+    def _statustext_messages(self, severity: int, text: str) -> list[mavlink.MAVLink_message]:
         raw = text.encode("utf-8", "replace")
         chunks = [raw[i : i + STATUSTEXT_CHUNK] for i in range(0, len(raw), STATUSTEXT_CHUNK)] or [b""]
         text_id = 0
         if len(chunks) > 1:  # MAVLink 2 chunked STATUSTEXT: a shared non-zero id
             self._text_id = self._text_id % 65535 + 1
             text_id = self._text_id
-        for seq, chunk in enumerate(chunks):
-            for lk in self.links:
-                lk.send(mavlink.MAVLink_statustext_message(severity, chunk, text_id, seq))
+        return [mavlink.MAVLink_statustext_message(severity, chunk, text_id, seq) for seq, chunk in enumerate(chunks)]
 
     def send_beacon(self) -> None:
         """HEARTBEAT on both links plus stamped ATTITUDE and LOCAL_POSITION_NED on the onboard link.
@@ -365,41 +370,65 @@ class VehicleEndpoint:
         self._flush()
 
     def send_periodic(self, t_us: int) -> None:
-        """Send what is due this period, the autopilot's STATUSTEXTs, and flush both links."""
+        """The onboard link's part of the period, sent at once (a lockstep companion waits for it):
+        what is due on it, the autopilot's STATUSTEXTs. The GCS link's part waits for
+        `send_gcs_periodic` (the fleet sends it once every vehicle's onboard telemetry is out)."""
         self.mission_protocol.tick(t_us)
         self.param_protocol.tick(t_us)
         if not self._saturation_said and self.link_errors().total > SYS_STATUS_COUNTER_MAX:
             self._saturation_said = True  # said once: SYS_STATUS's uint16 error counters stop here
             self._statustext(mavlink.MAV_SEVERITY_WARNING, f"Rejected messages passed {SYS_STATUS_COUNTER_MAX}: "
                              "SYS_STATUS counters saturate, the run manifest has the full counts")
-        snapshot = None
-        for lk in self.links:
-            due = lk.schedule.due(t_us)
-            if not due:
-                continue
-            if snapshot is None:
-                snapshot = self._snapshot_fn()
-            for mid in due:
-                lk.send(streams.STREAMS[mid](snapshot))
-                if mid in streams.STAMPED:
-                    lk.last_stamp_ms = snapshot.time_boot_ms
-        if self.lockstep and self.onboard.last_stamp_ms != t_us // 1000:
+        onboard = self.onboard
+        self._snapshot = None
+        self._send_due(onboard, t_us)
+        if self.lockstep and onboard.last_stamp_ms != t_us // 1000:
             # every period carries a stamp on the onboard link, so every period is answered
             # (and waited for) whatever streams the companion has chosen
-            self.onboard.send(streams.system_time(t_us))
-            self.onboard.last_stamp_ms = t_us // 1000
-        self._flush()
-        if self.onboard.last_stamp_ms == t_us // 1000:
-            self.answers.sent(self.onboard.last_stamp_ms)
+            onboard.send(streams.system_time(t_us))
+            onboard.last_stamp_ms = t_us // 1000
+        self._for_gcs = self._autopilot_messages()
+        for m in self._for_gcs:
+            onboard.send(m)
+        onboard.transport.flush()
+        if onboard.last_stamp_ms == t_us // 1000:
+            self.answers.sent(onboard.last_stamp_ms)
+
+    def send_gcs_periodic(self, t_us: int) -> None:
+        """The GCS link's part of the period `send_periodic` began: the same snapshot's streams,
+        then the same STATUSTEXTs."""
+        gcs = self.links[1]
+        self._send_due(gcs, t_us)
+        for m in self._for_gcs:
+            gcs.send(m)
+        self._for_gcs, self._snapshot = [], None
+        gcs.transport.flush()
+
+    def _send_due(self, lk: VehicleLink, t_us: int) -> None:
+        """The streams due on lk, encoded from this period's snapshot (taken once, when first needed)."""
+        due = lk.schedule.due(t_us)
+        if not due:
+            return
+        if self._snapshot is None:
+            self._snapshot = self._snapshot_fn()
+        s = self._snapshot
+        for mid in due:
+            lk.send(streams.STREAMS[mid](s))
+            if mid in streams.STAMPED:
+                lk.last_stamp_ms = s.time_boot_ms
+
+    def _autopilot_messages(self) -> list[mavlink.MAVLink_message]:
+        """The autopilot's queued STATUSTEXTs and MISSION_ITEM_REACHEDs, taken: for every link."""
+        msgs = [m for severity, text in self.ap.messages for m in self._statustext_messages(severity, text)]
+        msgs += [mavlink.MAVLink_mission_item_reached_message(seq) for seq in self.ap.reached]
+        self.ap.messages.clear()
+        self.ap.reached.clear()
+        return msgs
 
     def _flush(self) -> None:
         """Send the autopilot's queued STATUSTEXTs, then everything queued on both links."""
-        for severity, text in self.ap.messages:
-            self._statustext(severity, text)
-        self.ap.messages.clear()
-        for seq in self.ap.reached:
+        for m in self._autopilot_messages():
             for lk in self.links:
-                lk.send(mavlink.MAVLink_mission_item_reached_message(seq))
-        self.ap.reached.clear()
+                lk.send(m)
         for lk in self.links:
             lk.transport.flush()

@@ -5,10 +5,11 @@
 1. give the autopilots the current time and handle every datagram waiting,
 2. run the autopilots and the physics (`Simulation.step_physics`),
 3. send the motion-capture poses that are due, then sample the sensors
-   (`Simulation.sample_sensors`) and send each vehicle's telemetry, stamped with
-   the new simulated time, each vehicle's sensors read just before it (mocap
+   (`Simulation.sample_sensors`) and send each vehicle's onboard telemetry, stamped
+   with the new simulated time, each vehicle's sensors read just before it (mocap
    first, so that a lockstep companion has both when it answers the vehicle's
-   period, and works on the poses while the sensors run),
+   period, and works on the poses while the sensors run), then every vehicle's
+   GCS-link telemetry (the companion works on its first vehicles meanwhile),
 4. append to the truth log if one is kept.
 
 Pacing (wall clock, lockstep) is in `sitl.runtime.pacing`; this module only
@@ -236,11 +237,13 @@ class Fleet:
         for i in range(len(self.sim.vehicles)):  # each vehicle's sensors read just before its telemetry
             self.sim.read_sensors(i)
             self._send_vehicle_telemetry(i, t)
+        for ep in self.endpoints:  # then the GCS links': a lockstep companion has its vehicles' by then
+            ep.send_gcs_periodic(t)
         if self._truth_file is not None and t % self._truth_period_us == 0:
             self._log_truth(t)
 
     def _send_vehicle_telemetry(self, i: int, t_us: int) -> None:
-        """Vehicle i's periodic telemetry, its sensors read for this period."""
+        """Vehicle i's periodic telemetry on its onboard link, its sensors read for this period."""
         self.endpoints[i].send_periodic(t_us)
 
     def vehicle_sys_ids(self) -> list[int]:
