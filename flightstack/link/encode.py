@@ -24,7 +24,7 @@ def attitude_target(stamp_ms: int, target: int, sp: AttitudeThrust) -> mavlink.M
     q = frames.q_enu_flu_to_ned_frd(sp.q_enu_flu)
     thrust = min(1.0, max(0.0, float(sp.thrust)))
     return mavlink.MAVLink_set_attitude_target_message(
-        stamp_ms, target, AUTOPILOT, ATTITUDE_AND_THRUST, [float(c) for c in q], 0.0, 0.0, 0.0, thrust
+        stamp_ms, target, AUTOPILOT, ATTITUDE_AND_THRUST, list(q), 0.0, 0.0, 0.0, thrust
     )
 
 

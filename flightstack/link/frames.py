@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from flightstack.geometry import quat_conj, quat_product
+from flightstack.geometry import floats, quat_conj, quat_product
 
 _S = math.sqrt(0.5)
 Q_ENU_NED = np.array([0.0, _S, _S, 0.0])  # rotation taking NED coordinates to ENU
@@ -49,17 +49,18 @@ _Q_NED_ENU = tuple(quat_conj(Q_ENU_NED).tolist())
 _Q_FLU_FRD = tuple(quat_conj(Q_FRD_FLU).tolist())
 
 
-def _between(world, q, body) -> np.ndarray:
+def _between(world, q, body) -> tuple[float, float, float, float]:
     """world q body, w >= 0: on floats (every pose and setpoint; a third of numpy's cost)."""
-    p = quat_product(quat_product(world, [float(c) for c in q]), body)
-    return np.array(p) if p[0] >= 0.0 else -np.array(p)
+    p = quat_product(quat_product(world, floats(q)), body)
+    return p if p[0] >= 0.0 else (-p[0], -p[1], -p[2], -p[3])
 
 
 def q_ned_frd_to_enu_flu(q_ned_frd) -> np.ndarray:
-    return _between(_Q_ENU_NED, q_ned_frd, _Q_FRD_FLU)
+    return np.array(_between(_Q_ENU_NED, q_ned_frd, _Q_FRD_FLU))
 
 
-def q_enu_flu_to_ned_frd(q_enu_flu) -> np.ndarray:
+def q_enu_flu_to_ned_frd(q_enu_flu) -> tuple[float, float, float, float]:
+    """As floats: on its way to the wire."""
     return _between(_Q_NED_ENU, q_enu_flu, _Q_FLU_FRD)
 
 

@@ -29,7 +29,7 @@ import termios
 import time
 import tty
 from collections import Counter
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -54,8 +54,7 @@ def parse_url(url: str) -> tuple[str, Address]:
     return scheme, (host, int(port))
 
 
-@dataclass(frozen=True)
-class Received:
+class Received(NamedTuple):  # a tuple: built for every message that arrives
     endpoint: int  # index of the endpoint it came in on
     src_system: int
     src_component: int
@@ -195,7 +194,8 @@ class MavlinkLink:
 
     def _datagram(self, i: int, data: bytes, addr: Address, out: list[Received]) -> None:
         ep = self.endpoints[i]
-        msgs = None if ep.stream else wire.read_datagram(data, ep.parser)
+        # without signing (whose checks need pymavlink's objects) text-free frames come as views
+        msgs = None if ep.stream else wire.read_datagram(data, ep.parser, () if self.verifier else wire.VIEWABLE)
         if msgs is None:  # not a plain run of MAVLink 2 frames (or a byte stream): pymavlink's robust parser
             msgs = self._parse(ep, data)
         if self.verifier is not None:

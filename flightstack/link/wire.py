@@ -8,17 +8,24 @@ at the frames' length bytes, checks each CRC (fastcrc, as pymavlink uses it) and
 payload with the class's own struct; `pack` builds a frame from a message object the way
 `MAVLink_message._pack` does (trailing zeros of the payload stripped, CRC extra, unsigned).
 
+Given the ids of messages to read as `View`s (a link that does not check signatures: all of
+them, `VIEWABLE`), a text-free frame of one comes as a tuple of its header and fields in wire
+order, read by field name as the pymavlink object is (arrays as tuples), built in one call
+instead of ~4 us of pymavlink's constructor; the decoders (`flightstack.link.decode`) read
+either.
+
 `read_datagram` returns None for anything that is not a plain sequence of well-formed
 MAVLink 2 frames, signed or not (a MAVLink 1 frame, garbage, a bad CRC, a cut frame; the
 signature is the link's to check, `flightstack.link.signing`):
 the caller then hands the datagram to pymavlink's robust parser, which finds and counts what
 it can, so such datagrams are treated exactly as before. tests/unit/test_wire.py checks both
-directions against pymavlink on random field values.
+directions against pymavlink on random field values (tests/property/test_wire.py).
 """
 
 from __future__ import annotations
 
 import struct
+from collections.abc import Container
 from operator import attrgetter, itemgetter
 
 from fastcrc.crc16 import mcrf4xx
@@ -32,10 +39,41 @@ _SIGNED = mavlink.MAVLINK_IFLAG_SIGNED
 _SIGNATURE_LEN = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN
 
 
+class View(tuple):
+    """A frame as the decoders read a pymavlink message: (sysid, compid, seq, *fields in wire
+    order, arrays grouped as tuples), each field a property by name (`view_class`)."""
+
+    __slots__ = ()
+    _msgid = -1
+    _type = ""
+
+    def get_srcSystem(self) -> int:  # noqa: N802 - pymavlink's names
+        return self[0]
+
+    def get_srcComponent(self) -> int:  # noqa: N802
+        return self[1]
+
+    def get_seq(self) -> int:
+        return self[2]
+
+    def get_msgId(self) -> int:  # noqa: N802
+        return self._msgid
+
+    def get_type(self) -> str:
+        return self._type
+
+
+def view_class(cls) -> type[View]:
+    """The `View` of a pymavlink message class: its fields, by name, in wire order."""
+    fields = {name: property(itemgetter(3 + k)) for k, name in enumerate(cls.ordered_fieldnames)}
+    return type(f"{cls.__name__}_view", (View,), {"__slots__": (), "_msgid": cls.id, "_type": cls.msgname, **fields})
+
+
 class _Codec:
     """What packing and unpacking one message type needs, from its pymavlink class."""
 
-    __slots__ = ("cls", "msgid", "unpacker", "size", "crc_extra", "lengths", "arrays", "fields", "pick", "values")
+    __slots__ = ("cls", "msgid", "unpacker", "size", "crc_extra", "lengths", "arrays", "fields", "pick", "values",
+                 "view", "wire_fields", "runs")
 
     def __init__(self, msgid: int, cls):
         self.cls, self.msgid = cls, msgid
@@ -52,6 +90,16 @@ class _Codec:
         self.pick = None if self.arrays else (lambda t: t) if at == sorted(at) else itemgetter(*at)
         getter = attrgetter(*cls.ordered_fieldnames)  # the fields in wire order, one C call
         self.values = getter if len(cls.ordered_fieldnames) > 1 else (lambda m: (getter(m),))
+        self.view = view_class(cls)
+        self.wire_fields = tuple(zip(starts, self.lengths))  # wire order -> (start, length) in the tuple
+        # the fields in wire order as runs to pack: (start, end, False) of scalars, (k, k + 1, True) of an array
+        runs: list[tuple[int, int, bool]] = []
+        for k, n in enumerate(self.lengths):
+            if n == 1 and runs and not runs[-1][2]:
+                runs[-1] = (runs[-1][0], k + 1, False)
+            else:
+                runs.append((k, k + 1, n > 1))
+        self.runs = tuple(runs)
 
 
 def has_text(cls) -> bool:
@@ -61,12 +109,14 @@ def has_text(cls) -> bool:
 
 
 _CODECS = {msgid: _Codec(msgid, cls) for msgid, cls in mavlink.mavlink_map.items() if not has_text(cls)}
+VIEWABLE = frozenset(_CODECS)  # the ids `read_datagram` can give as views: every text-free message
 
 
-def read_datagram(data: bytes, fallback: mavlink.MAVLink) -> list[mavlink.MAVLink_message] | None:
+def read_datagram(data: bytes, fallback: mavlink.MAVLink, views: Container[int] = ()) -> list | None:
     """The messages of a datagram of whole MAVLink 2 frames, or None (hand it to pymavlink's
     parser: also for a frame of an id the dialect does not know). A well-formed frame of a type
-    with text fields is decoded by pymavlink's `decode` on its own."""
+    with text fields is decoded by pymavlink's `decode` on its own; one of an id in views comes
+    as a `View`."""
     out = []
     i, n = 0, len(data)
     while i < n:
@@ -100,6 +150,11 @@ def read_datagram(data: bytes, fallback: mavlink.MAVLink) -> list[mavlink.MAVLin
         elif mlen > codec.size:
             payload = payload[:codec.size]
         t = codec.unpacker.unpack(payload)
+        if msgid in views:
+            if codec.arrays:
+                t = [t[s] if length == 1 else t[s:s + length] for s, length in codec.wire_fields]
+            out.append(codec.view((sysid, compid, seq, *t)))
+            continue
         if not codec.arrays:
             m = codec.cls(*codec.pick(t))
         else:
@@ -123,7 +178,10 @@ def pack(msg: mavlink.MAVLink_message, seq: int, sys_id: int, comp_id: int) -> b
     c = _CODECS[msg._header.msgId]
     values = c.values(msg)
     if c.arrays:
-        values = [v for field, n in zip(values, c.lengths) for v in (field if n > 1 else (field,))]
+        flat = []
+        for start, end, array in c.runs:
+            flat += values[start] if array else values[start:end]
+        values = flat
     payload = c.unpacker.pack(*values)
     payload = payload.rstrip(b"\0") or payload[:1]  # MAVLink 2 drops trailing zeros, keeps one byte
     body = _HEADER.pack(_MAGIC_V2, len(payload), 0, 0, seq, sys_id, comp_id, c.msgid & 0xFFFF, c.msgid >> 16) + payload

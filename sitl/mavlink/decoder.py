@@ -13,15 +13,22 @@ from pymavlink.dialects.v20 import common as mavlink
 from sitl.mavlink import wire
 
 
+#: the answers a lockstep companion sends every period: read as `wire.View`s where no signature is
+#: checked (the endpoint's handlers read them as they read pymavlink's messages)
+HOT = frozenset({mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET, mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED,
+                 mavlink.MAVLINK_MSG_ID_HEARTBEAT})
+
+
 class DatagramDecoder:
     def __init__(self) -> None:
         self._mav = mavlink.MAVLink(None)
         self._mav.robust_parsing = True
 
-    def decode(self, datagram: bytes) -> tuple[list[mavlink.MAVLink_message], int, int]:
-        """(decoded messages, malformed frames or junk runs, frames of unknown message ids)."""
+    def decode(self, datagram: bytes, views: bool = False) -> tuple[list, int, int]:
+        """(decoded messages, malformed frames or junk runs, frames of unknown message ids); with
+        views, the `HOT` messages of a plain datagram as `wire.View`s."""
         mav = self._mav
-        fast = wire.read_datagram(datagram, mav)
+        fast = wire.read_datagram(datagram, mav, HOT if views else ())
         if fast is not None:
             return fast, 0, 0
         mav.buf = bytearray()

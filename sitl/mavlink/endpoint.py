@@ -140,7 +140,7 @@ class VehicleEndpoint:
         return why is None
 
     def handle(self, link: VehicleLink, data: bytes, addr: Address, t_us: int) -> None:
-        msgs, malformed, unknown = link.decoder.decode(data)
+        msgs, malformed, unknown = link.decoder.decode(data, views=self.verifier is None)
         self.errors["malformed"] += malformed
         self.errors["unsupported"] += unknown
         if self.verifier is not None:

@@ -1,16 +1,22 @@
 """The fast MAVLink paths of both processes (sitl.mavlink.wire, flightstack.link.wire: twins, as the
 processes share no code) against pymavlink, the codec of record: on random field values of every text-free message of the common dialect, a frame packed by
 `wire.pack` is byte for byte the one pymavlink packs, and `wire.read_datagram` decodes
-pymavlink's frames (alone and batched in one datagram) to the same fields and header."""
+pymavlink's frames (alone and batched in one datagram) to the same fields and header, as
+pymavlink's message objects or as `wire.View`s; the companion's decoders give the same topic (or
+rejection) from either."""
 
+import dataclasses
 import math
 import struct
+
+import numpy as np
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
+from flightstack.link import decode as companion_decode
 from flightstack.link import wire as companion_wire
 from sitl.mavlink import wire as sitl_wire
 
@@ -72,6 +78,47 @@ def test_read_datagram_decodes_as_pymavlink(wire, msgs, seq, sys_id):
         assert (g.get_srcSystem(), g.get_srcComponent(), g.get_seq(), g.get_msgId()) == \
             (want.get_srcSystem(), want.get_srcComponent(), want.get_seq(), want.get_msgId())
         assert bytes(g.get_msgbuf()) == frame
+
+
+def _same(a, b) -> bool:
+    """Equal, numpy arrays (the topics') by value, a view's tuple array as pymavlink's list."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.array_equal(a, b)
+    if dataclasses.is_dataclass(a):
+        return type(a) is type(b) and all(_same(getattr(a, f.name), getattr(b, f.name)) for f in dataclasses.fields(a))
+    if isinstance(a, tuple) and isinstance(b, list):
+        return list(a) == b
+    return a == b
+
+
+@WIRES
+@settings(max_examples=250, deadline=None)
+@given(msgs=st.lists(messages(), min_size=1, max_size=4), seq=st.integers(0, 255), sys_id=st.integers(1, 255),
+       comp_id=st.integers(0, 255))
+def test_views_read_as_pymavlinks_messages(wire, msgs, seq, sys_id, comp_id):
+    mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=comp_id)
+    frames = []
+    for k, m in enumerate(msgs):
+        mav.seq = (seq + k) % 256
+        frames.append(m.pack(mav))
+    got = wire.read_datagram(b"".join(frames), mavlink.MAVLink(None), wire.VIEWABLE)
+    assert got is not None and len(got) == len(msgs)
+    parser = mavlink.MAVLink(None)
+    for frame, view in zip(frames, got):
+        want = parser.parse_buffer(frame)[0]
+        assert isinstance(view, wire.View)
+        assert all(_same(getattr(view, name), getattr(want, name)) for name in want.fieldnames)
+        assert (view.get_srcSystem(), view.get_srcComponent(), view.get_seq(), view.get_msgId(), view.get_type()) == \
+            (want.get_srcSystem(), want.get_srcComponent(), want.get_seq(), want.get_msgId(), want.get_type())
+        decoder = companion_decode.DECODERS.get(want.get_msgId())
+        if decoder is not None:
+            assert _same(decoder(view), decoder(want))
+
+
+def test_views_only_of_the_ids_asked_for():
+    frames = _frame(IMU) + _frame(mavlink.MAVLink_heartbeat_message(2, 12, 0, 0, 0, 3))
+    got = sitl_wire.read_datagram(frames, mavlink.MAVLink(None), {mavlink.MAVLINK_MSG_ID_HEARTBEAT})
+    assert isinstance(got[0], mavlink.MAVLink_highres_imu_message) and isinstance(got[1], sitl_wire.View)
 
 
 def _frame(msg, sys_id=1, comp_id=1):
