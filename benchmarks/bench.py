@@ -159,13 +159,18 @@ def loop_scenario(n: int, directory: Path, pace: str) -> Path:
     return path
 
 
+def completed(summary: dict) -> bool:
+    """The run's own verdict (`gcs run`'s summary: both processes exited 0), not the companion's
+    exit code alone: a SITL that had to be killed at the end is not a completed run."""
+    return summary["outcome"] == "completed"
+
+
 def loop_lockstep_case(n: int, directory: Path, status: StatusLine) -> dict:
     result = run_scenario(loop_scenario(n, directory, "lockstep"), directory / f"lockstep_n{n}", "lockstep",
                           timeout_s=1200, status=status, label=f"loop_lockstep_n{n}: ")
     s = result.summary
-    ok = result.companion_exit_code == 0
     return {"case": f"loop_lockstep_n{n}", "vehicles": n, "sim_s": s["sim_time_s"], "wall_s": s["wall_time_s"],
-            "real_time_factor": s["real_time_factor"], "completed": ok,
+            "real_time_factor": s["real_time_factor"], "completed": completed(s),
             "pos_rms_error_m_max": max(v["pos_rms_error_m"] for v in s["vehicles"])}
 
 
@@ -176,7 +181,7 @@ def loop_latency_case(n: int, directory: Path, status: StatusLine) -> dict:
     lat = [(v["latency_ms"]["p50"], v["latency_ms"]["p99"]) for v in manifest["vehicles"] if v["latency_ms"]]
     s = result.summary
     return {"case": f"loop_realtime_latency_n{n}", "vehicles": n, "sim_s": s["sim_time_s"], "wall_s": s["wall_time_s"],
-            "real_time_factor": s["real_time_factor"], "completed": result.companion_exit_code == 0,
+            "real_time_factor": s["real_time_factor"], "completed": completed(s),
             "latency_p50_ms": round(statistics.median(p for p, _ in lat), 3),
             "latency_p99_ms_worst_vehicle": round(max(q for _, q in lat), 3)}
 
@@ -188,7 +193,7 @@ def scenario_case(name: str, scenario: str, method: str | None, directory: Path,
     n = len(RunManifests.load(directory / name).sitl["scenario"]["vehicles"])
     return {"case": name, "vehicles": n, "sim_s": s["sim_time_s"],
             "wall_s": s["wall_time_s"], "real_time_factor": s["real_time_factor"],
-            "completed": result.companion_exit_code == 0, **({"method": method} if method else {})}
+            "completed": completed(s), **({"method": method} if method else {})}
 
 
 def goal(r: dict) -> str:
