@@ -36,8 +36,11 @@ class AutoSubMode(IntEnum):
     LAND = 6
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class FlightMode:
+    """A PX4 flight mode; one instance per mode (the constants below, which `decode_custom_mode`
+    returns), so modes compare by identity: the autopilot compares its mode a dozen times a tick."""
+
     main: MainMode
     sub: int = 0
 
@@ -65,6 +68,9 @@ AUTO_MISSION = FlightMode(MainMode.AUTO, AutoSubMode.MISSION)
 AUTO_RTL = FlightMode(MainMode.AUTO, AutoSubMode.RTL)
 AUTO_LAND = FlightMode(MainMode.AUTO, AutoSubMode.LAND)
 
+_BY_MODE = {(m.main, m.sub): m for m in (MANUAL, STABILIZED, ACRO, POSCTL, ALTCTL, OFFBOARD, AUTO_READY, AUTO_TAKEOFF,
+                                         AUTO_LOITER, AUTO_MISSION, AUTO_RTL, AUTO_LAND)}
+
 #: Modes flown from the pilot's sticks (MANUAL_CONTROL): not armable, and not entered in the
 #: air, without them.
 STICK_MODES = (MANUAL, STABILIZED, ACRO, ALTCTL, POSCTL)
@@ -78,10 +84,10 @@ def decode_custom_mode(main_mode: int, sub_mode: int) -> FlightMode | None:
         return None
     if main == MainMode.AUTO:
         try:
-            return FlightMode(main, AutoSubMode(int(sub_mode)))
+            return _BY_MODE[(main, AutoSubMode(int(sub_mode)))]
         except ValueError:
             return None
-    return FlightMode(main)
+    return _BY_MODE[(main, 0)]
 
 
 def base_mode(mode: FlightMode, armed: bool, offboard_attitude: bool = False) -> int:
