@@ -18,8 +18,8 @@ either.
 MAVLink 2 frames, signed or not (a MAVLink 1 frame, garbage, a bad CRC, a cut frame; the
 signature is the link's to check, `flightstack.link.signing`):
 the caller then hands the datagram to pymavlink's robust parser, which finds and counts what
-it can, so such datagrams are treated exactly as before. tests/unit/test_wire.py checks both
-directions against pymavlink on random field values (tests/property/test_wire.py).
+it can, so such datagrams are treated exactly as before. tests/property/test_wire.py checks
+both directions, and the views, against pymavlink on random field values.
 """
 
 from __future__ import annotations

@@ -14,9 +14,10 @@ wire order, read by field name as the pymavlink object is (arrays as tuples), bu
 instead of ~4 us of pymavlink's constructor.
 
 `read_datagram` returns None for anything that is not a plain run of well-formed MAVLink 2
-frames (signed or not: the signature is the link's to check, `sitl.mavlink.signing`); the caller then hands the datagram to pymavlink's robust parser, which
-finds and counts what it can. tests/unit/test_sitl_wire.py checks both directions against
-pymavlink on random field values.
+frames (signed or not: the signature is the link's to check, `sitl.mavlink.signing`); the
+caller then hands the datagram to pymavlink's robust parser, which finds and counts what it
+can. tests/property/test_wire.py checks both directions, and the views, against pymavlink on
+random field values.
 """
 
 from __future__ import annotations
