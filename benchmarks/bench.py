@@ -25,6 +25,7 @@ physics, the full SITL and the closed loop at 1, 3, 10 and 30 vehicles instead (
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import os
@@ -242,8 +243,17 @@ def plan(directory: Path, status: StatusLine, scaling: bool) -> list[tuple]:
     return cases
 
 
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    """The bench's options (an unknown one is an error, not a run of the whole bench)."""
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.bench", description=__doc__, allow_abbrev=False,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--scaling", action="store_true",
+                        help="the scaling cases at 1, 3, 10 and 30 vehicles instead (benchmarks/scaling.json)")
+    return parser.parse_args(argv)
+
+
 def main(argv: list[str] | None = None) -> int:
-    scaling = "--scaling" in (sys.argv[1:] if argv is None else argv)
+    scaling = parse_args(argv).scaling
     cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
     status = StatusLine(sys.stderr)  # progress on stderr, the table and JSON on stdout
     with tempfile.TemporaryDirectory() as tmp:
