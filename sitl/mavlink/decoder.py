@@ -13,12 +13,6 @@ from pymavlink.dialects.v20 import common as mavlink
 from sitl.mavlink import wire
 
 
-#: the answers a lockstep companion sends every period: read as `wire.View`s where no signature is
-#: checked (the endpoint's handlers read them as they read pymavlink's messages)
-HOT = frozenset({mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET, mavlink.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED,
-                 mavlink.MAVLINK_MSG_ID_HEARTBEAT})
-
-
 class DatagramDecoder:
     def __init__(self) -> None:
         self._mav = mavlink.MAVLink(None)
@@ -26,9 +20,9 @@ class DatagramDecoder:
 
     def decode(self, datagram: bytes, views: bool = False) -> tuple[list, int, int]:
         """(decoded messages, malformed frames or junk runs, frames of unknown message ids); with
-        views, the `HOT` messages of a plain datagram as `wire.View`s."""
+        views, the text-free messages of a plain datagram as `wire.View`s."""
         mav = self._mav
-        fast = wire.read_datagram(datagram, mav, HOT if views else ())
+        fast = wire.read_datagram(datagram, mav, views)
         if fast is not None:
             return fast, 0, 0
         mav.buf = bytearray()

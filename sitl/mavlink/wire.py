@@ -8,10 +8,10 @@ zeros of the payload stripped, CRC extra, unsigned) without its packing machiner
 of whole frames (what MAVLink peers send over UDP) is split at the frames' length bytes, each
 CRC checked (fastcrc, pymavlink's own) and its payload unpacked with the class's struct.
 
-Given the ids of messages to read as `View`s (the answers that come every period, on a link that
-does not check signatures), a text-free frame of one comes as a tuple of its header and fields in
-wire order, read by field name as the pymavlink object is (arrays as tuples), built in one call
-instead of ~4 us of pymavlink's constructor.
+With `views` (a link that does not check signatures: the checks need pymavlink's objects) a
+text-free frame comes as a `View`: a tuple of its header and its payload's values, read by field
+name as the pymavlink object is (arrays as tuples), built in one call instead of ~4 us of
+pymavlink's constructor; the endpoint's handlers read either.
 
 `read_datagram` returns None for anything that is not a plain run of well-formed MAVLink 2
 frames (signed or not: the signature is the link's to check, `sitl.mavlink.signing`); the
@@ -23,7 +23,6 @@ random field values.
 from __future__ import annotations
 
 import struct
-from collections.abc import Container
 from operator import attrgetter, itemgetter
 
 from fastcrc.crc16 import mcrf4xx
@@ -38,8 +37,8 @@ _SIGNATURE_LEN = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN
 
 
 class View(tuple):
-    """A frame as the decoders read a pymavlink message: (sysid, compid, seq, *fields in wire
-    order, arrays grouped as tuples), each field a property by name (`view_class`)."""
+    """A frame as the decoders read a pymavlink message: (sysid, compid, seq, *the payload's
+    values as its struct unpacks them), each field a property by name (`view_class`)."""
 
     __slots__ = ()
     _msgid = -1
@@ -62,8 +61,11 @@ class View(tuple):
 
 
 def view_class(cls) -> type[View]:
-    """The `View` of a pymavlink message class: its fields, by name, in wire order."""
-    fields = {name: property(itemgetter(3 + k)) for k, name in enumerate(cls.ordered_fieldnames)}
+    """The `View` of a pymavlink message class: each field by name, an array as a tuple slice."""
+    fields, at = {}, 3
+    for name, n in zip(cls.ordered_fieldnames, cls.lengths):
+        fields[name] = property(itemgetter(at if n == 1 else slice(at, at + n)))
+        at += n
     return type(f"{cls.__name__}_view", (View,), {"__slots__": (), "_msgid": cls.id, "_type": cls.msgname, **fields})
 
 
@@ -71,7 +73,7 @@ class _Codec:
     """What packing and unpacking one message type needs, from its pymavlink class."""
 
     __slots__ = ("cls", "msgid", "unpacker", "size", "crc_extra", "lengths", "arrays", "fields", "pick", "values",
-                 "view", "wire_fields", "runs")
+                 "view", "runs")
 
     def __init__(self, msgid: int, cls):
         self.cls, self.msgid = cls, msgid
@@ -89,7 +91,6 @@ class _Codec:
         getter = attrgetter(*cls.ordered_fieldnames)  # the fields in wire order, one C call
         self.values = getter if len(cls.ordered_fieldnames) > 1 else (lambda m: (getter(m),))
         self.view = view_class(cls)
-        self.wire_fields = tuple(zip(starts, self.lengths))  # wire order -> (start, length) in the tuple
         # the fields in wire order as runs to pack: (start, end, False) of scalars, (k, k + 1, True) of an array
         runs: list[tuple[int, int, bool]] = []
         for k, n in enumerate(self.lengths):
@@ -107,14 +108,13 @@ def has_text(cls) -> bool:
 
 
 _CODECS = {msgid: _Codec(msgid, cls) for msgid, cls in mavlink.mavlink_map.items() if not has_text(cls)}
-VIEWABLE = frozenset(_CODECS)  # the ids `read_datagram` can give as views: every text-free message
 
 
-def read_datagram(data: bytes, fallback: mavlink.MAVLink, views: Container[int] = ()) -> list | None:
+def read_datagram(data: bytes, fallback: mavlink.MAVLink, views: bool = False) -> list | None:
     """The messages of a datagram of whole MAVLink 2 frames, or None (hand it to pymavlink's
     parser: also for a frame of an id the dialect does not know). A well-formed frame of a type
-    with text fields is decoded by pymavlink's `decode` on its own; one of an id in views comes
-    as a `View`."""
+    with text fields is decoded by pymavlink's `decode` on its own; with views, the others come
+    as `View`s."""
     out = []
     i, n = 0, len(data)
     while i < n:
@@ -148,9 +148,7 @@ def read_datagram(data: bytes, fallback: mavlink.MAVLink, views: Container[int] 
         elif mlen > codec.size:
             payload = payload[:codec.size]
         t = codec.unpacker.unpack(payload)
-        if msgid in views:
-            if codec.arrays:
-                t = [t[s] if length == 1 else t[s:s + length] for s, length in codec.wire_fields]
+        if views:
             out.append(codec.view((sysid, compid, seq, *t)))
             continue
         if not codec.arrays:

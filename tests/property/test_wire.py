@@ -101,7 +101,7 @@ def test_views_read_as_pymavlinks_messages(wire, msgs, seq, sys_id, comp_id):
     for k, m in enumerate(msgs):
         mav.seq = (seq + k) % 256
         frames.append(m.pack(mav))
-    got = wire.read_datagram(b"".join(frames), mavlink.MAVLink(None), wire.VIEWABLE)
+    got = wire.read_datagram(b"".join(frames), mavlink.MAVLink(None), views=True)
     assert got is not None and len(got) == len(msgs)
     parser = mavlink.MAVLink(None)
     for frame, view in zip(frames, got):
@@ -115,12 +115,6 @@ def test_views_read_as_pymavlinks_messages(wire, msgs, seq, sys_id, comp_id):
             assert _same(decoder(view), decoder(want))
 
 
-def test_views_only_of_the_ids_asked_for():
-    frames = _frame(IMU) + _frame(mavlink.MAVLink_heartbeat_message(2, 12, 0, 0, 0, 3))
-    got = sitl_wire.read_datagram(frames, mavlink.MAVLink(None), {mavlink.MAVLINK_MSG_ID_HEARTBEAT})
-    assert isinstance(got[0], mavlink.MAVLink_highres_imu_message) and isinstance(got[1], sitl_wire.View)
-
-
 def _frame(msg, sys_id=1, comp_id=1):
     return msg.pack(mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=comp_id))
 
@@ -130,9 +124,11 @@ TEXT = mavlink.MAVLink_statustext_message(6, b"hello")
 
 
 @WIRES
-def test_text_frames_go_to_pymavlinks_decoder_within_a_datagram(wire):
-    got = wire.read_datagram(_frame(IMU) + _frame(TEXT), mavlink.MAVLink(None))
+@pytest.mark.parametrize("views", [False, True])
+def test_text_frames_go_to_pymavlinks_decoder_within_a_datagram(wire, views):
+    got = wire.read_datagram(_frame(IMU) + _frame(TEXT), mavlink.MAVLink(None), views)
     assert [m.get_type() for m in got] == ["HIGHRES_IMU", "STATUSTEXT"] and got[1].text == "hello"
+    assert isinstance(got[0], wire.View) == views and isinstance(got[1], mavlink.MAVLink_statustext_message)
 
 
 @WIRES
