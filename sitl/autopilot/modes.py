@@ -68,8 +68,7 @@ AUTO_MISSION = FlightMode(MainMode.AUTO, AutoSubMode.MISSION)
 AUTO_RTL = FlightMode(MainMode.AUTO, AutoSubMode.RTL)
 AUTO_LAND = FlightMode(MainMode.AUTO, AutoSubMode.LAND)
 
-_BY_MODE = {(m.main, m.sub): m for m in (MANUAL, STABILIZED, ACRO, POSCTL, ALTCTL, OFFBOARD, AUTO_READY, AUTO_TAKEOFF,
-                                         AUTO_LOITER, AUTO_MISSION, AUTO_RTL, AUTO_LAND)}
+_BY_MODE = {(m.main, m.sub): m for m in list(globals().values()) if isinstance(m, FlightMode)}  # the constants above
 
 #: Modes flown from the pilot's sticks (MANUAL_CONTROL): not armable, and not entered in the
 #: air, without them.
