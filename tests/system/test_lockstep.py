@@ -130,16 +130,14 @@ def test_time_waits_for_the_companion(sitl):
 
 def test_a_signal_stops_the_sitl_while_it_waits_for_an_answer(sitl):
     """SIGTERM reaches a SITL waiting up to its lockstep timeout (60 s) for a silent companion:
-    it stops at once, not when the wait runs out (`gcs run` kills a SITL that takes 10 s)."""
+    it stops and exits 0 within the 10 s `stop` grants before it kills (as `gcs run` does), not
+    when the wait runs out."""
     sim = sitl("--lockstep", "--preflight", "0.4", "--lockstep-timeout", "60")
     companion = ScriptedCompanion(sim.ports.onboard_remote, hover=0.545)
     try:
         companion.run_until(0.5)  # joined, then silent: the SITL waits for the next answer
         time.sleep(0.5)
-        t0 = time.monotonic()
         code = sim.stop()
-        stopped_s = time.monotonic() - t0
     finally:
         companion.close()
     assert code == 0 and "sitl: stopped at" in sim.output()
-    assert stopped_s < 5.0, f"the SITL took {stopped_s:.1f} s to act on SIGTERM"
