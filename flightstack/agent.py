@@ -59,6 +59,10 @@ MODEL_PARAMS = {"mass_kg": "VEH_MASS", "max_thrust_n": "VEH_THR_MAX"}
 OFFBOARD_LOSS_HOLD = 5  # COM_OBL_RC_ACT: Hold
 ABORT_HOLD_S = 2.0  # a stopped mission: how long the vehicles hold before they land
 FLEET_ARM_S = 60.0  # a coupled fleet: how long the armed wait for the others to arm
+TAKEOFF_S = 30.0  # from NAV_TAKEOFF to the takeoff altitude
+#: How long a mode switch may take to show in the heartbeat (1 Hz): through a link that loses a
+#: fifth of its datagrams, three heartbeats in a row go missing one time in 125, six one in 15 625
+MODE_SHOWN_S = 6.0
 
 
 class Phase(Enum):
@@ -389,9 +393,7 @@ class Agent:
                 self.phase = Phase.ARMED
                 yield from self._wait_armed_for_the_fleet()
             self.phase = Phase.TAKEOFF
-            yield from self._command(encode.takeoff(self.sys_id))
-            yield from self._wait(lambda: self.landed.in_air and self.status.main_mode == encode.PX4_AUTO
-                                  and self.status.sub_mode == encode.PX4_AUTO_LOITER, 30.0, "the takeoff altitude")
+            yield from self._take_off()
         self.phase = Phase.OFFBOARD
         est = self.estimate()
         self.hold = Reference(est.position_enu_m, np.zeros(3), np.zeros(3), heading(est.q_enu_flu))
@@ -405,7 +407,8 @@ class Agent:
                                        encode.param_set_int if setting.integer else encode.param_set_float)
         yield from self._sleep(0.3)  # setpoints stream before the switch, as PX4 requires
         yield from self._command(encode.offboard(self.sys_id))
-        yield from self._wait(lambda: self.status.main_mode == encode.PX4_OFFBOARD, 3.0, "OFFBOARD in the heartbeat")
+        yield from self._wait(lambda: self.status.main_mode == encode.PX4_OFFBOARD, MODE_SHOWN_S,
+                              "OFFBOARD in the heartbeat")
         self.phase = Phase.READY
         self.log("in OFFBOARD, holding")
         yield from self._wait(lambda: self.mission_started, 1e9, "the mission")
@@ -424,6 +427,24 @@ class Agent:
         yield from self._wait(lambda: not self.status.armed, 60.0, "landing and disarming")
         self.phase = Phase.DONE
         self.log("landed and disarmed" + note)
+
+    def _take_off(self) -> Iterator[None]:
+        """NAV_TAKEOFF, then the takeoff altitude (AUTO.LOITER in the air). Armed and sent again if
+        the autopilot's preflight auto-disarm (COM_DISARM_PRFLT) came before the liftoff: PX4's
+        takeoff ramp keeps a vehicle on the ground for ~3 s, and an arming that waited for the
+        fleet can be that close to the auto-disarm."""
+        end = self.now + TAKEOFF_S
+        yield from self._command(encode.takeoff(self.sys_id))
+        while not (self.landed.in_air and self.status.main_mode == encode.PX4_AUTO
+                   and self.status.sub_mode == encode.PX4_AUTO_LOITER):
+            if self.now > end:
+                raise VehicleFailed("timed out waiting for the takeoff altitude")
+            if not self.status.armed and self.landed.on_ground:
+                self.log("disarmed on the ground before the liftoff: arming again")
+                yield from self._command(encode.arm(self.sys_id), patience_s=15.0)
+                yield from self._wait(lambda: self.status.armed, MODE_SHOWN_S, "armed in the heartbeat")
+                yield from self._command(encode.takeoff(self.sys_id))
+            yield
 
     def _wait_armed_for_the_fleet(self) -> Iterator[None]:
         """Armed, on the ground, until every vehicle of the coupled fleet is (the node clears it);

@@ -173,7 +173,9 @@ class Autopilot:
         self._move: StraightMove | None = None  # a mission leg or a reposition under way
         self._move_us = 0  # when it began
         self._takeoff_alt_m: float | None = None  # asked for by NAV_TAKEOFF (None: MIS_TAKEOFF_ALT)
-        self._takeoff_us = 0  # when the current takeoff began
+        # when the takeoff ramp began: once per takeoff from the ground, as PX4's TakeoffHandling
+        # (a NAV_TAKEOFF sent again meanwhile does not restart it); None: no ramp
+        self._ramp_us: int | None = None
         self._armed_us = 0
         # power inputs, given each period by the simulation (`power_status`)
         self.battery_remaining = 1.0
@@ -246,6 +248,7 @@ class Autopilot:
             return CommandOutcome(TEMPORARILY_REJECTED, reason)
         self.armed = True
         self._armed_us = self.t_us
+        self._ramp_us = None
         self._in_air_since_arming = not self.land.landed
         self._landed_since_us = None
         self._pos_ctrl.reset()
@@ -430,7 +433,8 @@ class Autopilot:
             x, y, _ = est.position_ned_m
             self._hold = PositionSetpoint((x, y, min(z, z_now)), None, None, yaw_of(est.q))
         self._takeoff_z = min(z, z_now)
-        self._takeoff_us = self.t_us
+        if self._ramp_us is None and self.land.landed:
+            self._ramp_us = self.t_us
 
     def _start_mission_on_ground(self) -> None:
         here = self._est.position_ned_m if self._est is not None else (0.0, 0.0, 0.0)
@@ -619,6 +623,7 @@ class Autopilot:
                 self._say(SEV_INFO, "Takeoff complete, holding")
                 self.mode = modes.AUTO_LOITER  # keeps the takeoff target as hold point
                 self._takeoff_z = None
+                self._ramp_us = None
         elif self.mode == modes.AUTO_RTL and self.armed and not self._rtl_land:
             x, y, z = est.position_ned_m
             z_return = self._hold.position_ned[2]
@@ -693,17 +698,23 @@ class Autopilot:
         self._hold = PositionSetpoint(goal, None, None, yaw)
 
     def _takeoff_ramp(self) -> PositionGains:
-        """PX4's takeoff: rotors at idle for COM_SPOOLUP_TIME after arming, then the climb rate
-        limit ramps from 0 to MPC_TKO_SPEED over MPC_TKO_RAMP_T."""
+        """PX4's takeoff (its TakeoffHandling): no thrust for COM_SPOOLUP_TIME after arming,
+        then the upward velocity limit ramps over MPC_TKO_RAMP_T from -g / MPC_Z_VEL_P_ACC (a
+        descent whose velocity error asks for zero thrust) to MPC_TKO_SPEED, with the thrust
+        floor at zero until the ramp is done ("allow ramping from zero thrust on takeoff"). The
+        ramp starts where the thrust vector is zero, so its tilt assumes gravity alone there."""
         P = self.params
-        t = (self.t_us - self._takeoff_us) * 1e-6 - max(0.0, P["COM_SPOOLUP_TIME"] - self._armed_for_s())
+        if self._ramp_us is None:
+            return self._takeoff_g
+        spooled_us = self._armed_us + int(P["COM_SPOOLUP_TIME"] * 1e6)
+        t = (self.t_us - max(self._ramp_us, spooled_us)) * 1e-6
         ramp = P["MPC_TKO_RAMP_T"]
         share = 1.0 if ramp <= 0.0 else min(1.0, max(0.0, t / ramp))
-        return replace(self._takeoff_g, vel_max_up=max(0.05, share) * P["MPC_TKO_SPEED"])
-
-    def _armed_for_s(self) -> float:
-        """Seconds since arming when the takeoff began."""
-        return (self._takeoff_us - self._armed_us) * 1e-6
+        if share >= 1.0:
+            return self._takeoff_g
+        vz_init = -GRAVITY_M_S2 / max(P["MPC_Z_VEL_P_ACC"], 0.01)
+        return replace(self._takeoff_g, vel_max_up=vz_init + share * (P["MPC_TKO_SPEED"] - vz_init), thrust_min=0.0,
+                       decouple_tilt=True)
 
     def _land_speed(self, est: Estimate) -> float:
         """PX4's landing speeds by height above home: MPC_Z_V_AUTO_DN above MPC_LAND_ALT1, down to

@@ -32,6 +32,7 @@ class PositionGains:
     thrust_min: float
     thrust_max: float
     tilt_max_rad: float
+    decouple_tilt: bool = False
 
 
 @dataclass(frozen=True)
@@ -88,8 +89,11 @@ class PositionController:
         err = [vel_sp[i] - vel[i] for i in range(3)]
         acc_sp = [aff[i] + g.vel_p[i] * err[i] + self.vel_int[i] - g.vel_d[i] * accel_meas[i] for i in range(3)]
 
-        # acceleration -> thrust vector (NED, normalised); body z opposes thrust
-        body_z = _normalize((-acc_sp[0], -acc_sp[1], GRAVITY_M_S2 - acc_sp[2]))
+        # acceleration -> thrust vector (NED, normalised); body z opposes thrust. With
+        # g.decouple_tilt the tilt assumes gravity's specific force vertically (PX4's
+        # MPC_ACC_DECOUPLE = 1): a vertical acceleration setpoint changes the thrust only
+        f_z = GRAVITY_M_S2 if g.decouple_tilt else GRAVITY_M_S2 - acc_sp[2]
+        body_z = _normalize((-acc_sp[0], -acc_sp[1], f_z))
         body_z = _limit_tilt(body_z, g.tilt_max_rad)
         thrust_z = (acc_sp[2] - GRAVITY_M_S2) * (g.hover_thrust / GRAVITY_M_S2)  # NED z: negative = up
         collective = -thrust_z / max(body_z[2], 1e-3)

@@ -222,8 +222,8 @@ def test_a_ground_station_session_flies_the_same(vehicles):
         log.append(gs.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, NAN))
         t_takeoff = gs.wait_mode(AUTO, LOITER, 30.0)
         log.append(t_takeoff is not None)
-        gs.collect(2.0)
-        held_m = -gs.position().z
+        gs.collect(4.0)
+        held_m = gs.global_position().relative_alt * 1e-3  # above home, as MIS_TAKEOFF_ALT and the GCS
         # a stick mode without sticks in the air: ACCEPTED, not entered
         log.append((gs.set_mode(POSCTL), gs.settle_beat().main_mode))
         # QGroundControl's "go to location": DO_REPOSITION 5 m north at 2 m/s (DO_CHANGE_SPEED)
@@ -259,7 +259,8 @@ def test_a_ground_station_session_flies_the_same(vehicles):
     assert log == log_px4
     assert log_px4[8] == [0, 1, 2] and log_px4[-1] == (AUTO, LOITER, 3)
     (takeoff_px4, held_px4, moved_px4, *legs_px4, back_px4), (takeoff, held, moved, *legs, back) = times_px4, times
-    # PX4's own (baro-fused) estimate of a 2.5 m hold wanders: 1.81-2.79 m over five runs
+    # PX4's own (baro-fused) estimate wanders on the ground too: its height above the origin held
+    # 1.55-2.79 m (CI's failure: 1.55), above home 2.14-2.50 m (nine runs on 12-24, four loaded)
     assert held == pytest.approx(2.5, abs=0.2) and held_px4 == pytest.approx(2.5, abs=0.8)
     assert moved == pytest.approx(moved_px4, abs=1.0) and moved_px4 == pytest.approx(5.0, abs=1.0)
     assert takeoff == pytest.approx(takeoff_px4, rel=0.4)

@@ -73,10 +73,57 @@ def test_takeoff_reaches_altitude_and_holds(model):
     h.fly_to_hover()
     alt = h.ap.params["MIS_TAKEOFF_ALT"]
     assert h.pos[2] == pytest.approx(-alt, abs=0.1)
+    h.run(5.0)  # the takeoff ramp wound the velocity integrator, as PX4's does: a slow last 0.1 m
     start = h.pos.copy()
     h.run(5.0)
     assert abs(h.pos - start).max() < 0.05
     assert not h.ap.land.landed
+
+
+def test_takeoff_thrust_rises_from_zero_as_px4s_ramp(model):
+    """PX4's TakeoffHandling: no thrust for COM_SPOOLUP_TIME, then the upward velocity limit
+    ramps from -g / MPC_Z_VEL_P_ACC to MPC_TKO_SPEED over MPC_TKO_RAMP_T with a thrust floor of
+    zero: the thrust rises from zero and the vehicle cannot leave the ground before the limit
+    points upwards."""
+    h = Harness(model)
+    h.run(0.6)
+    assert h.ap.arm().result == ACCEPTED and h.ap.takeoff(None).result == ACCEPTED
+    P = h.ap.params
+    vz_init = GRAVITY_M_S2 / P["MPC_Z_VEL_P_ACC"]
+    upward_after_s = P["COM_SPOOLUP_TIME"] + P["MPC_TKO_RAMP_T"] * vz_init / (vz_init + P["MPC_TKO_SPEED"])
+    thrusts = []
+    while h.t < 0.6 + upward_after_s:
+        h.run(TICK_S)
+        thrusts.append(h.ap.attitude_target.thrust)
+    spooling = int(P["COM_SPOOLUP_TIME"] / TICK_S) - 2
+    assert max(thrusts[:spooling]) == 0.0
+    assert 0.0 < thrusts[-1] < model.hover_thrust and h.pos[2] > -0.01  # still on the ground
+    assert h.run(3.0, until=lambda: h.pos[2] < -0.1)
+    assert h.ap.attitude_target.thrust > model.hover_thrust
+    assert h.run(15.0, until=lambda: h.ap.mode == modes.AUTO_LOITER)
+
+
+def test_a_takeoff_sent_again_does_not_restart_the_ramp_nor_one_in_the_air(model):
+    """A companion resends NAV_TAKEOFF when the ACK is lost: PX4's ramp runs once per takeoff
+    from the ground, so the vehicle lifts off when it would have without the repeat; a takeoff
+    asked for in the air has no ramp (no descent towards zero thrust)."""
+    def liftoff_s(resend_at_s=None):
+        h = Harness(model)
+        h.run(0.6)
+        assert h.ap.arm().result == ACCEPTED and h.ap.takeoff(None).result == ACCEPTED
+        if resend_at_s is not None:
+            h.run(resend_at_s)
+            assert h.ap.takeoff(None).result == ACCEPTED
+        assert h.run(10.0, until=lambda: h.pos[2] < -0.1)
+        return h.t, h
+
+    once, h = liftoff_s()
+    assert liftoff_s(resend_at_s=2.0)[0] == once
+    assert h.run(15.0, until=lambda: h.ap.mode == modes.AUTO_LOITER)
+    z = h.pos[2]
+    assert h.ap.takeoff(5.0).result == ACCEPTED and h.ap.mode == modes.AUTO_TAKEOFF
+    h.run(2.0)
+    assert h.pos[2] < z - 1.0  # climbing at once
 
 
 def test_hover_thrust_equals_weight(model):
@@ -336,12 +383,12 @@ def test_geometric_attitude_loop_flies_takeoff_and_tracks_offboard_attitude(name
 def test_takeoff_altitudes_as_px4_reads_them(model):
     """NAV_TAKEOFF below the vehicle stays (on the ground until the preflight auto-disarm), one
     below MIS_TAKEOFF_ALT is raised to it, none (NaN) is MIS_TAKEOFF_ALT."""
-    h = Harness(model, COM_DISARM_PRFLT=3.0)
+    h = Harness(model, COM_DISARM_PRFLT=5.0)  # longer than spool-up and ramp take to lift off
     h.run(0.6)
     assert h.ap.arm().result == ACCEPTED
     assert h.ap.takeoff(-5.0).result == ACCEPTED and h.ap.mode == modes.AUTO_TAKEOFF
     assert h.ap.messages[-1][1] == "Already higher than takeoff altitude"
-    assert h.run(5.0, until=lambda: not h.ap.armed)
+    assert h.run(7.0, until=lambda: not h.ap.armed)
     assert h.ap.mode == modes.AUTO_TAKEOFF and h.pos[2] == 0.0
     assert h.ap.arm().result == ACCEPTED and h.ap.takeoff(1.0).result == ACCEPTED
     assert h.ap.messages[-1][1] == "Using minimum takeoff altitude: 2.50 m"

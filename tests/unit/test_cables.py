@@ -261,7 +261,7 @@ def test_noisy_hover_keeps_every_cable_taut_without_chatter(model):
     for ap in aps:
         ap.arm()
         ap.takeoff(None)
-    run(sim, 6.0)
+    run(sim, 12.0)  # PX4's takeoff ramp, then its slow last 0.2 m (the wound velocity integrator)
     tensions, lift = [], []
     for _ in range(500):
         run(sim, 0.004)

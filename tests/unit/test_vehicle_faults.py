@@ -33,12 +33,12 @@ def _texts(h: Harness) -> list[str]:
 
 
 def test_a_stopped_motor_is_detected_and_com_act_fail_act_lands(quad_model):
-    h = _with(Harness(quad_model, COM_ACT_FAIL_ACT=2), faults=(FaultSetup("motor", 0, 9_000_000, 0, 2, 0.0),))
+    h = _with(Harness(quad_model, COM_ACT_FAIL_ACT=2), faults=(FaultSetup("motor", 0, 12_000_000, 0, 2, 0.0),))
     h.fly_to_hover()
-    assert h.t < 9.0 and not h.ap.motor_failed
-    h.run(12.0 - h.t, until=lambda: bool(h.ap.motor_failed))
+    assert h.t < 12.0 and not h.ap.motor_failed
+    h.run(15.0 - h.t, until=lambda: bool(h.ap.motor_failed))
     # FD_ACT_MOT_TOUT (100 ms) after the rotor has slowed (its 20 ms time constant)
-    assert h.ap.motor_failed == (2,) and 9.1 <= h.t <= 9.1 + quad_model.motor_time_constant_s + 2 * TICK_S
+    assert h.ap.motor_failed == (2,) and 12.1 <= h.t <= 12.1 + quad_model.motor_time_constant_s + 2 * TICK_S
     assert "Motor failure detected: motor 3" in _texts(h) and "Failsafe activated: motor failure, action: Land" in _texts(h)
     assert h.ap.mode == modes.AUTO_LAND
 
@@ -96,12 +96,12 @@ def test_a_steady_wind_leans_a_hovering_vehicle_into_it(quad_model):
 
 
 def test_a_gnss_outage_dead_reckons_then_descends_where_position_is_needed(quad_model):
-    """Holding in AUTO.LOITER, the fix goes at t = 9 s: the estimate drifts from truth; after
+    """Holding in AUTO.LOITER, the fix goes at t = 12 s: the estimate drifts from truth; after
     EKF2_NOAID_TOUT (5 s) the local position is invalid and PX4's Descend lands the vehicle."""
-    h = _with(Harness(quad_model), faults=(FaultSetup("gnss", 0, 9_000_000, 0),))
+    h = _with(Harness(quad_model), faults=(FaultSetup("gnss", 0, 12_000_000, 0),))
     h.fly_to_hover()
     drift = []
-    while h.t < 13.5:
+    while h.t < 16.5:
         h.run(0.5)
         est, truth = h.sim.estimates[0].position_ned_m, h.sim.truth(0).position_ned_m
         drift.append(math.dist(est[:2], truth[:2]))
@@ -119,12 +119,12 @@ def test_offboard_attitude_flies_on_through_a_gnss_outage(quad_model):
     no failsafe, and with the fix back the estimate is truth's again."""
     from sitl.autopilot.inputs import OffboardAttitude
 
-    h = _with(Harness(quad_model), faults=(FaultSetup("gnss", 0, 9_000_000, 16_000_000),))
+    h = _with(Harness(quad_model), faults=(FaultSetup("gnss", 0, 12_000_000, 19_000_000),))
     h.fly_to_hover()
     hover = OffboardAttitude((1.0, 0.0, 0.0, 0.0), (None, None, None), h.ap._pos_g.hover_thrust)
     h.run(0.2, setpoint=hover)
     assert h.ap.set_mode(modes.OFFBOARD).result == 0
-    h.run(16.5 - h.t, setpoint=hover)
+    h.run(19.5 - h.t, setpoint=hover)
     assert h.ap.mode == modes.OFFBOARD and h.ap.gnss_fix and h.ap.position_valid
     assert not any("no local position" in t for t in _texts(h))
     est, truth = h.sim.estimates[0].position_ned_m, h.sim.truth(0).position_ned_m
