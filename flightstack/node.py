@@ -246,8 +246,8 @@ class Companion:
             return
         now = max(a.now for a in flying)
         taken_over = any(a.taken_over for a in flying)
-        if taken_over and not self.mission.ready_to_go(now):
-            return  # a restarted companion holds until the fleet is ready to go on (a payload swinging)
+        if not self.mission.ready_to_go(now):
+            return  # the fleet holds until it is ready to go (a payload swinging from the takeoff)
         t0 = now + MISSION_LEAD_S
         end = self.mission.resume(flying, t0) if taken_over else None
         if end is None:

@@ -102,7 +102,8 @@ class Mission(Protocol):
         at t0 and return its end, or None to fly it from its start (`start`)."""
 
     def ready_to_go(self, now_s: float) -> bool:
-        """Whether a restarted companion's fleet, holding in OFFBOARD, is ready for `resume` (a payload settled)."""
+        """Whether the fleet, holding in OFFBOARD, is ready for `start` or a restarted companion's
+        `resume` (a payload settled)."""
 
     def reference(self, i: int, t: float) -> Reference: ...
 

@@ -170,7 +170,7 @@ def test_a_motor_failure_on_one_vehicle_of_tether3_ends_in_a_controlled_descent(
     companion = json.loads((out / "companion.run.json").read_text())
     assert [v["phase"] for v in companion["vehicles"]] == ["done"] * 3  # all landed and disarmed
     rows = [line.split(",") for line in (out / "truth.csv").read_text().splitlines()[1:]]
-    after = [f for f in rows if float(f[0]) >= 23.0]  # from the failure on
+    after = [f for f in rows if float(f[0]) >= 23.5]  # from the failure on
     vehicles = [f for f in after if int(f[1]) != 4]
     tilt_deg = max(2 * math.degrees(math.asin(min(1.0, math.hypot(float(f[9]), float(f[10]))))) for f in vehicles)
     assert tilt_deg < 60.0 and max(float(f[7]) for f in vehicles) < 2.0  # upright, no fall

@@ -24,7 +24,7 @@ from flightstack.topics import PoseMeasurement
 
 RESUME_MAX_M = 0.5  # a restarted companion resumes the carry if the payload is this near the plan
 RESUME_RAMP_S = 3.0  # ... the plan's clock brought from rest to its rate over this long
-STILL_M_S, STILL_S = 0.15, 0.5  # a carry resumes once the payload has been slower than this for this long
+STILL_M_S, STILL_S = 0.15, 0.5  # a carry starts once the payload has been slower than this for this long
 SETTLE_MAX_S = 10.0  # ... or after this long (a fleet holding may keep it swinging)
 
 
@@ -113,8 +113,9 @@ class TransportMission(MissionBase):
             self._settling.add(pose.t_s, pose.position_enu_m)
 
     def ready_to_go(self, now_s: float) -> bool:
-        """A restarted companion resumes the carry once the payload has stopped swinging (the
-        autopilots' hold braked the fleet), or after SETTLE_MAX_S."""
+        """The carry starts, or a restarted companion's resumes, once the payload has stopped
+        swinging (from a takeoff whose vehicles left the ground at different times, or the
+        autopilots' hold braking the fleet), or after SETTLE_MAX_S."""
         if self._asked_s is None:
             self._asked_s = now_s  # every vehicle holding in OFFBOARD: from now on it must be still
         waited = now_s - self._asked_s
