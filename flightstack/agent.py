@@ -435,11 +435,13 @@ class Agent:
         fleet can be that close to the auto-disarm."""
         end = self.now + TAKEOFF_S
         yield from self._command(encode.takeoff(self.sys_id))
+        armed_shown = False  # the 1 Hz heartbeat may still show the vehicle disarmed after the arm's ACK
         while not (self.landed.in_air and self.status.main_mode == encode.PX4_AUTO
                    and self.status.sub_mode == encode.PX4_AUTO_LOITER):
             if self.now > end:
                 raise VehicleFailed("timed out waiting for the takeoff altitude")
-            if not self.status.armed and self.landed.on_ground:
+            armed_shown = armed_shown or self.status.armed
+            if armed_shown and not self.status.armed and self.landed.on_ground:
                 self.log("disarmed on the ground before the liftoff: arming again")
                 yield from self._command(encode.arm(self.sys_id), patience_s=15.0)
                 yield from self._wait(lambda: self.status.armed, MODE_SHOWN_S, "armed in the heartbeat")
