@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 import traceback
+from dataclasses import replace
 from enum import Enum
 from typing import Callable, Iterator
 
@@ -388,7 +389,7 @@ class Agent:
             self.phase = Phase.PREFLIGHT
             if self.mission.coupled:
                 yield from self._wait(lambda: self.cleared_for_takeoff, 1e9, "the fleet to take off together")
-            yield from self._command(encode.arm(self.sys_id), patience_s=15.0)
+            yield from self._arm()
             if self.mission.coupled:  # ... and climb together: one left behind climbs into the tether
                 self.phase = Phase.ARMED
                 yield from self._wait_armed_for_the_fleet()
@@ -435,18 +436,21 @@ class Agent:
         fleet can be that close to the auto-disarm."""
         end = self.now + TAKEOFF_S
         yield from self._command(encode.takeoff(self.sys_id))
-        armed_shown = False  # the 1 Hz heartbeat may still show the vehicle disarmed after the arm's ACK
         while not (self.landed.in_air and self.status.main_mode == encode.PX4_AUTO
                    and self.status.sub_mode == encode.PX4_AUTO_LOITER):
             if self.now > end:
                 raise VehicleFailed("timed out waiting for the takeoff altitude")
-            armed_shown = armed_shown or self.status.armed
-            if armed_shown and not self.status.armed and self.landed.on_ground:
+            if not self.status.armed and self.landed.on_ground:
                 self.log("disarmed on the ground before the liftoff: arming again")
-                yield from self._command(encode.arm(self.sys_id), patience_s=15.0)
-                yield from self._wait(lambda: self.status.armed, MODE_SHOWN_S, "armed in the heartbeat")
+                yield from self._arm()
                 yield from self._command(encode.takeoff(self.sys_id))
             yield
+
+    def _arm(self) -> Iterator[None]:
+        """ARM until ACCEPTED (TEMPORARILY_REJECTED retried for 15 s); armed from its ACK on, not
+        from the next 1 Hz heartbeat (the checks that arm again after an auto-disarm read it)."""
+        yield from self._command(encode.arm(self.sys_id), patience_s=15.0)
+        self.status = replace(self.status, armed=True)
 
     def _wait_armed_for_the_fleet(self) -> Iterator[None]:
         """Armed, on the ground, until every vehicle of the coupled fleet is (the node clears it);
@@ -456,7 +460,7 @@ class Agent:
             if self.now > end:
                 raise VehicleFailed(f"the fleet did not arm within {FLEET_ARM_S:g} s")
             if not self.status.armed:
-                yield from self._command(encode.arm(self.sys_id), patience_s=15.0)
+                yield from self._arm()
             yield
 
     def _sleep(self, seconds: float) -> Iterator[None]:
