@@ -79,8 +79,8 @@ def test_tether3_completes_through_20_percent_loss_and_20_ms_jitter(tether3_firs
     0-20 ms (both directions), seeded and on simulated time (each seed one fixed run, the five
     differing in where their losses fall): commands are retried, lost IMU samples bridged, late
     poses fused at their time, the carry starts once the payload is still. It completes with
-    payload RMS within 2x the clean run's [seeds 1-5 measured 0.0118-0.0137 m against
-    0.0114 on 2026-12-24]."""
+    payload RMS within 2x the clean run's [seeds 1-5 measured 0.0111-0.0145 m against
+    0.0110 on 2026-12-24]."""
     _, clean_out = tether3_first_run
     clean = json.loads((clean_out / "summary.json").read_text())
     s = fly_through_loss(tmp_path / "run", seed)
