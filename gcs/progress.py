@@ -1,6 +1,6 @@
 """What a running scenario is doing, from the vehicles' own MAVLink, shown as one status line.
 
-`FleetStatus` watches the GCS-port traffic (the tlog recorder hands it every frame): each
+`FleetStatus` watches the GCS-port traffic (the tlog recorder tells it of every frame): each
 PX4 vehicle's HEARTBEAT gives its phase (PX4's custom_mode: main mode << 16, sub mode << 24;
 armed from base_mode) and its stamped messages the simulated time. `StatusLine` shows a
 line of text: rewritten in place on a terminal, printed as a plain line every `period_s`
@@ -63,16 +63,17 @@ class FleetStatus:
         self._armed_once: set[int] = set()
         self._first: dict[str, float] = {}
 
-    def observe(self, m: mavlink.MAVLink_message) -> None:
-        t_ms = getattr(m, "time_boot_ms", None)
+    def observe(self, time_boot_ms: int | None, heartbeat: mavlink.MAVLink_heartbeat_message | None) -> None:
+        """A frame from the GCS port: its time_boot_ms (None: it has none), and the message
+        itself if it is a HEARTBEAT."""
         with self._lock:
-            if t_ms is not None:
-                self._sim_ms = max(self._sim_ms, int(t_ms))
-            if m.get_msgId() != mavlink.MAVLINK_MSG_ID_HEARTBEAT or m.autopilot != mavlink.MAV_AUTOPILOT_PX4:
+            if time_boot_ms is not None:
+                self._sim_ms = max(self._sim_ms, time_boot_ms)
+            if heartbeat is None or heartbeat.autopilot != mavlink.MAV_AUTOPILOT_PX4:
                 return
-            sysid = m.get_srcSystem()
-            armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
-            phase = self._phases[sysid] = vehicle_phase(armed, sysid in self._armed_once, m.custom_mode)
+            sysid = heartbeat.get_srcSystem()
+            armed = bool(heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+            phase = self._phases[sysid] = vehicle_phase(armed, sysid in self._armed_once, heartbeat.custom_mode)
             self._first.setdefault(phase, self.clock())
             if armed:
                 self._armed_once.add(sysid)

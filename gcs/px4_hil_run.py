@@ -103,7 +103,7 @@ def run_px4_hil(config: Path, out_dir: Path, timeout_s: float = 600.0, status: S
     companion_code, wall, sim_wall0 = None, 0.0, None
     try:
         # bound before PX4 starts: PX4 opens UDP ports of its own and could take the free one picked
-        recorder = TlogRecorder(gcs_port, observer=fleet.observe, start_unix_us=start_unix_us,
+        recorder = TlogRecorder(gcs_port, observer=fleet, start_unix_us=start_unix_us,
                                 peers=tuple(("127.0.0.1", GCS_PORT_BASE + i) for i in instances)).start()
         sitl = subprocess.Popen(sitl_cmd, stdout=sitl_log, stderr=subprocess.STDOUT)
         wait_until_running(sitl, out_dir / "sitl.log", status, "")

@@ -160,7 +160,7 @@ def run_on_px4(config: Path, out_dir: Path, timeout_s: float = 600.0, status: St
         overlay = write_overlay(config, out_dir, mass_kg, max_thrust_n, estimate,
                                 imu_noise=(SIH_ACCEL_NOISE_DENSITY, SIH_GYRO_NOISE_DENSITY))
         status.say(f"gcs run: PX4 ready (SIH_MASS {mass_kg:g} kg, thrust {max_thrust_n:g} N), starting the companion")
-        recorder = TlogRecorder(gcs_port, observer=fleet.observe,
+        recorder = TlogRecorder(gcs_port, observer=fleet,
                                 peers=tuple(("127.0.0.1", GCS_PORT_BASE + i) for i in instances)).start()
         bridge.start()
         companion = subprocess.Popen([

@@ -185,7 +185,7 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
     start_unix_us = int(round((time.time() if start_unix_s is None else start_unix_s) * 1e6))
     fleet = FleetStatus()
     recorder = TlogRecorder(gcs_remote, stamp="sim" if pace == "lockstep" else "wall",
-                            start_unix_us=start_unix_us, observer=fleet.observe).start()
+                            start_unix_us=start_unix_us, observer=fleet).start()
     sitl_log = open(out_dir / "sitl.log", "w")
     companion_log = open(out_dir / "companion.log", "w")
     sitl = subprocess.Popen(sitl_cmd, stdout=sitl_log, stderr=subprocess.STDOUT)

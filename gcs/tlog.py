@@ -11,7 +11,15 @@ ordered by (time, system id, arrival) before writing, so that the same run gives
 the same file; a frame repeating one already recorded at the same simulated time
 (the heartbeats a lockstep SITL repeats while it waits for its companion) is kept
 once. With `stamp = "wall"` it is the usual Unix time of arrival and every frame
-is kept. An `observer` sees every decoded frame as it arrives (the progress line).
+is kept. An `observer` (the progress line) is told each frame's `time_boot_ms` and given
+every HEARTBEAT decoded.
+
+Frames are split and stamped without a pymavlink object each (`gcs.frames`; anything irregular
+goes through pymavlink's robust parser). With sim stamps the arrival time does not matter, so
+the recorder drains its socket every `SIM_DRAIN_S` instead of at every datagram: in lockstep it
+shares the machine's cores with the SITL and the companion, and a wake-up per datagram cost
+them ~20 % of their speed (docs/performance.md). Whatever is left in the socket when it stops
+is recorded too.
 With `peers` (real PX4's GCS links, which stream to the first client they hear) the
 recorder sends each a ground station's HEARTBEAT once a second from its own port.
 """
@@ -24,14 +32,22 @@ import struct
 import threading
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
+
+from gcs.frames import Frame, split
+
+SIM_DRAIN_S = 0.05  # with sim stamps, how often the socket is drained [s of wall time]
+
+
+class Observer(Protocol):
+    def observe(self, time_boot_ms: int | None, heartbeat: mavlink.MAVLink_heartbeat_message | None) -> None: ...
 
 
 class TlogRecorder:
     def __init__(self, port: int, stamp: str = "wall", host: str = "127.0.0.1", start_unix_us: int = 0,
-                 observer: Callable[[mavlink.MAVLink_message], None] | None = None,
+                 observer: Observer | None = None,
                  peers: tuple[tuple[str, int], ...] = ()):
         if stamp not in ("wall", "sim"):
             raise ValueError("stamp must be 'wall' or 'sim'")
@@ -52,6 +68,7 @@ class TlogRecorder:
                                                        mavlink.MAV_STATE_ACTIVE).pack(
             mavlink.MAVLink(None, srcSystem=255, srcComponent=mavlink.MAV_COMP_ID_MISSIONPLANNER))
         self._stop = threading.Event()
+        self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._run, name="tlog", daemon=True)
 
     def start(self) -> "TlogRecorder":
@@ -59,6 +76,12 @@ class TlogRecorder:
         return self
 
     def _run(self) -> None:
+        try:
+            self._record_until_stopped()
+        except BaseException as exc:  # handed to stop(): a recorder that died must not pass for an empty log
+            self._error = exc
+
+    def _record_until_stopped(self) -> None:
         last_beat = 0.0
         while not self._stop.is_set():
             if self.peers and time.monotonic() - last_beat > 1.0:
@@ -66,40 +89,66 @@ class TlogRecorder:
                     self.sock.sendto(self._beat, peer)
                 last_beat = time.monotonic()
             ready, _, _ = select.select([self.sock], [], [], 0.1)
-            while ready:
-                data, _ = self.sock.recvfrom(65535)
-                self._record(data)
-                ready, _, _ = select.select([self.sock], [], [], 0.0)
+            if ready:
+                self._drain()
+                if self.stamp == "sim":
+                    self._stop.wait(SIM_DRAIN_S)
+        self._drain()
+
+    def _drain(self) -> None:
+        """Record every datagram waiting in the socket."""
+        self.sock.setblocking(False)
+        try:
+            while True:
+                self._record(self.sock.recvfrom(65535)[0])
+        except BlockingIOError:
+            pass
+        finally:
+            self.sock.setblocking(True)
 
     def _record(self, data: bytes) -> None:
-        p = self._parser
-        p.buf, p.buf_index, p.expected_length = bytearray(), 0, mavlink.HEADER_LEN_V1 + 2
-        for m in p.parse_buffer(data) or []:
-            if isinstance(m, (mavlink.MAVLink_bad_data, mavlink.MAVLink_unknown)):
-                self.malformed += 1
-                continue
+        frames = split(data)
+        for f in frames if frames is not None else self._parse(data):
             if self.observer is not None:
-                self.observer(m)
-            sysid = m.get_srcSystem()
+                beat = self._parser.decode(bytearray(f.frame)) if f.msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT else None
+                self.observer.observe(f.time_boot_ms, beat)
             if self.stamp == "sim":
-                t_ms = getattr(m, "time_boot_ms", None)
-                t_us = getattr(m, "time_usec", None) if t_ms is None else t_ms * 1000
+                t_us = f.time_usec if f.time_boot_ms is None else f.time_boot_ms * 1000
                 if t_us is not None:
-                    self._sim_us[sysid] = max(self._sim_us.get(sysid, 0), t_us)
-                t = self.start_unix_us + self._sim_us.get(sysid, 0)
-                key = (t, sysid, m.get_srcComponent(), m.get_msgId(), bytes(m.get_payload()))
+                    self._sim_us[f.sys_id] = max(self._sim_us.get(f.sys_id, 0), t_us)
+                t = self.start_unix_us + self._sim_us.get(f.sys_id, 0)
+                key = (t, f.sys_id, f.comp_id, f.msg_id, f.payload)
                 if key in self._seen:
                     continue
                 self._seen.add(key)
             else:
                 t = int(time.time() * 1e6)
-            self._records.append((t, sysid, len(self._records), bytes(m.get_msgbuf())))
+            self._records.append((t, f.sys_id, len(self._records), f.frame))
+
+    def _parse(self, data: bytes) -> list[Frame]:
+        """What pymavlink's robust parser finds in an irregular datagram (the rest counted as
+        malformed), as frames."""
+        p = self._parser
+        p.buf, p.buf_index, p.expected_length = bytearray(), 0, mavlink.HEADER_LEN_V1 + 2
+        frames = []
+        for m in p.parse_buffer(data) or []:
+            if isinstance(m, (mavlink.MAVLink_bad_data, mavlink.MAVLink_unknown)):
+                self.malformed += 1
+                continue
+            frame = bytes(m.get_msgbuf())
+            split_one = split(frame)  # a MAVLink 2 frame: the same fields as a regular datagram's
+            frames += split_one if split_one is not None else [Frame(
+                m.get_srcSystem(), m.get_srcComponent(), m.get_msgId(), bytes(m.get_payload()),
+                getattr(m, "time_boot_ms", None), getattr(m, "time_usec", None), frame)]
+        return frames
 
     def stop(self, path: Path) -> int:
         """Stop recording and write the .tlog; returns the number of frames."""
         self._stop.set()
         self._thread.join(5.0)
         self.sock.close()
+        if self._error is not None:
+            raise RuntimeError(f"the tlog recorder failed: {self._error!r}") from self._error
         records = sorted(self._records) if self.stamp == "sim" else self._records
         with open(path, "wb") as f:
             for t, _, _, frame in records:

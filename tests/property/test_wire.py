@@ -18,6 +18,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from flightstack.link import decode as companion_decode
 from flightstack.link import wire as companion_wire
+from gcs import frames as gcs_frames
 from sitl.mavlink import wire as sitl_wire
 
 WIRES = pytest.mark.parametrize("wire", [sitl_wire, companion_wire], ids=["sitl", "companion"])
@@ -157,3 +158,33 @@ def test_the_fast_path_covers_the_hot_messages(wire):
                 mavlink.MAVLink_set_attitude_target_message, mavlink.MAVLink_heartbeat_message):
         assert not wire.has_text(cls)
     assert math.isclose(wire.read_datagram(_frame(IMU), mavlink.MAVLink(None))[0].zacc, -9.8, rel_tol=1e-6)
+
+
+@settings(max_examples=300, deadline=None)
+@given(msgs=st.lists(messages(), min_size=1, max_size=4), sys_id=st.integers(1, 255), signed=st.booleans())
+def test_the_recorders_split_reads_frames_as_pymavlink(msgs, sys_id, signed):
+    """gcs.frames.split (the tlog recorder's): each frame's header, payload, frame bytes and time
+    stamp as pymavlink's parser gives them (time_usec is uint32 in some messages, uint64 in others)."""
+    mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=1)
+    if signed:
+        mav.signing.secret_key, mav.signing.link_id, mav.signing.sign_outgoing = bytes(range(32)), 1, True
+    frames = [m.pack(mav) for m in msgs]
+    got = gcs_frames.split(b"".join(frames))
+    assert got is not None and len(got) == len(msgs)
+    parser = mavlink.MAVLink(None)
+    for frame, g in zip(frames, got):
+        want = parser.parse_buffer(frame)[0]
+        boot = getattr(want, "time_boot_ms", None)
+        assert (g.sys_id, g.comp_id, g.msg_id, g.frame) == (sys_id, 1, want.get_msgId(), frame)
+        assert g.payload == bytes(want.get_payload())[4:]  # pymavlink's payload starts at the header's comp id
+        assert (g.time_boot_ms, g.time_usec) == (boot, getattr(want, "time_usec", None) if boot is None else None)
+
+
+def test_the_recorders_split_hands_anything_irregular_to_pymavlink():
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    frame = mavlink.MAVLink_system_time_message(5, 12_345).pack(mav)
+    assert gcs_frames.split(frame + frame)[1].time_boot_ms == 12_345
+    assert gcs_frames.split(frame[:-1]) is None  # cut short
+    assert gcs_frames.split(frame[:-1] + bytes([frame[-1] ^ 1])) is None  # CRC
+    assert gcs_frames.split(b"\x00" + frame) is None  # not a frame's start
+    assert gcs_frames.split(mavlink.MAVLink_system_time_message(5, 1).pack(mavlink.MAVLink(None, use_native=False), force_mavlink1=True)) is None

@@ -13,15 +13,11 @@ def px4_mode(main: int, sub: int = 0) -> int:
     return (main << 16) | (sub << 24)
 
 
-def decoded(msg, sys_id: int):
-    """msg as the recorder hands it over: packed by sys_id and parsed back."""
-    return mavlink.MAVLink(None).decode(bytearray(msg.pack(mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=1))))
-
-
 def heartbeat(sys_id: int, base_mode: int, custom_mode: int, autopilot=mavlink.MAV_AUTOPILOT_PX4):
+    """A HEARTBEAT as the recorder hands it over: packed by sys_id and parsed back."""
     msg = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, autopilot, base_mode, custom_mode,
                                             mavlink.MAV_STATE_ACTIVE, 3)
-    return decoded(msg, sys_id)
+    return mavlink.MAVLink(None).decode(bytearray(msg.pack(mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=1))))
 
 
 def test_phases_follow_px4_modes():
@@ -38,18 +34,18 @@ def test_fleet_status_counts_vehicles_and_keeps_the_newest_stamp():
     now = [0.0]
     status = FleetStatus(clock=lambda: now[0])
     assert status.view().summary() == "no vehicle seen yet"
-    status.observe(heartbeat(1, ARMED, px4_mode(4, 2)))
+    status.observe(None, heartbeat(1, ARMED, px4_mode(4, 2)))
     now[0] = 2.5
-    status.observe(heartbeat(2, ARMED, px4_mode(6)))
-    status.observe(heartbeat(3, ARMED, px4_mode(6)))
-    status.observe(heartbeat(4, 0, 0, autopilot=mavlink.MAV_AUTOPILOT_INVALID))  # a payload: not a vehicle
-    status.observe(decoded(mavlink.MAVLink_system_time_message(0, 12_345), 2))
-    status.observe(decoded(mavlink.MAVLink_system_time_message(0, 12_000), 3))  # older: kept the newest
+    status.observe(None, heartbeat(2, ARMED, px4_mode(6)))
+    status.observe(None, heartbeat(3, ARMED, px4_mode(6)))
+    status.observe(None, heartbeat(4, 0, 0, autopilot=mavlink.MAV_AUTOPILOT_INVALID))  # a payload: not a vehicle
+    status.observe(12_345, None)  # a stamped message
+    status.observe(12_000, None)  # older: kept the newest
     view = status.view()
     assert view.summary() == "taking off 1, mission 2"
     assert view.sim_time_s == 12.345
     assert view.first_wall_s == {"taking off": 0.0, "mission": 2.5}
-    status.observe(heartbeat(1, 0, px4_mode(4, 6)))  # disarmed after it had been armed
+    status.observe(None, heartbeat(1, 0, px4_mode(4, 6)))  # disarmed after it had been armed
     assert status.view().phases[1] == "landed"
 
 
