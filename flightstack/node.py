@@ -95,6 +95,7 @@ class Companion:
             self._log_period_ms = int(round(1000.0 / log_rate_hz))
         self._logged_ms = [-1] * cfg.n_vehicles
         self._logged_nis = [0] * cfg.n_vehicles  # NIS values already averaged into the log
+        self._rows: list[tuple] = []  # log rows taken, not yet written (`_flush_log`)
 
     def _say_vehicle(self, i: int, text: str) -> None:
         a = self.agents[i]
@@ -131,7 +132,11 @@ class Companion:
         wall time (so that `run` checks for a signal)."""
         served: set[int] = set()
         end = time.monotonic() + PASS_S
-        ready = self.link.ready(timeout_s)
+        ready = self.link.ready(0.0) if self._rows else []
+        if not ready:
+            if self._rows:
+                self._flush_log()  # nothing to answer: the time to write the log
+            ready = self.link.ready(timeout_s)
         while ready:
             # the SITL sends a period's poses before its telemetry: with a vehicle's telemetry
             # readable, the poses of that period are too (one socket buffer each)
@@ -258,6 +263,10 @@ class Companion:
         self.say(f"flightstack: mission started for {len(flying)} vehicle(s) at t={t0:.3f}, ends at t={end:.3f}")
 
     def _write_log(self, agent: Agent, stamp_ms: int) -> None:
+        """Take the vehicle's log row (every log period): its values now, formatted and written
+        by `_flush_log` once nothing is waiting on the links, so that the text work of a period
+        whose rows are all due at once (every vehicle's stamp is the same) does not delay the
+        answers to the vehicles after this one."""
         if self._log_file is None or agent.sys_id is None:
             return
         if stamp_ms - self._logged_ms[agent.index] < self._log_period_ms:
@@ -267,22 +276,30 @@ class Companion:
         if est is None:
             return
         self._logged_ms[agent.index] = stamp_ms
-        p, v = est.position_enu_m, est.velocity_enu_m_s
         r = ref.position_enu_m if ref is not None else (float("nan"),) * 3
-        var = est.P.diagonal()[0:3].tolist()
         nis = agent.estimator.nis[self._logged_nis[agent.index]:]
         self._logged_nis[agent.index] = len(agent.estimator.nis)
-        self._log.writerow([f"{stamp_ms * 1e-3:.3f}", agent.sys_id, agent.phase.value,
-                            *(f"{x:.6f}" for x in (*p, *v, *r)), *(f"{x:.3e}" for x in var),
-                            f"{agent.setpoint.thrust:.5f}", f"{sum(nis) / len(nis):.4f}" if nis else "nan",
-                            *(f"{x:.6f}" for x in agent.setpoint.q_enu_flu), *self.mission.log_values(agent.index)])
+        self._rows.append((stamp_ms, agent.sys_id, agent.phase.value, (*est.position_enu_m, *est.velocity_enu_m_s, *r),
+                           est.P.diagonal()[0:3].tolist(), agent.setpoint.thrust, sum(nis) / len(nis) if nis else None,
+                           tuple(agent.setpoint.q_enu_flu), self.mission.log_values(agent.index),
+                           [(name, tuple(r)) for name, r in self.mission.log_rows(agent)]))
+
+    def _flush_log(self) -> None:
+        """Write the log rows taken since the last flush."""
         ref_at = self.log_fields.index("ref_x_m")
-        for name, r in self.mission.log_rows(agent):
-            self._log.writerow([f"{stamp_ms * 1e-3:.3f}", MISSION_ROW_SYSID, name, *("nan",) * (ref_at - 3),
-                                *(f"{x:.6f}" for x in r), *("nan",) * (len(self.log_fields) - ref_at - 3)])
+        for stamp_ms, sys_id, phase, pvr, var, thrust, nis, q, values, rows in self._rows:
+            t = f"{stamp_ms * 1e-3:.3f}"
+            self._log.writerow([t, sys_id, phase, *(f"{x:.6f}" for x in pvr), *(f"{x:.3e}" for x in var),
+                                f"{thrust:.5f}", f"{nis:.4f}" if nis is not None else "nan",
+                                *(f"{x:.6f}" for x in q), *values])
+            for name, r in rows:
+                self._log.writerow([t, MISSION_ROW_SYSID, name, *("nan",) * (ref_at - 3),
+                                    *(f"{x:.6f}" for x in r), *("nan",) * (len(self.log_fields) - ref_at - 3)])
+        self._rows.clear()
 
     def close(self) -> None:
         self.link.close()
         if self._log_file:
+            self._flush_log()
             self._log_file.close()
             self._log_file = None
