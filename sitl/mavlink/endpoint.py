@@ -52,10 +52,10 @@ SYS_STATUS_COUNTER_MAX = 65535  # SYS_STATUS errors_comm / errors_count1-4 are u
 class VehicleLink:
     """A link with its schedule, decoder and MAVLink sequence counter."""
 
-    def __init__(self, kind: LinkKind, transport: Transport, sys_id: int):
+    def __init__(self, kind: LinkKind, transport: Transport, sys_id: int, phase_us: int = 0):
         self.kind = kind
         self.transport = transport
-        self.schedule = StreamSchedule(kind)
+        self.schedule = StreamSchedule(kind, phase_us)
         self.decoder = DatagramDecoder()
         self.mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=inbound.AUTOPILOT_COMPONENT)
         self.last_stamp_ms = -1  # newest time_boot_ms of stamped telemetry sent
@@ -94,12 +94,18 @@ class VehicleEndpoint:
         frame: LocalFrame,
         snapshot_fn: Callable[[], VehicleSnapshot],
         lockstep: bool = False,
+        gcs_phase_us: int = 0,
     ):
+        """gcs_phase_us: when the GCS link's streams start (`Fleet`: each vehicle one control
+        period after the one before, as PX4 instances booted apart are out of phase; in phase,
+        every vehicle's 50 Hz streams fell in the same period, a burst that delayed the answers
+        read after it)."""
         self.sys_id = sys_id
         self._snapshot_fn = snapshot_fn
         self.ap = autopilot
         self.params: Parameters = autopilot.params
-        self.links = (VehicleLink(LinkKind.ONBOARD, onboard, sys_id), VehicleLink(LinkKind.GCS, gcs, sys_id))
+        self.links = (VehicleLink(LinkKind.ONBOARD, onboard, sys_id),
+                      VehicleLink(LinkKind.GCS, gcs, sys_id, gcs_phase_us))
         self.onboard = self.links[0]
         self.lockstep = lockstep
         self.answers = Answers(lockstep)

@@ -69,10 +69,11 @@ DEFAULT_RATES_HZ: dict[LinkKind, dict[int, float]] = {
 class StreamSchedule:
     """Which periodic messages are due on one link; intervals in integer microseconds."""
 
-    def __init__(self, kind: LinkKind):
+    def __init__(self, kind: LinkKind, phase_us: int = 0):
+        """Every default stream first due at phase_us, then once per interval."""
         self._defaults = {mid: int(round(1e6 / hz)) for mid, hz in DEFAULT_RATES_HZ[kind].items()}
         self.interval_us: dict[int, int] = dict(self._defaults)
-        self._next_us: dict[int, int] = {mid: 0 for mid in self.interval_us}
+        self._next_us: dict[int, int] = {mid: phase_us for mid in self.interval_us}
 
     def set_interval(self, msg_id: int, interval_us: float, t_us: int) -> None:
         """MAV_CMD_SET_MESSAGE_INTERVAL semantics: -1 stops, 0 restores the default, > 0 sets."""

@@ -138,7 +138,8 @@ class Fleet:
                                   (net.remote_host, net.onboard_remote_base + i))
             gcs = UdpLink((net.bind_host, net.gcs_bind_base + i), (net.remote_host, net.gcs_remote_port))
             frame = LocalFrame(scenario.home, tuple(self.sim.origins[i]), self.homes[i].alt_amsl_m)
-            ep = VehicleEndpoint(i + 1, ap, onboard, gcs, frame, lambda i=i: self.snapshot(i), lockstep)
+            ep = VehicleEndpoint(i + 1, ap, onboard, gcs, frame, lambda i=i: self.snapshot(i), lockstep,
+                                 gcs_phase_us=i * self.sim.tick_us)
             if scenario.arm is not None and scenario.arm.vehicle == i:
                 ep.arm = (self.sim.manipulator.n_joints, self.sim.command_arm)
             if scenario.aerial_arms is not None:

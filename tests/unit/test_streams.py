@@ -78,3 +78,27 @@ def test_set_message_interval_semantics():
     sched.set_interval(mavlink.MAVLINK_MSG_ID_VFR_HUD, -1, 0)
     sched.set_interval(mavlink.MAVLINK_MSG_ID_VFR_HUD, 0, 0)
     assert sched.interval_us[mavlink.MAVLINK_MSG_ID_VFR_HUD] == 100_000
+
+
+def test_a_phase_delays_every_default_stream_and_keeps_its_rate():
+    sched = StreamSchedule(LinkKind.GCS, phase_us=8000)
+    att = [t for t in range(0, 1_000_000, 4000) if mavlink.MAVLINK_MSG_ID_ATTITUDE in sched.due(t)]
+    assert att[:3] == [8000, 28_000, 48_000] and len(att) == 50
+
+
+def test_the_fleets_gcs_streams_are_out_of_phase_and_its_onboard_streams_are_not():
+    """Each vehicle's GCS link starts its streams one control period after the one before (PX4
+    instances booted apart are out of phase): the 50 Hz streams of a fleet do not all fall in one
+    period. The onboard links, whose streams the companions set, start together."""
+    from gcs.ports import sitl_port_bases
+    from sitl.runtime.fleet import Fleet
+    from sitl.scenario import default_scenario
+
+    fleet = Fleet(default_scenario(3).on_ports(*sitl_port_bases(3)))
+    try:
+        tick = fleet.sim.tick_us
+        first = [[next(t for t in range(0, 100_000, tick) if mavlink.MAVLINK_MSG_ID_ATTITUDE in link.schedule.due(t))
+                  for link in ep.links] for ep in fleet.endpoints]
+    finally:
+        fleet.close()
+    assert first == [[0, 0], [0, tick], [0, 2 * tick]]
