@@ -6,8 +6,8 @@ The recorder needs of each frame its bytes, its header and its time stamp (`time
 companion (docs/performance.md). pymavlink stays the codec of record: its message classes give
 each type's CRC extra, payload size and field layout, and `split` returns None for anything that
 is not a plain run of well-formed frames of known types (the caller then uses pymavlink's robust
-parser, which finds and counts what it can). tests/property/test_gcs_frames.py checks `split`
-against pymavlink's parser on random messages and datagrams.
+parser, which finds and counts what it can). tests/property/test_wire.py checks `split` against
+pymavlink's parser on random messages and datagrams.
 """
 
 from __future__ import annotations

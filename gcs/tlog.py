@@ -137,9 +137,10 @@ class TlogRecorder:
                 continue
             frame = bytes(m.get_msgbuf())
             split_one = split(frame)  # a MAVLink 2 frame: the same fields as a regular datagram's
+            boot = getattr(m, "time_boot_ms", None)
             frames += split_one if split_one is not None else [Frame(
-                m.get_srcSystem(), m.get_srcComponent(), m.get_msgId(), bytes(m.get_payload()),
-                getattr(m, "time_boot_ms", None), getattr(m, "time_usec", None), frame)]
+                m.get_srcSystem(), m.get_srcComponent(), m.get_msgId(), bytes(m.get_payload()), boot,
+                getattr(m, "time_usec", None) if boot is None else None, frame)]
         return frames
 
     def stop(self, path: Path) -> int:

@@ -3,7 +3,8 @@ processes share no code) against pymavlink, the codec of record: on random field
 `wire.pack` is byte for byte the one pymavlink packs, and `wire.read_datagram` decodes
 pymavlink's frames (alone and batched in one datagram) to the same fields and header, as
 pymavlink's message objects or as `wire.View`s; the companion's decoders give the same topic (or
-rejection) from either."""
+rejection) from either. The ground station's tlog recorder splits frames with `gcs.frames`,
+checked against pymavlink's parser likewise."""
 
 import dataclasses
 import math
@@ -187,4 +188,5 @@ def test_the_recorders_split_hands_anything_irregular_to_pymavlink():
     assert gcs_frames.split(frame[:-1]) is None  # cut short
     assert gcs_frames.split(frame[:-1] + bytes([frame[-1] ^ 1])) is None  # CRC
     assert gcs_frames.split(b"\x00" + frame) is None  # not a frame's start
-    assert gcs_frames.split(mavlink.MAVLink_system_time_message(5, 1).pack(mavlink.MAVLink(None, use_native=False), force_mavlink1=True)) is None
+    v1 = mavlink.MAVLink_system_time_message(5, 1).pack(mavlink.MAVLink(None), force_mavlink1=True)
+    assert gcs_frames.split(v1) is None  # MAVLink 1
