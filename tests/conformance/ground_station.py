@@ -10,6 +10,7 @@ request first reads what is waiting.
 from __future__ import annotations
 
 import socket
+import threading
 import time
 from dataclasses import dataclass
 
@@ -45,31 +46,44 @@ class GroundStation:
         self.seen: list = []
         self._last_beat = 0.0
         self._repeated = None  # a message sent at REPEAT_HZ while set (sticks, offboard setpoints)
-        self._last_repeat = 0.0
+        self._send_lock = threading.Lock()
+        self._closed = threading.Event()
+        self._repeater = threading.Thread(target=self._repeat, name="repeat", daemon=True)
+        self._repeater.start()
 
     def close(self) -> None:
+        self._closed.set()
+        self._repeater.join(1.0)
         self.link.close()
 
     # ------------------------------------------------------------------ wire
+    def _send(self, msg) -> None:
+        with self._send_lock:  # the repeating thread sends too: one sequence counter
+            self.link.send(msg)
+
     def heartbeat(self) -> None:
-        self.link.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+        self._send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
         self._last_beat = time.monotonic()
 
     def repeat(self, msg) -> None:
-        """Send msg at REPEAT_HZ from now on, as QGroundControl's virtual joystick and MAVSDK's
-        offboard plugin do (None: stop)."""
+        """Send msg at REPEAT_HZ from now on, from a thread of its own as QGroundControl's virtual
+        joystick and MAVSDK's offboard plugin send on a timer (None: stop). Sent from `poll` (as it
+        was), the stream paused whenever reading a backlog of telemetry took longer than
+        COM_RC_LOSS_T on a loaded machine, and the vehicle's manual-control-loss failsafe began
+        while the sticks were meant to be flying."""
         self._repeated = msg
         if msg is not None:
-            self.link.send(msg)
-            self._last_repeat = time.monotonic()
+            self._send(msg)
+
+    def _repeat(self) -> None:
+        while not self._closed.wait(1.0 / REPEAT_HZ):
+            msg = self._repeated
+            if msg is not None:
+                self._send(msg)
 
     def poll(self, timeout_s: float = 0.0) -> list:
         if time.monotonic() - self._last_beat > 1.0:  # as QGC: 1 Hz, so that the vehicle keeps us
             self.heartbeat()
-        if self._repeated is not None and time.monotonic() - self._last_repeat >= 1.0 / REPEAT_HZ:
-            self.link.send(self._repeated)
-            self._last_repeat = time.monotonic()
-        timeout_s = min(timeout_s, 1.0 / REPEAT_HZ) if self._repeated is not None else timeout_s
         msgs = self.link.poll(timeout_s)
         for m in msgs:
             if m.get_type() == "STATUSTEXT":
@@ -109,7 +123,7 @@ class GroundStation:
 
     def send(self, msg) -> None:
         self.poll(0.0)
-        self.link.send(msg)
+        self._send(msg)
 
     def connect(self, timeout_s: float = 60.0) -> Beat:
         self.heartbeat()
