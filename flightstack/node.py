@@ -32,7 +32,7 @@ import csv
 import math
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Callable, NamedTuple
 
 from flightstack.agent import Agent, Phase
 from flightstack.config import CompanionConfig
@@ -53,6 +53,21 @@ VEHICLE_FIELDS = ("t_s", "sysid", "phase", "est_x_m", "est_y_m", "est_z_m", "est
                   "ref_x_m", "ref_y_m", "ref_z_m", "var_x_m2", "var_y_m2", "var_z_m2", "thrust", "nis",
                   "sp_qw", "sp_qx", "sp_qy", "sp_qz")
 MISSION_ROW_SYSID = 0
+
+
+class LogRow(NamedTuple):
+    """A vehicle's log row as taken when it was answered (`Companion._write_log`)."""
+
+    stamp_ms: int
+    sys_id: int
+    phase: str
+    est_ref: tuple  # estimated position and velocity, reference position (ENU)
+    var: list  # the position's variances
+    thrust: float
+    nis: float | None  # the mean NIS since the last row (None: no update)
+    q: tuple  # the attitude setpoint
+    mission_values: list  # the mission's columns, as text
+    mission_rows: list  # the mission's extra rows: (name, ENU position)
 
 
 class Companion:
@@ -95,7 +110,8 @@ class Companion:
             self._log_period_ms = int(round(1000.0 / log_rate_hz))
         self._logged_ms = [-1] * cfg.n_vehicles
         self._logged_nis = [0] * cfg.n_vehicles  # NIS values already averaged into the log
-        self._rows: list[tuple] = []  # log rows taken, not yet written (`_flush_log`)
+        self._rows: list[LogRow] = []  # taken, not yet written (`_flush_log`)
+        self._rows_held_max = max(1, int(log_rate_hz)) * cfg.n_vehicles  # a second's rows
 
     def _say_vehicle(self, i: int, text: str) -> None:
         a = self.agents[i]
@@ -132,11 +148,9 @@ class Companion:
         wall time (so that `run` checks for a signal)."""
         served: set[int] = set()
         end = time.monotonic() + PASS_S
-        ready = self.link.ready(0.0) if self._rows else []
-        if not ready:
-            if self._rows:
-                self._flush_log()  # nothing to answer: the time to write the log
-            ready = self.link.ready(timeout_s)
+        if self._rows and (len(self._rows) >= self._rows_held_max or not self.link.ready(0.0)):
+            self._flush_log()  # nothing to answer (or a second's rows held): the time to write the log
+        ready = self.link.ready(timeout_s)
         while ready:
             # the SITL sends a period's poses before its telemetry: with a vehicle's telemetry
             # readable, the poses of that period are too (one socket buffer each)
@@ -279,20 +293,22 @@ class Companion:
         r = ref.position_enu_m if ref is not None else (float("nan"),) * 3
         nis = agent.estimator.nis[self._logged_nis[agent.index]:]
         self._logged_nis[agent.index] = len(agent.estimator.nis)
-        self._rows.append((stamp_ms, agent.sys_id, agent.phase.value, (*est.position_enu_m, *est.velocity_enu_m_s, *r),
-                           est.P.diagonal()[0:3].tolist(), agent.setpoint.thrust, sum(nis) / len(nis) if nis else None,
-                           tuple(agent.setpoint.q_enu_flu), self.mission.log_values(agent.index),
-                           [(name, tuple(r)) for name, r in self.mission.log_rows(agent)]))
+        self._rows.append(LogRow(stamp_ms, agent.sys_id, agent.phase.value,
+                                 (*est.position_enu_m, *est.velocity_enu_m_s, *r), est.P.diagonal()[0:3].tolist(),
+                                 agent.setpoint.thrust, sum(nis) / len(nis) if nis else None,
+                                 tuple(agent.setpoint.q_enu_flu), self.mission.log_values(agent.index),
+                                 [(name, tuple(r)) for name, r in self.mission.log_rows(agent)]))
 
     def _flush_log(self) -> None:
         """Write the log rows taken since the last flush."""
         ref_at = self.log_fields.index("ref_x_m")
-        for stamp_ms, sys_id, phase, pvr, var, thrust, nis, q, values, rows in self._rows:
-            t = f"{stamp_ms * 1e-3:.3f}"
-            self._log.writerow([t, sys_id, phase, *(f"{x:.6f}" for x in pvr), *(f"{x:.3e}" for x in var),
-                                f"{thrust:.5f}", f"{nis:.4f}" if nis is not None else "nan",
-                                *(f"{x:.6f}" for x in q), *values])
-            for name, r in rows:
+        for row in self._rows:
+            t = f"{row.stamp_ms * 1e-3:.3f}"
+            self._log.writerow([t, row.sys_id, row.phase, *(f"{x:.6f}" for x in row.est_ref),
+                                *(f"{x:.3e}" for x in row.var), f"{row.thrust:.5f}",
+                                f"{row.nis:.4f}" if row.nis is not None else "nan",
+                                *(f"{x:.6f}" for x in row.q), *row.mission_values])
+            for name, r in row.mission_rows:
                 self._log.writerow([t, MISSION_ROW_SYSID, name, *("nan",) * (ref_at - 3),
                                     *(f"{x:.6f}" for x in r), *("nan",) * (len(self.log_fields) - ref_at - 3)])
         self._rows.clear()

@@ -57,6 +57,7 @@ class TlogRecorder:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
         self.sock.bind((host, port))
+        self.sock.setblocking(False)  # it waits in select; a drain reads until the socket is empty
         self._parser = mavlink.MAVLink(None)
         self._parser.robust_parsing = True
         self._records: list[tuple[int, int, int, bytes]] = []  # (time us, sysid, arrival, frame)
@@ -97,14 +98,11 @@ class TlogRecorder:
 
     def _drain(self) -> None:
         """Record every datagram waiting in the socket."""
-        self.sock.setblocking(False)
         try:
             while True:
                 self._record(self.sock.recvfrom(65535)[0])
         except BlockingIOError:
             pass
-        finally:
-            self.sock.setblocking(True)
 
     def _record(self, data: bytes) -> None:
         frames = split(data)

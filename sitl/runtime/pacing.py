@@ -89,13 +89,10 @@ def _wait_for_lockstep(fleet: Fleet, timeout_s: float, clock, should_stop) -> No
     runs its autopilot for the next period at once (`Simulation.tick`), while the others'
     companions are still working: the two processes then overlap instead of taking turns."""
     start = clock()
-    # a vehicle whose companions have all answered stays answered until the next period (the
-    # newest stamp does not change while this waits): its check is not made again
-    ticked = [False] * len(fleet.endpoints)
     while not should_stop():
         pending = []
         for i, ep in enumerate(fleet.endpoints):
-            if ticked[i]:
+            if fleet.sim.ticked(i):  # answered: it stays so until the next period (the stamp is fixed)
                 ep.release(fleet.t_us)  # what its impaired link delivers meanwhile, acted on at once
                 continue
             waiting = ep.lockstep_pending()
@@ -104,7 +101,6 @@ def _wait_for_lockstep(fleet: Fleet, timeout_s: float, clock, should_stop) -> No
             elif ep.answers.peers:
                 ep.release(fleet.t_us)  # an impaired link's setpoints due now, before the autopilot runs
                 fleet.sim.tick(i)
-                ticked[i] = True
         if not pending:
             return
         remaining = start + timeout_s - clock()

@@ -268,6 +268,10 @@ class Simulation:
         for ap in self.autopilots:
             ap.t_us = self.t_us
 
+    def ticked(self, i: int) -> bool:
+        """Whether vehicle i's autopilot has already run for the coming period."""
+        return self._ticked[i]
+
     def tick(self, i: int) -> None:
         """Run vehicle i's autopilot for the coming period, once its inputs are in (in lockstep,
         as soon as its companion has answered: the others' answers need not be waited for)."""
