@@ -170,6 +170,12 @@ class GroundStation:
     def position(self, timeout_s: float = 2.0):
         return self.wait_type("LOCAL_POSITION_NED", timeout_s)
 
+    def position_at(self, time_boot_ms: float, timeout_s: float):
+        """The first LOCAL_POSITION_NED stamped time_boot_ms or later by the vehicle's own clock."""
+        m = self.wait_for(lambda m: m.get_type() == "LOCAL_POSITION_NED" and m.time_boot_ms >= time_boot_ms, timeout_s)
+        assert m is not None, f"the vehicle's clock did not reach {time_boot_ms} ms in {timeout_s} s"
+        return m
+
     def global_position(self, timeout_s: float = 2.0):
         return self.wait_type("GLOBAL_POSITION_INT", timeout_s)
 

@@ -319,8 +319,8 @@ def test_the_loss_failsafes_and_the_sticks_fly_the_same(vehicles):
         log.append((gs.set_mode(POSCTL), gs.settle_beat().main_mode))
         start = gs.position()
         gs.repeat(sticks(gs, 800))
-        gs.collect(4.0)
-        moved_m = gs.position().x - start.x
+        end = gs.position_at(start.time_boot_ms + 4000, timeout_s=12.0)
+        moved_m = end.x - start.x
         gs.repeat(None)
         t_loss = time.monotonic()
         hold_text = gs.wait_for(lambda m: m.get_type() == "STATUSTEXT" and m.text.startswith("Failsafe"), 5.0)
@@ -343,5 +343,7 @@ def test_the_loss_failsafes_and_the_sticks_fly_the_same(vehicles):
     # PX4's 1.07 s once, in a fresh clone's make test)
     assert failsafe == pytest.approx(failsafe_px4, abs=0.9) and hold == pytest.approx(hold_px4, abs=0.5)
     assert disarm == pytest.approx(disarm_px4, rel=0.3) and back == pytest.approx(return_px4, abs=1.5)
-    # PX4 7.2-8.7 m over four runs (the least on a loaded machine), the SITL 9.0
+    # distance in 4 s of the vehicle's own clock. Timed by the ground station's, PX4 flew 6.7 m once in
+    # CI against 7.2-8.7 m in four runs here: PX4's SIH runs lockstep, and a starved PX4's clock runs
+    # slow. By its own clock 8.2 m idle and 8.4 m beside four CPU burners, the SITL 9.0 m.
     assert moved_px4 > 6.0 and moved == pytest.approx(moved_px4, rel=0.3)
