@@ -21,9 +21,11 @@ import numpy as np
 
 from gcs.logs import columns, ned_to_enu, rows_by_sysid
 from gcs.plotting import grid_and_legend, pyplot, save
-from scipy.stats import chi2
 
-CHI2_3_95 = tuple(chi2.ppf([0.025, 0.975], 3))
+#: the chi-squared distribution's 2.5 % and 97.5 % points for 3 degrees of freedom: the NEES's 95 %
+#: band (scipy.stats.chi2.ppf, written out: importing scipy.stats took a second of every `gcs run`'s
+#: start, before the SITL was even started; tests/unit/test_report.py checks them against it)
+CHI2_3_95 = (0.21579528262389785, 9.348403604496148)
 
 
 @dataclass(frozen=True)

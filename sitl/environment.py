@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import cholesky, expm, solve_discrete_lyapunov
 
 # International Standard Atmosphere, troposphere
 SEA_LEVEL_PRESSURE_PA = 101325.0
@@ -43,6 +42,8 @@ class DrydenGusts:
 
     def __init__(self, mean_ned_m_s, sigma_h_m_s: float, sigma_v_m_s: float, length_h_m: float, length_v_m: float,
                  dt_s: float, rng):
+        from scipy.linalg import cholesky, expm, solve_discrete_lyapunov  # SciPy only for a windy scenario
+
         self.mean = np.asarray(mean_ned_m_s, float)
         self.rng = rng
         speed = max(math.hypot(self.mean[0], self.mean[1]), 1.0)

@@ -25,7 +25,6 @@ from sitl.autopilot.inputs import Estimate
 from sitl.dynamics import cables
 from sitl.dynamics import quadrotor as quad
 from sitl.dynamics.battery import CELL_FULL_V, BatteryState, battery_step, esc_currents_a
-from sitl.dynamics.manipulator import Manipulator
 from sitl.environment import DrydenGusts
 from sitl.runtime.setup import (AerialArmsSetup, ArmSetup, DisturbanceSetup, FaultSetup, PayloadSetup, SensorSettings,
                                 VehicleSetup, WindSetup)
@@ -139,6 +138,8 @@ class Simulation:
         self.tensions = np.zeros(len(p.cables) + 1)  # per cable [N], then the ground's normal force
 
     def _init_arm(self, a: ArmSetup) -> None:
+        from sitl.dynamics.manipulator import Manipulator  # Pinocchio only for the scenarios that need it
+
         v = self.vehicles[a.vehicle]
         self.manipulator = Manipulator(v.model, a.arm, a.servo, GRAVITY_M_S2)
         start = (v.start_ned_m[0], v.start_ned_m[1], v.start_ned_m[2] - a.landing_gear_m)
