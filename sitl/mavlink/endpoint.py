@@ -147,8 +147,9 @@ class VehicleEndpoint:
 
     def handle(self, link: VehicleLink, data: bytes, addr: Address, t_us: int) -> None:
         msgs, malformed, unknown = link.decoder.decode(data, views=self.verifier is None)
-        self.errors["malformed"] += malformed
-        self.errors["unsupported"] += unknown
+        if malformed or unknown:  # a clean run's Counter stays empty (`link_errors`, every period)
+            self.errors["malformed"] += malformed
+            self.errors["unsupported"] += unknown
         if self.verifier is not None:
             msgs = [m for m in msgs if self._signed(m)]
         if msgs:

@@ -229,7 +229,7 @@ class Fleet:
         self.sim.step_physics()
         t = self.sim.t_us
         if self.mocap is not None:
-            self._send_mocap(self.mocap.update(t, self._tracked_bodies()))
+            self._send_mocap(self.mocap.update(t, self._tracked_bodies() if self.mocap.capture_due(t) else []))
         self.sim.sample_sensors()
         if self.payload_telemetry is not None:
             self.payload_telemetry.send(t, self.endpoints)

@@ -69,9 +69,13 @@ class Mocap:
         self._next_capture_us = 0
         self._in_flight: deque[tuple[int, list[MocapPose]]] = deque()
 
+    def capture_due(self, t_us: int) -> bool:
+        """Whether `update(t_us, ...)` captures (the bodies it is given are read only then)."""
+        return t_us >= self._next_capture_us
+
     def update(self, t_us: int, bodies: list[tuple[BodyId, Vec3, Quat]]) -> list[MocapPose]:
         """Capture if due; return the captures whose latency has elapsed by t_us."""
-        if t_us >= self._next_capture_us:
+        if self.capture_due(t_us):
             self._next_capture_us += self.period_us
             if self._next_capture_us <= t_us:
                 self._next_capture_us = t_us + self.period_us
