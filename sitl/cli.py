@@ -202,6 +202,7 @@ def run(args) -> int:
     from sitl.runtime.hil_fleet import Px4HilFleet
     from sitl.runtime.kernels import compile_kernels
 
+    stop = {"flag": False}
     try:
         scenario = scenario_from_args(args)
         if not 1.0 <= args.truth_log_rate <= 1000.0:
@@ -211,7 +212,7 @@ def run(args) -> int:
         hil = scenario.sim.autopilot == "px4-hil"
         if hil:
             fleet = Px4HilFleet(scenario, args.truth_log, args.truth_log_rate,
-                                say=lambda text: print(f"sitl: {text}", flush=True))
+                                say=lambda text: print(f"sitl: {text}", flush=True), should_stop=lambda: stop["flag"])
         else:
             fleet = Fleet(scenario, args.truth_log, args.truth_log_rate)
     except ConfigError as exc:
@@ -220,8 +221,6 @@ def run(args) -> int:
     except OSError as exc:
         print(f"sitl: cannot open the MAVLink ports: {exc}", file=sys.stderr)
         return 2
-
-    stop = {"flag": False}
 
     def request_stop(signum, frame):
         stop["flag"] = True

@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 import selectors
 import time
+from typing import Callable
 
 import numpy as np
 
@@ -41,14 +42,15 @@ from sitl.sensors.magnetometer import magnetometer_frd_gauss
 from sitl.vehicle_model import GRAVITY_M_S2
 
 ANSWER_TIMEOUT_S = 2.0
-WAIT_POLL_S = 0.05
+WAIT_POLL_S = 0.05  # the longest wait before the stop flag is looked at again
 
 
 class Px4HilFleet(Fleet):
     def __init__(self, scenario, truth_log=None, truth_log_rate_hz: float = 50.0, say=print,
-                 answer_timeout_s: float = ANSWER_TIMEOUT_S):
+                 answer_timeout_s: float = ANSWER_TIMEOUT_S, should_stop: Callable[[], bool] = lambda: False):
         self.say = say  # what happens to the PX4 links, as it happens
         self.answer_timeout_s = answer_timeout_s
+        self.should_stop = should_stop  # looked at while it waits for PX4's answers (a signal's flag)
         super().__init__(scenario, truth_log, truth_log_rate_hz)
 
     def _make_autopilots(self) -> list:
@@ -108,7 +110,7 @@ class Px4HilFleet(Fleet):
     def _await_answers(self) -> None:
         t = self.sim.t_us
         deadline = time.monotonic() + self.answer_timeout_s
-        while True:
+        while not self.should_stop():
             self.poll(0.0)
             waiting = [link for link in self.px4_links if not link.answered(t)]
             if not waiting:
@@ -118,7 +120,7 @@ class Px4HilFleet(Fleet):
                 for link in waiting:
                     link.counts.timeouts += 1
                 return
-            self.poll(remaining)
+            self.poll(min(remaining, WAIT_POLL_S))
 
     def _send_vehicle_telemetry(self, i: int, t_us: int) -> None:
         sim, s, link = self.sim, self.scenario, self.px4_links[i]

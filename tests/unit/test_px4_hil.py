@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import socket
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -179,3 +180,31 @@ def test_the_gnss_error_wanders_with_its_configured_spread():
     assert np.std(err, axis=0) == pytest.approx((0.3, 0.3, 0.5), rel=0.15)
     steps = np.abs(np.diff(err[:, 0]))
     assert np.mean(steps) < 0.35 * 0.3  # correlated: white noise would step 1.13 sigma on average
+
+
+def test_a_stop_is_acted_on_while_px4s_answer_is_awaited():
+    """A SIGTERM's flag (`should_stop`) ends the wait for PX4's answer to the period's HIL_SENSOR
+    at once: PX4 connected and silent, the wait would otherwise last its answer timeout."""
+    from gcs.ports import free_port_block, sitl_port_bases
+    from sitl.runtime.hil_fleet import Px4HilFleet
+    from sitl.scenario import load_scenario
+
+    scenario = load_scenario(ROOT / "configs" / "scenarios" / "square1.toml").on_ports(*sitl_port_bases(1))
+    sim_port = free_port_block(1)
+    scenario = replace(scenario, sim=scenario.sim.model_copy(update={"autopilot": "px4-hil"}),
+                       network=scenario.network.model_copy(update={"px4_sim_port_base": sim_port}))
+    stop = {"flag": False}
+    fleet = Px4HilFleet(scenario, say=lambda text: None, answer_timeout_s=60.0, should_stop=lambda: stop["flag"])
+    px4 = socket.create_connection(("127.0.0.1", sim_port))  # connects as PX4's simulator module does, then says nothing
+    try:
+        deadline = time.monotonic() + 10.0
+        while not fleet.all_connected and time.monotonic() < deadline:
+            fleet.step()
+        assert fleet.all_connected
+        stop["flag"] = True
+        t0 = time.monotonic()
+        fleet.step()
+        assert time.monotonic() - t0 < 10.0  # not the 60 s answer timeout
+    finally:
+        px4.close()
+        fleet.close()
