@@ -46,7 +46,6 @@ from flightstack.topics import PoseMeasurement, Timesync, VehicleStatus
 
 MISSION_LEAD_S = 0.5
 PASS_S = 0.05  # the longest pass of `Companion.step` [s of wall time]
-MAX_HELD_POSES = 4  # a vehicle not answering (no clock yet) has its older poses fused as they come
 TIMESYNC_PERIOD_S = 1.0  # a TIMESYNC request to each vehicle every second of its clock
 # one row per vehicle and log period, then the mission's columns; a mission may add rows of
 # its own (sysid 0, phase its name, only the ref columns: a reference the mission also tracks)
@@ -113,8 +112,6 @@ class Companion:
         self._logged_nis = [0] * cfg.n_vehicles  # NIS values already averaged into the log
         self._rows: list[LogRow] = []  # taken, not yet written (`_flush_log`)
         self._rows_held_max = max(1, int(log_rate_hz)) * cfg.n_vehicles  # a second's rows
-        # each vehicle's mocap poses not yet fused, with its answer's stamp when they came (`_fuse_poses`)
-        self._poses: list[list[tuple[int, PoseMeasurement]]] = [[] for _ in range(cfg.n_vehicles)]
 
     def _say_vehicle(self, i: int, text: str) -> None:
         a = self.agents[i]
@@ -151,11 +148,7 @@ class Companion:
         wall time (so that `run` checks for a signal)."""
         served: set[int] = set()
         end = time.monotonic() + PASS_S
-        idle = not self.link.ready(0.0)
-        if idle and self._period_answered():
-            for i in range(len(self.agents)):
-                self._fuse_poses(i)
-        if self._rows and (idle or len(self._rows) >= self._rows_held_max):
+        if self._rows and (len(self._rows) >= self._rows_held_max or not self.link.ready(0.0)):
             self._flush_log()  # nothing to answer (or a second's rows held): the time to write the log
         ready = self.link.ready(timeout_s)
         while ready:
@@ -165,7 +158,6 @@ class Companion:
                 self._route(self.link.receive(self.mocap_endpoint))
             for i in ready:
                 if i != self.mocap_endpoint:
-                    self._fuse_poses(i)
                     self._route(self.link.receive(i))
                     self._serve([i])
                     served.add(i)
@@ -181,7 +173,7 @@ class Companion:
                 if isinstance(r.topic, PoseMeasurement) and r.topic.part == 0:
                     agent = next((a for a in self.agents if a.sys_id == r.topic.sys_id), None)
                     if agent is not None:
-                        self._poses[agent.index].append((agent.answered_ms, r.topic))
+                        agent.on_pose(r.topic)
                     else:
                         self.mission.on_body_pose(r.topic)
                 continue
@@ -194,26 +186,6 @@ class Companion:
                 agent.sys_id = r.src_system
             if agent.sys_id is not None and r.src_system == agent.sys_id:
                 agent.on_topic(r.topic)
-
-    def _period_answered(self) -> bool:
-        """Whether every vehicle still flown has answered the same newest stamp (on one clock: the
-        fleet update of that period has run); on per-vehicle clocks, always."""
-        if self._own_clocks:
-            return True
-        answered = {a.answered_ms for a in self.agents if not a.finished}
-        return len(answered) <= 1
-
-    def _fuse_poses(self, i: int) -> None:
-        """Fuse vehicle i's mocap poses that came before its last answer. A pose waits for the
-        answer to the telemetry that came after it: the answers go out first (the estimate's
-        output predictor runs on the IMU, as PX4's does while EKF2 fuses), and the fusion runs
-        while the SITL steps (`step` fuses when nothing waits and the period is answered, and
-        before a vehicle's next telemetry at the latest): one answer of one vehicle ~40 us of
-        pose work earlier, ten vehicles' ten poses. In lockstep a vehicle's own sequence is
-        fixed: answer, the fleet update, the pose, the next IMU sample."""
-        held, agent = self._poses[i], self.agents[i]
-        while held and (held[0][0] < agent.answered_ms or len(held) > MAX_HELD_POSES):
-            agent.on_pose(held.pop(0)[1])
 
     def _serve(self, indices: list[int]) -> None:
         """Advance these vehicles' scripts on their clocks, answer those whose telemetry advanced,
