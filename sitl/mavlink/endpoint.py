@@ -59,6 +59,7 @@ class VehicleLink:
         self.decoder = DatagramDecoder()
         self.mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=inbound.AUTOPILOT_COMPONENT)
         self.last_stamp_ms = -1  # newest time_boot_ms of stamped telemetry sent
+        self.arrived_s = 0.0  # when the datagram being handled arrived [Unix s] (`VehicleEndpoint.handle`)
         # what the network does to what arrives ([network.impairment]): (messages, sender), held
         self.inbound: Impairment[tuple[list, Address]] | None = None
 
@@ -145,7 +146,9 @@ class VehicleEndpoint:
         self.signing["accepted" if why is None else why] += 1
         return why is None
 
-    def handle(self, link: VehicleLink, data: bytes, addr: Address, t_us: int) -> None:
+    def handle(self, link: VehicleLink, data: bytes, addr: Address, t_us: int, arrived_s: float | None = None) -> None:
+        """A datagram that arrived on link at arrived_s [Unix s] (None: now)."""
+        link.arrived_s = time.time() if arrived_s is None else arrived_s
         msgs, malformed, unknown = link.decoder.decode(data, views=self.verifier is None)
         if malformed or unknown:  # a clean run's Counter stays empty (`link_errors`, every period)
             self.errors["malformed"] += malformed
@@ -243,7 +246,7 @@ class VehicleEndpoint:
     def _answered(self, link: VehicleLink, addr: Address, time_boot_ms: int) -> None:
         """A setpoint stamped with a telemetry time (on the onboard link): `sitl.mavlink.lockstep`."""
         if link is self.onboard:
-            self.answers.answered(addr, time_boot_ms, link.last_stamp_ms)
+            self.answers.answered(addr, time_boot_ms, link.last_stamp_ms, link.arrived_s)
 
     def lockstep_pending(self) -> list[Address]:
         """Lockstep companions that have not yet answered the newest stamped telemetry."""

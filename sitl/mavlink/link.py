@@ -8,12 +8,17 @@ allows it; MAVSDK, QGC and pymavlink parse them), which saves a system call per
 message. Send errors are counted, never raised. A link given an outbound
 `Impairment` (`[network.impairment]`) hands it every datagram and sends what it
 releases, on the simulated clock, at each flush. A link given a `Signer` (MAVLink 2 signing)
-signs every frame it sends.
+signs every frame it sends. Each datagram read comes with the time the kernel received it
+(`SO_TIMESTAMPNS`, Unix time; where the system has no such stamp, the time it is read): the
+telemetry-to-setpoint latency is measured to the answer's arrival, not to when the SITL, busy
+with the rest of its period, got round to reading it.
 """
 
 from __future__ import annotations
 
 import socket
+import struct
+import time
 from typing import Callable
 
 from sitl.mavlink.impairment import Impairment
@@ -28,6 +33,8 @@ MAX_DATAGRAMS_PER_PERIOD = 64
 MAX_READS_PER_CALL = 1024  # and no more than this read per call (the rest waits in the socket)
 
 Address = tuple[str, int]
+SO_TIMESTAMPNS = 35  # Linux's <asm/socket.h> (SCM_TIMESTAMPNS alike); Python's socket module does not name it
+TIMESPEC = struct.Struct("@qq")  # struct timespec: tv_sec, tv_nsec
 
 
 class UdpLink:
@@ -42,6 +49,11 @@ class UdpLink:
             self.sock.close()
             raise OSError(exc.errno, f"{bind[0]}:{bind[1]}: {exc.strerror}") from None
         self.sock.setblocking(False)
+        try:
+            self.sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+            self._kernel_stamps = True
+        except OSError:
+            self._kernel_stamps = False
         self.over_budget = 0  # datagrams dropped unread: beyond MAX_DATAGRAMS_PER_PERIOD
         self._budget = MAX_DATAGRAMS_PER_PERIOD
         self.peers: list[Address] = []
@@ -70,14 +82,14 @@ class UdpLink:
         """A control period begins: its budget of datagrams from other peers than the remote."""
         self._budget = MAX_DATAGRAMS_PER_PERIOD
 
-    def receive(self) -> list[tuple[bytes, Address]]:
-        """The datagrams waiting on the socket: all from the remote (the companion, the ground
-        station the link sends to), from anyone else this period's budget, the rest dropped and
-        counted (`over_budget`)."""
+    def receive(self) -> list[tuple[bytes, Address, float]]:
+        """The datagrams waiting on the socket, each with its arrival [Unix s]: all from the remote
+        (the companion, the ground station the link sends to), from anyone else this period's
+        budget, the rest dropped and counted (`over_budget`)."""
         out = []
         for _ in range(MAX_READS_PER_CALL):
             try:
-                data, addr = self.sock.recvfrom(65535)
+                data, ancillary, _, addr = self.sock.recvmsg(65535, 64)
             except (BlockingIOError, InterruptedError):
                 return out
             except OSError:
@@ -89,8 +101,15 @@ class UdpLink:
                     self.over_budget += 1
                     continue
                 self._budget -= 1
-            out.append((data, addr))
+            out.append((data, addr, self._arrival(ancillary)))
         return out
+
+    def _arrival(self, ancillary: list) -> float:
+        for level, kind, data in ancillary:
+            if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS:
+                sec, nsec = TIMESPEC.unpack_from(data)
+                return sec + nsec * 1e-9
+        return time.time()
 
     def send_to(self, frame: bytes, addr: Address) -> None:
         """One frame to one peer only, now (an answer meant for its requester)."""

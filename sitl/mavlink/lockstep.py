@@ -24,14 +24,15 @@ class Answers:
         self._sent_s: dict[int, float] = {}  # stamp -> wall time it left
 
     def sent(self, stamp_ms: int) -> None:
-        self._sent_s[stamp_ms] = time.perf_counter()
+        self._sent_s[stamp_ms] = time.time()  # the clock of the kernel's arrival stamps
         if len(self._sent_s) > KEEP_STAMPS:
             self._sent_s.pop(next(iter(self._sent_s)))
 
-    def answered(self, addr: Address, time_boot_ms: int, newest_stamp_ms: int) -> None:
+    def answered(self, addr: Address, time_boot_ms: int, newest_stamp_ms: int, arrived_s: float) -> None:
+        """An answer to the telemetry stamped time_boot_ms, arrived at arrived_s [Unix s]."""
         sent = self._sent_s.pop(time_boot_ms, None)
         if sent is not None:
-            self.latency_s.append(time.perf_counter() - sent)
+            self.latency_s.append(arrived_s - sent)
         if not self.lockstep:
             return
         answered = self.peers.get(addr)

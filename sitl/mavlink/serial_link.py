@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import termios
+import time
 import tty
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -59,8 +60,9 @@ class SerialLink:
 
     over_budget = 0
 
-    def receive(self) -> list[tuple[bytes, tuple[str, int]]]:
-        """Every whole frame that has arrived, each as its own 'datagram'."""
+    def receive(self) -> list[tuple[bytes, tuple[str, int], float]]:
+        """Every whole frame that has arrived, each as its own 'datagram', with the time it was read
+        [Unix s] (`UdpLink.receive`'s)."""
         out = []
         while True:
             try:
@@ -74,7 +76,7 @@ class SerialLink:
                 return out
             for m in self._parser.parse_buffer(data) or []:
                 raw = m.data if isinstance(m, mavlink.MAVLink_bad_data) else m.get_msgbuf()
-                out.append((bytes(raw), SERIAL_PEER))
+                out.append((bytes(raw), SERIAL_PEER, time.time()))
 
     def send_to(self, frame: bytes, addr) -> None:
         """The line's one peer is every requester."""

@@ -209,8 +209,8 @@ class Fleet:
         handled = 0
         for key, _ in self.selector.select(max(0.0, timeout_s)):
             ep, link = key.data
-            for data, addr in link.transport.receive():
-                ep.handle(link, data, addr, self.sim.t_us)
+            for data, addr, arrived_s in link.transport.receive():
+                ep.handle(link, data, addr, self.sim.t_us, arrived_s)
                 handled += 1
         return handled
 

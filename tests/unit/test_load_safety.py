@@ -4,6 +4,7 @@ station it sends to) is always read; a port in use is named; a peer's garbage pa
 not echoed as it came."""
 
 import socket
+import time
 
 import pytest
 
@@ -32,15 +33,30 @@ def test_a_flood_is_cut_at_the_budget_and_counted_and_the_remote_still_gets_thro
         got = []
         for _ in range(20):  # until the socket is drained
             got += link.receive()
-        from_flood = [d for d, a in got if a != link.remote]
+        from_flood = [d for d, a, _ in got if a != link.remote]
         assert len(from_flood) == MAX_DATAGRAMS_PER_PERIOD
         assert link.over_budget == 500 - MAX_DATAGRAMS_PER_PERIOD
-        assert [d for d, a in got if a == link.remote] == [b"setpoint %d" % k for k in range(5)]
+        assert [d for d, a, _ in got if a == link.remote] == [b"setpoint %d" % k for k in range(5)]
         link.new_period()
         flood.sendto(b"again", link.bind_address)
-        assert [d for d, _ in link.receive()] == [b"again"]  # a new period, a new budget
+        assert [d for d, _, _ in link.receive()] == [b"again"]  # a new period, a new budget
     finally:
         flood.close()
+        peer.close()
+
+
+def test_a_datagram_comes_with_when_it_arrived_not_when_it_was_read(link):
+    """The kernel's receive stamp (SO_TIMESTAMPNS): the telemetry-to-setpoint latency is measured to
+    the answer's arrival, however long the SITL takes to read it."""
+    peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        before = time.time()
+        peer.sendto(b"setpoint", link.bind_address)
+        time.sleep(0.3)  # the SITL busy with the rest of its period
+        read = time.time()
+        [(data, _, arrived_s)] = link.receive()
+        assert data == b"setpoint" and before <= arrived_s < read - 0.2
+    finally:
         peer.close()
 
 
