@@ -10,22 +10,29 @@ byte-identical) plus its vehicle's newest simulated time, and the records are
 ordered by (time, system id, arrival) before writing, so that the same run gives
 the same file; a frame repeating one already recorded at the same simulated time
 (the heartbeats a lockstep SITL repeats while it waits for its companion) is kept
-once. With `stamp = "wall"` it is the usual Unix time of arrival and every frame
-is kept. An `observer` (the progress line) is told each frame's `time_boot_ms` and given
+once. With `stamp = "wall"` it is the usual Unix time of arrival (the kernel's receive stamp,
+`SO_TIMESTAMPNS`, where the system gives one: not when the recorder got round to reading it) and
+every frame is kept. An `observer` (the progress line) is told each frame's `time_boot_ms` and given
 every HEARTBEAT decoded.
 
 Frames are split and stamped without a pymavlink object each (`gcs.frames`; anything irregular
-goes through pymavlink's robust parser). With sim stamps the arrival time does not matter, so
-the recorder drains its socket every `SIM_DRAIN_S` instead of at every datagram: in lockstep it
-shares the machine's cores with the SITL and the companion, and a wake-up per datagram cost
-them ~20 % of their speed (docs/performance.md). Whatever is left in the socket when it stops
-is recorded too.
+goes through pymavlink's robust parser). The recorder shares the machine's cores with the SITL
+and the companion. With sim stamps the arrival time does not matter, so it drains its socket
+every `SIM_DRAIN_S` instead of at every datagram (in lockstep a wake-up per datagram cost them
+~20 % of their speed). With wall stamps (a real-time flight, whose deadlines are the wall
+clock's) it reads each datagram as it comes, in a thread at nice `WALL_NICE`: at the default
+priority it took a core from the SITL or the companion when they needed it, and the 10-vehicle
+real-time latency's p99 was 2.5-3.1 ms against 1.5-2.8 ms (docs/performance.md). Drained every
+50 ms instead, its bursts did the same. In lockstep it keeps its priority: a recorder starved on
+a loaded machine would overflow its socket and lose frames of a log that must be the same every
+run. Whatever is left in the socket when it stops is recorded too.
 With `peers` (real PX4's GCS links, which stream to the first client they hear) the
 recorder sends each a ground station's HEARTBEAT once a second from its own port.
 """
 
 from __future__ import annotations
 
+import os
 import select
 import socket
 import struct
@@ -39,6 +46,9 @@ from pymavlink.dialects.v20 import common as mavlink
 from gcs.frames import Frame, split
 
 SIM_DRAIN_S = 0.05  # with sim stamps, how often the socket is drained [s of wall time]
+WALL_NICE = 10  # the recorder thread's niceness with wall stamps
+SO_TIMESTAMPNS = 35  # Linux's <asm/socket.h> (SCM_TIMESTAMPNS alike); Python's socket module does not name it
+TIMESPEC = struct.Struct("@qq")  # struct timespec: tv_sec, tv_nsec
 
 
 class Observer(Protocol):
@@ -58,6 +68,10 @@ class TlogRecorder:
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
         self.sock.bind((host, port))
         self.sock.setblocking(False)  # it waits in select; a drain reads until the socket is empty
+        try:
+            self.sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+        except OSError:
+            pass  # no kernel stamps here: a frame's wall stamp is when it was read
         self._parser = mavlink.MAVLink(None)
         self._parser.robust_parsing = True
         self._records: list[tuple[int, int, int, bytes]] = []  # (time us, sysid, arrival, frame)
@@ -77,6 +91,11 @@ class TlogRecorder:
         return self
 
     def _run(self) -> None:
+        if self.stamp == "wall" and hasattr(os, "setpriority"):
+            try:  # this thread only (Linux: a thread's id is a process id to setpriority)
+                os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), WALL_NICE)
+            except OSError:
+                pass
         try:
             self._record_until_stopped()
         except BaseException as exc:  # handed to stop(): a recorder that died must not pass for an empty log
@@ -100,11 +119,20 @@ class TlogRecorder:
         """Record every datagram waiting in the socket."""
         try:
             while True:
-                self._record(self.sock.recvfrom(65535)[0])
+                data, ancillary, _, _ = self.sock.recvmsg(65535, 64)
+                self._record(data, self._arrival_us(ancillary))
         except BlockingIOError:
             pass
 
-    def _record(self, data: bytes) -> None:
+    @staticmethod
+    def _arrival_us(ancillary: list) -> int:
+        for level, kind, data in ancillary:
+            if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS:
+                sec, nsec = TIMESPEC.unpack_from(data)
+                return sec * 1_000_000 + nsec // 1000
+        return int(time.time() * 1e6)
+
+    def _record(self, data: bytes, arrival_us: int) -> None:
         frames = split(data)
         for f in frames if frames is not None else self._parse(data):
             if self.observer is not None:
@@ -120,7 +148,7 @@ class TlogRecorder:
                     continue
                 self._seen.add(key)
             else:
-                t = int(time.time() * 1e6)
+                t = arrival_us
             self._records.append((t, f.sys_id, len(self._records), f.frame))
 
     def _parse(self, data: bytes) -> list[Frame]:

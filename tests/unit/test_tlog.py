@@ -1,8 +1,10 @@
 """The tlog recorder on a real UDP port: sim stamps from each vehicle's newest time, a repeated
 frame kept once, irregular datagrams through pymavlink's parser (garbage counted), the observer
-told of every frame, and what is still in the socket at the stop recorded."""
+told of every frame, and what is still in the socket at the stop recorded; wall stamps from the
+kernel's receive time."""
 
 import socket
+import time
 
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
@@ -51,3 +53,25 @@ def test_a_sim_stamped_recording(tmp_path):
                    (8_000, 2, "HEARTBEAT"), (12_000, 1, "ATTITUDE")]
     assert recorder.malformed >= 1
     assert [t for t in seen.times if t is not None] == [4, 12] and seen.heartbeats == [1, 1, 2]
+
+
+def test_a_wall_stamp_is_the_frames_arrival_not_when_the_recorder_read_it(tmp_path):
+    """With wall stamps the recorder's thread runs at a low priority and may read late: each frame
+    is stamped with the kernel's receive time. (Its thread held up for 0.2 s here.)"""
+    port = free_port_block(1)
+    recorder = TlogRecorder(port, stamp="wall")
+    beat = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 0, 0, 3, 3)
+    sent = []
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        for _ in range(3):
+            sent.append(time.time())
+            s.sendto(frame(beat, 1), ("127.0.0.1", port))
+            time.sleep(0.01)
+    time.sleep(0.2)
+    recorder.start()
+    assert recorder.stop(tmp_path / "w.tlog") == 3
+    log = mavutil.mavlink_connection(str(tmp_path / "w.tlog"))
+    stamps = []
+    while (m := log.recv_msg()) is not None:
+        stamps.append(m._timestamp)
+    assert len(stamps) == 3 and all(0.0 <= t - s < 0.05 for t, s in zip(stamps, sent))
