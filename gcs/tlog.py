@@ -16,23 +16,17 @@ every frame is kept. An `observer` (the progress line) is told each frame's `tim
 every HEARTBEAT decoded.
 
 Frames are split and stamped without a pymavlink object each (`gcs.frames`; anything irregular
-goes through pymavlink's robust parser). The recorder shares the machine's cores with the SITL
-and the companion. With sim stamps the arrival time does not matter, so it drains its socket
-every `SIM_DRAIN_S` instead of at every datagram (in lockstep a wake-up per datagram cost them
-~20 % of their speed). With wall stamps (a real-time flight, whose deadlines are the wall
-clock's) it reads each datagram as it comes, in a thread at nice `WALL_NICE`: at the default
-priority it took a core from the SITL or the companion when they needed it, and the 10-vehicle
-real-time latency's p99 was 2.5-3.1 ms against 1.5-2.8 ms (docs/performance.md). Drained every
-50 ms instead, its bursts did the same. In lockstep it keeps its priority: a recorder starved on
-a loaded machine would overflow its socket and lose frames of a log that must be the same every
-run. Whatever is left in the socket when it stops is recorded too.
+goes through pymavlink's robust parser). With sim stamps the arrival time does not matter, so
+the recorder drains its socket every `SIM_DRAIN_S` instead of at every datagram: in lockstep it
+shares the machine's cores with the SITL and the companion, and a wake-up per datagram cost
+them ~20 % of their speed (docs/performance.md). Whatever is left in the socket when it stops
+is recorded too.
 With `peers` (real PX4's GCS links, which stream to the first client they hear) the
 recorder sends each a ground station's HEARTBEAT once a second from its own port.
 """
 
 from __future__ import annotations
 
-import os
 import select
 import socket
 import struct
@@ -46,7 +40,6 @@ from pymavlink.dialects.v20 import common as mavlink
 from gcs.frames import Frame, split
 
 SIM_DRAIN_S = 0.05  # with sim stamps, how often the socket is drained [s of wall time]
-WALL_NICE = 10  # the recorder thread's niceness with wall stamps
 SO_TIMESTAMPNS = 35  # Linux's <asm/socket.h> (SCM_TIMESTAMPNS alike); Python's socket module does not name it
 TIMESPEC = struct.Struct("@qq")  # struct timespec: tv_sec, tv_nsec
 
@@ -91,11 +84,6 @@ class TlogRecorder:
         return self
 
     def _run(self) -> None:
-        if self.stamp == "wall" and hasattr(os, "setpriority"):
-            try:  # this thread only (Linux: a thread's id is a process id to setpriority)
-                os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), WALL_NICE)
-            except OSError:
-                pass
         try:
             self._record_until_stopped()
         except BaseException as exc:  # handed to stop(): a recorder that died must not pass for an empty log

@@ -56,8 +56,8 @@ def test_a_sim_stamped_recording(tmp_path):
 
 
 def test_a_wall_stamp_is_the_frames_arrival_not_when_the_recorder_read_it(tmp_path):
-    """With wall stamps the recorder's thread runs at a low priority and may read late: each frame
-    is stamped with the kernel's receive time. (Its thread held up for 0.2 s here.)"""
+    """A frame's wall stamp is the kernel's receive time, however late the recorder reads it (its
+    thread held up for 0.2 s here, as by a busy machine)."""
     port = free_port_block(1)
     recorder = TlogRecorder(port, stamp="wall")
     beat = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 0, 0, 3, 3)
