@@ -103,8 +103,10 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("config", type=Path)
     run.add_argument("--out", type=Path, required=True)
     pace = run.add_mutually_exclusive_group()
-    pace.add_argument("--lockstep", dest="pace", action="store_const", const="lockstep")
-    pace.add_argument("--realtime", dest="pace", action="store_const", const="realtime")
+    pace.add_argument("--lockstep", dest="pace", action="store_const", const="lockstep",
+                      help="simulated time waits for the companion's answers (the default)")
+    pace.add_argument("--realtime", dest="pace", action="store_const", const="realtime",
+                      help="simulated time runs with the wall clock (the scenario's [pace] mode is not used)")
     run.add_argument("--timeout", type=float, default=600.0, metavar="S", help="wall seconds before giving up")
     method = run.add_mutually_exclusive_group()
     method.add_argument("--controller", metavar="METHOD",

@@ -165,6 +165,10 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
     status = status or StatusLine()
     run0 = time.monotonic()
     doc = checked if checked else check_scenario(config, status)
+    file_pace = doc.get("pace", {}).get("mode")
+    if file_pace is not None and file_pace != pace:
+        status.say(f"gcs run: {label}{config.name}: its [pace] mode = \"{file_pace}\" is not used: the run is "
+                   f"{pace} (gcs run's --lockstep or --realtime; lockstep when neither is given)")
     out_dir.mkdir(parents=True, exist_ok=True)
     n = len(doc["vehicles"])
     onboard_bind, onboard_remote, gcs_bind, gcs_remote, mocap_bind, mocap_remote = sitl_port_bases(n)
