@@ -51,9 +51,8 @@ class UdpLink:
         self.sock.setblocking(False)
         try:
             self.sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
-            self._kernel_stamps = True
         except OSError:
-            self._kernel_stamps = False
+            pass  # no kernel stamps here: a datagram's arrival is when it was read
         self.over_budget = 0  # datagrams dropped unread: beyond MAX_DATAGRAMS_PER_PERIOD
         self._budget = MAX_DATAGRAMS_PER_PERIOD
         self.peers: list[Address] = []
@@ -104,7 +103,8 @@ class UdpLink:
             out.append((data, addr, self._arrival(ancillary)))
         return out
 
-    def _arrival(self, ancillary: list) -> float:
+    @staticmethod
+    def _arrival(ancillary: list) -> float:
         for level, kind, data in ancillary:
             if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS:
                 sec, nsec = TIMESPEC.unpack_from(data)
