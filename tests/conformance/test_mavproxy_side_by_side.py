@@ -91,24 +91,42 @@ def ftp_naks(tlog: Path) -> int:
     return naks
 
 
-@pytest.mark.slow
-def test_mavproxy_sees_the_same(tmp_path):
-    px4 = Px4Instance(PX4_DIR, PX4_INSTANCE["mavproxy"], log_dir=tmp_path)
-    sitl = SitlProcess(["--preflight", "1.0"], 1, tmp_path)
+#: PX4's own SIH sensors timing out: a PX4 starved of CPU (seen once in a fresh clone's make test,
+#: three workers on two cores: "MAG #0 failed: TIMEOUT!", then failsafes the SITL is right not to show)
+PX4_STARVED = re.compile(r"failed:\s+TIMEOUT|No valid data from")
+
+
+def both_sessions(folder: Path):
+    """MAVProxy's session on PX4 and on the SITL, side by side: (PX4's, the SITL's)."""
+    px4 = Px4Instance(PX4_DIR, PX4_INSTANCE["mavproxy"], log_dir=folder)
+    sitl = SitlProcess(["--preflight", "1.0"], 1, folder)
     consoles = []
     try:
         px4.wait_ready()
-        consoles = [Console(px4.ports.gcs[1], tmp_path / "px4"), Console(sitl.ports.gcs_bind, tmp_path / "sitl")]
+        consoles = [Console(px4.ports.gcs[1], folder / "px4"), Console(sitl.ports.gcs_bind, folder / "sitl")]
         with ThreadPoolExecutor(2) as pool:
-            (px4_lines, px4_fetch, px4_count), (lines, fetch, count) = pool.map(Console.session, consoles)
+            return tuple(pool.map(Console.session, consoles))
     finally:
         for c in consoles:
             c.stop()
         px4.stop()
         sitl.stop()
+
+
+@pytest.mark.slow
+def test_mavproxy_sees_the_same(tmp_path):
+    """If PX4's own simulated sensors timed out (the reference failed, not the SITL), both are
+    flown once more on fresh processes; a PX4 starved twice fails the comparison."""
+    folder = tmp_path / "first"
+    folder.mkdir()
+    (px4_lines, px4_fetch, px4_count), (lines, fetch, count) = both_sessions(folder)
+    if PX4_STARVED.search((folder / "px4" / "mavproxy.out").read_text(errors="replace")):
+        folder = tmp_path / "again"
+        folder.mkdir()
+        (px4_lines, px4_fetch, px4_count), (lines, fetch, count) = both_sessions(folder)
     assert lines == px4_lines
     # the parameter download asks for @PARAM/param.pck over FTP, is told it is not there (a NAK),
     # and falls back to PARAM_REQUEST_LIST: on both, within the console's 30 s wait
-    assert ftp_naks(tmp_path / "px4" / "mav.tlog") and ftp_naks(tmp_path / "sitl" / "mav.tlog")
+    assert ftp_naks(folder / "px4" / "mav.tlog") and ftp_naks(folder / "sitl" / "mav.tlog")
     assert px4_fetch is not None and fetch is not None
     assert count > 80 and px4_count > 900  # the SITL has fewer parameters: README, "Differences from PX4"
