@@ -13,13 +13,16 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
+from gcs.ports import free_port_block, sitl_port_bases
 from sitl.autopilot.params import default_specs
 from sitl.autopilot.px4_hil import (Px4Outputs, airframe_params, px4_mix, px4_params, px4_sys_ids,
                                     rotor_speed_commands, torque_authority)
 from sitl.dynamics import quadrotor as quad
 from sitl.mavlink import hil_messages as hil
 from sitl.mavlink.px4_simulator import Px4SimulatorLink
+from sitl.runtime.hil_fleet import Px4HilFleet
 from sitl.rotation import q_from_euler
+from sitl.scenario import load_scenario
 from sitl.sensors.barometer import BaroSettings, barometer_pa, pressure_altitude_m, pressure_pa
 from sitl.sensors.gnss import Gnss, GnssSettings
 from sitl.sensors.magnetometer import MagSettings, magnetometer_frd_gauss
@@ -185,10 +188,6 @@ def test_the_gnss_error_wanders_with_its_configured_spread():
 def test_a_stop_is_acted_on_while_px4s_answer_is_awaited():
     """A SIGTERM's flag (`should_stop`) ends the wait for PX4's answer to the period's HIL_SENSOR
     at once: PX4 connected and silent, the wait would otherwise last its answer timeout."""
-    from gcs.ports import free_port_block, sitl_port_bases
-    from sitl.runtime.hil_fleet import Px4HilFleet
-    from sitl.scenario import load_scenario
-
     scenario = load_scenario(ROOT / "configs" / "scenarios" / "square1.toml").on_ports(*sitl_port_bases(1))
     sim_port = free_port_block(1)
     scenario = replace(scenario, sim=scenario.sim.model_copy(update={"autopilot": "px4-hil"}),
