@@ -187,23 +187,34 @@ def test_the_gnss_error_wanders_with_its_configured_spread():
 
 def test_a_stop_is_acted_on_while_px4s_answer_is_awaited():
     """A SIGTERM's flag (`should_stop`) ends the wait for PX4's answer to the period's HIL_SENSOR
-    at once: PX4 connected and silent, the wait would otherwise last its answer timeout."""
+    at once: PX4 answered once (so the SITL is in lockstep with it) and then fell silent, and the
+    wait would otherwise last its answer timeout and count it."""
     scenario = load_scenario(ROOT / "configs" / "scenarios" / "square1.toml").on_ports(*sitl_port_bases(1))
     sim_port = free_port_block(1)
     scenario = replace(scenario, sim=scenario.sim.model_copy(update={"autopilot": "px4-hil"}),
                        network=scenario.network.model_copy(update={"px4_sim_port_base": sim_port}))
     stop = {"flag": False}
     fleet = Px4HilFleet(scenario, say=lambda text: None, answer_timeout_s=60.0, should_stop=lambda: stop["flag"])
-    px4 = socket.create_connection(("127.0.0.1", sim_port))  # connects as PX4's simulator module does, then says nothing
+    px4 = socket.create_connection(("127.0.0.1", sim_port))  # as PX4's simulator module connects
+    px4.settimeout(5.0)
+    mav = mavlink.MAVLink(None, 1, 1)
     try:
         deadline = time.monotonic() + 10.0
         while not fleet.all_connected and time.monotonic() < deadline:
             fleet.step()
-        assert fleet.all_connected
+        fleet.step()  # the first HIL_SENSOR: answered once, then nothing more
+        sensor = None
+        while sensor is None:
+            sensor = next((m for m in mav.parse_buffer(px4.recv(65536)) or [] if m.get_type() == "HIL_SENSOR"), None)
+        px4.sendall(mavlink.MAVLink_hil_actuator_controls_message(sensor.time_usec, [0.0] * 16, 0, 1).pack(mav))
+        link = fleet.px4_links[0]
+        while not link.in_lockstep and time.monotonic() < deadline:
+            fleet.poll(0.05)
+        assert link.in_lockstep
+        fleet.step()  # answered: the next period's HIL_SENSOR goes out, and PX4 says nothing to it
         stop["flag"] = True
-        t0 = time.monotonic()
         fleet.step()
-        assert time.monotonic() - t0 < 10.0  # not the 60 s answer timeout
+        assert link.counts.timeouts == 0  # the stop ended the wait, not its 60 s timeout
     finally:
         px4.close()
         fleet.close()

@@ -68,10 +68,11 @@ def test_a_wall_stamp_is_the_frames_arrival_not_when_the_recorder_read_it(tmp_pa
             s.sendto(frame(beat, 1), ("127.0.0.1", port))
             time.sleep(0.01)
     time.sleep(0.2)
+    reading = time.time()
     recorder.start()
     assert recorder.stop(tmp_path / "w.tlog") == 3
     log = mavutil.mavlink_connection(str(tmp_path / "w.tlog"))
     stamps = []
     while (m := log.recv_msg()) is not None:
         stamps.append(m._timestamp)
-    assert len(stamps) == 3 and all(0.0 <= t - s < 0.05 for t, s in zip(stamps, sent))
+    assert len(stamps) == 3 and all(s <= t < reading for t, s in zip(stamps, sent))
