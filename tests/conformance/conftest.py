@@ -9,7 +9,9 @@ every process is stopped at teardown.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
+from typing import Callable, TypeVar
 
 import pytest
 
@@ -23,6 +25,27 @@ PX4_DIR = find_px4()
 PX4_INSTANCE = {"mavproxy": 5, "mavsdk": 6, "grounded": 7, "flying": 8}
 
 pytestmark = pytest.mark.xdist_group("px4")
+#: PX4's own SIH sensors timing out, in its log: a PX4 starved of CPU ("MAG #0 failed: TIMEOUT!",
+#: "Preflight Fail: No valid data from Baro 0", then its failsafes; seen in fresh clones' make test,
+#: three workers on two cores). The reference itself failed, not the SITL.
+PX4_STARVED = re.compile(r"failed:\s+TIMEOUT|No valid data from")
+T = TypeVar("T")
+
+
+def once_more_if_px4_starved(tmp_path: Path, fly: Callable[[Path], T]) -> T:
+    """fly(folder), its PX4 instances logging into folder; if it fails and a PX4 log there shows
+    PX4's own sensors timing out, flown once more on fresh processes in a folder of its own (a PX4
+    starved twice fails the test)."""
+    first = tmp_path / "first"
+    first.mkdir()
+    try:
+        return fly(first)
+    except AssertionError:
+        if not any(PX4_STARVED.search(log.read_text(errors="replace")) for log in first.glob("px4-*.log")):
+            raise
+    again = tmp_path / "again"
+    again.mkdir()
+    return fly(again)
 
 
 def pytest_collection_modifyitems(items):

@@ -21,7 +21,7 @@ from pymavlink.dialects.v20 import common as M
 from gcs.logs import columns, rows_by_sysid
 from gcs.px4 import Px4Instance
 from gcs.px4_run import ONBOARD_REMOTE_BASE, run_on_px4, write_overlay
-from tests.conformance.conftest import PX4_DIR
+from tests.conformance.conftest import PX4_DIR, once_more_if_px4_starved
 from tests.conformance.ground_station import GroundStation
 from tests.system.conftest import ROOT
 
@@ -75,44 +75,52 @@ def px4(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_stopped_companion_leaves_px4_holding(px4, tmp_path):
+def test_a_stopped_companion_leaves_px4_holding(tmp_path):
     """The companion flies from PX4's own estimate; killed mid-mission, PX4's offboard-loss
     failsafe takes over with the action the companion set (COM_OBL_RC_ACT 5: Hold): the vehicle
     holds its altitude; a ground station then lands it."""
-    px4.wait_ready()
-    overlay = write_overlay(SQUARE1, tmp_path, 1.0, 20.0, "autopilot")
-    log = open(tmp_path / "companion.log", "w")
-    companion = subprocess.Popen([sys.executable, "-m", "flightstack", "run", str(overlay), "--timeout", "120",
-                                  "--connect", f"udpin://127.0.0.1:{ONBOARD_REMOTE_BASE + INSTANCE}"],
-                                 stdout=log, stderr=subprocess.STDOUT)
-    gs = GroundStation(px4.ports.gcs, px4.ports.sys_id)
+    once_more_if_px4_starved(tmp_path, stopped_companion_leaves_px4_holding)
+
+
+def stopped_companion_leaves_px4_holding(folder: Path) -> None:
+    px4 = Px4Instance(PX4_DIR, INSTANCE, SPEED, log_dir=folder)
     try:
-        gs.connect()
-        deadline = time.monotonic() + 60.0
-        while "mission started" not in (tmp_path / "companion.log").read_text():
-            assert time.monotonic() < deadline and companion.poll() is None, (tmp_path / "companion.log").read_text()
-            gs.collect(0.2)
-        gs.collect(1.0)
-        assert gs.beat().main_mode == OFFBOARD
-        # killed in level flight: PX4's Hold keeps the altitude where it engages, so a kill during
-        # a climb would be followed by a return to that altitude (a 0.4 m move in the check below)
-        while abs(gs.position().vz) > 0.1:
-            assert time.monotonic() < deadline + 20.0, "never in level flight"
-        companion.send_signal(signal.SIGKILL)
-        companion.wait()
-        t_killed = time.monotonic()
-        assert gs.wait_mode(AUTO, LOITER, 5.0) is not None, gs.texts
-        to_hold_s = time.monotonic() - t_killed
-        gs.collect(1.5)  # braked (PX4's own estimate: its height wanders with the barometer)
-        z0 = gs.position().z
-        gs.collect(2.0)
-        assert abs(gs.position().z - z0) < 0.3 and -gs.position().z > 1.5  # holding, in the air
-        assert to_hold_s < 3.0  # COM_OF_LOSS_T (1 s, x speed in PX4's start script) and a heartbeat
-        assert gs.command(M.MAV_CMD_NAV_LAND) == M.MAV_RESULT_ACCEPTED
-        assert gs.wait_disarmed(40.0) is not None
-    finally:
-        if companion.poll() is None:
-            companion.kill()
+        px4.wait_ready()
+        overlay = write_overlay(SQUARE1, folder, 1.0, 20.0, "autopilot")
+        log = open(folder / "companion.log", "w")
+        companion = subprocess.Popen([sys.executable, "-m", "flightstack", "run", str(overlay), "--timeout", "120",
+                                      "--connect", f"udpin://127.0.0.1:{ONBOARD_REMOTE_BASE + INSTANCE}"],
+                                     stdout=log, stderr=subprocess.STDOUT)
+        gs = GroundStation(px4.ports.gcs, px4.ports.sys_id)
+        try:
+            gs.connect()
+            deadline = time.monotonic() + 60.0
+            while "mission started" not in (folder / "companion.log").read_text():
+                assert time.monotonic() < deadline and companion.poll() is None, (folder / "companion.log").read_text()
+                gs.collect(0.2)
+            gs.collect(1.0)
+            assert gs.beat().main_mode == OFFBOARD
+            # killed in level flight: PX4's Hold keeps the altitude where it engages, so a kill during
+            # a climb would be followed by a return to that altitude (a 0.4 m move in the check below)
+            while abs(gs.position().vz) > 0.1:
+                assert time.monotonic() < deadline + 20.0, "never in level flight"
+            companion.send_signal(signal.SIGKILL)
             companion.wait()
-        log.close()
-        gs.close()
+            t_killed = time.monotonic()
+            assert gs.wait_mode(AUTO, LOITER, 5.0) is not None, gs.texts
+            to_hold_s = time.monotonic() - t_killed
+            gs.collect(1.5)  # braked (PX4's own estimate: its height wanders with the barometer)
+            z0 = gs.position().z
+            gs.collect(2.0)
+            assert abs(gs.position().z - z0) < 0.3 and -gs.position().z > 1.5  # holding, in the air
+            assert to_hold_s < 3.0  # COM_OF_LOSS_T (1 s, x speed in PX4's start script) and a heartbeat
+            assert gs.command(M.MAV_CMD_NAV_LAND) == M.MAV_RESULT_ACCEPTED
+            assert gs.wait_disarmed(40.0) is not None
+        finally:
+            if companion.poll() is None:
+                companion.kill()
+                companion.wait()
+            log.close()
+            gs.close()
+    finally:
+        px4.stop()

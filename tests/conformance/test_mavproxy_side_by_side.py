@@ -16,7 +16,7 @@ from pymavlink import mavutil
 
 from gcs.processes import stop
 from gcs.px4 import Px4Instance
-from tests.conformance.conftest import PX4_DIR, PX4_INSTANCE
+from tests.conformance.conftest import PX4_DIR, PX4_INSTANCE, once_more_if_px4_starved
 from tests.system.conftest import SitlProcess
 
 MAVPROXY = os.path.join(os.path.dirname(sys.executable), "mavproxy.py")
@@ -91,11 +91,6 @@ def ftp_naks(tlog: Path) -> int:
     return naks
 
 
-#: PX4's own SIH sensors timing out: a PX4 starved of CPU (seen once in a fresh clone's make test,
-#: three workers on two cores: "MAG #0 failed: TIMEOUT!", then failsafes the SITL is right not to show)
-PX4_STARVED = re.compile(r"failed:\s+TIMEOUT|No valid data from")
-
-
 def both_sessions(folder: Path):
     """MAVProxy's session on PX4 and on the SITL, side by side: (PX4's, the SITL's)."""
     px4 = Px4Instance(PX4_DIR, PX4_INSTANCE["mavproxy"], log_dir=folder)
@@ -115,15 +110,11 @@ def both_sessions(folder: Path):
 
 @pytest.mark.slow
 def test_mavproxy_sees_the_same(tmp_path):
-    """If PX4's own simulated sensors timed out (the reference failed, not the SITL), both are
-    flown once more on fresh processes; a PX4 starved twice fails the comparison."""
-    folder = tmp_path / "first"
-    folder.mkdir()
+    once_more_if_px4_starved(tmp_path, mavproxy_sees_the_same)
+
+
+def mavproxy_sees_the_same(folder: Path) -> None:
     (px4_lines, px4_fetch, px4_count), (lines, fetch, count) = both_sessions(folder)
-    if PX4_STARVED.search((folder / "px4" / "mavproxy.out").read_text(errors="replace")):
-        folder = tmp_path / "again"
-        folder.mkdir()
-        (px4_lines, px4_fetch, px4_count), (lines, fetch, count) = both_sessions(folder)
     assert lines == px4_lines
     # the parameter download asks for @PARAM/param.pck over FTP, is told it is not there (a NAK),
     # and falls back to PARAM_REQUEST_LIST: on both, within the console's 30 s wait
