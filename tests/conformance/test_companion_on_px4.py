@@ -109,10 +109,14 @@ def stopped_companion_leaves_px4_holding(folder: Path) -> None:
             t_killed = time.monotonic()
             assert gs.wait_mode(AUTO, LOITER, 5.0) is not None, gs.texts
             to_hold_s = time.monotonic() - t_killed
-            gs.collect(1.5)  # braked (PX4's own estimate: its height wanders with the barometer)
-            z0 = gs.position().z
-            gs.collect(2.0)
-            assert abs(gs.position().z - z0) < 0.3 and -gs.position().z > 1.5  # holding, in the air
+            # timed by PX4's own clock (a PX4 starved of CPU runs slow): braked 3 s after Hold
+            # engaged, then 4 s of holding. PX4's own estimate wanders with its barometer: it moved
+            # 0.03-0.15 m in those 4 s on a quiet machine, 0.20-0.33 m beside CPU burners and in CI;
+            # the Land failsafe would have descended ~2.8 m (MPC_LAND_SPEED 0.7 m/s)
+            hold_ms = gs.position().time_boot_ms
+            z0 = gs.position_at(hold_ms + 3000, timeout_s=15.0).z
+            z1 = gs.position_at(hold_ms + 7000, timeout_s=15.0).z
+            assert abs(z1 - z0) < 0.5 and -z1 > 1.5  # holding, in the air
             assert to_hold_s < 3.0  # COM_OF_LOSS_T (1 s, x speed in PX4's start script) and a heartbeat
             assert gs.command(M.MAV_CMD_NAV_LAND) == M.MAV_RESULT_ACCEPTED
             assert gs.wait_disarmed(40.0) is not None
