@@ -44,6 +44,7 @@ class GroundStation:
         self.sys_id = sys_id
         self.texts: list[str] = []  # every STATUSTEXT seen
         self.seen: list = []
+        self.vehicle_ms = 0  # the vehicle's own clock: the latest time_boot_ms it stamped
         self._last_beat = 0.0
         self._repeated = None  # a message sent at REPEAT_HZ while set (sticks, offboard setpoints)
         self._send_lock = threading.Lock()
@@ -88,8 +89,22 @@ class GroundStation:
         for m in msgs:
             if m.get_type() == "STATUSTEXT":
                 self.texts.append(m.text)
+            elif m.get_srcSystem() == self.sys_id and hasattr(m, "time_boot_ms"):
+                self.vehicle_ms = max(self.vehicle_ms, m.time_boot_ms)
         self.seen += msgs
         return msgs
+
+    def clock_s(self) -> float:
+        """The vehicle's clock now (what is waiting read first). PX4's SIH runs lockstep: starved
+        of CPU, its clock runs slow, so its delays are timed by it, not by ours."""
+        self.poll(0.0)
+        return self.vehicle_ms * 1e-3
+
+    def fly_for(self, seconds: float, timeout_s: float = 30.0) -> None:
+        """Read until the vehicle's clock has advanced by seconds."""
+        end_ms = (self.clock_s() + seconds) * 1e3
+        assert self.wait_for(lambda m: self.vehicle_ms >= end_ms, timeout_s) is not None, \
+            f"the vehicle's clock did not advance {seconds} s in {timeout_s} s"
 
     def collect(self, seconds: float) -> list:
         end = time.monotonic() + seconds
@@ -180,17 +195,18 @@ class GroundStation:
         return self.wait_type("GLOBAL_POSITION_INT", timeout_s)
 
     def wait_mode(self, main: int, sub: int, timeout_s: float) -> float | None:
-        """Seconds until the heartbeat shows main.sub, or None."""
-        t0 = time.monotonic()
+        """Seconds of the vehicle's clock until the heartbeat shows main.sub, or None."""
+        t0 = self.clock_s()
         m = self.wait_for(lambda m: self._is_autopilot_beat(m) and (m.custom_mode >> 16) & 0xFF == main
                           and (m.custom_mode >> 24) & 0xFF == sub, timeout_s)
-        return None if m is None else time.monotonic() - t0
+        return None if m is None else self.vehicle_ms * 1e-3 - t0
 
     def wait_disarmed(self, timeout_s: float) -> float | None:
-        t0 = time.monotonic()
+        """Seconds of the vehicle's clock until a heartbeat shows it disarmed, or None."""
+        t0 = self.clock_s()
         m = self.wait_for(lambda m: self._is_autopilot_beat(m) and not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED,
                           timeout_s)
-        return None if m is None else time.monotonic() - t0
+        return None if m is None else self.vehicle_ms * 1e-3 - t0
 
     # --------------------------------------------------------------- missions
     def upload(self, items: list, mission_type: int = M.MAV_MISSION_TYPE_MISSION, timeout_s: float = 5.0):

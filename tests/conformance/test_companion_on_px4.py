@@ -106,9 +106,8 @@ def stopped_companion_leaves_px4_holding(folder: Path) -> None:
                 assert time.monotonic() < deadline + 20.0, "never in level flight"
             companion.send_signal(signal.SIGKILL)
             companion.wait()
-            t_killed = time.monotonic()
-            assert gs.wait_mode(AUTO, LOITER, 5.0) is not None, gs.texts
-            to_hold_s = time.monotonic() - t_killed
+            to_hold_s = gs.wait_mode(AUTO, LOITER, 5.0)
+            assert to_hold_s is not None, gs.texts
             # timed by PX4's own clock (a PX4 starved of CPU runs slow): braked 3 s after Hold
             # engaged, then 4 s of holding. PX4's own estimate wanders with its barometer: it moved
             # 0.03-0.15 m in those 4 s on a quiet machine, 0.20-0.33 m beside CPU burners and in CI;
@@ -117,7 +116,9 @@ def stopped_companion_leaves_px4_holding(folder: Path) -> None:
             z0 = gs.position_at(hold_ms + 3000, timeout_s=15.0).z
             z1 = gs.position_at(hold_ms + 7000, timeout_s=15.0).z
             assert abs(z1 - z0) < 0.5 and -z1 > 1.5  # holding, in the air
-            assert to_hold_s < 3.0  # COM_OF_LOSS_T (1 s, x speed in PX4's start script) and a heartbeat
+            # COM_OF_LOSS_T (1 s, times the speed factor in PX4's start script: 2 s of its clock) and a
+            # heartbeat (1 Hz by its clock): 2.57 s measured
+            assert to_hold_s < 3.5
             assert gs.command(M.MAV_CMD_NAV_LAND) == M.MAV_RESULT_ACCEPTED
             assert gs.wait_disarmed(40.0) is not None
         finally:

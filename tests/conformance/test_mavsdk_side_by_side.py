@@ -11,7 +11,7 @@ import pytest
 from mavsdk import ComponentType, Configuration, Mavsdk
 from mavsdk.plugins.action import Action
 from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan
-from mavsdk.plugins.telemetry import Telemetry
+from mavsdk.plugins.telemetry import FlightMode, Telemetry
 
 from gcs.px4 import Px4Instance
 from sitl.geo import GeoReference
@@ -28,6 +28,18 @@ def wait_until(predicate, timeout_s: float, period_s: float = 0.1) -> float | No
             return time.monotonic() - t0
         time.sleep(period_s)
     return None
+
+
+def start_mission(mission: Mission, tel: Telemetry, tries: int = 3) -> bool:
+    """start_mission() until the vehicle shows MISSION, as a careful MAVSDK script does: PX4
+    checks the mission again when arming sets its home, and a start in that moment is refused
+    ("Switching to Mission is currently not available", seen in half the runs beside a SITL
+    starting up: MAVSDK's call still returns SUCCESS). True if it began within `tries`."""
+    for _ in range(tries):
+        mission.start_mission()
+        if wait_until(lambda: tel.flight_mode() == FlightMode.MISSION, 1.0) is not None:
+            return True
+    return False
 
 
 def fly(port: int):
@@ -57,11 +69,12 @@ def fly(port: int):
         mission.upload_mission(MissionPlan(items))
         back = mission.download_mission()
         action.arm()
-        mission.start_mission()
+        started = start_mission(mission, tel)
         t_mission = wait_until(mission.is_mission_finished, 90.0)
         action.land()
         t_land = wait_until(lambda: not tel.armed(), 60.0)
-        return (healthy, gps.fix_type.name, gps.num_satellites >= 6, len(back.mission_items)), t_mission, t_land
+        return (healthy, gps.fix_type.name, gps.num_satellites >= 6, len(back.mission_items), started), \
+            t_mission, t_land
     finally:
         mavsdk.destroy()
 
@@ -78,7 +91,7 @@ def test_mavsdk_flies_a_mission_the_same(tmp_path):
     finally:
         px4.stop()
         sitl.stop()
-    assert seen == seen_px4 == (True, "FIX_3D", True, 3)
+    assert seen == seen_px4 == (True, "FIX_3D", True, 3, True)
     assert mission_px4 is not None and mission is not None
     assert mission == pytest.approx(mission_px4, rel=0.5)
     assert land_px4 is not None and land is not None

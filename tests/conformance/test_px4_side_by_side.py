@@ -232,17 +232,17 @@ def test_a_ground_station_session_flies_the_same(vehicles):
         log.append(gs.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, 2.0, -1))
         log.append(gs.command(M.MAV_CMD_DO_REPOSITION, -1, M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, NAN,
                               *here.to_global(5.0, 0.0), NAN))
-        gs.collect(8.0)
+        gs.fly_for(8.0)
         moved = gs.global_position()
         moved_m = here.to_local(moved.lat * 1e-7, moved.lon * 1e-7)[0]
         log.append((gs.beat().main_mode, gs.beat().sub_mode))
-        t0 = time.monotonic()
+        t0, wall0 = gs.clock_s(), time.monotonic()
         gs.send(M.MAVLink_set_mode_message(gs.sys_id, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, (MISSION << 24) | (AUTO << 16)))
         reached = []
-        while len(reached) < 3 and time.monotonic() - t0 < 60.0:
-            m = gs.wait_type("MISSION_ITEM_REACHED", 60.0 - (time.monotonic() - t0))
+        while len(reached) < 3 and time.monotonic() - wall0 < 60.0:
+            m = gs.wait_type("MISSION_ITEM_REACHED", 60.0 - (time.monotonic() - wall0))
             if m is not None and m.seq not in [seq for seq, _ in reached]:
-                reached.append((m.seq, time.monotonic() - t0))
+                reached.append((m.seq, gs.clock_s() - t0))
         log.append([seq for seq, _ in reached])
         log.append(gs.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH))
         log.append(gs.wait_mode(AUTO, RTL, 5.0) is not None)
@@ -305,13 +305,13 @@ def test_the_loss_failsafes_and_the_sticks_fly_the_same(vehicles):
         log.append(gs.wait_mode(OFFBOARD, 0, 3.0) is not None)
         gs.collect(2.0)
         gs.repeat(None)
-        t_loss = time.monotonic()
+        t_loss = gs.clock_s()
         failsafe_text = gs.wait_for(lambda m: m.get_type() == "STATUSTEXT" and m.text.startswith("Failsafe"), 5.0)
-        to_failsafe_s = time.monotonic() - t_loss
+        to_failsafe_s = gs.clock_s() - t_loss
         log.append(gs.wait_mode(POSCTL, 0, 3.0) is not None)
         log.append(gs.beat().system_status)
         log.append(gs.wait_disarmed(60.0) is not None)
-        to_disarm_s = time.monotonic() - t_loss
+        to_disarm_s = gs.clock_s() - t_loss
 
         takeoff(gs, log)
         gs.repeat(sticks(gs))
@@ -322,13 +322,13 @@ def test_the_loss_failsafes_and_the_sticks_fly_the_same(vehicles):
         end = gs.position_at(start.time_boot_ms + 4000, timeout_s=12.0)
         moved_m = end.x - start.x
         gs.repeat(None)
-        t_loss = time.monotonic()
+        t_loss = gs.clock_s()
         hold_text = gs.wait_for(lambda m: m.get_type() == "STATUSTEXT" and m.text.startswith("Failsafe"), 5.0)
-        to_hold_s = time.monotonic() - t_loss
+        to_hold_s = gs.clock_s() - t_loss
         log.append(hold_text is not None and "Hold for 5 seconds" in hold_text.text)
         log.append(gs.wait_mode(AUTO, LOITER, 3.0) is not None)
         log.append(gs.wait_mode(AUTO, RTL, 10.0) is not None)
-        to_return_s = time.monotonic() - t_loss
+        to_return_s = gs.clock_s() - t_loss
         return log, (failsafe_text is not None, to_failsafe_s, to_disarm_s, moved_m, to_hold_s, to_return_s)
 
     seen = both(vehicles, flight)
