@@ -30,6 +30,15 @@ def wait_until(predicate, timeout_s: float, period_s: float = 0.1) -> float | No
     return None
 
 
+def vehicle_seconds_until(tel: Telemetry, predicate, timeout_s: float) -> float | None:
+    """Seconds of the vehicle's own clock (its attitude's time_boot_ms) until predicate(), or
+    None after timeout_s of ours: PX4's SIH runs lockstep, and starved of CPU its clock runs slow."""
+    t0_us = tel.attitude_quaternion().timestamp_us
+    if wait_until(predicate, timeout_s) is None:
+        return None
+    return (tel.attitude_quaternion().timestamp_us - t0_us) * 1e-6
+
+
 def start_mission(mission: Mission, tel: Telemetry, tries: int = 3) -> bool:
     """start_mission() until the vehicle shows MISSION, as a careful MAVSDK script does: PX4
     checks the mission again when arming sets its home, and a start in that moment is refused
@@ -70,9 +79,9 @@ def fly(port: int):
         back = mission.download_mission()
         action.arm()
         started = start_mission(mission, tel)
-        t_mission = wait_until(mission.is_mission_finished, 90.0)
+        t_mission = vehicle_seconds_until(tel, mission.is_mission_finished, 90.0)
         action.land()
-        t_land = wait_until(lambda: not tel.armed(), 60.0)
+        t_land = vehicle_seconds_until(tel, lambda: not tel.armed(), 60.0)
         return (healthy, gps.fix_type.name, gps.num_satellites >= 6, len(back.mission_items), started), \
             t_mission, t_land
     finally:
@@ -93,6 +102,7 @@ def test_mavsdk_flies_a_mission_the_same(tmp_path):
         sitl.stop()
     assert seen == seen_px4 == (True, "FIX_3D", True, 3, True)
     assert mission_px4 is not None and mission is not None
-    assert mission == pytest.approx(mission_px4, rel=0.5)
     assert land_px4 is not None and land is not None
-    assert land == pytest.approx(land_px4, rel=0.5)
+    # by each vehicle's clock: the mission 20.5 s here, 31.8 s on PX4 (it limits jerk); landing 12.5 and 12.3 s
+    times = f"mission {mission:.1f} s, PX4 {mission_px4:.1f} s; landing {land:.1f} s, PX4 {land_px4:.1f} s"
+    assert mission == pytest.approx(mission_px4, rel=0.5) and land == pytest.approx(land_px4, rel=0.5), times
