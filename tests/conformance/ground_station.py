@@ -45,6 +45,7 @@ class GroundStation:
         self.texts: list[str] = []  # every STATUSTEXT seen
         self.seen: list = []
         self.vehicle_ms = 0  # the vehicle's own clock: the latest time_boot_ms it stamped
+        self._vehicle_ms_at: dict[int, int] = {}  # id(message seen) -> the vehicle's clock when it came
         self._last_beat = 0.0
         self._repeated = None  # a message sent at REPEAT_HZ while set (sticks, offboard setpoints)
         self._send_lock = threading.Lock()
@@ -91,6 +92,7 @@ class GroundStation:
                 self.texts.append(m.text)
             elif m.get_srcSystem() == self.sys_id and hasattr(m, "time_boot_ms"):
                 self.vehicle_ms = max(self.vehicle_ms, m.time_boot_ms)
+            self._vehicle_ms_at[id(m)] = self.vehicle_ms
         self.seen += msgs
         return msgs
 
@@ -194,19 +196,23 @@ class GroundStation:
     def global_position(self, timeout_s: float = 2.0):
         return self.wait_type("GLOBAL_POSITION_INT", timeout_s)
 
+    def seconds_until(self, predicate, timeout_s: float) -> float | None:
+        """Seconds of the vehicle's clock until a message matching predicate came (0: it was
+        waiting already), or None after timeout_s of ours."""
+        waiting = len(self.seen)
+        t0_ms = self.clock_s() * 1e3  # reads what is waiting: a match among it counts
+        m = self.wait_for(predicate, timeout_s, since=waiting)
+        return None if m is None else max(0.0, (self._vehicle_ms_at[id(m)] - t0_ms) * 1e-3)
+
     def wait_mode(self, main: int, sub: int, timeout_s: float) -> float | None:
         """Seconds of the vehicle's clock until the heartbeat shows main.sub, or None."""
-        t0 = self.clock_s()
-        m = self.wait_for(lambda m: self._is_autopilot_beat(m) and (m.custom_mode >> 16) & 0xFF == main
-                          and (m.custom_mode >> 24) & 0xFF == sub, timeout_s)
-        return None if m is None else self.vehicle_ms * 1e-3 - t0
+        return self.seconds_until(lambda m: self._is_autopilot_beat(m) and (m.custom_mode >> 16) & 0xFF == main
+                                  and (m.custom_mode >> 24) & 0xFF == sub, timeout_s)
 
     def wait_disarmed(self, timeout_s: float) -> float | None:
         """Seconds of the vehicle's clock until a heartbeat shows it disarmed, or None."""
-        t0 = self.clock_s()
-        m = self.wait_for(lambda m: self._is_autopilot_beat(m) and not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED,
-                          timeout_s)
-        return None if m is None else self.vehicle_ms * 1e-3 - t0
+        return self.seconds_until(lambda m: self._is_autopilot_beat(m)
+                                  and not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED, timeout_s)
 
     # --------------------------------------------------------------- missions
     def upload(self, items: list, mission_type: int = M.MAV_MISSION_TYPE_MISSION, timeout_s: float = 5.0):
