@@ -40,6 +40,7 @@ from flightstack.link import encode
 from flightstack.link.impairment import seeded
 from flightstack.link.mavlink_link import MavlinkLink
 from flightstack.link.signing import read_key_file
+from flightstack.link.spin import Spin
 from flightstack.missions import FleetSettings, MissionRegistry, builtin_missions
 from flightstack.timesync import TimeSync
 from flightstack.topics import PoseMeasurement, Timesync, VehicleStatus
@@ -112,6 +113,7 @@ class Companion:
         self._logged_nis = [0] * cfg.n_vehicles  # NIS values already averaged into the log
         self._rows: list[LogRow] = []  # taken, not yet written (`_flush_log`)
         self._rows_held_max = max(1, int(log_rate_hz)) * cfg.n_vehicles  # a second's rows
+        self._spin = Spin()  # the links polled a little before a wait blocks
 
     def _say_vehicle(self, i: int, text: str) -> None:
         a = self.agents[i]
@@ -150,7 +152,7 @@ class Companion:
         end = time.monotonic() + PASS_S
         if self._rows and (len(self._rows) >= self._rows_held_max or not self.link.ready(0.0)):
             self._flush_log()  # nothing to answer (or a second's rows held): the time to write the log
-        ready = self.link.ready(timeout_s)
+        ready = self._spin.ready(self.link.ready, timeout_s)
         while ready:
             # the SITL sends a period's poses before its telemetry: with a vehicle's telemetry
             # readable, the poses of that period are too (one socket buffer each)

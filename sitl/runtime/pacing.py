@@ -20,12 +20,20 @@ have joined. Once time has started, "wait" needs only one vehicle in lockstep:
 a companion that left one vehicle (it gave up on it) does not freeze the
 others; with none left time freezes again until a companion joins (a restarted one).
 
+While it waits for the answers, a lockstep SITL polls its links for up to `SPIN_S` before it
+blocks (`Spin`): an answer that comes soon is read at once, instead of ~40 us after it arrived,
+when the kernel has woken the process. A poll that found nothing makes the next waits block at once, twice
+as many each time (up to `SPIN_BACKOFF_MAX`) until a poll finds something again, so that a
+machine with more busy processes than cores (where the peer cannot answer while this one
+spins) loses little to it.
+
 Unpaced: as fast as the machine can, handling traffic between periods.
 """
 
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -38,6 +46,31 @@ BEACON_PERIOD_S = 0.1
 #: the longest single wait for traffic: a signal (which only sets should_stop, and after which
 #: the interrupted wait resumes, PEP 475) is acted on within it, whatever lockstep_timeout_s is
 STOP_CHECK_S = 0.05
+SPIN_S = 0.0005  # a lockstep wait's polling before it blocks [s of wall time]
+SPIN_BACKOFF_MAX = 64  # the most waits that block at once after polls that found nothing
+
+
+@dataclass
+class Spin:
+    """Polling for traffic for a short while before blocking on it (see the module's docstring)."""
+
+    spin_s: float = SPIN_S
+    backoff: int = 1  # waits that block at once after the next poll that finds nothing
+    skip: int = 0  # waits left that block at once
+
+    def poll(self, fleet: Fleet, clock: Callable[[], float]) -> bool:
+        """Handle what arrives within spin_s, polling; False if nothing did (or this wait skips it)."""
+        if self.skip > 0:
+            self.skip -= 1
+            return False
+        end = clock() + self.spin_s
+        while True:
+            if fleet.poll(0.0):
+                self.backoff = 1
+                return True
+            if clock() >= end:
+                self.skip, self.backoff = self.backoff, min(2 * self.backoff, SPIN_BACKOFF_MAX)
+                return False
 
 
 def run(
@@ -55,12 +88,13 @@ def run(
     wall0, sim0 = clock(), fleet.t_us
     sim0_us = fleet.t_us  # before it: every vehicle must join ("wait")
     next_beacon = wall0
+    spin = Spin()
     while not should_stop() and (end_us is None or fleet.t_us < end_us):
         joined = [bool(ep.answers.peers) for ep in fleet.endpoints] if lockstep else []
         everyone = pace.lockstep_idle == "wait" and fleet.t_us == sim0_us
         if lockstep and (all(joined) if everyone else any(joined)):
             fleet.step()
-            _wait_for_lockstep(fleet, pace.lockstep_timeout_s, clock, should_stop)
+            _wait_for_lockstep(fleet, pace.lockstep_timeout_s, clock, should_stop, spin)
             wall0, sim0 = clock(), fleet.t_us
             continue
         if lockstep and pace.lockstep_idle == "wait":
@@ -84,7 +118,7 @@ def run(
             now = clock()
 
 
-def _wait_for_lockstep(fleet: Fleet, timeout_s: float, clock, should_stop) -> None:
+def _wait_for_lockstep(fleet: Fleet, timeout_s: float, clock, should_stop, spin: Spin) -> None:
     """Wait for every lockstep companion's answer; a vehicle whose companions have all answered
     runs its autopilot for the next period at once (`Simulation.tick`), while the others'
     companions are still working: the two processes then overlap instead of taking turns."""
@@ -111,4 +145,5 @@ def _wait_for_lockstep(fleet: Fleet, timeout_s: float, clock, should_stop) -> No
                     (mavlink.MAV_SEVERITY_WARNING, f"Lockstep: {addr[0]}:{addr[1]} did not answer in {timeout_s:g} s, left lockstep")
                 )
             return
-        fleet.poll(min(remaining, STOP_CHECK_S))
+        if not spin.poll(fleet, clock):
+            fleet.poll(min(remaining, STOP_CHECK_S))
