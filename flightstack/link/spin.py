@@ -29,9 +29,8 @@ class Spin:
               clock: Callable[[], float] = time.monotonic) -> list[int]:
         """link_ready(timeout_s) (the endpoints with something waiting), polled for up to spin_s
         before it is called to block."""
-        ready = link_ready(0.0)
-        if ready or timeout_s <= 0.0:
-            return ready
+        if timeout_s <= 0.0:
+            return link_ready(0.0)
         if self.skip > 0:
             self.skip -= 1
             return link_ready(timeout_s)

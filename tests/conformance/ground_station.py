@@ -196,13 +196,16 @@ class GroundStation:
     def global_position(self, timeout_s: float = 2.0):
         return self.wait_type("GLOBAL_POSITION_INT", timeout_s)
 
-    def seconds_until(self, predicate, timeout_s: float) -> float | None:
-        """Seconds of the vehicle's clock until a message matching predicate came (0: it was
-        waiting already), or None after timeout_s of ours."""
+    def timed_wait(self, predicate, timeout_s: float):
+        """(the first message matching predicate, seconds of the vehicle's clock until it came:
+        0 if it was waiting already), or (None, None) after timeout_s of ours."""
         waiting = len(self.seen)
         t0_ms = self.clock_s() * 1e3  # reads what is waiting: a match among it counts
         m = self.wait_for(predicate, timeout_s, since=waiting)
-        return None if m is None else max(0.0, (self._vehicle_ms_at[id(m)] - t0_ms) * 1e-3)
+        return (None, None) if m is None else (m, max(0.0, (self._vehicle_ms_at[id(m)] - t0_ms) * 1e-3))
+
+    def seconds_until(self, predicate, timeout_s: float) -> float | None:
+        return self.timed_wait(predicate, timeout_s)[1]
 
     def wait_mode(self, main: int, sub: int, timeout_s: float) -> float | None:
         """Seconds of the vehicle's clock until the heartbeat shows main.sub, or None."""

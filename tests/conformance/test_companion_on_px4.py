@@ -67,13 +67,6 @@ def test_the_companion_flies_the_square_on_real_px4(tmp_path, estimate):
     assert not px4_processes(INSTANCE) and not list(Path(tempfile.gettempdir()).glob(f"px4-{INSTANCE}-*"))
 
 
-@pytest.fixture
-def px4(tmp_path):
-    instance = Px4Instance(PX4_DIR, INSTANCE, SPEED, log_dir=tmp_path)
-    yield instance
-    instance.stop()
-
-
 @pytest.mark.slow
 def test_a_stopped_companion_leaves_px4_holding(tmp_path):
     """The companion flies from PX4's own estimate; killed mid-mission, PX4's offboard-loss

@@ -269,6 +269,10 @@ def test_a_ground_station_session_flies_the_same(vehicles):
     assert back == pytest.approx(back_px4, rel=0.4)
 
 
+def is_failsafe_text(m) -> bool:
+    return m.get_type() == "STATUSTEXT" and m.text.startswith("Failsafe")
+
+
 def sticks(gs: GroundStation, x: int = 0) -> M.MAVLink_manual_control_message:
     """MANUAL_CONTROL as QGroundControl's virtual joystick sends it: pitch stick x, throttle centred."""
     return M.MAVLink_manual_control_message(gs.sys_id, x, 0, 500, 0, 0)
@@ -306,8 +310,7 @@ def test_the_loss_failsafes_and_the_sticks_fly_the_same(vehicles):
         gs.collect(2.0)
         gs.repeat(None)
         t_loss = gs.clock_s()
-        failsafe_text = gs.wait_for(lambda m: m.get_type() == "STATUSTEXT" and m.text.startswith("Failsafe"), 5.0)
-        to_failsafe_s = gs.clock_s() - t_loss
+        failsafe_text, to_failsafe_s = gs.timed_wait(is_failsafe_text, 5.0)
         log.append(gs.wait_mode(POSCTL, 0, 3.0) is not None)
         log.append(gs.beat().system_status)
         log.append(gs.wait_disarmed(60.0) is not None)
@@ -323,8 +326,7 @@ def test_the_loss_failsafes_and_the_sticks_fly_the_same(vehicles):
         moved_m = end.x - start.x
         gs.repeat(None)
         t_loss = gs.clock_s()
-        hold_text = gs.wait_for(lambda m: m.get_type() == "STATUSTEXT" and m.text.startswith("Failsafe"), 5.0)
-        to_hold_s = gs.clock_s() - t_loss
+        hold_text, to_hold_s = gs.timed_wait(is_failsafe_text, 5.0)
         log.append(hold_text is not None and "Hold for 5 seconds" in hold_text.text)
         log.append(gs.wait_mode(AUTO, LOITER, 3.0) is not None)
         log.append(gs.wait_mode(AUTO, RTL, 10.0) is not None)

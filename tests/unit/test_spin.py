@@ -54,7 +54,7 @@ def test_the_companion_blocks_after_spin_s_and_backs_off_doubling_up_to_the_cap(
     for _ in range(200):
         polls = link.polls
         s.ready(link.ready, 0.05, clock)
-        skipped.append(link.polls - polls == 1)  # blocked after the first non-blocking look
+        skipped.append(link.polls == polls)  # blocked at once, without polling
     runs, n = [], 0
     for was_skipped in skipped:
         if was_skipped:
