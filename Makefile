@@ -18,7 +18,8 @@ $(STAMP): pyproject.toml Makefile
 # ahead of the first run (80-90 s and ~5 s on 2 cores; again after a change to them). A run
 # whose cache is cold compiles them at its start instead, and says so.
 $(KERNELS): $(STAMP) sitl/dynamics/quadrotor.py sitl/dynamics/cables.py sitl/sensors/fleet_step.py sitl/rotation.py \
-		flightstack/estimation/eskf_kernels.py
+		sitl/autopilot/cascade.py sitl/autopilot/position_control.py sitl/autopilot/attitude_control.py \
+		sitl/autopilot/allocation.py flightstack/estimation/eskf_kernels.py
 	$(PY) -m sitl compile
 	$(PY) -m flightstack compile
 	touch $@

@@ -131,6 +131,7 @@ def q_from_two_vectors(a: Vec3, b: Vec3) -> Quat:
     return q_normalize((1.0 + d, cx, cy, cz))
 
 
+@register_jitable
 def q_from_rotation_matrix(x_axis: Vec3, y_axis: Vec3, z_axis: Vec3) -> Quat:
     """Quaternion of the rotation whose columns are the body axes expressed in NED."""
     m00, m10, m20 = x_axis
@@ -163,5 +164,6 @@ def q_log(q: Quat) -> Vec3:
     return (k * x, k * y, k * z)
 
 
+@register_jitable
 def cross(a: Vec3, b: Vec3) -> Vec3:
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])

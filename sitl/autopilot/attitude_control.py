@@ -6,7 +6,8 @@ direction (reduced attitude) is corrected first, yaw is blended in with weight
 MC_YAW_WEIGHT, and the rate setpoint is P times the attitude error vector.
 
 Rates: PID on the body-rate error with a low-passed D term on the measured rate
-and a clamped integrator (PX4 `RateControl.cpp`). The output is an angular
+and a clamped integrator (PX4 `RateControl.cpp`), `rate_step`, its state in arrays (the
+compiled fleet cascade, `sitl.autopilot.cascade`, runs it). The output is an angular
 acceleration [rad/s^2]; `torque_from_acceleration` turns it into torque with the
 airframe model's inertia and the gyroscopic term omega x I omega.
 """
@@ -17,6 +18,7 @@ import math
 from dataclasses import dataclass
 
 from numba import njit
+from numba.extending import register_jitable
 
 from sitl.rotation import Quat, Vec3, dcm_z, q_canonical, q_conj, q_from_two_vectors, q_mul, q_rotate_inv
 
@@ -38,14 +40,9 @@ class RateGains:
     inertia: Vec3  # VEH_IXX, VEH_IYY, VEH_IZZ [kg m^2]
 
 
-def attitude_rate_setpoint(q: Quat, q_sp: Quat, yawspeed_ff: float, g: AttitudeGains) -> Vec3:
-    """Body rate setpoint [rad/s] that turns attitude q towards q_sp (compiled: `_rate_setpoint`)."""
-    return _rate_setpoint(q, q_sp, float(yawspeed_ff), g.p, g.rate_max, g.yaw_weight)
-
-
 @njit(cache=True)
 def _rate_setpoint(q, q_sp, yawspeed_ff, p, rate_max, yaw_weight):
-    """PX4's AttitudeControl: the tilt first (the shortest rotation of the thrust axis), the
+    """PX4's AttitudeControl (compiled into `sitl.autopilot.cascade`): the tilt first (the shortest rotation of the thrust axis), the
     yaw left over weighted by yaw_weight, then P on the attitude error, clipped per axis."""
     e_z = dcm_z(q)
     e_z_d = dcm_z(q_sp)
@@ -75,42 +72,32 @@ def _rate_setpoint(q, q_sp, yawspeed_ff, p, rate_max, yaw_weight):
     )
 
 
-class RateController:
-    """Body-rate PID; `update` returns the angular acceleration setpoint [rad/s^2]."""
-
-    def __init__(self) -> None:
-        self.reset()
-
-    def reset(self) -> None:
-        self.integral = [0.0, 0.0, 0.0]
-        self._rate_lp: list[float] | None = None
-        self._rate_lp_prev: list[float] | None = None
-
-    def update(
-        self, rate: Vec3, rate_sp: Vec3, g: RateGains, dt: float, integrate: bool,
-        limited: tuple[bool, bool, bool] = (False, False, False),
-    ) -> Vec3:
-        """limited: axes the allocation could not deliver last time; their integrators
-        do not grow further in the saturated direction (anti-windup)."""
-        # low-passed measured rate for the D term (first order, cutoff MC_DTERM_CUTOFF)
-        if self._rate_lp is None:
-            self._rate_lp = list(rate)
-            self._rate_lp_prev = list(rate)
-        alpha = 1.0 if g.dterm_cutoff_hz <= 0.0 else 1.0 - math.exp(-2.0 * math.pi * g.dterm_cutoff_hz * dt)
-        out = []
-        for i in range(3):
-            self._rate_lp_prev[i] = self._rate_lp[i]
-            self._rate_lp[i] += alpha * (rate[i] - self._rate_lp[i])
-            rate_dot = (self._rate_lp[i] - self._rate_lp_prev[i]) / dt
-            err = rate_sp[i] - rate[i]
-            u = g.p[i] * err + self.integral[i] - g.d[i] * rate_dot
-            out.append(u)
-            if integrate and not (limited[i] and err * u > 0.0):
-                lim = g.int_lim
-                self.integral[i] = max(-lim, min(lim, self.integral[i] + g.i[i] * err * dt))
-        return (out[0], out[1], out[2])
+@register_jitable
+def rate_step(rate, rate_sp, p, i, d, int_lim, dterm_cutoff_hz, dt, integrate, limited, integral, rate_lp, rate_lp_prev):
+    """One period of PX4's rate PID: the angular acceleration setpoint [rad/s^2]. The D term
+    acts on the measured rate low-passed at dterm_cutoff_hz (first order; rate_lp NaN after a
+    reset: it starts at the rate); limited: the axes the allocation could not deliver last
+    period, whose integrators do not grow further in the saturated direction (anti-windup).
+    integral, rate_lp and rate_lp_prev are the loop's state, updated in place."""
+    if math.isnan(rate_lp[0]):
+        for k in range(3):
+            rate_lp[k] = rate[k]
+            rate_lp_prev[k] = rate[k]
+    alpha = 1.0 if dterm_cutoff_hz <= 0.0 else 1.0 - math.exp(-2.0 * math.pi * dterm_cutoff_hz * dt)
+    out = [0.0, 0.0, 0.0]
+    for k in range(3):
+        rate_lp_prev[k] = rate_lp[k]
+        rate_lp[k] += alpha * (rate[k] - rate_lp[k])
+        rate_dot = (rate_lp[k] - rate_lp_prev[k]) / dt
+        err = rate_sp[k] - rate[k]
+        u = p[k] * err + integral[k] - d[k] * rate_dot
+        out[k] = u
+        if integrate and not (limited[k] and err * u > 0.0):
+            integral[k] = max(-int_lim, min(int_lim, integral[k] + i[k] * err * dt))
+    return (out[0], out[1], out[2])
 
 
+@register_jitable
 def torque_from_acceleration(alpha: Vec3, rate: Vec3, inertia: Vec3) -> Vec3:
     """tau = I alpha + omega x (I omega), body FRD [N m]."""
     Ixx, Iyy, Izz = inertia

@@ -3,7 +3,8 @@
 Each law turns the attitude setpoint (or, for PX4's cascade, the body-rate setpoint) into a
 body angular acceleration; the autopilot turns that into torque (tau = I alpha + omega x I
 omega) and adds what the law adds after the inertia (paper 003's CoG compensation). A
-body-rate setpoint in OFFBOARD is always flown by PX4's rate loop.
+body-rate setpoint in OFFBOARD is always flown by PX4's rate loop. PX4's own law (attitude P,
+rate PID) is compiled into the fleet's cascade (`sitl.autopilot.cascade`); these are the others.
 """
 
 from __future__ import annotations
@@ -12,7 +13,6 @@ from dataclasses import dataclass
 from enum import IntEnum
 from typing import Protocol
 
-from sitl.autopilot.attitude_control import RateController, RateGains
 from sitl.autopilot.backstepping_attitude import BacksteppingAttitude, BacksteppingGains
 from sitl.autopilot.fixed_time_attitude import FixedTimeAttitude, FixedTimeAttitudeGains
 from sitl.autopilot.geometric_attitude import GeometricAttitudeGains, geometric_attitude
@@ -49,22 +49,6 @@ class AttitudeLaw(Protocol):
 
     def update(self, x: AttitudeInputs) -> tuple[Vec3, Vec3]:
         """(body angular acceleration [rad/s^2], torque added after the inertia [N m])."""
-
-
-class RateLaw:
-    """PX4's rate loop on the rate setpoint (`sitl.autopilot.attitude_control`)."""
-
-    def __init__(self, dt_s: float):
-        self.dt = dt_s
-        self.ctrl = RateController()
-        self.gains: RateGains | None = None
-
-    def reset(self) -> None:
-        self.ctrl.reset()
-
-    def update(self, x: AttitudeInputs) -> tuple[Vec3, Vec3]:
-        return self.ctrl.update(x.rates_frd_rad_s, x.rates_sp_frd_rad_s, self.gains, self.dt, integrate=x.integrate,
-                                limited=x.limited), NO_TORQUE
 
 
 class FixedTimeLaw:
@@ -104,5 +88,6 @@ class BacksteppingLaw:
 
 
 def attitude_laws(dt_s: float) -> dict[AttitudeControl, AttitudeLaw]:
-    return {AttitudeControl.PX4: RateLaw(dt_s), AttitudeControl.FIXED_TIME: FixedTimeLaw(dt_s),
+    """The laws other than PX4's cascade (`sitl.autopilot.cascade` runs PX4's rate loop)."""
+    return {AttitudeControl.FIXED_TIME: FixedTimeLaw(dt_s),
             AttitudeControl.GEOMETRIC: GeometricLaw(dt_s), AttitudeControl.BACKSTEPPING: BacksteppingLaw(dt_s)}

@@ -43,13 +43,9 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from sitl.autopilot import modes, stick_acceleration
 from sitl.autopilot.allocation import AirframeModel, allocate
-from sitl.autopilot.attitude_control import (
-    AttitudeGains,
-    RateGains,
-    attitude_rate_setpoint,
-    torque_from_acceleration,
-)
+from sitl.autopilot.attitude_control import AttitudeGains, RateGains, torque_from_acceleration
 from sitl.autopilot.attitude_laws import NO_TORQUE, AttitudeControl, AttitudeInputs, attitude_laws
+from sitl.autopilot.cascade import CascadeBank, CascadeRow
 from sitl.autopilot.fixed_time_attitude import FixedTimeAttitudeGains
 from sitl.autopilot.backstepping_attitude import BacksteppingGains
 from sitl.autopilot.geometric_attitude import GeometricAttitudeGains
@@ -59,13 +55,7 @@ from sitl.autopilot.trajectory import StraightMove
 from sitl.autopilot.land_detector import LandDetector
 from sitl.autopilot.modes import FlightMode
 from sitl.autopilot.params import Parameters
-from sitl.autopilot.position_control import (
-    GRAVITY_M_S2,
-    AttitudeSetpoint,
-    PositionController,
-    PositionGains,
-    PositionSetpoint,
-)
+from sitl.autopilot.position_control import GRAVITY_M_S2, PositionGains, PositionSetpoint
 from sitl.rotation import IDENTITY, Quat, Vec3, yaw_of
 
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
@@ -127,7 +117,10 @@ class AttitudeTarget:
 
 
 class Autopilot:
-    def __init__(self, params: Parameters, control_dt_s: float, preflight_s: float, t_us: int = 0):
+    def __init__(self, params: Parameters, control_dt_s: float, preflight_s: float, t_us: int = 0,
+                 cascade: CascadeRow | None = None):
+        """cascade: this autopilot's row of its fleet's compiled cascade (`Fleet`: one bank for
+        every vehicle); alone, a bank of its own."""
         self.params = params
         self.dt = control_dt_s
         self.preflight_s = preflight_s
@@ -141,11 +134,11 @@ class Autopilot:
         self.attitude_target = AttitudeTarget(IDENTITY, (0.0, 0.0, 0.0), 0.0)
         self.motor_outputs: tuple[float, ...] | None = None  # rotor speed commands / VEH_W_MAX; None disarmed
         self.position_target: PositionSetpoint | None = None
-        self._pos_ctrl = PositionController()
-        self._laws = attitude_laws(control_dt_s)
-        self._rate_law = self._laws[AttitudeControl.PX4]
+        self.cascade = cascade if cascade is not None else CascadeBank(1).row(0)
+        self._laws = attitude_laws(control_dt_s)  # all but PX4's, which the cascade runs
+        self._law = None  # this period's (None: PX4's, in the cascade)
+        self._integrate = False  # this period's: in the air, the rate integrators may grow
         self._bst_ctrl = self._laws[AttitudeControl.BACKSTEPPING].ctrl  # its compensation, for telemetry
-        self._limited = (False, False, False)  # allocation saturation of the last tick, per axis
         self._params_version = -1
         self._est: Estimate | None = None
         self._hold: PositionSetpoint | None = None  # target of the current automatic mode
@@ -251,8 +244,8 @@ class Autopilot:
         self._ramp_us = None
         self._in_air_since_arming = not self.land.landed
         self._landed_since_us = None
-        self._pos_ctrl.reset()
-        self._rate_law.reset()
+        self.cascade.reset_position()
+        self.cascade.reset_rates()
         if self.mode == modes.AUTO_TAKEOFF:
             self._start_takeoff(self._takeoff_alt_m, announce=False)
         elif self.mode == modes.AUTO_MISSION:
@@ -299,8 +292,8 @@ class Autopilot:
 
     def _disarm(self, text: str) -> None:
         self.armed = False
-        self._pos_ctrl.reset()
-        self._rate_law.reset()
+        self.cascade.reset_position()
+        self.cascade.reset_rates()
         self._say(SEV_INFO, text)
 
     def set_mode(self, mode: FlightMode) -> CommandOutcome:
@@ -391,7 +384,7 @@ class Autopilot:
             if self.armed and self.land.landed:
                 self._start_mission_on_ground()
         elif mode == modes.OFFBOARD:
-            self._pos_ctrl.reset()
+            self.cascade.reset_position()
             self._yaw_hold = None
         else:
             self._hold_here()
@@ -450,7 +443,18 @@ class Autopilot:
 
     # -------------------------------------------------------------------- tick
     def tick(self, est: Estimate) -> tuple[float, float, float, float]:
-        """One control period: returns the rotor speed commands [rad/s]."""
+        """One control period: returns the rotor speed commands [rad/s] (this autopilot's
+        cascade row run alone; a fleet runs `begin_tick`, its bank, then `finish_tick`)."""
+        w = self.begin_tick(est)
+        if w is None:
+            self.cascade.bank.run()
+            w = self.finish_tick()
+        return w
+
+    def begin_tick(self, est: Estimate) -> tuple[float, float, float, float] | None:
+        """The commander's part of a control period: the rotor speed commands if the loops do
+        not run (disarmed, idle on the ground), else None with this period's request in the
+        cascade row, for `finish_tick` once the bank has run."""
         self.t_us = est.t_us
         self._est = est
         if self.params.version != self._params_version:
@@ -485,19 +489,28 @@ class Autopilot:
             self.motor_outputs = tuple(w / self._airframe.w_max for w in w_idle)
             return w_idle
 
-        rates_sp, thrust, q_sp = self._inner_setpoint(est)
-        law = self._rate_law if self._body_rate_setpoint() else self._laws[AttitudeControl(self.params["MC_ATT_CTRL"])]
-        alpha, extra = law.update(AttitudeInputs(est.q, est.rates_frd_rad_s, q_sp, rates_sp,
-                                                 thrust * self.params["VEH_THR_MAX"], est.t_us, not landed,
-                                                 self._limited))
-        torque = torque_from_acceleration(alpha, est.rates_frd_rad_s, self._rate_g.inertia)
-        if extra is not NO_TORQUE:
-            torque = tuple(t + c for t, c in zip(torque, extra))
+        self._request_cascade(est, integrate=not landed)
+        return None
+
+    def finish_tick(self) -> tuple[float, float, float, float]:
+        """The rest of the period `begin_tick` began, once the cascade bank has run: the rotor
+        speed commands, PX4's law's from the cascade or another law's run here."""
+        q_sp, thrust, rates_sp, w_cmd = self.cascade.result()
+        if self._law is not None:
+            est = self._est
+            alpha, extra = self._law.update(AttitudeInputs(est.q, est.rates_frd_rad_s, q_sp, rates_sp,
+                                                           thrust * self.params["VEH_THR_MAX"], est.t_us,
+                                                           self._integrate, self.cascade.limited))
+            torque = torque_from_acceleration(alpha, est.rates_frd_rad_s, self._rate_g.inertia)
+            if extra is not NO_TORQUE:
+                torque = tuple(t + c for t, c in zip(torque, extra))
+            out = allocate(thrust, torque, self._airframe)
+            self.cascade.limited = out.limited
+            w_cmd = out.w_cmd
         self.attitude_target = AttitudeTarget(q_sp, rates_sp, thrust)
-        out = allocate(thrust, torque, self._airframe)
-        self._limited = out.limited
-        self.motor_outputs = tuple(w / self._airframe.w_max for w in out.w_cmd)
-        return out.w_cmd
+        w_max = self._airframe.w_max
+        self.motor_outputs = (w_cmd[0] / w_max, w_cmd[1] / w_max, w_cmd[2] / w_max, w_cmd[3] / w_max)
+        return w_cmd
 
     def _hover_angular_acceleration(self) -> Vec3:
         """What the airframe model (VEH_*) can give about each body axis at hover thrust [rad/s^2]:
@@ -509,7 +522,8 @@ class Autopilot:
         return (2.0 * d * b * room / P["VEH_IXX"], 2.0 * d * b * room / P["VEH_IYY"], 4.0 * k * room / P["VEH_IZZ"])
 
     def _reset_loops(self) -> None:
-        self._pos_ctrl.reset()
+        self.cascade.reset_position()
+        self.cascade.reset_rates()
         for law in self._laws.values():
             law.reset()
 
@@ -523,24 +537,23 @@ class Autopilot:
         """The system's centre of gravity in the body frame, from the companion (MC_ATT_CTRL = 3)."""
         self._bst_ctrl.set_cog(tuple(r_G_frd_m), t_us)
 
-    def _body_rate_setpoint(self) -> bool:
-        """OFFBOARD with body rates and no attitude: the rate loop flies it whatever MC_ATT_CTRL."""
-        sp = self._offboard_sp
-        return self.mode == modes.OFFBOARD and isinstance(sp, OffboardAttitude) and sp.q is None
-
-    def _inner_setpoint(self, est: Estimate) -> tuple[Vec3, float, Quat]:
-        """(body rate setpoint, thrust, attitude setpoint) for the current mode."""
+    def _request_cascade(self, est: Estimate, integrate: bool) -> None:
+        """What the cascade tracks this period in the current mode, and with which law."""
         sp = self._offboard_sp if self.mode == modes.OFFBOARD else None
-        if isinstance(sp, OffboardAttitude):
-            thrust = self._offboard_thrust
+        self._integrate = integrate
+        if isinstance(sp, OffboardAttitude) and sp.q is None:  # body rates: PX4's rate loop whatever MC_ATT_CTRL
+            self._law = None
             rates = tuple(0.0 if r is None else r for r in sp.body_rates_rad_s)
-            if sp.q is None:
-                return rates, thrust, est.q
-            yaw_ff = rates[2] if sp.body_rates_rad_s[2] is not None else 0.0
-            return attitude_rate_setpoint(est.q, sp.q, yaw_ff, self._att_g), thrust, sp.q
-        att = self._position_control(est, self._position_setpoint(est, sp))
-        rates = attitude_rate_setpoint(est.q, att.q, att.yawspeed_ff, self._att_g)
-        return rates, att.thrust, att.q
+            self.cascade.rates(est, rates, self._offboard_thrust, integrate)
+            return
+        self._law = self._laws.get(AttitudeControl(self.params["MC_ATT_CTRL"]))
+        if isinstance(sp, OffboardAttitude):
+            yaw_ff = sp.body_rates_rad_s[2] if sp.body_rates_rad_s[2] is not None else 0.0
+            self.cascade.attitude(est, sp.q, yaw_ff, self._offboard_thrust, integrate, self._law is None)
+        else:
+            sp = self._position_setpoint(est, sp)
+            self.position_target = sp
+            self.cascade.position(est, sp, self._position_gains(), integrate, self._law is None)
 
     def _position_setpoint(self, est: Estimate, sp: OffboardPosition | None) -> PositionSetpoint:
         if isinstance(sp, OffboardPosition):
@@ -606,15 +619,13 @@ class Autopilot:
                                       None, None, yaw)
         return PositionSetpoint((x, y, z), tuple(vel), acc, yaw, yaw_rate)
 
-    def _position_control(self, est: Estimate, sp: PositionSetpoint) -> AttitudeSetpoint:
-        g = self._pos_g
+    def _position_gains(self) -> PositionGains:
+        """The position loops' gains and limits in the current mode."""
         if self.mode == modes.AUTO_TAKEOFF:
-            g = self._takeoff_ramp()
-        elif self.mode in (modes.AUTO_RTL, modes.AUTO_MISSION, modes.AUTO_LOITER):
-            g = self._cruise_g if self._speed_m_s is None else replace(self._cruise_g, vel_max_xy=self._speed_m_s)
-        self.position_target = sp
-        att, _ = self._pos_ctrl.update(est.position_ned_m, est.velocity_ned_m_s, sp, g, self.dt)
-        return att
+            return self._takeoff_ramp()
+        if self.mode in (modes.AUTO_RTL, modes.AUTO_MISSION, modes.AUTO_LOITER):
+            return self._cruise_g if self._speed_m_s is None else replace(self._cruise_g, vel_max_xy=self._speed_m_s)
+        return self._pos_g
 
     # ------------------------------------------------------ automatic behaviour
     def _advance_automatic_modes(self, est: Estimate, landed: bool) -> None:
@@ -886,7 +897,7 @@ class Autopilot:
             k_Omega=(P["SO3_KW_X"], P["SO3_KW_Y"], P["SO3_KW_Z"]),
             inertia=(P["VEH_IXX"], P["VEH_IYY"], P["VEH_IZZ"]),
         )
-        self._rate_g = self._rate_law.gains = RateGains(
+        self._rate_g = RateGains(
             p=(P["MC_ROLLRATE_P"], P["MC_PITCHRATE_P"], P["MC_YAWRATE_P"]),
             i=(P["MC_ROLLRATE_I"], P["MC_PITCHRATE_I"], P["MC_YAWRATE_I"]),
             d=(P["MC_ROLLRATE_D"], P["MC_PITCHRATE_D"], P["MC_YAWRATE_D"]),
@@ -913,6 +924,7 @@ class Autopilot:
             b=P["VEH_KF"], k=P["VEH_KM"], d=P["VEH_ARM_LEN"],
             w_min=P["VEH_W_MIN"], w_max=P["VEH_W_MAX"], thrust_max_n=P["VEH_THR_MAX"],
         )
+        self.cascade.set_gains(self._att_g, self._rate_g, self._airframe, self.dt)
 
 
 def _deadzone(v: float) -> float:

@@ -14,6 +14,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from numba.extending import register_jitable
+
 from sitl.rotation import Quat, Vec3, cross, q_from_rotation_matrix
 
 GRAVITY_M_S2 = 9.80665
@@ -46,75 +48,74 @@ class PositionSetpoint:
     yawspeed: float = 0.0
 
 
-@dataclass(frozen=True)
-class AttitudeSetpoint:
-    q: Quat
-    thrust: float  # normalised collective thrust, 0..1
-    yawspeed_ff: float = 0.0
+#: `PositionGains.packed`: the gains as the compiled cascade reads them (`position_step`'s g)
+PG_POS_P, PG_VEL_P, PG_VEL_I, PG_VEL_D = 0, 3, 6, 9
+PG_VEL_MAX_XY, PG_VEL_MAX_UP, PG_VEL_MAX_DOWN, PG_HOVER, PG_THRUST_MIN, PG_THRUST_MAX, PG_TILT_MAX, PG_DECOUPLE = (
+    12, 13, 14, 15, 16, 17, 18, 19)
+N_PG = 20
 
 
-class PositionController:
-    """Holds the velocity integrator and the previous velocity for the D term."""
-
-    def __init__(self) -> None:
-        self.reset()
-
-    def reset(self) -> None:
-        self.vel_int = [0.0, 0.0, 0.0]
-        self._vel_prev: Vec3 | None = None
-
-    def update(
-        self, pos: Vec3, vel: Vec3, sp: PositionSetpoint, g: PositionGains, dt: float
-    ) -> tuple[AttitudeSetpoint, Vec3]:
-        """Attitude/thrust setpoint and the velocity setpoint used (for telemetry)."""
-        # position -> velocity
-        vff = sp.velocity_ned or (0.0, 0.0, 0.0)
-        vel_sp = list(vff)
-        if sp.position_ned is not None:
-            for i, p_sp in enumerate(sp.position_ned):
-                if p_sp is not None:
-                    vel_sp[i] += g.pos_p[i] * (p_sp - pos[i])
-        vxy = math.hypot(vel_sp[0], vel_sp[1])
-        if vxy > g.vel_max_xy > 0.0:
-            vel_sp[0] *= g.vel_max_xy / vxy
-            vel_sp[1] *= g.vel_max_xy / vxy
-        vel_sp[2] = max(-g.vel_max_up, min(g.vel_max_down, vel_sp[2]))
-
-        # velocity -> acceleration
-        accel_meas = (0.0, 0.0, 0.0)
-        if self._vel_prev is not None:
-            accel_meas = tuple((vel[i] - self._vel_prev[i]) / dt for i in range(3))
-        self._vel_prev = vel
-        aff = sp.acceleration_ned or (0.0, 0.0, 0.0)
-        err = [vel_sp[i] - vel[i] for i in range(3)]
-        acc_sp = [aff[i] + g.vel_p[i] * err[i] + self.vel_int[i] - g.vel_d[i] * accel_meas[i] for i in range(3)]
-
-        # acceleration -> thrust vector (NED, normalised); body z opposes thrust. With
-        # g.decouple_tilt the tilt assumes gravity's specific force vertically (PX4's
-        # MPC_ACC_DECOUPLE = 1): a vertical acceleration setpoint changes the thrust only
-        f_z = GRAVITY_M_S2 if g.decouple_tilt else GRAVITY_M_S2 - acc_sp[2]
-        body_z = _normalize((-acc_sp[0], -acc_sp[1], f_z))
-        body_z = _limit_tilt(body_z, g.tilt_max_rad)
-        thrust_z = (acc_sp[2] - GRAVITY_M_S2) * (g.hover_thrust / GRAVITY_M_S2)  # NED z: negative = up
-        collective = -thrust_z / max(body_z[2], 1e-3)
-        saturated_high = collective > g.thrust_max
-        saturated_low = collective < g.thrust_min
-        collective = max(g.thrust_min, min(g.thrust_max, collective))
-
-        # integrate, except z into a saturated thrust (anti-windup; NED: err_z < 0 asks for more thrust)
-        self.vel_int[0] += g.vel_i[0] * err[0] * dt
-        self.vel_int[1] += g.vel_i[1] * err[1] * dt
-        if not ((saturated_high and err[2] < 0.0) or (saturated_low and err[2] > 0.0)):
-            self.vel_int[2] += g.vel_i[2] * err[2] * dt
-        lim_xy = 0.5 * GRAVITY_M_S2
-        self.vel_int[0] = max(-lim_xy, min(lim_xy, self.vel_int[0]))
-        self.vel_int[1] = max(-lim_xy, min(lim_xy, self.vel_int[1]))
-        self.vel_int[2] = max(-GRAVITY_M_S2, min(GRAVITY_M_S2, self.vel_int[2]))
-
-        q_sp = attitude_from_body_z(body_z, sp.yaw)
-        return AttitudeSetpoint(q_sp, collective, sp.yawspeed), (vel_sp[0], vel_sp[1], vel_sp[2])
+def packed_gains(g: PositionGains) -> tuple[float, ...]:
+    """g in the order of the PG_* offsets."""
+    return (*g.pos_p, *g.vel_p, *g.vel_i, *g.vel_d, g.vel_max_xy, g.vel_max_up, g.vel_max_down, g.hover_thrust,
+            g.thrust_min, g.thrust_max, g.tilt_max_rad, 1.0 if g.decouple_tilt else 0.0)
 
 
+@register_jitable
+def position_step(pos, vel, p_sp, v_ff, a_ff, yaw, g, vel_int, vel_prev, dt):
+    """One period of PX4's position and velocity loops: (attitude setpoint, normalised
+    collective thrust, velocity setpoint used). p_sp: NaN on an axis whose position is not
+    held; v_ff, a_ff: feed-forwards (zeros for none); g: `packed_gains`; vel_int and vel_prev
+    (NaN after a reset: no D term yet) are the loop's state, updated in place."""
+    # position -> velocity
+    vel_sp = [v_ff[0], v_ff[1], v_ff[2]]
+    for i in range(3):
+        if not math.isnan(p_sp[i]):
+            vel_sp[i] += g[PG_POS_P + i] * (p_sp[i] - pos[i])
+    vel_max_xy = g[PG_VEL_MAX_XY]
+    vxy = math.hypot(vel_sp[0], vel_sp[1])
+    if vxy > vel_max_xy > 0.0:
+        vel_sp[0] *= vel_max_xy / vxy
+        vel_sp[1] *= vel_max_xy / vxy
+    vel_sp[2] = max(-g[PG_VEL_MAX_UP], min(g[PG_VEL_MAX_DOWN], vel_sp[2]))
+
+    # velocity -> acceleration (the D term on the measured acceleration, none the period after a reset)
+    accel_meas = [0.0, 0.0, 0.0]
+    if not math.isnan(vel_prev[0]):
+        for i in range(3):
+            accel_meas[i] = (vel[i] - vel_prev[i]) / dt
+    for i in range(3):
+        vel_prev[i] = vel[i]
+    err = [vel_sp[i] - vel[i] for i in range(3)]
+    acc_sp = [a_ff[i] + g[PG_VEL_P + i] * err[i] + vel_int[i] - g[PG_VEL_D + i] * accel_meas[i] for i in range(3)]
+
+    # acceleration -> thrust vector (NED, normalised); body z opposes thrust. With
+    # g[PG_DECOUPLE] the tilt assumes gravity's specific force vertically (PX4's
+    # MPC_ACC_DECOUPLE = 1): a vertical acceleration setpoint changes the thrust only
+    f_z = GRAVITY_M_S2 if g[PG_DECOUPLE] != 0.0 else GRAVITY_M_S2 - acc_sp[2]
+    body_z = _normalize((-acc_sp[0], -acc_sp[1], f_z))
+    body_z = _limit_tilt(body_z, g[PG_TILT_MAX])
+    thrust_z = (acc_sp[2] - GRAVITY_M_S2) * (g[PG_HOVER] / GRAVITY_M_S2)  # NED z: negative = up
+    collective = -thrust_z / max(body_z[2], 1e-3)
+    thrust_min, thrust_max = g[PG_THRUST_MIN], g[PG_THRUST_MAX]
+    saturated_high = collective > thrust_max
+    saturated_low = collective < thrust_min
+    collective = max(thrust_min, min(thrust_max, collective))
+
+    # integrate, except z into a saturated thrust (anti-windup; NED: err_z < 0 asks for more thrust)
+    vel_int[0] += g[PG_VEL_I] * err[0] * dt
+    vel_int[1] += g[PG_VEL_I + 1] * err[1] * dt
+    if not ((saturated_high and err[2] < 0.0) or (saturated_low and err[2] > 0.0)):
+        vel_int[2] += g[PG_VEL_I + 2] * err[2] * dt
+    lim_xy = 0.5 * GRAVITY_M_S2
+    vel_int[0] = max(-lim_xy, min(lim_xy, vel_int[0]))
+    vel_int[1] = max(-lim_xy, min(lim_xy, vel_int[1]))
+    vel_int[2] = max(-GRAVITY_M_S2, min(GRAVITY_M_S2, vel_int[2]))
+
+    return attitude_from_body_z(body_z, yaw), collective, (vel_sp[0], vel_sp[1], vel_sp[2])
+
+
+@register_jitable
 def attitude_from_body_z(body_z: Vec3, yaw: float) -> Quat:
     """Attitude whose body z axis is body_z (NED) and whose heading is yaw."""
     y_c = (-math.sin(yaw), math.cos(yaw), 0.0)
@@ -128,11 +129,13 @@ def attitude_from_body_z(body_z: Vec3, yaw: float) -> Quat:
     return q_from_rotation_matrix(body_x, body_y, body_z)
 
 
+@register_jitable
 def _normalize(v: Vec3) -> Vec3:
     n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
     return (v[0] / n, v[1] / n, v[2] / n)
 
 
+@register_jitable
 def _limit_tilt(body_z: Vec3, tilt_max: float) -> Vec3:
     """Rotate body_z towards the vertical until its tilt is at most tilt_max."""
     cos_tilt = body_z[2]

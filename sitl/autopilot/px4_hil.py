@@ -86,7 +86,10 @@ class Px4HilAutopilot:
         self.t_us = 0
         self.outputs = Px4Outputs(0, False, (0.0, 0.0, 0.0, 0.0))
 
-    def tick(self, estimate: Estimate) -> tuple[float, float, float, float]:
+    #: no compiled cascade of ours: PX4 runs its own (`begin_tick` always answers)
+    cascade = None
+
+    def begin_tick(self, estimate: Estimate) -> tuple[float, float, float, float]:
         return rotor_speed_commands(self.outputs, self.model)
 
     #: PX4 in the loop judges its own position (its GNSS is the HIL_GPS stream, which a [[faults]]

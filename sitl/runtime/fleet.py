@@ -30,6 +30,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from sitl.dynamics import cables
 from sitl.dynamics import quadrotor as quad
 from sitl.autopilot.autopilot import Autopilot
+from sitl.autopilot.cascade import CascadeBank
 from sitl.autopilot.params import Parameters, default_specs
 from sitl.mavlink import wire
 from sitl.mavlink.arm_telemetry import ArmTelemetry
@@ -119,11 +120,13 @@ class Fleet:
         """This project's autopilot for every vehicle, its parameters from the scenario."""
         scenario, sim_cfg = self.scenario, self.scenario.sim
         autopilots = []
+        bank = CascadeBank(len(scenario.vehicles))  # every vehicle's control cascade, one compiled call
         for i, ve in enumerate(scenario.vehicles):
             params = Parameters(default_specs(ve.model, i + 1))
             for name, value in {**scenario.params, **ve.params}.items():
                 params.set(name, value)  # validated when the scenario was loaded
-            autopilots.append(Autopilot(params, 1.0 / sim_cfg.autopilot_rate_hz, sim_cfg.preflight_s))
+            autopilots.append(Autopilot(params, 1.0 / sim_cfg.autopilot_rate_hz, sim_cfg.preflight_s,
+                                        cascade=bank.row(i)))
         return autopilots
 
     def _open_vehicle_links(self) -> None:

@@ -89,6 +89,8 @@ class Simulation:
         if payload is not None:
             self._init_payload(payload)
         self._ticked = [False] * n  # autopilots already run for the coming period
+        self._pending: list[int] = []  # of those, the ones whose cascade row waits for its bank's run
+        self._banks = list({id(ap.cascade.bank): ap.cascade.bank for ap in autopilots if ap.cascade is not None}.values())
         self._before: tuple[np.ndarray, np.ndarray] | None = None  # velocities, attitudes before the period (`sense`)
         self._sensed: tuple[list, list, list] | None = None  # `sample_sensors`' outputs, for `read_sensors`
         # [[faults]] and [wind] (docs/faults.md, "Vehicle faults")
@@ -274,12 +276,28 @@ class Simulation:
         return self._ticked[i]
 
     def tick(self, i: int) -> None:
-        """Run vehicle i's autopilot for the coming period, once its inputs are in (in lockstep,
-        as soon as its companion has answered: the others' answers need not be waited for)."""
+        """Run vehicle i's autopilot's commander for the coming period, once its inputs are in (in
+        lockstep, as soon as its companion has answered: the others' answers need not be waited
+        for); its control cascade runs with the fleet's, in `step_physics`."""
         if not self._ticked[i]:
-            self.autopilots[i].t_us = self.t_us
-            self.W_cmd[i] = self.autopilots[i].tick(self.estimates[i])
+            ap = self.autopilots[i]
+            ap.t_us = self.t_us
+            w = ap.begin_tick(self.estimates[i])
+            if w is None:
+                self._pending.append(i)
+            else:
+                self.W_cmd[i] = w
             self._ticked[i] = True
+
+    def _run_cascades(self) -> None:
+        """Every vehicle's control cascade in one compiled call (`sitl.autopilot.cascade`), then
+        each autopilot's rotor speed commands."""
+        if self._pending:
+            for bank in self._banks:
+                bank.run()
+            for i in self._pending:
+                self.W_cmd[i] = self.autopilots[i].finish_tick()
+            self._pending = []
 
     def step(self) -> None:
         """Advance one control period (every autopilot not yet ticked for it is ticked first)."""
@@ -293,6 +311,7 @@ class Simulation:
         the bodies' truth only, and the companion can start on them while the sensors run)."""
         for i in range(len(self.autopilots)):
             self.tick(i)
+        self._run_cascades()
         self._ticked = [False] * len(self.autopilots)
         self._apply_schedules()
         self._apply_faults_and_wind()
