@@ -18,16 +18,21 @@ class GeoReference:
     lon_deg: float
     alt_amsl_m: float
 
+    def __post_init__(self) -> None:
+        # the reference's radians and latitude's sine and cosine: every telemetry period asks
+        lat0 = math.radians(self.lat_deg)
+        object.__setattr__(self, "_trig", (lat0, math.radians(self.lon_deg), math.sin(lat0), math.cos(lat0)))
+
     def to_global(self, north_m: float, east_m: float) -> tuple[float, float]:
         """(lat_deg, lon_deg) of a point `north_m`, `east_m` from the reference."""
-        lat0, lon0 = math.radians(self.lat_deg), math.radians(self.lon_deg)
+        _, lon0, sin_lat0, cos_lat0 = self._trig
         x, y = north_m / EARTH_RADIUS_M, east_m / EARTH_RADIUS_M
         c = math.hypot(x, y)
         if c < 1e-12:
             return self.lat_deg, self.lon_deg
         sin_c, cos_c = math.sin(c), math.cos(c)
-        lat = math.asin(cos_c * math.sin(lat0) + x * sin_c * math.cos(lat0) / c)
-        lon = lon0 + math.atan2(y * sin_c, c * math.cos(lat0) * cos_c - x * math.sin(lat0) * sin_c)
+        lat = math.asin(cos_c * sin_lat0 + x * sin_c * cos_lat0 / c)
+        lon = lon0 + math.atan2(y * sin_c, c * cos_lat0 * cos_c - x * sin_lat0 * sin_c)
         return math.degrees(lat), math.degrees(lon)
 
     def to_local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:

@@ -429,6 +429,8 @@ class VehicleEndpoint:
 
     def _autopilot_messages(self) -> list[mavlink.MAVLink_message]:
         """The autopilot's queued STATUSTEXTs and MISSION_ITEM_REACHEDs, taken: for every link."""
+        if not self.ap.messages and not self.ap.reached:
+            return []
         msgs = [m for severity, text in self.ap.messages for m in self._statustext_messages(severity, text)]
         msgs += [mavlink.MAVLink_mission_item_reached_message(seq) for seq in self.ap.reached]
         self.ap.messages.clear()

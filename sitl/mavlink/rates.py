@@ -74,6 +74,7 @@ class StreamSchedule:
         self._defaults = {mid: int(round(1e6 / hz)) for mid, hz in DEFAULT_RATES_HZ[kind].items()}
         self.interval_us: dict[int, int] = dict(self._defaults)
         self._next_us: dict[int, int] = {mid: phase_us for mid in self.interval_us}
+        self._earliest_us = phase_us  # the soonest any stream is due (most periods none is)
 
     def set_interval(self, msg_id: int, interval_us: float, t_us: int) -> None:
         """MAV_CMD_SET_MESSAGE_INTERVAL semantics: -1 stops, 0 restores the default, > 0 sets."""
@@ -89,16 +90,21 @@ class StreamSchedule:
             interval_us = self._defaults[msg_id]
         self.interval_us[msg_id] = max(1, int(round(interval_us)))
         self._next_us[msg_id] = t_us
+        self._earliest_us = min(self._earliest_us, t_us)
 
     def due(self, t_us: int) -> list[int]:
         """Message ids due at t_us; each is rescheduled one interval later."""
+        if t_us < self._earliest_us:
+            return []
         out = []
-        for mid, next_us in self._next_us.items():
-            if next_us <= t_us:
+        next_us = self._next_us
+        for mid, at_us in next_us.items():
+            if at_us <= t_us:
                 out.append(mid)
                 interval = self.interval_us[mid]
-                nxt = next_us + interval
-                self._next_us[mid] = nxt if nxt > t_us else t_us + interval
+                nxt = at_us + interval
+                next_us[mid] = nxt if nxt > t_us else t_us + interval
+        self._earliest_us = min(next_us.values(), default=t_us + 1)
         return out
 
 

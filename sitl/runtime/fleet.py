@@ -256,9 +256,8 @@ class Fleet:
 
     def _tracked_bodies(self):
         """The bodies the mocap sees now (not a vehicle whose mocap has dropped out: [[faults]])."""
-        X = self.sim.X
         ids = self.vehicle_sys_ids()
-        bodies = [(BodyId(ids[i]), tuple(X[i, quad.POS].tolist()), tuple(X[i, quad.QUAT].tolist())) for i in range(len(X))
+        bodies = [(BodyId(ids[i]), tuple(x[quad.POS]), tuple(x[quad.QUAT])) for i, x in enumerate(self.sim.X.tolist())
                   if not self.sim.fault_active("mocap", i)]
         if self.sim.payload is not None and not self.sim.fault_active("mocap", -1):
             bodies.append((BodyId(self.scenario.payload_system), tuple(self.sim.Xp[cables.PAYLOAD_POS].tolist()), (1.0, 0.0, 0.0, 0.0)))

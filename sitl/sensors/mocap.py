@@ -79,14 +79,16 @@ class Mocap:
             self._next_capture_us += self.period_us
             if self._next_capture_us <= t_us:
                 self._next_capture_us = t_us + self.period_us
-            self._in_flight.append((t_us + self.latency_us, [self._noisy(t_us, *b) for b in bodies]))
+            # every body's noise in one draw (the same stream as one draw of six per body, in order)
+            z = self.rng.standard_normal((len(bodies), 6)).tolist()
+            self._in_flight.append((t_us + self.latency_us, [self._noisy(t_us, *b, zb) for b, zb in zip(bodies, z)]))
         out: list[MocapPose] = []
         while self._in_flight and self._in_flight[0][0] <= t_us:
             out += self._in_flight.popleft()[1]
         return out
 
-    def _noisy(self, t_us: int, body: BodyId, p: Vec3, q: Quat) -> MocapPose:
-        z = self.rng.standard_normal(6)
+    def _noisy(self, t_us: int, body: BodyId, p: Vec3, q: Quat, z: list[float]) -> MocapPose:
+        """The pose of a body with its noise: z, six standard normal draws."""
         sp, sa = self.cfg.position_noise_m, self.cfg.attitude_noise_rad
         dq = q_normalize((1.0, 0.5 * sa * z[3], 0.5 * sa * z[4], 0.5 * sa * z[5]))
         return MocapPose(

@@ -60,6 +60,10 @@ def test_a_wall_stamp_is_the_frames_arrival_not_when_the_recorder_read_it(tmp_pa
     thread held up for 0.2 s here, as by a busy machine)."""
     port = free_port_block(1)
     recorder = TlogRecorder(port, stamp="wall")
+    # Linux switches its receive timestamps on a moment after the first socket asks (a deferred
+    # work item, when no other socket has them on): a datagram in that moment is stamped when
+    # read. Measured here: the first of the three, in 2 of 12 runs without this wait
+    time.sleep(0.1)
     beat = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 0, 0, 3, 3)
     sent = []
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
