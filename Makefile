@@ -24,7 +24,13 @@ $(KERNELS): $(STAMP) sitl/dynamics/quadrotor.py sitl/dynamics/cables.py sitl/sen
 	$(PY) -m flightstack compile
 	touch $@
 
+# The project's own modules byte-compiled (a no-op when up to date): every flight starts four
+# or five Python processes, and where PYTHONDONTWRITEBYTECODE is set (as on the machines this
+# project is developed on) each would compile every module it imports again (~0.05 s a process)
+BYTECODE := $(PY) -m compileall -q sitl flightstack gcs benchmarks
+
 demo: $(KERNELS)
+	$(BYTECODE)
 	$(VENV)/bin/gcs run configs/scenarios/tether3.toml --out runs/demo --lockstep
 
 # The architecture contracts (pyproject.toml, [tool.importlinter]), then the suite; tests that
@@ -32,10 +38,12 @@ demo: $(KERNELS)
 # one of them runs the real-PX4 group (tests/conformance), which mostly waits on real-time
 # flights (9 min against 12.9 with two workers, measured on this 2-core machine).
 test: $(KERNELS)
+	$(BYTECODE)
 	$(VENV)/bin/lint-imports
 	$(PY) -m pytest -n 3 --dist loadgroup --durations=40
 
 bench: $(KERNELS)
+	$(BYTECODE)
 	$(PY) -m benchmarks.bench
 
 # The configuration schemas each process publishes, and the reference generated from them
