@@ -22,7 +22,7 @@ from numba import njit
 
 from sitl.autopilot.allocation import AirframeModel, _allocate
 from sitl.autopilot.attitude_control import AttitudeGains, RateGains, _rate_setpoint, rate_step, torque_from_acceleration
-from sitl.autopilot.position_control import N_PG, PositionGains, PositionSetpoint, packed_gains, position_step
+from sitl.autopilot.position_control import N_PG, PositionGains, PositionSetpoint, position_step
 
 #: what a row's cascade tracks this period (`CascadeBank.stage`)
 IDLE, POSITION, ATTITUDE, RATES = 0, 1, 2, 3
@@ -32,7 +32,7 @@ IN_POS, IN_VEL, IN_Q, IN_RATES = 0, 3, 6, 10
 IN_P_SP, IN_V_FF, IN_A_FF, IN_YAW, IN_YAWSPEED = 13, 16, 19, 22, 23  # POSITION (IN_YAWSPEED: ATTITUDE's too)
 IN_Q_SP, IN_RATES_SP, IN_THRUST = 24, 28, 31  # ATTITUDE, RATES
 IN_INTEGRATE = 32  # in the air: the rate integrators may grow
-IN_PG = 33  # `position_control.packed_gains`
+IN_PG = 33  # `PositionGains.packed`
 N_IN = IN_PG + N_PG
 
 #: a row of `CascadeBank.gains`: what the parameters give (`CascadeRow.set_gains`)
@@ -148,7 +148,7 @@ class CascadeRow:
         p_sp = _NAN3 if p is None else tuple(math.nan if v is None else v for v in p)
         self.bank.inputs[self.k] = (*est.position_ned_m, *est.velocity_ned_m_s, *est.q, *est.rates_frd_rad_s, *p_sp,
                                     *(sp.velocity_ned or _ZERO3), *(sp.acceleration_ned or _ZERO3), sp.yaw, sp.yawspeed,
-                                    *est.q, *_ZERO3, 0.0, 1.0 if integrate else 0.0, *packed_gains(g))
+                                    *est.q, *_ZERO3, 0.0, 1.0 if integrate else 0.0, *g.packed)
         self._request(POSITION, px4_law)
 
     def attitude(self, est, q_sp, yawspeed_ff: float, thrust: float, integrate: bool, px4_law: bool) -> None:

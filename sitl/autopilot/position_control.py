@@ -36,6 +36,12 @@ class PositionGains:
     tilt_max_rad: float
     decouple_tilt: bool = False
 
+    def __post_init__(self) -> None:
+        # in the order of the PG_* offsets: what the compiled cascade reads (`position_step`'s g)
+        object.__setattr__(self, "packed", (
+            *self.pos_p, *self.vel_p, *self.vel_i, *self.vel_d, self.vel_max_xy, self.vel_max_up, self.vel_max_down,
+            self.hover_thrust, self.thrust_min, self.thrust_max, self.tilt_max_rad, 1.0 if self.decouple_tilt else 0.0))
+
 
 @dataclass(frozen=True)
 class PositionSetpoint:
@@ -55,17 +61,11 @@ PG_VEL_MAX_XY, PG_VEL_MAX_UP, PG_VEL_MAX_DOWN, PG_HOVER, PG_THRUST_MIN, PG_THRUS
 N_PG = 20
 
 
-def packed_gains(g: PositionGains) -> tuple[float, ...]:
-    """g in the order of the PG_* offsets."""
-    return (*g.pos_p, *g.vel_p, *g.vel_i, *g.vel_d, g.vel_max_xy, g.vel_max_up, g.vel_max_down, g.hover_thrust,
-            g.thrust_min, g.thrust_max, g.tilt_max_rad, 1.0 if g.decouple_tilt else 0.0)
-
-
 @register_jitable
 def position_step(pos, vel, p_sp, v_ff, a_ff, yaw, g, vel_int, vel_prev, dt):
     """One period of PX4's position and velocity loops: (attitude setpoint, normalised
     collective thrust, velocity setpoint used). p_sp: NaN on an axis whose position is not
-    held; v_ff, a_ff: feed-forwards (zeros for none); g: `packed_gains`; vel_int and vel_prev
+    held; v_ff, a_ff: feed-forwards (zeros for none); g: `PositionGains.packed`; vel_int and vel_prev
     (NaN after a reset: no D term yet) are the loop's state, updated in place."""
     # position -> velocity
     vel_sp = [v_ff[0], v_ff[1], v_ff[2]]

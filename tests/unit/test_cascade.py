@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from sitl.autopilot import cascade as C
 from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.params import Parameters, default_specs
-from sitl.autopilot.position_control import PositionSetpoint, packed_gains
+from sitl.autopilot.position_control import PositionSetpoint
 from sitl.autopilot.inputs import Estimate
 from sitl.scenario import default_scenario
 
@@ -25,7 +25,7 @@ def autopilot() -> Autopilot:
 
 AP = autopilot()
 GAINS = AP.cascade.bank.gains[0].copy()
-POSITION_GAINS = np.array(packed_gains(AP._pos_g))
+POSITION_GAINS = np.array(AP._pos_g.packed)
 
 
 def random_fleet(seed: int, n: int) -> C.CascadeBank:
