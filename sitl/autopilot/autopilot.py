@@ -30,7 +30,9 @@ Control cascade as PX4 structures it: position controller (takeoff, hold,
 land, RTL, offboard position/velocity) -> attitude P -> rate PID -> allocation; with
 MC_ATT_CTRL = 1 paper 000's fixed-time attitude law, with 2 the geometric SO(3) law
 (paper 001's), replaces attitude P and rate PID for every attitude setpoint (a body-rate
-setpoint still goes to the rate PID).
+setpoint still goes to the rate PID). The cascade's loops are compiled and run for the whole
+fleet at once (`sitl.autopilot.cascade`): a tick is `begin_tick` (the commander, which
+chooses what the loops track) and, after the fleet's bank has run, `finish_tick`.
 Pure: all inputs (time, estimate, commands) are explicit; no clocks, no I/O.
 """
 
@@ -454,7 +456,10 @@ class Autopilot:
     def begin_tick(self, est: Estimate) -> tuple[float, float, float, float] | None:
         """The commander's part of a control period: the rotor speed commands if the loops do
         not run (disarmed, idle on the ground), else None with this period's request in the
-        cascade row, for `finish_tick` once the bank has run."""
+        cascade row, for `finish_tick` once the bank has run. A command handled in between (in
+        lockstep: after this vehicle's answer, before the period's physics) acts from the next
+        period, as when the whole tick ran at once, except that a loop reset it causes
+        (arming, OFFBOARD's entry, a disarm) already applies to this period's run."""
         self.t_us = est.t_us
         self._est = est
         if self.params.version != self._params_version:

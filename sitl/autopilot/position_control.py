@@ -6,7 +6,9 @@ the hover thrust as the gravity feed-forward and the tilt limited ->
 attitude setpoint from the thrust direction and the yaw setpoint
 (`ControlMath::bodyzToAttitude`).
 
-Thrust is normalised (0..1) as in PX4: hover thrust MPC_THR_HOVER balances g.
+Thrust is normalised (0..1) as in PX4: hover thrust MPC_THR_HOVER balances g. `position_step`
+is written for numba (its state in arrays): the fleet's compiled cascade runs it
+(`sitl.autopilot.cascade`).
 """
 
 from __future__ import annotations
