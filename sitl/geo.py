@@ -9,7 +9,24 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from numba.extending import register_jitable
+
 EARTH_RADIUS_M = 6371000.0
+
+
+@register_jitable
+def project(lat0_rad: float, lon0_rad: float, sin_lat0: float, cos_lat0: float, lat0_deg: float, lon0_deg: float,
+            north_m: float, east_m: float) -> tuple[float, float]:
+    """(lat_deg, lon_deg) of a point `north_m`, `east_m` from the reference point (lat0, lon0):
+    PX4's `MapProjection::reproject` (also compiled, into the telemetry's encoders)."""
+    x, y = north_m / EARTH_RADIUS_M, east_m / EARTH_RADIUS_M
+    c = math.hypot(x, y)
+    if c < 1e-12:
+        return lat0_deg, lon0_deg
+    sin_c, cos_c = math.sin(c), math.cos(c)
+    lat = math.asin(cos_c * sin_lat0 + x * sin_c * cos_lat0 / c)
+    lon = lon0_rad + math.atan2(y * sin_c, c * cos_lat0 * cos_c - x * sin_lat0 * sin_c)
+    return math.degrees(lat), math.degrees(lon)
 
 
 @dataclass(frozen=True)
@@ -19,21 +36,15 @@ class GeoReference:
     alt_amsl_m: float
 
     def __post_init__(self) -> None:
-        # the reference's radians and latitude's sine and cosine: every telemetry period asks
+        # `project`'s first six arguments and the altitude (every telemetry period asks)
         lat0 = math.radians(self.lat_deg)
-        object.__setattr__(self, "_trig", (lat0, math.radians(self.lon_deg), math.sin(lat0), math.cos(lat0)))
+        object.__setattr__(self, "row", (lat0, math.radians(self.lon_deg), math.sin(lat0), math.cos(lat0),
+                                         self.lat_deg, self.lon_deg, self.alt_amsl_m))
 
     def to_global(self, north_m: float, east_m: float) -> tuple[float, float]:
         """(lat_deg, lon_deg) of a point `north_m`, `east_m` from the reference."""
-        _, lon0, sin_lat0, cos_lat0 = self._trig
-        x, y = north_m / EARTH_RADIUS_M, east_m / EARTH_RADIUS_M
-        c = math.hypot(x, y)
-        if c < 1e-12:
-            return self.lat_deg, self.lon_deg
-        sin_c, cos_c = math.sin(c), math.cos(c)
-        lat = math.asin(cos_c * sin_lat0 + x * sin_c * cos_lat0 / c)
-        lon = lon0 + math.atan2(y * sin_c, c * cos_lat0 * cos_c - x * sin_lat0 * sin_c)
-        return math.degrees(lat), math.degrees(lon)
+        r = self.row
+        return project(r[0], r[1], r[2], r[3], r[4], r[5], north_m, east_m)
 
     def to_local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
         """(north_m, east_m) of a latitude/longitude: the inverse of `to_global` (PX4's

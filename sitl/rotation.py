@@ -102,6 +102,7 @@ def q_from_euler(roll: float, pitch: float, yaw: float) -> Quat:
     )
 
 
+@register_jitable
 def q_to_euler(q: Quat) -> Vec3:
     """(roll, pitch, yaw) in rad, ZYX."""
     w, x, y, z = q

@@ -27,7 +27,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.params import Parameters
 from sitl.geo import LocalFrame
-from sitl.mavlink import ftp, inbound, streams, wire
+from sitl.mavlink import compiled_streams, ftp, inbound, streams, wire
 from sitl.mavlink.commands import UNSUPPORTED, Commands
 from sitl.mavlink.decoder import DatagramDecoder
 from sitl.mavlink.impairment import Impairment
@@ -125,6 +125,9 @@ class VehicleEndpoint:
         # a cable-driven arm's motors: (their torque limits, command), if it has one
         self.arm_motors: tuple[tuple[float, ...], Callable[[tuple[float, ...]], None]] | None = None
         self._snapshot: VehicleSnapshot | None = None  # this period's, while its telemetry is sent
+        self._row_of: VehicleSnapshot | None = None  # the snapshot `_row` is of
+        self._row = None  # what the compiled encoders read of it (`compiled_streams.snapshot_row`)
+        self._frames = compiled_streams.FrameWriter()
         self._for_gcs: list[mavlink.MAVLink_message] = []  # sent on the onboard link, due on the GCS link
 
     # ----------------------------------------------------------------- inbound
@@ -422,10 +425,30 @@ class VehicleEndpoint:
         if self._snapshot is None:
             self._snapshot = self._snapshot_fn()
         s = self._snapshot
+        run: list[int] = []  # the compiled streams due one after another: encoded in one call
         for mid in due:
-            lk.send(streams.STREAMS[mid](s))
+            slot = compiled_streams.SLOT.get(mid)
+            if slot is not None:
+                run.append(slot)
+            else:
+                if run:
+                    self._send_compiled(lk, s, run)
+                    run = []
+                lk.send(streams.STREAMS[mid](s))
             if mid in streams.STAMPED:
                 lk.last_stamp_ms = s.time_boot_ms
+        if run:
+            self._send_compiled(lk, s, run)
+
+    def _send_compiled(self, lk: VehicleLink, s: VehicleSnapshot, slots: list[int]) -> None:
+        """These high-rate streams, encoded in compiled code (`sitl.mavlink.compiled_streams`:
+        the frames `VehicleLink.send` gives for `streams`' messages, byte for byte)."""
+        if self._row_of is not s:
+            self._row, self._row_of = compiled_streams.snapshot_row(s, self._row), s
+        mav = lk.mav
+        for frame in self._frames.frames(self._row, slots, mav.seq, mav.srcSystem, mav.srcComponent):
+            lk.transport.queue(frame)
+        mav.seq = (mav.seq + len(slots)) % 256
 
     def _autopilot_messages(self) -> list[mavlink.MAVLink_message]:
         """The autopilot's queued STATUSTEXTs and MISSION_ITEM_REACHEDs, taken: for every link."""

@@ -79,8 +79,8 @@ class VehicleSnapshot:
         self.battery_capacity_mah = battery_capacity_mah
         self.home = home
         self.errors = errors
-        self._geo = geo
-        self._origin = origin_ned_m
+        self.geo = geo
+        self.origin_ned_m = origin_ned_m  # the vehicle's start point from the geo reference
         self.armed = autopilot.armed
         self.ready = autopilot.ready
         self.mode = autopilot.mode
@@ -115,7 +115,7 @@ class VehicleSnapshot:
     @lazy
     def _lat_lon(self) -> tuple[float, float]:
         n, e, _ = self.est.position_ned_m
-        return self._geo.to_global(n + self._origin[0], e + self._origin[1])
+        return self.geo.to_global(n + self.origin_ned_m[0], e + self.origin_ned_m[1])
 
     @property
     def lat_deg(self) -> float:
@@ -127,7 +127,7 @@ class VehicleSnapshot:
 
     @lazy
     def alt_amsl_m(self) -> float:
-        return self._geo.alt_amsl_m - self.est.position_ned_m[2]
+        return self.geo.alt_amsl_m - self.est.position_ned_m[2]
 
     @property
     def relative_alt_m(self) -> float:

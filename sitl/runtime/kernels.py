@@ -13,8 +13,11 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+import numpy as np
+
 from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.cascade import cascade_fleet
+from sitl.mavlink import compiled_streams
 from sitl.autopilot.params import Parameters, default_specs
 from sitl.dynamics import cables
 from sitl.dynamics import quadrotor as quad
@@ -23,7 +26,8 @@ from sitl.runtime.simulation import Simulation
 from sitl.scenario import SimSettings, default_scenario
 from sitl.sensors.fleet_step import sense_fleet
 
-KERNELS = (quad.step_fleet, quad.rotation_matrix, quad.rotor_wrench, cables.step_coupled, sense_fleet, cascade_fleet)
+KERNELS = (quad.step_fleet, quad.rotation_matrix, quad.rotor_wrench, cables.step_coupled, sense_fleet, cascade_fleet,
+           compiled_streams.encode_frames)
 
 
 @dataclass(frozen=True)
@@ -42,8 +46,8 @@ def compile_kernels() -> KernelReport:
     """Compile (or load from numba's cache) every kernel the simulation calls, with the
     argument types it calls them with: by building a `Simulation` of one vehicle carrying a
     payload on one cable (its constructor runs both the vehicle and the coupled kernel once),
-    stepping it once (the sensors' kernel), the control cascade's kernel and the truth log's
-    helpers on it."""
+    stepping it once (the sensors' kernel), the control cascade's and the telemetry's kernels
+    and the truth log's helpers on it."""
     t0 = time.perf_counter()
     sim_cfg = SimSettings()
     model = default_scenario().vehicles[0].model
@@ -54,6 +58,7 @@ def compile_kernels() -> KernelReport:
     quad.rotor_wrench(sim.X[0, quad.ROTORS], sim.P[0])
     sim.step()  # the sensors' kernel
     autopilot.cascade.bank.run()  # the control cascade's (nothing is asked of it on the ground: loaded, not run)
+    compiled_streams.FrameWriter().frames(np.zeros(compiled_streams.N_R), [0], 0, 1, 1)  # the telemetry's
     return KernelReport(time.perf_counter() - t0, sum(sum(k.stats.cache_misses.values()) for k in KERNELS),
                         sum(sum(k.stats.cache_hits.values()) for k in KERNELS), KERNELS[0].stats.cache_path)
 
