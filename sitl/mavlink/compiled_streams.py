@@ -159,29 +159,26 @@ def _values(slot, r, vals):
 
 
 @njit(cache=True)
-def _crc(buf, start, end, crc):
-    for k in range(start, end):
-        tmp = buf[k] ^ (crc & 0xFF)
-        tmp = (tmp ^ (tmp << 4)) & 0xFF
-        crc = ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
-    return crc
+def _crc(byte, crc):
+    """CRC-16/MCRF4XX (MAVLink's X.25) of one more byte."""
+    tmp = byte ^ (crc & 0xFF)
+    tmp = (tmp ^ (tmp << 4)) & 0xFF
+    return ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
 
 
 @njit(cache=True)
 def _put(buf, at, code, v, f32, f64):
     """v as the type code's little-endian bytes at buf[at:]; the bytes written."""
-    if code == 8:
-        f32[0] = v
-        b = f32.view(np.uint8)
-        for k in range(4):
+    if code >= 8:  # float, double: their IEEE 754 bytes
+        if code == 8:
+            f32[0] = v
+            b = f32.view(np.uint8)
+        else:
+            f64[0] = v
+            b = f64.view(np.uint8)
+        for k in range(b.shape[0]):
             buf[at + k] = b[k]
-        return 4
-    if code == 9:
-        f64[0] = v
-        b = f64.view(np.uint8)
-        for k in range(8):
-            buf[at + k] = b[k]
-        return 8
+        return b.shape[0]
     n = _SIZES[code]
     x = int(v)
     for k in range(n):
@@ -215,10 +212,10 @@ def encode_frames(row, slots, n_slots, seq, sys_id, comp_id, buf, ends):
         buf[at], buf[at + 1], buf[at + 2], buf[at + 3] = 0xFD, end - p, 0, 0
         buf[at + 4], buf[at + 5], buf[at + 6] = (seq + k) & 0xFF, sys_id, comp_id
         buf[at + 7], buf[at + 8], buf[at + 9] = msgid & 0xFF, (msgid >> 8) & 0xFF, (msgid >> 16) & 0xFF
-        crc = _crc(buf, at + 1, end, 0xFFFF)
-        tmp = crc_extra[slot] ^ (crc & 0xFF)
-        tmp = (tmp ^ (tmp << 4)) & 0xFF
-        crc = ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
+        crc = 0xFFFF
+        for j in range(at + 1, end):
+            crc = _crc(buf[j], crc)
+        crc = _crc(crc_extra[slot], crc)
         buf[end], buf[end + 1] = crc & 0xFF, crc >> 8
         at = end + 2
         ends[k] = at
