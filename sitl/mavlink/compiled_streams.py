@@ -74,7 +74,8 @@ def _tables():
     return codes, src, ids, crc_extra
 
 
-#: read by `encode_frames` as constants (numba freezes global arrays into the compiled code)
+#: read by `encode_frames` as constants: numba freezes global arrays into the compiled code (and
+#: its cache, which a change of this file renews; these messages' layouts are fixed by MAVLink)
 CODES, SOURCES, IDS, CRC_EXTRA = _tables()
 
 
