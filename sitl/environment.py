@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba.extending import register_jitable
 
 # International Standard Atmosphere, troposphere
 SEA_LEVEL_PRESSURE_PA = 101325.0
@@ -16,11 +17,13 @@ _EXPONENT = 5.25588
 MAG_FIELD_NED_GAUSS = (0.2155, 0.0087, 0.4258)
 
 
+@register_jitable
 def pressure_pa(alt_amsl_m: float) -> float:
     """ISA static pressure at an altitude above mean sea level."""
     return SEA_LEVEL_PRESSURE_PA * (1.0 - LAPSE_RATE_K_M * alt_amsl_m / SEA_LEVEL_TEMPERATURE_K) ** _EXPONENT
 
 
+@register_jitable
 def temperature_c(alt_amsl_m: float) -> float:
     return SEA_LEVEL_TEMPERATURE_K - LAPSE_RATE_K_M * alt_amsl_m - 273.15
 

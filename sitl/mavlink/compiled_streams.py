@@ -1,8 +1,9 @@
 """The high-rate streams encoded in compiled code: a link's due ones in one call, frames and all.
 
 ATTITUDE, ATTITUDE_QUATERNION, GLOBAL_POSITION_INT, LOCAL_POSITION_NED, ATTITUDE_TARGET,
-POSITION_TARGET_LOCAL_NED and SERVO_OUTPUT_RAW are most of what a vehicle sends (the GCS link
-sends all seven at 50 Hz, the onboard link the first four at 30-100 Hz). `encode_frames` computes
+POSITION_TARGET_LOCAL_NED, SERVO_OUTPUT_RAW and HIGHRES_IMU are most of what a vehicle sends
+(the GCS link sends the first seven at 50 Hz, the onboard link the first four at 30-100 Hz and
+HIGHRES_IMU at the rate a companion asks for: every period in the lockstep loop). `encode_frames` computes
 their fields from a snapshot's row (`snapshot_row`) as `sitl.mavlink.streams`' encoders do and
 writes each as the unsigned MAVLink 2 frame `sitl.mavlink.wire.pack` gives: fields in wire
 order, the payload's trailing zeros dropped, CRC-16/MCRF4XX with the CRC extra. pymavlink stays
@@ -19,27 +20,31 @@ import numpy as np
 from numba import njit
 from pymavlink.dialects.v20 import common as mavlink
 
+from sitl.environment import MAG_FIELD_NED_GAUSS, pressure_pa, temperature_c
 from sitl.geo import project
 from sitl.mavlink.snapshot import VehicleSnapshot
-from sitl.mavlink.streams import PWM_DISARMED, PWM_MAX, PWM_MIN
-from sitl.rotation import q_to_euler
+from sitl.mavlink.streams import HIGHRES_IMU_FIELDS, PWM_DISARMED, PWM_MAX, PWM_MIN
+from sitl.rotation import q_rotate_inv, q_to_euler
 
 M = mavlink
 #: the messages, in slot order (a slot is an index into the tables below)
 MESSAGES = (M.MAVLink_attitude_message, M.MAVLink_attitude_quaternion_message, M.MAVLink_global_position_int_message,
             M.MAVLink_local_position_ned_message, M.MAVLink_attitude_target_message,
-            M.MAVLink_position_target_local_ned_message, M.MAVLink_servo_output_raw_message)
+            M.MAVLink_position_target_local_ned_message, M.MAVLink_servo_output_raw_message,
+            M.MAVLink_highres_imu_message)
 SLOT = {cls.id: k for k, cls in enumerate(MESSAGES)}
-ATTITUDE, ATTITUDE_QUATERNION, GLOBAL_POSITION_INT, LOCAL_POSITION_NED, ATTITUDE_TARGET, POSITION_TARGET, SERVO = range(7)
+(ATTITUDE, ATTITUDE_QUATERNION, GLOBAL_POSITION_INT, LOCAL_POSITION_NED, ATTITUDE_TARGET, POSITION_TARGET, SERVO,
+ HIGHRES_IMU) = range(8)  # a slot takes 3 bits of `encode_frames`' slots
 
 #: a snapshot's row (`snapshot_row`)
 R_T_US, R_POS, R_VEL, R_Q, R_RATES = 0, 1, 4, 7, 11
 R_ATT_Q, R_ATT_RATES, R_ATT_THRUST = 14, 18, 21
 R_PT, R_PT_POS, R_PT_VEL, R_PT_HAS_VEL, R_PT_ACC, R_PT_HAS_ACC, R_PT_YAW, R_PT_YAWSPEED = 22, 23, 26, 29, 30, 33, 34, 35
 R_MOTORS, R_MOTOR_OUT = 36, 37  # R_MOTORS: 1 with motor outputs (armed), 0 without
-R_GEO = 41  # lat0, lon0 [rad], sin and cos lat0, lat0 and lon0 [deg], the reference's altitude AMSL
-R_HOME_ALT, R_ORIGIN = 48, 49  # home's altitude AMSL; the vehicle's start point (north, east) from the reference
-N_R = 51
+R_IMU_T, R_ACCEL, R_GYRO = 41, 42, 45  # the IMU sample's time [us], specific force and rates (FRD)
+R_GEO = 48  # lat0, lon0 [rad], sin and cos lat0, lat0 and lon0 [deg], the reference's altitude AMSL
+R_HOME_ALT, R_ORIGIN = 55, 56  # home's altitude AMSL; the vehicle's start point (north, east) from the reference
+N_R = 58
 
 _CODES = {"B": 0, "b": 1, "H": 2, "h": 3, "I": 4, "i": 5, "Q": 6, "q": 7, "f": 8, "d": 9}
 _SIZES = np.array([1, 1, 2, 2, 4, 4, 8, 8, 4, 8], dtype=np.int64)
@@ -82,7 +87,7 @@ CODES, SOURCES, IDS, CRC_EXTRA = _tables()
 def snapshot_row(s: VehicleSnapshot, row: np.ndarray | None = None) -> np.ndarray:
     """What the compiled encoders read of a snapshot, written into row (a new one if None)."""
     row = np.empty(N_R) if row is None else row
-    e, a, pt, out = s.est, s.attitude_target, s.position_target, s.motor_outputs
+    e, a, pt, out, imu = s.est, s.attitude_target, s.position_target, s.motor_outputs, s.imu
     if pt is None:
         target = (0.0, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan, 0.0, math.nan, math.nan, math.nan,
                   0.0, math.nan, math.nan)
@@ -93,7 +98,7 @@ def snapshot_row(s: VehicleSnapshot, row: np.ndarray | None = None) -> np.ndarra
                   *(acc or (math.nan,) * 3), 0.0 if acc is None else 1.0, pt.yaw, pt.yawspeed)
     motors = (0.0, 0.0, 0.0, 0.0, 0.0) if out is None else (1.0, *out)
     row[:R_GEO] = (s.t_us, *e.position_ned_m, *e.velocity_ned_m_s, *e.q, *e.rates_frd_rad_s, *a.q, *a.body_rates_rad_s,
-                   a.thrust, *target, *motors)
+                   a.thrust, *target, *motors, imu.t_us, *imu.accel_frd_m_s2, *imu.gyro_frd_rad_s)
     row[R_GEO:] = (*s.geo.row, s.home.alt_amsl_m, s.origin_ned_m[0], s.origin_ned_m[1])
     return row
 
@@ -150,6 +155,15 @@ def _values(slot, r, vals):
             vals[9 + k] = r[R_PT_ACC + k] if has else math.nan
         vals[12] = r[R_PT_YAW] if has else math.nan
         vals[13] = r[R_PT_YAWSPEED] if has else math.nan
+    elif slot == HIGHRES_IMU:
+        vals[0] = r[R_IMU_T]
+        for k in range(3):
+            vals[1 + k], vals[4 + k] = r[R_ACCEL + k], r[R_GYRO + k]
+        mag = q_rotate_inv((r[R_Q], r[R_Q + 1], r[R_Q + 2], r[R_Q + 3]), MAG_FIELD_NED_GAUSS)
+        vals[7], vals[8], vals[9] = mag
+        alt = r[R_GEO + 6] - r[R_POS + 2]
+        vals[10], vals[11], vals[12], vals[13] = pressure_pa(alt) / 100.0, 0.0, alt, temperature_c(alt)
+        vals[14], vals[15] = float(HIGHRES_IMU_FIELDS), 0.0
     else:  # SERVO_OUTPUT_RAW
         vals[0], vals[1] = float(int(r[R_T_US]) & 0xFFFFFFFF), 0.0
         for k in range(4):

@@ -110,6 +110,9 @@ def attitude_quaternion(s: VehicleSnapshot) -> mavlink.MAVLink_message:
     return mavlink.MAVLink_attitude_quaternion_message(s.time_boot_ms, w, x, y, z, wx, wy, wz, (0.0, 0.0, 0.0, 0.0))
 
 
+HIGHRES_IMU_FIELDS = 0x1BFF  # acc, gyro, mag, abs pressure, pressure alt, temperature updated
+
+
 def highres_imu(s: VehicleSnapshot) -> mavlink.MAVLink_message:
     ax, ay, az = s.imu.accel_frd_m_s2
     gx, gy, gz = s.imu.gyro_frd_rad_s
@@ -117,7 +120,7 @@ def highres_imu(s: VehicleSnapshot) -> mavlink.MAVLink_message:
     return mavlink.MAVLink_highres_imu_message(
         s.imu.t_us, ax, ay, az, gx, gy, gz, mx, my, mz,
         s.pressure_hpa, 0.0, s.alt_amsl_m, s.temperature_c,
-        0x1BFF,  # acc, gyro, mag, abs pressure, pressure alt, temperature updated
+        HIGHRES_IMU_FIELDS,
         0,
     )
 

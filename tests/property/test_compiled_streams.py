@@ -43,8 +43,8 @@ def snapshots(draw) -> VehicleSnapshot:
     geo = GeoReference(draw(st.floats(-85.0, 85.0)), draw(st.floats(-180.0, 180.0)), draw(st.floats(-100.0, 4000.0)))
     home = Home(geo.lat_deg, geo.lon_deg, geo.alt_amsl_m + draw(st.floats(-5.0, 5.0)))
     origin = (draw(small), draw(small), 0.0)
-    return VehicleSnapshot(t_us, est, ImuSample(t_us, (0.0, 0.0, -9.8), (0.0, 0.0, 0.0)), ap, BatteryState(),
-                           4, 5000.0, home, geo, origin, LinkErrors())
+    imu = ImuSample(draw(st.integers(0, 2**53)), draw(vec3), draw(vec3))
+    return VehicleSnapshot(t_us, est, imu, ap, BatteryState(), 4, 5000.0, home, geo, origin, LinkErrors())
 
 
 def pymavlink_frame(msg, seq: int) -> bytes:
@@ -54,7 +54,7 @@ def pymavlink_frame(msg, seq: int) -> bytes:
 
 
 @settings(max_examples=200, deadline=None)
-@given(snapshots(), st.lists(st.sampled_from(range(len(cs.MESSAGES))), min_size=1, max_size=7), st.integers(0, 255))
+@given(snapshots(), st.lists(st.sampled_from(range(len(cs.MESSAGES))), min_size=1, max_size=len(cs.MESSAGES)), st.integers(0, 255))
 def test_every_frame_is_pymavlinks(s, slots, seq):
     frames = cs.FrameWriter().frames(cs.snapshot_row(s), slots, seq, 7, 1)
     assert len(frames) == len(slots)
