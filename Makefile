@@ -19,7 +19,7 @@ $(STAMP): pyproject.toml Makefile
 # whose cache is cold compiles them at its start instead, and says so.
 $(KERNELS): $(STAMP) sitl/dynamics/quadrotor.py sitl/dynamics/cables.py sitl/sensors/fleet_step.py sitl/rotation.py \
 		sitl/autopilot/cascade.py sitl/autopilot/position_control.py sitl/autopilot/attitude_control.py \
-		sitl/autopilot/allocation.py sitl/mavlink/compiled_streams.py sitl/geo.py \
+		sitl/autopilot/allocation.py sitl/mavlink/compiled_streams.py sitl/geo.py sitl/environment.py \
 		flightstack/estimation/eskf_kernels.py
 	$(PY) -m sitl compile
 	$(PY) -m flightstack compile
