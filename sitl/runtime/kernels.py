@@ -17,10 +17,10 @@ import numpy as np
 
 from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.cascade import cascade_fleet
-from sitl.mavlink import compiled_streams
 from sitl.autopilot.params import Parameters, default_specs
 from sitl.dynamics import cables
 from sitl.dynamics import quadrotor as quad
+from sitl.mavlink import compiled_streams
 from sitl.runtime.setup import CableSetup, PayloadSetup, VehicleSetup
 from sitl.runtime.simulation import Simulation
 from sitl.scenario import SimSettings, default_scenario
