@@ -42,8 +42,9 @@ class RateGains:
 
 @njit(cache=True)
 def _rate_setpoint(q, q_sp, yawspeed_ff, p, rate_max, yaw_weight):
-    """PX4's AttitudeControl (compiled into `sitl.autopilot.cascade`): the tilt first (the shortest rotation of the thrust axis), the
-    yaw left over weighted by yaw_weight, then P on the attitude error, clipped per axis."""
+    """PX4's AttitudeControl (run by `sitl.autopilot.cascade`): the tilt first (the shortest
+    rotation of the thrust axis), the yaw left over weighted by yaw_weight, then P on the
+    attitude error, clipped per axis."""
     e_z = dcm_z(q)
     e_z_d = dcm_z(q_sp)
     q_red = q_from_two_vectors(e_z, e_z_d)
@@ -73,7 +74,8 @@ def _rate_setpoint(q, q_sp, yawspeed_ff, p, rate_max, yaw_weight):
 
 
 @register_jitable
-def rate_step(rate, rate_sp, p, i, d, int_lim, dterm_cutoff_hz, dt, integrate, limited, integral, rate_lp, rate_lp_prev):
+def rate_step(rate, rate_sp, p, i, d, int_lim, dterm_cutoff_hz, dt, integrate, limited, integral, rate_lp,
+              rate_lp_prev):
     """One period of PX4's rate PID: the angular acceleration setpoint [rad/s^2]. The D term
     acts on the measured rate low-passed at dterm_cutoff_hz (first order; rate_lp NaN after a
     reset: it starts at the rate); limited: the axes the allocation could not deliver last

@@ -21,7 +21,8 @@ import numpy as np
 from numba import njit
 
 from sitl.autopilot.allocation import AirframeModel, _allocate
-from sitl.autopilot.attitude_control import AttitudeGains, RateGains, _rate_setpoint, rate_step, torque_from_acceleration
+from sitl.autopilot.attitude_control import (AttitudeGains, RateGains, _rate_setpoint, rate_step,
+                                             torque_from_acceleration)
 from sitl.autopilot.position_control import N_PG, PositionGains, PositionSetpoint, position_step
 
 #: what a row's cascade tracks this period (`CascadeBank.stage`)

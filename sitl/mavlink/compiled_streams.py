@@ -3,10 +3,11 @@
 ATTITUDE, ATTITUDE_QUATERNION, GLOBAL_POSITION_INT, LOCAL_POSITION_NED, ATTITUDE_TARGET,
 POSITION_TARGET_LOCAL_NED, SERVO_OUTPUT_RAW and HIGHRES_IMU are most of what a vehicle sends
 (the GCS link sends the first seven at 50 Hz, the onboard link the first four at 30-100 Hz and
-HIGHRES_IMU at the rate a companion asks for: every period in the lockstep loop). `encode_frames` computes
-their fields from a snapshot's row (`snapshot_row`) as `sitl.mavlink.streams`' encoders do and
-writes each as the unsigned MAVLink 2 frame `sitl.mavlink.wire.pack` gives: fields in wire
-order, the payload's trailing zeros dropped, CRC-16/MCRF4XX with the CRC extra. pymavlink stays
+HIGHRES_IMU at the rate a companion asks for: every period in the lockstep loop).
+`encode_frames` computes their fields from a snapshot's row (`snapshot_row`) as
+`sitl.mavlink.streams`' encoders do and writes each as the unsigned MAVLink 2 frame
+`sitl.mavlink.wire.pack` gives: fields in wire order, the payload's trailing zeros dropped,
+CRC-16/MCRF4XX with the CRC extra. pymavlink stays
 the codec of record: the formats, wire order and CRC extras are read from its classes, and
 tests/property/test_compiled_streams.py checks every frame byte for byte against pymavlink's
 `pack` of `streams`' message on random snapshots.

@@ -54,7 +54,8 @@ def pymavlink_frame(msg, seq: int) -> bytes:
 
 
 @settings(max_examples=200, deadline=None)
-@given(snapshots(), st.lists(st.sampled_from(range(len(cs.MESSAGES))), min_size=1, max_size=len(cs.MESSAGES)), st.integers(0, 255))
+@given(snapshots(), st.lists(st.sampled_from(range(len(cs.MESSAGES))), min_size=1, max_size=len(cs.MESSAGES)),
+       st.integers(0, 255))
 def test_every_frame_is_pymavlinks(s, slots, seq):
     frames = cs.FrameWriter().frames(cs.snapshot_row(s), slots, seq, 7, 1)
     assert len(frames) == len(slots)
