@@ -47,8 +47,8 @@ S_VEL_INT, S_VEL_PREV, S_RATE_INT, S_RATE_LP, S_RATE_LP_PREV, S_LIMITED = 0, 3, 
 N_S = 18
 
 #: a row of `CascadeBank.outputs`
-O_Q_SP, O_THRUST, O_RATES_SP, O_W, O_VEL_SP = 0, 4, 5, 8, 12
-N_O = 15
+O_Q_SP, O_THRUST, O_RATES_SP, O_W = 0, 4, 5, 8
+N_O = 12
 
 _NAN3 = (math.nan, math.nan, math.nan)
 _ZERO3 = (0.0, 0.0, 0.0)
@@ -68,12 +68,11 @@ def cascade_fleet(stage, px4_law, inputs, gains, state, outputs):
         att_p = (g[G_ATT_P], g[G_ATT_P + 1], g[G_ATT_P + 2])
         rate_max = (g[G_RATE_MAX], g[G_RATE_MAX + 1], g[G_RATE_MAX + 2])
         if s == POSITION:
-            q_sp, thrust, vel_sp = position_step(x[IN_POS:IN_POS + 3], x[IN_VEL:IN_VEL + 3], x[IN_P_SP:IN_P_SP + 3],
-                                                 x[IN_V_FF:IN_V_FF + 3], x[IN_A_FF:IN_A_FF + 3], x[IN_YAW],
-                                                 x[IN_PG:IN_PG + N_PG], st[S_VEL_INT:S_VEL_INT + 3],
-                                                 st[S_VEL_PREV:S_VEL_PREV + 3], g[G_DT])
+            q_sp, thrust = position_step(x[IN_POS:IN_POS + 3], x[IN_VEL:IN_VEL + 3], x[IN_P_SP:IN_P_SP + 3],
+                                         x[IN_V_FF:IN_V_FF + 3], x[IN_A_FF:IN_A_FF + 3], x[IN_YAW],
+                                         x[IN_PG:IN_PG + N_PG], st[S_VEL_INT:S_VEL_INT + 3],
+                                         st[S_VEL_PREV:S_VEL_PREV + 3], g[G_DT])
             rates_sp = _rate_setpoint(q, q_sp, x[IN_YAWSPEED], att_p, rate_max, g[G_YAW_WEIGHT])
-            o[O_VEL_SP], o[O_VEL_SP + 1], o[O_VEL_SP + 2] = vel_sp
         elif s == ATTITUDE:
             q_sp = (x[IN_Q_SP], x[IN_Q_SP + 1], x[IN_Q_SP + 2], x[IN_Q_SP + 3])
             thrust = x[IN_THRUST]

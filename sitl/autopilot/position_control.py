@@ -66,9 +66,9 @@ N_PG = 20
 @register_jitable
 def position_step(pos, vel, p_sp, v_ff, a_ff, yaw, g, vel_int, vel_prev, dt):
     """One period of PX4's position and velocity loops: (attitude setpoint, normalised
-    collective thrust, velocity setpoint used). p_sp: NaN on an axis whose position is not
-    held; v_ff, a_ff: feed-forwards (zeros for none); g: `PositionGains.packed`; vel_int and vel_prev
-    (NaN after a reset: no D term yet) are the loop's state, updated in place."""
+    collective thrust). p_sp: NaN on an axis whose position is not held; v_ff, a_ff:
+    feed-forwards (zeros for none); g: `PositionGains.packed`; vel_int and vel_prev (NaN after
+    a reset: no D term yet) are the loop's state, updated in place."""
     # position -> velocity
     vel_sp = [v_ff[0], v_ff[1], v_ff[2]]
     for i in range(3):
@@ -114,7 +114,7 @@ def position_step(pos, vel, p_sp, v_ff, a_ff, yaw, g, vel_int, vel_prev, dt):
     vel_int[1] = max(-lim_xy, min(lim_xy, vel_int[1]))
     vel_int[2] = max(-GRAVITY_M_S2, min(GRAVITY_M_S2, vel_int[2]))
 
-    return attitude_from_body_z(body_z, yaw), collective, (vel_sp[0], vel_sp[1], vel_sp[2])
+    return attitude_from_body_z(body_z, yaw), collective
 
 
 @register_jitable
