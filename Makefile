@@ -16,11 +16,9 @@ $(STAMP): pyproject.toml Makefile
 
 # The SITL's physics kernels and the companion's estimator kernels compiled into numba's cache
 # ahead of the first run (80-90 s and ~5 s on 2 cores; again after a change to them). A run
-# whose cache is cold compiles them at its start instead, and says so.
-$(KERNELS): $(STAMP) sitl/dynamics/quadrotor.py sitl/dynamics/cables.py sitl/sensors/fleet_step.py sitl/rotation.py \
-		sitl/autopilot/cascade.py sitl/autopilot/position_control.py sitl/autopilot/attitude_control.py \
-		sitl/autopilot/allocation.py sitl/mavlink/compiled_streams.py sitl/geo.py sitl/environment.py \
-		flightstack/estimation/eskf_kernels.py
+# whose cache is cold compiles them at its start instead, and says so. `sitl compile` itself
+# finds which kernels a changed source reaches (a change no kernel reaches: ~2 s).
+$(KERNELS): $(STAMP) $(wildcard sitl/*.py sitl/*/*.py) flightstack/estimation/eskf_kernels.py
 	$(PY) -m sitl compile
 	$(PY) -m flightstack compile
 	touch $@

@@ -5,7 +5,9 @@ compiled on first use and cached on disk (in `NUMBA_CACHE_DIR` if it is set, els
 their sources). A cold compile of the payload kernel takes 80-90 s on the project's
 2-core machine; a warm start loads every kernel in well under a second. `sitl compile` (run
 by the Makefile's install step) and the start of `sitl run` both call `compile_kernels`, so
-that a run never compiles in its first control period.
+that a run never compiles in its first control period. Before any of them runs, the cache
+entries of those whose sources changed are emptied (`sitl.runtime.kernel_cache`: numba itself
+notices a change to a kernel's own file only).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from sitl.autopilot.params import Parameters, default_specs
 from sitl.dynamics import cables
 from sitl.dynamics import quadrotor as quad
 from sitl.mavlink import compiled_streams
+from sitl.runtime.kernel_cache import flush_stale
 from sitl.runtime.setup import CableSetup, PayloadSetup, VehicleSetup
 from sitl.runtime.simulation import Simulation
 from sitl.scenario import SimSettings, default_scenario
@@ -49,6 +52,7 @@ def compile_kernels() -> KernelReport:
     stepping it once (the sensors' kernel), the control cascade's and the telemetry's kernels
     and the truth log's helpers on it."""
     t0 = time.perf_counter()
+    flush_stale(KERNELS)
     sim_cfg = SimSettings()
     model = default_scenario().vehicles[0].model
     autopilot = Autopilot(Parameters(default_specs(model, 1)), 1.0 / sim_cfg.autopilot_rate_hz, 0.0)
