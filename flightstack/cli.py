@@ -16,6 +16,7 @@ configuration or when stopped (Ctrl-C / SIGTERM) before the end.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import signal
 import sys
@@ -89,6 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"flightstack: {cfg.name}: {cfg.n_vehicles} vehicle(s) on {', '.join(cfg.connections)}"
           f"{', mocap ' + cfg.mocap if cfg.mocap else ''}", flush=True)
     code = 2
+    gc.freeze()  # what start-up built stays: the collector no longer scans it in flight
     try:
         code = companion.run(lambda: stop["flag"], args.timeout)
     finally:

@@ -16,6 +16,7 @@ Ctrl-C or SIGTERM stops cleanly (sockets closed, a summary printed).
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import signal
 import sys
@@ -249,6 +250,7 @@ def run(args) -> int:
         print(f"sitl: mocap {net.bind_host}:{m.bind_port} -> {m.remote_port}, {m.rate_hz:g} Hz, "
               f"{m.position_noise_m * 1000:g} mm, latency {m.latency_s * 1000:g} ms", flush=True)
     print("sitl: running", flush=True)
+    gc.freeze()  # what start-up built stays: the collector no longer scans it (a full pass was ~0.1 s mid-flight)
     wall0 = time.perf_counter()
     try:
         pacing.run(fleet, pace, scenario.sim.duration_s, lambda: stop["flag"])
