@@ -209,7 +209,8 @@ class Companion:
             if indices:
                 self._fleet_policy()
                 self.mission.fleet_update(fleet_now, self.agents)
-        elif fleet_now > self._fleet_updated_s and all(a.now == fleet_now for a in self.agents if not a.finished):
+        # (all() from the last vehicle: in lockstep the vehicles are served in order, the last one last)
+        elif fleet_now > self._fleet_updated_s and all(a.now == fleet_now for a in reversed(self.agents) if not a.finished):
             self._fleet_updated_s = fleet_now
             self._fleet_policy()
             self.mission.fleet_update(fleet_now, self.agents)
@@ -260,10 +261,10 @@ class Companion:
                 for s, off in zip(stamps_ms, self._clock_offsets_s)]
 
     def _start_mission_when_ready(self) -> None:
-        if self.mission_started:
+        if self.mission_started or not all(a.phase == Phase.READY or a.finished for a in self.agents):
             return
         flying = [a for a in self.agents if not a.finished]
-        if not flying or not all(a.phase == Phase.READY for a in flying):
+        if not flying:
             return
         now = max(a.now for a in flying)
         taken_over = any(a.taken_over for a in flying)

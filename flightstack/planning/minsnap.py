@@ -28,6 +28,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from math import factorial
 
 import numpy as np
@@ -73,12 +74,18 @@ class PiecewisePolynomial:
     def end_s(self) -> float:
         return float(self.knots_s[-1])
 
+    @cached_property
+    def _rest_points(self) -> tuple[np.ndarray, np.ndarray]:
+        """r_p just inside its start and its end: where it rests outside the plan (asked for
+        every control period of the hold and the put-down)."""
+        return (self.derivative(float(self.knots_s[0] + 1e-12)), self.derivative(float(self.knots_s[-1] - 1e-12)))
+
     def derivative(self, t: float, r: int = 0) -> np.ndarray:
         """d^r r_p / dt^r at t; before the start and after the end it rests at the end points."""
         if t <= self.knots_s[0] or t >= self.knots_s[-1]:
             if r > 0:
                 return np.zeros(3)
-            return self.derivative(float(np.clip(t, self.knots_s[0] + 1e-12, self.knots_s[-1] - 1e-12)))
+            return self._rest_points[0 if t <= self.knots_s[0] else 1].copy()
         j = min(int(np.searchsorted(self.knots_s, t, side="right")) - 1, len(self.coeffs) - 1)
         T = self.knots_s[j + 1] - self.knots_s[j]
         return _derivative_row(r, (t - self.knots_s[j]) / T, T, self.coeffs.shape[1] - 1) @ self.coeffs[j]
