@@ -166,7 +166,9 @@ class Companion:
             if self.finished or time.monotonic() > end:
                 break
             ready = self.link.ready(0.0)
-        self._serve([i for i in range(len(self.agents)) if i not in served])
+        rest = [i for i in range(len(self.agents)) if i not in served]
+        if rest:  # (served all: the fleet's checks have run in the pass)
+            self._serve(rest)
 
     def _route(self, received: list) -> None:
         """Hand each topic to its vehicle's agent (mocap poses by the body's system id)."""
