@@ -25,7 +25,7 @@ import numba
 from numba.core.registry import CPUDispatcher
 
 SITL_DIR = Path(__file__).resolve().parents[1]
-STAMP_NAME = "sitl-kernel-sources.json"
+STAMP_NAME = "sitl-kernel-sources"
 PACKAGES = {"numpy": "numpy", "numba": "numba", "pymavlink": "pymavlink", "scipy": "scipy"}  # module: distribution
 
 
@@ -110,7 +110,10 @@ def digest(r: Reach, root: Path = SITL_DIR) -> str:
 def flush_stale(kernels, root: Path = SITL_DIR) -> list[str]:
     """Empty the cache indexes of the kernels whose reached sources changed since the cache was
     built (numba's `Cache.flush`); return their names. Call before any kernel runs."""
-    path = Path(numba.config.CACHE_DIR or root / "__pycache__") / STAMP_NAME
+    # one record per source tree: checkouts sharing a NUMBA_CACHE_DIR (numba keeps theirs apart
+    # by their paths too) do not flush each other's kernels
+    tree = hashlib.sha256(str(root).encode()).hexdigest()[:12]
+    path = Path(numba.config.CACHE_DIR or root / "__pycache__") / f"{STAMP_NAME}-{tree}.json"
     try:
         recorded = json.loads(path.read_text())
     except (OSError, ValueError):
