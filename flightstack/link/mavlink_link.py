@@ -198,7 +198,7 @@ class MavlinkLink:
     def _datagram(self, i: int, data: bytes, addr: Address, out: list[Received]) -> None:
         ep = self.endpoints[i]
         # without signing (whose checks need pymavlink's objects) text-free frames come as views
-        msgs = None if ep.stream else wire.read_datagram(data, ep.parser, views=self.verifier is None)
+        msgs = None if ep.stream else wire.read_datagram(data, views=self.verifier is None)
         if msgs is None:  # not a plain run of MAVLink 2 frames (or a byte stream): pymavlink's robust parser
             msgs = self._parse(ep, data)
         if self.verifier is not None:

@@ -22,7 +22,7 @@ class DatagramDecoder:
         """(decoded messages, malformed frames or junk runs, frames of unknown message ids); with
         views, the text-free messages of a plain datagram as `wire.View`s."""
         mav = self._mav
-        fast = wire.read_datagram(datagram, mav, views)
+        fast = wire.read_datagram(datagram, views)
         if fast is not None:
             return fast, 0, 0
         mav.buf = bytearray()

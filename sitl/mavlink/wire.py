@@ -6,7 +6,9 @@ format, field order, array length and CRC extra, and the messages these function
 take are its message objects. `pack` builds the frame `MAVLink_message.pack` builds (trailing
 zeros of the payload stripped, CRC extra, unsigned) without its packing machinery; a datagram
 of whole frames (what MAVLink peers send over UDP) is split at the frames' length bytes, each
-CRC checked (fastcrc, pymavlink's own) and its payload unpacked with the class's struct.
+CRC checked (fastcrc, pymavlink's own) and its payload unpacked with the class's struct. A
+text field is packed from the bytes pymavlink keeps raw (`_<name>_raw`) and decoded trimmed of
+its trailing NULs, as pymavlink's own `pack` and `decode` do.
 
 With `views` (a link that does not check signatures: the checks need pymavlink's objects) a
 text-free frame comes as a `View`: a tuple of its header and its payload's values, read by field
@@ -73,7 +75,7 @@ class _Codec:
     """What packing and unpacking one message type needs, from its pymavlink class."""
 
     __slots__ = ("cls", "msgid", "unpacker", "size", "crc_extra", "lengths", "arrays", "fields", "pick", "values",
-                 "view", "runs")
+                 "view", "runs", "text")
 
     def __init__(self, msgid: int, cls):
         self.cls, self.msgid = cls, msgid
@@ -88,7 +90,12 @@ class _Codec:
         # without arrays: the unpacked tuple in declaration order (itself, when the orders agree)
         at = [s for s, _ in self.fields]
         self.pick = None if self.arrays else (lambda t: t) if at == sorted(at) else itemgetter(*at)
-        getter = attrgetter(*cls.ordered_fieldnames)  # the fields in wire order, one C call
+        # a text field is one item of the struct ("10s"): its bytes as pymavlink keeps them raw
+        # (`_<name>_raw`) are packed, and trimmed of trailing NULs when decoded, as pymavlink does
+        codes = bytes(cls.native_format)[1:].decode()  # a code per field in wire order; "c": text
+        self.text = tuple(starts[k] for k, code in enumerate(codes) if code == "c")
+        getter = attrgetter(*(f"_{name}_raw" if code == "c" else name
+                              for name, code in zip(cls.ordered_fieldnames, codes)))  # wire order, one C call
         self.values = getter if len(cls.ordered_fieldnames) > 1 else (lambda m: (getter(m),))
         self.view = view_class(cls)
         # the fields in wire order as runs to pack: (start, end, False) of scalars, (k, k + 1, True) of an array
@@ -102,19 +109,17 @@ class _Codec:
 
 
 def has_text(cls) -> bool:
-    """A message with character fields: pymavlink's to pack and decode (it trims and encodes
-    their text)."""
+    """A message with character fields (never a `View`: the decoders read pymavlink's text)."""
     return b"c" in bytes(cls.native_format)
 
 
-_CODECS = {msgid: _Codec(msgid, cls) for msgid, cls in mavlink.mavlink_map.items() if not has_text(cls)}
+_CODECS = {msgid: _Codec(msgid, cls) for msgid, cls in mavlink.mavlink_map.items()}
 
 
-def read_datagram(data: bytes, fallback: mavlink.MAVLink, views: bool = False) -> list | None:
+def read_datagram(data: bytes, views: bool = False) -> list | None:
     """The messages of a datagram of whole MAVLink 2 frames, or None (hand it to pymavlink's
-    parser: also for a frame of an id the dialect does not know). A well-formed frame of a type
-    with text fields is decoded by pymavlink's `decode` on its own; with views, the others come
-    as `View`s."""
+    parser: also for a frame of an id the dialect does not know); with views, those without
+    text fields come as `View`s."""
     out = []
     i, n = 0, len(data)
     while i < n:
@@ -130,15 +135,9 @@ def read_datagram(data: bytes, fallback: mavlink.MAVLink, views: bool = False) -
         msgid = lo | hi << 16
         if msgid not in mavlink.mavlink_map:  # unknown to the dialect: counted by pymavlink's parser
             return None
-        codec = _CODECS.get(msgid)
+        codec = _CODECS[msgid]
         frame = data[i:end]
         i = end
-        if codec is None:
-            try:
-                out.append(fallback.decode(bytearray(frame)))
-            except mavlink.MAVError:
-                return None
-            continue
         crc = _CRC.unpack_from(frame, mlen + 10)[0]
         if mcrf4xx(codec.crc_extra, mcrf4xx(frame[1:mlen + 10], 0xFFFF)) != crc:
             return None
@@ -148,7 +147,11 @@ def read_datagram(data: bytes, fallback: mavlink.MAVLink, views: bool = False) -
         elif mlen > codec.size:
             payload = payload[:codec.size]
         t = codec.unpacker.unpack(payload)
-        if views:
+        if codec.text:
+            t = list(t)
+            for k in codec.text:
+                t[k] = t[k].rstrip(b"\0")
+        elif views:
             out.append(codec.view((sysid, compid, seq, *t)))
             continue
         if not codec.arrays:
@@ -164,7 +167,7 @@ def read_datagram(data: bytes, fallback: mavlink.MAVLink, views: bool = False) -
 
 
 def packs(msg: mavlink.MAVLink_message) -> bool:
-    """Whether `pack` takes this message (no text fields)."""
+    """Whether `pack` takes this message (one of the dialect's)."""
     return msg._header.msgId in _CODECS  # (not msg.id: a field of some messages)
 
 

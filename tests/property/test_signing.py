@@ -13,7 +13,7 @@ from flightstack.link import signing as companion_signing
 from flightstack.link import wire as companion_wire
 from sitl.mavlink import signing as sitl_signing
 from sitl.mavlink import wire as sitl_wire
-from tests.property.test_wire import messages
+from tests.property.test_wire import ALL, messages
 
 TWINS = pytest.mark.parametrize("signing, wire", [(sitl_signing, sitl_wire), (companion_signing, companion_wire)],
                                 ids=["sitl", "companion"])
@@ -30,14 +30,14 @@ def _signed_by_pymavlink(msg, key: bytes, link_id: int, timestamp: int, sys_id=1
 
 
 def _decoded(wire, frame: bytes):
-    msgs = wire.read_datagram(frame, mavlink.MAVLink(None))
+    msgs = wire.read_datagram(frame)
     assert msgs is not None and len(msgs) == 1
     return msgs[0]
 
 
 @TWINS
 @settings(max_examples=300, deadline=None)
-@given(msg=messages(), key=keys, link_id=st.integers(0, 255), seq=st.integers(0, 255), sys_id=st.integers(1, 255))
+@given(msg=messages(ALL), key=keys, link_id=st.integers(0, 255), seq=st.integers(0, 255), sys_id=st.integers(1, 255))
 def test_signed_frames_are_pymavlinks(signing, wire, msg, key, link_id, seq, sys_id):
     signer = signing.Signer(signing.SigningKey(key, START), link_id, wall_s=lambda: 0.0)
     ours = signer.sign(wire.pack(msg, seq, sys_id, 1))
@@ -55,7 +55,7 @@ def test_signed_frames_are_pymavlinks(signing, wire, msg, key, link_id, seq, sys
 
 @TWINS
 @settings(max_examples=200, deadline=None)
-@given(msg=messages(), key=keys, other=keys, flip=st.integers(0, 10_000))
+@given(msg=messages(ALL), key=keys, other=keys, flip=st.integers(0, 10_000))
 def test_the_verifier_refuses_what_the_key_did_not_sign(signing, wire, msg, key, other, flip):
     if msg.get_msgId() in signing.UNSIGNED_ALLOWED:
         return
@@ -67,8 +67,7 @@ def test_the_verifier_refuses_what_the_key_did_not_sign(signing, wire, msg, key,
     good = bytearray(_signed_by_pymavlink(msg, key, 0, START, seq=1))
     k = 10 + flip % (len(good) - 10 - 13)  # a payload byte, or the CRC: the CRC no longer matches,
     good[k] ^= 0x01                         # or the signature does not (re-CRC'd by an attacker)
-    parser = mavlink.MAVLink(None)
-    tampered = wire.read_datagram(bytes(good), parser)
+    tampered = wire.read_datagram(bytes(good))
     if tampered:  # a frame whose CRC still holds: the signature must not
         assert verifier.refusal(tampered[0]) == "bad_signature"
     assert verifier.refusal(_decoded(wire, _signed_by_pymavlink(msg, key, 0, START + 5))) is None

@@ -1,5 +1,5 @@
 """The fast MAVLink paths of both processes (sitl.mavlink.wire, flightstack.link.wire: twins, as the
-processes share no code) against pymavlink, the codec of record: on random field values of every text-free message of the common dialect, a frame packed by
+processes share no code) against pymavlink, the codec of record: on random field values of every message of the common dialect (text fields as any bytes), a frame packed by
 `wire.pack` is byte for byte the one pymavlink packs, and `wire.read_datagram` decodes
 pymavlink's frames (alone and batched in one datagram) to the same fields and header, as
 pymavlink's message objects or as `wire.View`s; the companion's decoders give the same topic (or
@@ -24,7 +24,8 @@ from sitl.mavlink import wire as sitl_wire
 
 WIRES = pytest.mark.parametrize("wire", [sitl_wire, companion_wire], ids=["sitl", "companion"])
 
-TEXT_FREE = sorted((cls for cls in mavlink.mavlink_map.values() if not sitl_wire.has_text(cls)), key=lambda c: c.id)
+ALL = sorted(mavlink.mavlink_map.values(), key=lambda c: c.id)
+TEXT_FREE = [cls for cls in ALL if not sitl_wire.has_text(cls)]
 _RANGES = {"b": (-128, 127), "B": (0, 255), "h": (-2**15, 2**15 - 1), "H": (0, 2**16 - 1),
            "i": (-2**31, 2**31 - 1), "I": (0, 2**32 - 1), "q": (-2**63, 2**63 - 1), "Q": (0, 2**64 - 1)}
 
@@ -39,22 +40,27 @@ def _value(draw, code: str):
 
 
 @st.composite
-def messages(draw):
-    cls = draw(st.sampled_from(TEXT_FREE))
+def messages(draw, classes=TEXT_FREE):
+    cls = draw(st.sampled_from(classes))
     fmt = bytes(cls.native_format)[1:].decode()
     wire_values = {}
-    for name, code, length in zip(cls.ordered_fieldnames, fmt, cls.lengths):
-        wire_values[name] = _value(draw, code) if length == 1 else [_value(draw, code) for _ in range(length)]
+    for name, code, length, chars in zip(cls.ordered_fieldnames, fmt, cls.lengths, cls.array_lengths):
+        if code == "c":  # text: any bytes, NULs within and at the end included
+            wire_values[name] = draw(st.binary(max_size=chars))
+        else:
+            wire_values[name] = _value(draw, code) if length == 1 else [_value(draw, code) for _ in range(length)]
     return cls(*(wire_values[name] for name in cls.fieldnames))
 
 
 def _fields(m):
-    return {name: getattr(m, name) for name in m.fieldnames}
+    """The fields by name, a text field also as the bytes pymavlink keeps raw."""
+    return {name: getattr(m, name) for name in m.fieldnames} | \
+        {name: getattr(m, f"_{name}_raw") for name in m.fieldnames if hasattr(m, f"_{name}_raw")}
 
 
 @WIRES
 @settings(max_examples=600, deadline=None)
-@given(msg=messages(), seq=st.integers(0, 255), sys_id=st.integers(1, 255), comp_id=st.integers(0, 255))
+@given(msg=messages(ALL), seq=st.integers(0, 255), sys_id=st.integers(1, 255), comp_id=st.integers(0, 255))
 def test_pack_is_pymavlinks_frame(wire, msg, seq, sys_id, comp_id):
     mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=comp_id)
     mav.seq = seq
@@ -64,14 +70,14 @@ def test_pack_is_pymavlinks_frame(wire, msg, seq, sys_id, comp_id):
 
 @WIRES
 @settings(max_examples=250, deadline=None)
-@given(msgs=st.lists(messages(), min_size=1, max_size=4), seq=st.integers(0, 255), sys_id=st.integers(1, 255))
+@given(msgs=st.lists(messages(ALL), min_size=1, max_size=4), seq=st.integers(0, 255), sys_id=st.integers(1, 255))
 def test_read_datagram_decodes_as_pymavlink(wire, msgs, seq, sys_id):
     mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=1)
     frames = []
     for k, m in enumerate(msgs):
         mav.seq = (seq + k) % 256
         frames.append(m.pack(mav))
-    got = wire.read_datagram(b"".join(frames), mavlink.MAVLink(None))
+    got = wire.read_datagram(b"".join(frames))
     assert got is not None and len(got) == len(msgs)
     parser = mavlink.MAVLink(None)
     for frame, g in zip(frames, got):
@@ -103,7 +109,7 @@ def test_views_read_as_pymavlinks_messages(wire, msgs, seq, sys_id, comp_id):
     for k, m in enumerate(msgs):
         mav.seq = (seq + k) % 256
         frames.append(m.pack(mav))
-    got = wire.read_datagram(b"".join(frames), mavlink.MAVLink(None), views=True)
+    got = wire.read_datagram(b"".join(frames), views=True)
     assert got is not None and len(got) == len(msgs)
     parser = mavlink.MAVLink(None)
     for frame, view in zip(frames, got):
@@ -127,10 +133,11 @@ TEXT = mavlink.MAVLink_statustext_message(6, b"hello")
 
 @WIRES
 @pytest.mark.parametrize("views", [False, True])
-def test_text_frames_go_to_pymavlinks_decoder_within_a_datagram(wire, views):
-    got = wire.read_datagram(_frame(IMU) + _frame(TEXT), mavlink.MAVLink(None), views)
+def test_text_frames_come_as_pymavlinks_messages_within_a_datagram(wire, views):
+    got = wire.read_datagram(_frame(IMU) + _frame(TEXT), views)
     assert [m.get_type() for m in got] == ["HIGHRES_IMU", "STATUSTEXT"] and got[1].text == "hello"
     assert isinstance(got[0], wire.View) == views and isinstance(got[1], mavlink.MAVLink_statustext_message)
+    assert got[1]._text_raw == b"hello" and bytes(got[1].get_msgbuf()) == _frame(TEXT)
 
 
 @WIRES
@@ -150,7 +157,7 @@ def test_anything_irregular_is_left_to_pymavlinks_parser(wire, damage):
     else:  # an id beyond the common dialect (PX4's EVENT and the like): pymavlink's to count
         frame[7:10] = (60000).to_bytes(3, "little")
         assert 60000 not in mavlink.mavlink_map
-    assert wire.read_datagram(bytes(frame), mavlink.MAVLink(None)) is None
+    assert wire.read_datagram(bytes(frame)) is None
 
 
 @WIRES
@@ -158,7 +165,7 @@ def test_the_fast_path_covers_the_hot_messages(wire):
     for cls in (mavlink.MAVLink_highres_imu_message, mavlink.MAVLink_att_pos_mocap_message,
                 mavlink.MAVLink_set_attitude_target_message, mavlink.MAVLink_heartbeat_message):
         assert not wire.has_text(cls)
-    assert math.isclose(wire.read_datagram(_frame(IMU), mavlink.MAVLink(None))[0].zacc, -9.8, rel_tol=1e-6)
+    assert math.isclose(wire.read_datagram(_frame(IMU))[0].zacc, -9.8, rel_tol=1e-6)
 
 
 @settings(max_examples=300, deadline=None)
