@@ -43,8 +43,7 @@ class GeoReference:
 
     def to_global(self, north_m: float, east_m: float) -> tuple[float, float]:
         """(lat_deg, lon_deg) of a point `north_m`, `east_m` from the reference."""
-        r = self.row
-        return project(r[0], r[1], r[2], r[3], r[4], r[5], north_m, east_m)
+        return project(*self.row[:6], north_m, east_m)
 
     def to_local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
         """(north_m, east_m) of a latitude/longitude: the inverse of `to_global` (PX4's

@@ -156,7 +156,7 @@ class MavlinkLink:
             self.counters[f"{ep.name}: not sent, no peer yet"] += 1
             return False
         mav = self.mav
-        data = wire.pack(msg, mav.seq, mav.srcSystem, mav.srcComponent) if wire.packs(msg) else msg.pack(mav)
+        data = wire.pack(msg, mav.seq, mav.srcSystem, mav.srcComponent)
         self.mav.seq = (self.mav.seq + 1) % 256
         if ep.signer is not None:
             data = ep.signer.sign(data)

@@ -65,7 +65,7 @@ class VehicleLink:
 
     def _frame(self, msg: mavlink.MAVLink_message) -> bytes:
         mav = self.mav
-        frame = wire.pack(msg, mav.seq, mav.srcSystem, mav.srcComponent) if wire.packs(msg) else msg.pack(mav)
+        frame = wire.pack(msg, mav.seq, mav.srcSystem, mav.srcComponent)
         mav.seq = (mav.seq + 1) % 256
         return frame
 

@@ -166,15 +166,9 @@ def read_datagram(data: bytes, views: bool = False) -> list | None:
     return out
 
 
-def packs(msg: mavlink.MAVLink_message) -> bool:
-    """Whether `pack` takes this message (one of the dialect's)."""
-    return msg._header.msgId in _CODECS  # (not msg.id: a field of some messages)
-
-
 def pack(msg: mavlink.MAVLink_message, seq: int, sys_id: int, comp_id: int) -> bytes:
-    """The unsigned MAVLink 2 frame `msg.pack(mav)` gives for a MAVLink(seq, sys_id, comp_id),
-    for a message that `packs`."""
-    c = _CODECS[msg._header.msgId]
+    """The unsigned MAVLink 2 frame `msg.pack(mav)` gives for a MAVLink(seq, sys_id, comp_id)."""
+    c = _CODECS[msg._header.msgId]  # (not msg.id: a field of some messages)
     values = c.values(msg)
     if c.arrays:
         flat = []

@@ -26,7 +26,7 @@ from numba.core.registry import CPUDispatcher
 
 SITL_DIR = Path(__file__).resolve().parents[1]
 STAMP_NAME = "sitl-kernel-sources"
-PACKAGES = {"numpy": "numpy", "numba": "numba", "pymavlink": "pymavlink", "scipy": "scipy"}  # module: distribution
+PACKAGES = ("numpy", "numba", "pymavlink", "scipy")  # (each module named as its distribution)
 
 
 @dataclass(frozen=True)
@@ -81,7 +81,7 @@ def reach(kernel: CPUDispatcher, root: Path = SITL_DIR) -> Reach:
         source = Path(fn.__code__.co_filename).resolve()
         files.add(source)
         imported, tops = _imports(source)
-        packages.update(tops & PACKAGES.keys())
+        packages.update(tops.intersection(PACKAGES))
         names = _global_names(fn.__code__)
         for name in names:
             value = fn.__globals__.get(name)
@@ -103,7 +103,7 @@ def digest(r: Reach, root: Path = SITL_DIR) -> str:
     for path in sorted(r.files):
         h.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
     for module in sorted(r.packages):
-        h.update(f"{module}=={importlib.metadata.version(PACKAGES[module])}\0".encode())
+        h.update(f"{module}=={importlib.metadata.version(module)}\0".encode())
     return h.hexdigest()
 
 

@@ -64,7 +64,6 @@ def _fields(m):
 def test_pack_is_pymavlinks_frame(wire, msg, seq, sys_id, comp_id):
     mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=comp_id)
     mav.seq = seq
-    assert wire.packs(msg)
     assert wire.pack(msg, seq, sys_id, comp_id) == msg.pack(mav)
 
 
