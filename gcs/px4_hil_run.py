@@ -73,12 +73,8 @@ def run_px4_hil(config: Path, out_dir: Path, timeout_s: float = 600.0, status: S
     mass_kg, max_thrust_n = models.pop()
     out_dir.mkdir(parents=True, exist_ok=True)
     instances = list(range(instance_base, instance_base + n))
-    used: set[int] = set()
-    ports = []
-    for size in (n + 1, 1, 1, 1):  # the SITL's GCS links (payload: base + n), recorder, mocap bind, mocap remote
-        ports.append(free_port_block(size, used))
-        used |= set(range(ports[-1], ports[-1] + size))
-    gcs_bind, gcs_port, mocap_bind, mocap_remote = ports
+    # the SITL's GCS links (payload: base + n), recorder, mocap bind, mocap remote
+    gcs_bind, gcs_port, mocap_bind, mocap_remote = (free_port_block(size) for size in (n + 1, 1, 1, 1))
     payload = doc.get("payload")
     # PX4 instance i is system id i + 1; the payload's id follows them (as the SITL numbers it)
     payload_sys_id = (payload.get("sys_id") or instance_base + n + 1) if payload else None

@@ -137,7 +137,7 @@ def run_on_px4(config: Path, out_dir: Path, timeout_s: float = 600.0, status: St
     world = WorldReference()
     mocap = doc.get("mocap", {})
     mocap_port = free_port_block(1)
-    gcs_port = free_port_block(1, {mocap_port})
+    gcs_port = free_port_block(1)
     px4s: list[Px4Instance] = []
     bridge = recorder = companion = None
     companion_code, wall = None, 0.0
