@@ -113,5 +113,6 @@ def free_port_block(n: int) -> int:
 
 def sitl_port_bases(n: int) -> tuple[int, int, int, int, int, int]:
     """Free, disjoint ports for a SITL of n vehicles: (onboard bind base, onboard remote base,
-    GCS bind base, GCS remote port, mocap bind port, mocap remote port)."""
-    return tuple(free_port_block(size) for size in (n, n, n, 1, 1, 1))
+    GCS bind base, GCS remote port, mocap bind port, mocap remote port). The GCS block has one
+    port more: a payload's own system binds GCS bind base + n."""
+    return tuple(free_port_block(size) for size in (n, n, n + 1, 1, 1, 1))

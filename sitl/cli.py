@@ -63,7 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="serial:///dev/ttyUSB0:921600: the onboard link of the next vehicle (0, 1, ...) on a serial "
                           "line instead of its UDP port (repeatable)")
     run.add_argument("--onboard-remote-base", type=int, metavar="PORT", help="... and sends to PORT+i (14540)")
-    run.add_argument("--gcs-bind-base", type=int, metavar="PORT", help="GCS link of vehicle i binds PORT+i (18570)")
+    run.add_argument("--gcs-bind-base", type=int, metavar="PORT", help="GCS link of vehicle i binds PORT+i, a payload PORT+N (18570)")
     run.add_argument("--gcs-remote-port", type=int, metavar="PORT", help="every GCS link sends to PORT (14550)")
     run.add_argument("--mocap-bind-port", type=int, metavar="PORT", help="motion capture binds PORT (14610)")
     run.add_argument("--mocap-remote-port", type=int, metavar="PORT", help="... and sends to PORT (14620)")

@@ -91,7 +91,7 @@ class Fleet:
         ]
         self.selector = selectors.DefaultSelector()
         self.endpoints: list[VehicleEndpoint] = []
-        self._truth_file = None
+        self._truth_file = self._arms_file = None
         try:
             if self.mocap is not None:
                 self.mocap_link = UdpLink((net.bind_host, scenario.mocap.bind_port), (net.remote_host, scenario.mocap.remote_port))
@@ -105,7 +105,6 @@ class Fleet:
         except OSError:
             self.close()
             raise
-        self._arms_file = None
         if truth_log is not None:
             self._truth_file = open(truth_log, "w", newline="")
             self._truth = csv.writer(self._truth_file)
