@@ -21,7 +21,7 @@ from mavsdk.plugins.action import Action
 from mavsdk.plugins.telemetry import Telemetry
 
 from gcs.ports import sitl_port_bases
-from gcs.processes import stop, wait_until_running
+from gcs.processes import spawn, stop, wait_until_running
 from gcs.progress import StatusLine
 
 HOVER_S = 3.0
@@ -99,7 +99,7 @@ def run_demo(n_vehicles: int, report_dir: Path, speedup: float = 1.0) -> int:
     ]
     print(f"gcs demo: starting {' '.join(cmd[1:])}", flush=True)
     with open(sitl_log, "w") as out:
-        sitl = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT)
+        sitl = spawn(cmd, stdout=out, stderr=subprocess.STDOUT)
     logs = [FlightLog(i + 1) for i in range(n_vehicles)]
     try:
         try:

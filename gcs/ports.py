@@ -9,7 +9,9 @@ PX4) that may first spend minutes compiling. Two things could take it in that wi
   stays reserved with a POSIX record lock on one byte of a per-user lock file, the byte at the
   port's number, until this process exits. The kernel drops the locks of a process that dies,
   so a crash leaves nothing stale. Within this process a cursor moves on past every port handed
-  out, so two calls never give the same port before the range wraps.
+  out, so two calls never give the same port before the range wraps. The cursor starts at a
+  random place, as the kernel's own choice does, so that one run does not take the ports the
+  run before it has just given up (a process of that run still closing could send to them).
 
 A port is handed out only if it is unlocked (or locked by this process) and binds right now.
 """
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 import fcntl
 import os
+import secrets
 import socket
 import tempfile
 from pathlib import Path
@@ -46,13 +49,13 @@ def candidate_ranges(ephemeral: tuple[int, int]) -> list[range]:
 class PortReservations:
     """Blocks of UDP ports on 127.0.0.1 reserved for this process (see the module docstring)."""
 
-    def __init__(self, lock_path: Path, ranges: list[range]):
+    def __init__(self, lock_path: Path, ranges: list[range], start: int | None = None):
         if not ranges:
             raise RuntimeError(f"no UDP ports from {FIRST_PORT} up lie outside the ephemeral range")
         self.ports = [p for r in ranges for p in r]
         self.lock_fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o600)
         self.pid = os.getpid()
-        self.cursor = 0
+        self.cursor = secrets.randbelow(len(self.ports)) if start is None else start
 
     def block(self, n: int) -> int:
         """A base port such that base .. base+n-1 are free, reserved and not handed out before

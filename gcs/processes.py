@@ -1,4 +1,5 @@
-"""The SITL as a child process of a ground tool: waiting for it to run, stopping it.
+"""The SITL, the companion and PX4 as child processes of a ground tool: starting them so that
+they never outlive it, waiting for the SITL to run, stopping them.
 
 A SITL that is alive but has not said `running` yet is waited for (it may be compiling
 its physics kernels on a cold cache), with a progress line; one that exits fails at once
@@ -7,7 +8,9 @@ with its log.
 
 from __future__ import annotations
 
+import ctypes
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -20,6 +23,27 @@ from gcs.progress import StatusLine
 #: physics kernels (80-90 s measured on 2 cores, more with the other core busy). A SITL that
 #: exits fails the run at once.
 STARTUP_TIMEOUT_S = 900.0
+
+
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def spawn(cmd: list[str], **popen_args) -> subprocess.Popen:
+    """subprocess.Popen, with the child sent SIGTERM by the kernel if this process dies first
+    (Linux's PR_SET_PDEATHSIG; elsewhere a plain Popen). A ground tool killed outright (SIGKILL,
+    a crash) then leaves no SITL beaconing, no companion and no PX4 behind to hold its ports
+    or talk to the next run's. Call it from the main thread: the signal follows the thread
+    that started the child."""
+    if not sys.platform.startswith("linux"):
+        return subprocess.Popen(cmd, **popen_args)
+    prctl, parent = ctypes.CDLL(None, use_errno=True).prctl, os.getpid()  # resolved before the fork
+
+    def die_with_parent() -> None:
+        prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+        if os.getppid() != parent:  # the parent died before the call
+            os._exit(1)
+
+    return subprocess.Popen(cmd, preexec_fn=die_with_parent, **popen_args)
 
 
 class ConfigError(ValueError):

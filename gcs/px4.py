@@ -20,6 +20,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from gcs.processes import spawn
+
 ROOT = Path(__file__).resolve().parents[1]
 GCS_PORT_BASE = 18570
 ONBOARD_PORT_BASE = 14580
@@ -64,7 +66,7 @@ class Px4Instance:
         self.log_path = (log_dir or self.workdir) / f"px4-{instance}.log"
         self._log = open(self.log_path, "w")
         child_env = {**os.environ, **(env or {})}
-        self.proc = subprocess.Popen(
+        self.proc = spawn(
             ["sh", str(px4_dir / "run-sih.sh"), str(instance), str(self.workdir), f"{speed:g}"],
             stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=child_env,
             start_new_session=True,

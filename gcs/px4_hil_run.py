@@ -26,7 +26,7 @@ from pathlib import Path
 
 from gcs.manifests import COMPANION_FILE, SITL_FILE, RunManifests
 from gcs.ports import free_port_block
-from gcs.processes import PROGRESS_PERIOD_S, ConfigError, stop, wait_until_running
+from gcs.processes import ConfigError, PROGRESS_PERIOD_S, spawn, stop, wait_until_running
 from gcs.progress import FleetStatus, StatusLine
 from gcs.px4 import GCS_PORT_BASE, Px4Instance
 from gcs.px4_run import ONBOARD_REMOTE_BASE, checked_px4_run, write_overlay
@@ -101,7 +101,7 @@ def run_px4_hil(config: Path, out_dir: Path, timeout_s: float = 600.0, status: S
         # bound before PX4 starts: PX4 opens UDP ports of its own and could take the free one picked
         recorder = TlogRecorder(gcs_port, observer=fleet, start_unix_us=start_unix_us,
                                 peers=tuple(("127.0.0.1", GCS_PORT_BASE + i) for i in instances)).start()
-        sitl = subprocess.Popen(sitl_cmd, stdout=sitl_log, stderr=subprocess.STDOUT)
+        sitl = spawn(sitl_cmd, stdout=sitl_log, stderr=subprocess.STDOUT)
         wait_until_running(sitl, out_dir / "sitl.log", status, "")
         sim_wall0 = time.monotonic()
         for i, v in zip(instances, vehicles):
@@ -112,7 +112,7 @@ def run_px4_hil(config: Path, out_dir: Path, timeout_s: float = 600.0, status: S
             p.wait_ready()
         status.say(f"gcs run: PX4 ready (airframe {mass_kg:g} kg, {max_thrust_n:g} N), starting the companion")
         wall0 = time.monotonic()
-        companion = subprocess.Popen(companion_cmd, stdout=companion_log, stderr=subprocess.STDOUT)
+        companion = spawn(companion_cmd, stdout=companion_log, stderr=subprocess.STDOUT)
         while (companion_code := companion.poll()) is None:
             wall = time.monotonic() - wall0
             if wall > timeout_s or sitl.poll() is not None or any(p.proc.poll() is not None for p in px4s):

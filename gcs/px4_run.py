@@ -31,7 +31,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gcs.manifests import COMPANION_FILE, SITL_FILE
 from gcs.ports import free_port_block
-from gcs.processes import PROGRESS_PERIOD_S, ConfigError, check_scenario, stop
+from gcs.processes import ConfigError, PROGRESS_PERIOD_S, check_scenario, spawn, stop
 from gcs.progress import FleetStatus, StatusLine
 from gcs.px4 import GCS_PORT_BASE, Px4Instance, find_px4
 from gcs.px4_bridge import TRUTH_FIELDS, Px4Bridge, WorldReference
@@ -163,7 +163,7 @@ def run_on_px4(config: Path, out_dir: Path, timeout_s: float = 600.0, status: St
         recorder = TlogRecorder(gcs_port, observer=fleet,
                                 peers=tuple(("127.0.0.1", GCS_PORT_BASE + i) for i in instances)).start()
         bridge.start()
-        companion = subprocess.Popen([
+        companion = spawn([
             sys.executable, "-m", "flightstack", "run", str(overlay), "--log", str(out_dir / "companion.csv"),
             "--manifest", str(out_dir / COMPANION_FILE), "--timeout", str(timeout_s),
             *[a for i in instances for a in ("--connect", f"udpin://127.0.0.1:{ONBOARD_REMOTE_BASE + i}")],

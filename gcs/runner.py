@@ -24,7 +24,7 @@ from pathlib import Path
 from gcs import dual_arm_report, manipulator_report, swing_report
 from gcs.manifests import COMPANION_FILE, SITL_FILE, RunManifests
 from gcs.ports import sitl_port_bases
-from gcs.processes import PROGRESS_PERIOD_S, Interrupted, check_scenario, stop, wait_until_running
+from gcs.processes import Interrupted, PROGRESS_PERIOD_S, check_scenario, spawn, stop, wait_until_running
 from gcs.progress import FleetStatus, StatusLine
 from gcs.report import load_tracks, plot, vehicle_metrics
 from gcs.tlog import TlogRecorder
@@ -192,14 +192,14 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
                             start_unix_us=start_unix_us, observer=fleet).start()
     sitl_log = open(out_dir / "sitl.log", "w")
     companion_log = open(out_dir / "companion.log", "w")
-    sitl = subprocess.Popen(sitl_cmd, stdout=sitl_log, stderr=subprocess.STDOUT)
+    sitl = spawn(sitl_cmd, stdout=sitl_log, stderr=subprocess.STDOUT)
     companion = None
     interrupted: Interrupted | None = None
     try:
         wait_until_running(sitl, out_dir / "sitl.log", status, label)
         status.say(f"gcs run: {label}{config.name}: sitl running ({pace}), starting the companion")
         wall0 = time.monotonic()
-        companion = subprocess.Popen(companion_cmd, stdout=companion_log, stderr=subprocess.STDOUT)
+        companion = spawn(companion_cmd, stdout=companion_log, stderr=subprocess.STDOUT)
         companion_code = _fly(companion, sitl, fleet, status, label, wall0, timeout_s)
         flown = time.monotonic()
         wall = flown - wall0

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
-from gcs.processes import stop
+from gcs.processes import spawn, stop
 from gcs.px4 import Px4Instance
 from tests.conformance.conftest import PX4_DIR, PX4_INSTANCE, once_more_if_px4_starved
 from tests.system.conftest import SitlProcess
@@ -31,7 +31,7 @@ class Console:
     def __init__(self, port: int, folder: Path):
         folder.mkdir()
         self.log = folder / "mavproxy.out"
-        self.proc = subprocess.Popen(
+        self.proc = spawn(
             [sys.executable, MAVPROXY, f"--master=udpout:127.0.0.1:{port}", f"--state-basedir={folder}",
              "--logfile", str(folder / "mav.tlog")],
             stdin=subprocess.PIPE, stdout=open(self.log, "w"), stderr=subprocess.STDOUT, cwd=folder, text=True)

@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from gcs.ports import sitl_port_bases
+from gcs.processes import spawn
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -55,7 +56,7 @@ class SitlProcess:
         self.ports = SitlPorts.allocate(n)
         self.log_path = tmp_path / f"sitl-{self.ports.onboard_bind}.log"
         self._log = open(self.log_path, "w")
-        self.proc = subprocess.Popen(
+        self.proc = spawn(
             [sys.executable, "-m", "sitl", "run", *args, *self.ports.args()],
             stdout=self._log, stderr=subprocess.STDOUT, cwd=ROOT,
         )

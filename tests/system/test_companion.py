@@ -19,6 +19,7 @@ import pytest
 from pymavlink import mavutil
 from scipy.stats import chi2
 
+from gcs.processes import spawn
 from gcs.runner import run_scenario
 
 pytestmark = pytest.mark.slow
@@ -85,7 +86,7 @@ class Companion:
         ports = connect_ports or [sim.ports.onboard_remote + i for i in range(3)]
         self.log = log
         self.out = open(log, "w")
-        self.proc = subprocess.Popen(
+        self.proc = spawn(
             [sys.executable, "-m", "flightstack", "run", str(config), "--mocap", f"udpin://127.0.0.1:{sim.ports.mocap_remote}",
              *[a for p in ports for a in ("--connect", f"udpin://127.0.0.1:{p}")]],
             stdout=self.out, stderr=subprocess.STDOUT, cwd=ROOT,

@@ -16,7 +16,7 @@ HOLDER = textwrap.dedent("""
     from pathlib import Path
     from gcs.ports import PortReservations
     lock, base, size, n = sys.argv[1], *map(int, sys.argv[2:])
-    print(PortReservations(Path(lock), [range(base, base + size)]).block(n), flush=True)
+    print(PortReservations(Path(lock), [range(base, base + size)], start=0).block(n), flush=True)
     sys.stdin.readline()
 """)
 
@@ -34,7 +34,7 @@ def test_ports_lie_outside_the_ephemeral_range():
 
 def test_one_process_never_gets_a_block_twice(tmp_path):
     base = free_port_block(12)
-    ports = PortReservations(tmp_path / "ports.lock", [range(base, base + 12)])
+    ports = PortReservations(tmp_path / "ports.lock", [range(base, base + 12)], start=0)
     blocks = [ports.block(n) for n in (3, 1, 4, 2)]
     spans = [set(range(b, b + n)) for b, n in zip(blocks, (3, 1, 4, 2))]
     assert sum(map(len, spans)) == len(set().union(*spans)) == 10
@@ -42,7 +42,7 @@ def test_one_process_never_gets_a_block_twice(tmp_path):
 
 def test_a_bound_port_is_skipped(tmp_path):
     base = free_port_block(4)
-    ports = PortReservations(tmp_path / "ports.lock", [range(base, base + 4)])
+    ports = PortReservations(tmp_path / "ports.lock", [range(base, base + 4)], start=0)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
         taken.bind(("127.0.0.1", base + 1))
         assert ports.block(2) == base + 2
@@ -58,7 +58,7 @@ def test_another_process_holds_its_block_until_it_exits(tmp_path):
     try:
         held = int(holder.stdout.readline())
         assert held == base
-        ports = PortReservations(lock, [range(base, base + 8)])
+        ports = PortReservations(lock, [range(base, base + 8)], start=0)
         for _ in range(3):  # the holder's block is never handed out, though nothing binds it
             assert ports.block(4) == base + 4
     finally:
