@@ -14,11 +14,12 @@ $(STAMP): pyproject.toml Makefile
 	$(PY) -m pip install --quiet --no-deps mavproxy==1.8.75
 	touch $@
 
-# The SITL's physics kernels and the companion's estimator kernels compiled into numba's cache
-# ahead of the first run (80-90 s and ~5 s on 2 cores; again after a change to them). A run
-# whose cache is cold compiles them at its start instead, and says so. `sitl compile` itself
-# finds which kernels a changed source reaches (a change no kernel reaches: ~2 s).
-$(KERNELS): $(STAMP) $(wildcard sitl/*.py sitl/*/*.py) flightstack/estimation/eskf_kernels.py
+# The SITL's physics kernels compiled into numba's cache ahead of the first run (80-90 s on 2
+# cores; again after a change to them), and the companion's estimator kernels built ahead of
+# time into one extension module (~10 s; a flight then imports no numba). A run whose cache is
+# cold compiles its kernels at its start instead, and says so. `sitl compile` itself finds
+# which kernels a changed source reaches (a change no kernel reaches: ~2 s).
+$(KERNELS): $(STAMP) $(wildcard sitl/*.py sitl/*/*.py) $(wildcard flightstack/estimation/eskf_*.py)
 	$(PY) -m sitl compile
 	$(PY) -m flightstack compile
 	touch $@

@@ -7,7 +7,7 @@
     flightstack wrench configs/scenarios/tether3.toml --out runs/wrench3
     flightstack check x.toml                 validate a scenario file whole (exit 2 naming what is wrong)
     flightstack schema                       the [companion] table's JSON Schema
-    flightstack compile                      compile the estimator's kernels into numba's cache
+    flightstack compile                      build the estimator's kernels ahead of time (else numba's cache)
 
 Exit code 0 when every vehicle landed, 1 when one failed, 2 on a bad
 configuration or when stopped (Ctrl-C / SIGTERM) before the end.
@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     sub.add_parser("schema", help="print the JSON Schema of the [companion] table")
     check = sub.add_parser("check", help="validate a scenario file and exit (0: valid, 2: not)")
     check.add_argument("config", type=Path)
-    sub.add_parser("compile", help="compile the estimator's kernels into numba's cache")
+    sub.add_parser("compile", help="build the estimator's kernels ahead of time (else fill numba's cache)")
     args = parser.parse_args(argv)
     if args.command == "wrench":
         return wrench_command(args.config, args.out)
@@ -62,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"flightstack: configuration error: {exc}", file=sys.stderr)
             return 2
         return 0
-    from flightstack.kernels import compile_kernels  # numba only for a run
+    from flightstack.kernels import compile_kernels, ready_kernels
 
     if args.command == "compile":
         print(f"flightstack: {compile_kernels()}", flush=True)
@@ -76,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
             cfg = config.with_method(cfg, args.controller)
         if args.signing_key:
             cfg = replace(cfg, signing_key_file=config.signing_key_path(args.signing_key, "--signing-key"))
-        print(f"flightstack: {compile_kernels()}", flush=True)
+        print(f"flightstack: {ready_kernels()}", flush=True)
         companion = Companion(cfg, args.log)
     except (config.ConfigError, ValueError) as exc:
         print(f"flightstack: configuration error: {exc}", file=sys.stderr)

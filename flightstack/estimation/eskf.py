@@ -16,7 +16,7 @@ for the error-state Kalman filter" (2017), sec. 5 and 7:
 Motion capture measures p and q: residual [p_m - p, Log(q^-1 (x) q_m)], H
 picks dp and dtheta; the update is the Joseph form, then the error is injected
 into the nominal state and reset to zero. The algebra is compiled
-(`flightstack.estimation.eskf_kernels`).
+(`flightstack.estimation.eskf_kernels`, built ahead of time by `eskf_aot`).
 
 Mocap poses arrive late (stamped with their capture time). As PX4's EKF2 does,
 the filter runs on a delayed time horizon, `delay_s` behind the newest IMU
@@ -47,12 +47,14 @@ from typing import Literal
 
 import numpy as np
 
-from flightstack.estimation import eskf_kernels as kernels
+from flightstack.estimation import eskf_aot
+from flightstack.estimation.eskf_layout import BA_, BG_, IMU_ROW
 from flightstack.geometry import rotation
 from flightstack.schema import Real, Schema, described, real
 from flightstack.topics import ImuSample, PoseMeasurement
 
 GRAVITY_ENU = np.array([0.0, 0.0, -9.80665])
+KERNELS = eskf_aot.load()  # built ahead of time when `flightstack compile` has run, else numba's
 IMU_STALL_S = 0.1  # a pose this far ahead of the newest IMU sample does not wait for the samples before it
 
 
@@ -133,7 +135,7 @@ class Eskf:
             np.zeros(3), np.full(3, n.accel_noise_density**2), np.full(3, n.gyro_noise_density**2),
             np.full(3, n.accel_bias_random_walk**2), np.full(3, n.gyro_bias_random_walk**2),
         ])
-        self._samples = np.zeros((self.BUFFER_ROWS, kernels.IMU_ROW))  # IMU samples newer than the filter state
+        self._samples = np.zeros((self.BUFFER_ROWS, IMU_ROW))  # IMU samples newer than the filter state
         self._first = self._last = 0
         self._F = np.zeros((15, 15))
         self._scratch = np.zeros((15, 15))
@@ -256,7 +258,7 @@ class Eskf:
         span = t_row - self._sample_t_s
         factor = (self._gap[1] if t_row <= self._gap[0] else
                   span / self.imu_period_s if span > 1.5 * self.imu_period_s else 1.0)
-        kernels.propagate(self._x, self.P, f0, f1, f2, w0, w1, w2, dt, GRAVITY_ENU[2], self._q_grown(factor),
+        KERNELS.propagate(self._x, self.P, f0, f1, f2, w0, w1, w2, dt, GRAVITY_ENU[2], self._q_grown(factor),
                           self._F, self._scratch)
         self._t_s = t_s
 
@@ -299,7 +301,7 @@ class Eskf:
                 self._take_sample()
             self._step_to(pose.t_s)
         sp, sa = self._pose_sigmas(pose)
-        nis = kernels.correct(self._x, self.P, pose.position_enu_m, pose.q_enu_flu, sp**2, sa**2, self._scratch)
+        nis = KERNELS.correct(self._x, self.P, pose.position_enu_m, pose.q_enu_flu, sp**2, sa**2, self._scratch)
         self.nis.append(nis)
         return nis
 
@@ -320,14 +322,14 @@ class Eskf:
         x = self._x.copy()
         t = self._t_s
         if self._first < self._last:
-            t = kernels.predict_through(x, t, self._samples, self._first, self._last, GRAVITY_ENU[2])
+            t = KERNELS.predict_through(x, t, self._samples, self._first, self._last, GRAVITY_ENU[2])
         if t_s is not None and t_s > t + 1e-9 and self._last > 0:
             held = self._samples[self._last - 1:self._last].copy()
             held[0, 0] = t_s
-            t = kernels.predict_through(x, t, held, 0, 1, GRAVITY_ENU[2])
+            t = KERNELS.predict_through(x, t, held, 0, 1, GRAVITY_ENU[2])
         return self._output(x, t)
 
     def _output(self, x: np.ndarray, t_s: float) -> StateEstimate:
         gyro = self._last_imu.gyro_flu_rad_s if self._last_imu is not None else np.zeros(3)
-        bg = x[kernels.BG_:]
-        return StateEstimate(t_s, x[0:3], x[3:6], x[6:10], gyro - bg, x[kernels.BA_:kernels.BG_], bg, self.P.copy())
+        bg = x[BG_:]
+        return StateEstimate(t_s, x[0:3], x[3:6], x[6:10], gyro - bg, x[BA_:BG_], bg, self.P.copy())

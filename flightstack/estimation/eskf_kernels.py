@@ -2,14 +2,16 @@
 
 Every IMU sample costs one prediction of the nominal state and of the 15x15 error
 covariance; every pose one correction. In plain Python and filterpy that was ~60 us per
-sample and ~150 us per pose, most of it call overhead on small arrays; compiled with numba
-(`cache=True`: compiled on the first run after a change, loaded afterwards) it is a few us.
+sample and ~150 us per pose, most of it call overhead on small arrays; compiled it is a few
+us. These are numba functions; `eskf_aot` builds them ahead of time into one extension module
+(what a flight loads), and numba compiles them at their first call where that module is
+missing (`cache=True`: compiled on the first run after a change, loaded afterwards). They call
+no BLAS or LAPACK (the innovation covariance is solved through its Cholesky factor in loops),
+so that the module needs numpy alone.
 
-Arrays, all float64: the nominal state `x` = [p (3), v (3), q (4, w first), b_a (3), b_g (3)]
-(ENU world, FLU body); `P` the error covariance over [dp, dv, dtheta, db_a, db_g]; IMU
-samples as rows [t_s, f (3, specific force FLU), w (3, rates FLU)]. J. Sola, "Quaternion
-kinematics for the error-state Kalman filter" (2017), sec. 5 and 7: see `eskf`.
-"""
+Arrays, all float64, laid out as `eskf_layout` says: the nominal state `x`, the error
+covariance `P`, IMU samples as rows. J. Sola, "Quaternion kinematics for the error-state
+Kalman filter" (2017), sec. 5 and 7: see `eskf`."""
 
 from __future__ import annotations
 
@@ -18,12 +20,7 @@ import math
 import numpy as np
 from numba import njit
 
-STATE_SIZE = 16
-P_, V_, Q_, BA_, BG_ = 0, 3, 6, 10, 13
-ERROR_SIZE = 15
-IMU_ROW = 7  # t_s, f (3), w (3)
-#: the error state's positions that a pose measures: dp and dtheta
-MEASURED = (0, 1, 2, 6, 7, 8)
+from flightstack.estimation.eskf_layout import ERROR_SIZE, MEASURED
 
 
 @njit(cache=True)
@@ -137,6 +134,41 @@ def propagate(x, P, f0, f1, f2, w0, w1, w2, dt, g, q_density, F, scratch):
 
 
 @njit(cache=True)
+def _cholesky(S):
+    """The lower Cholesky factor L of a symmetric positive-definite S (S = L L^T)."""
+    m = S.shape[0]
+    L = np.zeros((m, m))
+    for i in range(m):
+        for j in range(i + 1):
+            s = S[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = math.sqrt(s) if i == j else s / L[j, j]
+    return L
+
+
+@njit(cache=True)
+def _forward(L, b, z):
+    """z <- L^-1 b (L lower triangular)."""
+    for i in range(L.shape[0]):
+        s = b[i]
+        for k in range(i):
+            s -= L[i, k] * z[k]
+        z[i] = s / L[i, i]
+
+
+@njit(cache=True)
+def _cholesky_solve(L, b, out):
+    """out <- S^-1 b for S = L L^T: forward, then back substitution (no inverse, no BLAS)."""
+    _forward(L, b, out)
+    for i in range(L.shape[0] - 1, -1, -1):
+        s = out[i]
+        for k in range(i + 1, L.shape[0]):
+            s -= L[k, i] * out[k]
+        out[i] = s / L[i, i]
+
+
+@njit(cache=True)
 def correct(x, P, p_m, q_m, var_p, var_a, scratch):
     """Fuse a pose (position p_m, attitude q_m, variances var_p [m^2], var_a [rad^2]) into x
     and P, Joseph form; returns the NIS. Residual [p_m - p, Log(q^-1 (x) q_m)], H picks dp and
@@ -169,10 +201,19 @@ def correct(x, P, p_m, q_m, var_p, var_a, scratch):
         for j in range(6):
             S[i, j] = PHT[MEASURED[i], j]
         S[i, i] += r[i]
-    SI = np.linalg.inv(S)
-    K = PHT @ SI
-    dx = K @ y
-    nis = y @ (SI @ y)
+    L = _cholesky(S)
+    K = np.empty((n, 6))  # K = P H^T S^-1, row by row: S k_i = (P H^T)_i
+    for i in range(n):
+        _cholesky_solve(L, PHT[i], K[i])
+    dx = np.zeros(n)
+    for i in range(n):
+        for m in range(6):
+            dx[i] += K[i, m] * y[m]
+    z = np.empty(6)
+    _forward(L, y, z)
+    nis = 0.0  # y^T S^-1 y = |L^-1 y|^2
+    for m in range(6):
+        nis += z[m] * z[m]
     IKH = np.eye(n)
     for i in range(n):
         for j in range(6):
