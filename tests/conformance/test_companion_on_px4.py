@@ -48,6 +48,7 @@ def px4_processes(instance: int) -> list[str]:
 def test_the_companion_flies_the_square_on_real_px4(tmp_path, estimate):
     """Takeoff, the offboard square and landing, from PX4 SIH's ground truth as motion capture or
     from PX4's own estimate (ODOMETRY); every process stopped afterwards."""
+    before = set(Path(tempfile.gettempdir()).glob(f"px4-{INSTANCE}-*"))  # a killed run's are not this test's
     result = run_on_px4(SQUARE1, tmp_path, timeout_s=120.0, speed=SPEED, instance_base=INSTANCE, estimate=estimate)
     s = result.summary
     assert result.companion_exit_code == 0 and s["px4_exit_codes"] == [0], (tmp_path / "companion.log").read_text()
@@ -64,7 +65,7 @@ def test_the_companion_flies_the_square_on_real_px4(tmp_path, estimate):
         # corrections shake the flight: 0.36-0.53 m from the reference, 1.0-1.4 m from the truth
         assert flown < 0.8 and vehicle["est_pos_rms_error_m"] < 1.5 and vehicle["pos_rms_error_m"] < 2.0
     assert s["real_time_factor"] > 1.2
-    assert not px4_processes(INSTANCE) and not list(Path(tempfile.gettempdir()).glob(f"px4-{INSTANCE}-*"))
+    assert not px4_processes(INSTANCE) and set(Path(tempfile.gettempdir()).glob(f"px4-{INSTANCE}-*")) <= before
 
 
 @pytest.mark.slow
