@@ -33,7 +33,7 @@ from typing import Callable
 import numpy as np
 
 MODULE = "eskf_aot"
-SOURCES = ("eskf_kernels.py", "eskf_layout.py")
+SOURCES = ("eskf_kernels.py",)  # every function the kernels call is in it, and every constant they read
 #: the kernels a flight calls, with the types it calls them with (C-contiguous float64 arrays)
 SIGNATURES = {
     "propagate": "void(f8[::1], f8[:, ::1], f8, f8, f8, f8, f8, f8, f8, f8, f8[::1], f8[:, ::1], f8[:, ::1])",

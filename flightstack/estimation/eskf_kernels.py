@@ -9,9 +9,10 @@ missing (`cache=True`: compiled on the first run after a change, loaded afterwar
 no BLAS or LAPACK (the innovation covariance is solved through its Cholesky factor in loops),
 so that the module needs numpy alone.
 
-Arrays, all float64, laid out as `eskf_layout` says: the nominal state `x`, the error
-covariance `P`, IMU samples as rows. J. Sola, "Quaternion kinematics for the error-state
-Kalman filter" (2017), sec. 5 and 7: see `eskf`."""
+Arrays, all float64, laid out as `eskf_layout` says (the kernels index them by number): the
+nominal state `x`, the error covariance `P`, IMU samples as rows. J. Sola, "Quaternion
+kinematics for the error-state Kalman filter" (2017), sec. 5 and 7: see `eskf`.
+"""
 
 from __future__ import annotations
 
@@ -20,7 +21,9 @@ import math
 import numpy as np
 from numba import njit
 
-from flightstack.estimation.eskf_layout import ERROR_SIZE, MEASURED
+ERROR_SIZE = 15
+#: the error state's positions that a pose measures: dp and dtheta
+MEASURED = (0, 1, 2, 6, 7, 8)
 
 
 @njit(cache=True)
