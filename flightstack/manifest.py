@@ -4,7 +4,7 @@ ended, as JSON.
 Ground tools read this instead of the process's printed output: the resolved configuration
 (every default filled in), the method, the mission's start and end and what the mission
 records (`Mission.manifest`), each vehicle's outcome, the link's counters, the exit code and
-reason, and the versions that ran.
+reason, which estimator kernels flew, and the versions that ran.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 from flightstack import config
+from flightstack.estimation.eskf import KERNELS
 from flightstack.node import Companion
 
 MANIFEST_FORMAT = 1
@@ -22,7 +23,7 @@ MANIFEST_FORMAT = 1
 
 def versions() -> dict[str, str]:
     out = {"python": platform.python_version()}
-    for package in ("mavbridge", "numpy", "scipy", "pymavlink", "filterpy", "osqp", "casadi", "pydantic"):
+    for package in ("mavbridge", "numpy", "numba", "scipy", "pymavlink", "filterpy", "osqp", "casadi", "pydantic"):
         try:
             out[package] = version(package)
         except PackageNotFoundError:
@@ -64,6 +65,7 @@ def write(path: Path, companion: Companion, config_path: Path, exit_code: int) -
         "impairment": {e.name: dict(e.inbound.counts) for e in companion.link.endpoints if e.inbound is not None},
         "exit_code": exit_code,
         "exit_reason": companion.exit_reason,
+        "estimator_kernels": KERNELS.origin,  # the module built ahead of time, or numba's functions
         "versions": versions(),
     }
     path.write_text(json.dumps(manifest, indent=1) + "\n")

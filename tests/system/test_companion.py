@@ -19,6 +19,8 @@ import pytest
 from pymavlink import mavutil
 from scipy.stats import chi2
 
+from flightstack.estimation import eskf_aot
+from gcs.manifests import RunManifests
 from gcs.processes import spawn
 from gcs.runner import run_scenario
 
@@ -47,6 +49,9 @@ def test_three_vehicles_fly_the_square_in_lockstep_deterministically(tmp_path):
     assert a.companion_exit_code == 0 and a.sitl_exit_code == 0, (tmp_path / "a" / "companion.log").read_text()
     s = a.summary
     assert [v["sysid"] for v in s["vehicles"]] == [1, 2, 3]
+    # the estimator flew from the module `make` built ahead of time (`flightstack compile`)
+    kernels = RunManifests.load(tmp_path / "a").companion["estimator_kernels"]
+    assert kernels.startswith("built ahead of time" if eskf_aot.module_path().exists() else "numba"), kernels
     for v in s["vehicles"]:
         # PID (wn 2 rad/s) with the reference acceleration fed forward: what remains is the
         # attitude loop's lag on a min-jerk square (peak 2.7 m/s^2); 4 cm measured, 10 cm bound
