@@ -109,9 +109,10 @@ def stopped_companion_leaves_px4_holding(folder: Path) -> None:
             hold_ms = gs.position().time_boot_ms
             z0 = gs.position_at(hold_ms + 3000, timeout_s=15.0).z
             z1 = gs.position_at(hold_ms + 7000, timeout_s=15.0).z
-            # in the air: above home (set at arming), as a ground station shows it; PX4's height above its
-            # origin wanders a metre with the barometer (1.24 m once in a fresh clone's make test)
-            assert abs(z1 - z0) < 0.5 and gs.global_position().relative_alt * 1e-3 > 1.5  # holding, in the air
+            # holding, and in the air by PX4's own land detector (its height above home wanders a metre
+            # with the barometer: 1.24 m and 1.42 m of a 2.5 m flight seen in make test runs)
+            state = gs.wait_type("EXTENDED_SYS_STATE", 3.0)
+            assert abs(z1 - z0) < 0.5 and state is not None and state.landed_state == M.MAV_LANDED_STATE_IN_AIR
             # COM_OF_LOSS_T (1 s, times the speed factor in PX4's start script: 2 s of its clock) and a
             # heartbeat (1 Hz by its clock): 2.57 s measured
             assert to_hold_s < 3.5
