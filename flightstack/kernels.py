@@ -43,14 +43,20 @@ def ready_kernels() -> str:
     return f"kernels: {KERNELS.origin}; {_call_once(KERNELS)}"
 
 
-def _call_once(kernels) -> str:
-    """Call every kernel once with the types a flight calls it with; say what numba did."""
-    t0 = time.perf_counter()
+def call_every_kernel(kernels) -> None:
+    """Call every kernel once with the types a flight calls it with (numba's: compiled or loaded
+    now, not in the first estimator step)."""
     x, P, work = np.zeros(STATE_SIZE), np.eye(15), np.zeros((15, 15))
     x[6] = 1.0
     kernels.propagate(x, P, 0.0, 0.0, 9.8, 0.0, 0.0, 0.0, 0.004, -9.8, np.zeros(15), work, work.copy())
     kernels.correct(x, P, np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]), 1e-6, 1e-6, work)
     kernels.predict_through(x, 0.0, np.zeros((1, IMU_ROW)), 0, 1, -9.8)
+
+
+def _call_once(kernels) -> str:
+    """`call_every_kernel` on numba's functions; say what numba did."""
+    t0 = time.perf_counter()
+    call_every_kernel(kernels)
     functions = (kernels.propagate, kernels.correct, kernels.predict_through)
     compiled = sum(sum(k.stats.cache_misses.values()) for k in functions)
     loaded = sum(sum(k.stats.cache_hits.values()) for k in functions)
