@@ -430,14 +430,14 @@ def _constrain(X, P, Xp, Pp, cv, cl, co, taut, on_ground, dX, dXp, mu_out, ws, s
         n_held[0] = kept
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def coupled_derivative(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground, F_ext, dX, dXp, mu_out, ws, star, decide):
     """x' of vehicles and payload with the constraint forces of the taut cables and the ground."""
     _free_derivative(X, W, P, Xp, Pp, on_ground, F_ext, dX, dXp)
     _constrain(X, P, Xp, Pp, cv, cl, co, taut, on_ground, dX, dXp, mu_out, ws, star, decide)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _contacts(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr, dX, dXp, dt, ws, star):
     """Decide, after a step, which cables are taut and whether the payload rests on the
     ground: the velocity-level contact problem of the module docstring, with the free
@@ -581,16 +581,20 @@ def step_coupled(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground_arr, F_ext, dt, n_
             Xp[j] += (dt / 6.0) * (dXp[0, j] + 2.0 * dXp[1, j] + 2.0 * dXp[2, j] + dXp[3, j])
         # switching (module docstring): which constraints act over the next step
         _free_derivative(X, W, P, Xp, Pp, on_ground, F_ext, dX[0], dXp[0])
-        if _contacts(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr, dX[0], dXp[0], dt, ws, star):
+        moved = _contacts(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr, dX[0], dXp[0], dt, ws, star)
+        if moved:
             _project_positions(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr[0], ws)
             _jerk(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr[0], ws)
         if on_ground_arr[0] and Xp[2] > Pp[PP_GROUND_Z]:
             Xp[2] = Pp[PP_GROUND_Z]  # never below the ground
+            moved = True
         for i in range(n):
-            quad._ground_contact(X[i], P[i], F_ext[i])
-        # k1 of the next step, and the multipliers (tensions) at the end of this one
-        coupled_derivative(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground_arr[0], F_ext, dX[0], dXp[0], mu_all,
-                           ws, star, True)
+            moved |= quad._ground_contact(X[i], P[i], F_ext[i])
+        # k1 of the next step, and the multipliers (tensions) at the end of this one (the free
+        # derivative just computed is still that of X unless something above moved it)
+        if moved or on_ground_arr[0] != on_ground:
+            _free_derivative(X, W, P, Xp, Pp, on_ground_arr[0], F_ext, dX[0], dXp[0])
+        _constrain(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr[0], dX[0], dXp[0], mu_all, ws, star, True)
     for k in range(n_cables):
         tension_out[k] = 2.0 * _cable_length(X, Xp, cv, co, k) * mu_all[k]
     tension_out[n_cables] = mu_all[n_cables]
