@@ -364,19 +364,20 @@ class VehicleEndpoint:
             text_id = self._text_id
         return [mavlink.MAVLink_statustext_message(severity, chunk, text_id, seq) for seq, chunk in enumerate(chunks)]
 
-    def send_beacon(self) -> None:
-        """HEARTBEAT on both links plus stamped ATTITUDE and LOCAL_POSITION_NED on the onboard link.
+    def send_beacon(self, gcs: bool = True) -> None:
+        """HEARTBEAT plus stamped ATTITUDE and LOCAL_POSITION_NED on the onboard link, and with
+        gcs a HEARTBEAT on the GCS link.
 
         Sent while lockstep waits for a companion, so that one can join by
         answering the stamp; simulated time does not move meanwhile.
         """
         snapshot = self._snapshot_fn()
         self.onboard.send(streams.heartbeat(snapshot))
-        # on the GCS link from a sequence counter of its own, so that the regular stream (and a
-        # lockstep run's .tlog) is the same however long the wait lasted
-        gcs = self.links[1]
-        gcs.transport.queue(streams.heartbeat(snapshot).pack(self._beacon_mav))
-        self._beacon_mav.seq = (self._beacon_mav.seq + 1) % 256
+        if gcs:
+            # from a sequence counter of its own, so that the regular stream (and a lockstep
+            # run's .tlog) is the same however long the wait lasted
+            self.links[1].transport.queue(streams.heartbeat(snapshot).pack(self._beacon_mav))
+            self._beacon_mav.seq = (self._beacon_mav.seq + 1) % 256
         self.onboard.send(streams.attitude(snapshot))
         self.onboard.send(streams.local_position_ned(snapshot))
         self.onboard.last_stamp_ms = snapshot.time_boot_ms

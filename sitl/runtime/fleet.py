@@ -314,10 +314,11 @@ class Fleet:
                           *world.tool_ned(k), *rod_xyz)
                 self._arms_truth.writerow([t, ids[k], *(repr(float(v)) for v in values)])
 
-    def beacon(self) -> None:
-        """Repeat the current stamped telemetry without advancing time (lockstep, waiting to be joined)."""
+    def beacon(self, gcs: bool = True) -> None:
+        """Repeat the current stamped telemetry without advancing time (lockstep, waiting to be
+        joined); gcs: the GCS links' HEARTBEAT too."""
         for ep in self.endpoints:
-            ep.send_beacon()
+            ep.send_beacon(gcs)
 
     def close(self) -> None:
         self.selector.close()

@@ -13,9 +13,10 @@ SET_POSITION_TARGET_LOCAL_NED whose time_boot_ms equals that telemetry's
 time_boot_ms. A companion joins by sending such a setpoint and leaves when it
 misses `lockstep_timeout_s` of wall time (announced by STATUSTEXT). While not
 every vehicle has a lockstep companion, `lockstep_idle` decides: "wait"
-freezes simulated time and repeats the current stamped telemetry every
-`BEACON_PERIOD_S` so that companions can join (runs are then deterministic
-from t = 0); "run" advances at the `speedup` pace, waiting for those that
+freezes simulated time and repeats the current stamped telemetry on the
+onboard links every `BEACON_PERIOD_S` (a HEARTBEAT on the GCS links every
+`GCS_BEACON_EVERY`th time) so that companions can join at once (runs are then
+deterministic from t = 0); "run" advances at the `speedup` pace, waiting for those that
 have joined. Once time has started, "wait" needs only one vehicle in lockstep:
 a companion that left one vehicle (it gave up on it) does not freeze the
 others; with none left time freezes again until a companion joins (a restarted one).
@@ -42,7 +43,8 @@ from sitl.runtime.fleet import Fleet
 from sitl.scenario import PaceSettings
 
 MAX_LAG_S = 0.25
-BEACON_PERIOD_S = 0.1
+BEACON_PERIOD_S = 0.01  # a joining companion waits for the next one: its start-up counts in a run's wall time
+GCS_BEACON_EVERY = 10  # a ground station sees the waiting vehicles' HEARTBEAT every 0.1 s, as before
 #: the longest single wait for traffic: a signal (which only sets should_stop, and after which
 #: the interrupted wait resumes, PEP 475) is acted on within it, whatever lockstep_timeout_s is
 STOP_CHECK_S = 0.05
@@ -87,7 +89,7 @@ def run(
     end_us = int(duration_s * 1e6) if duration_s > 0 else None
     wall0, sim0 = clock(), fleet.t_us
     sim0_us = fleet.t_us  # before it: every vehicle must join ("wait")
-    next_beacon = wall0
+    next_beacon, beacons = wall0, 0
     spin = Spin()
     while not should_stop() and (end_us is None or fleet.t_us < end_us):
         joined = [bool(ep.answers.peers) for ep in fleet.endpoints] if lockstep else []
@@ -100,8 +102,8 @@ def run(
         if lockstep and pace.lockstep_idle == "wait":
             now = clock()
             if now >= next_beacon:
-                fleet.beacon()
-                next_beacon = now + BEACON_PERIOD_S
+                fleet.beacon(gcs=beacons % GCS_BEACON_EVERY == 0)
+                next_beacon, beacons = now + BEACON_PERIOD_S, beacons + 1
             fleet.poll(max(0.0, min(next_beacon - now, tick_s)))
             wall0, sim0 = clock(), fleet.t_us
             continue

@@ -121,7 +121,7 @@ def test_time_waits_for_the_companion(sitl):
         texts = [m.text for m in seen if m.get_type() == "STATUSTEXT"]
         assert any("did not answer in 0.5 s" in t for t in texts), texts
         frozen = [m for m in seen if m.get_type() == "LOCAL_POSITION_NED" and m.time_boot_ms == max(stamps)]
-        assert len(frozen) >= 10  # the beacon, every 0.1 s
+        assert len(frozen) >= 50  # the beacon, every 10 ms (every 0.1 s would give at most ~20)
         # answering again resumes
         companion.run_until(2.0)
     finally:
