@@ -11,6 +11,7 @@ from __future__ import annotations
 import ctypes
 import json
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -44,6 +45,26 @@ def spawn(cmd: list[str], **popen_args) -> subprocess.Popen:
             os._exit(1)
 
     return subprocess.Popen(cmd, preexec_fn=die_with_parent, **popen_args)
+
+
+def wait_exit(proc: subprocess.Popen, timeout_s: float) -> int | None:
+    """proc's exit code as soon as it exits within timeout_s, else None. On Linux the wait is on
+    a pidfd, which is readable the moment the child exits (Popen.wait(timeout) polls with
+    sleeps growing to 50 ms: a flight's wall time, which ends there, would carry up to that)."""
+    if (code := proc.poll()) is not None:
+        return code
+    try:
+        fd = os.pidfd_open(proc.pid)
+    except (AttributeError, OSError):  # not Linux >= 5.3, or the child is already reaped
+        try:
+            return proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            return None
+    try:
+        select.select([fd], [], [], timeout_s)
+    finally:
+        os.close(fd)
+    return proc.poll()
 
 
 class ConfigError(ValueError):

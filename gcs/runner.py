@@ -24,7 +24,7 @@ from pathlib import Path
 from gcs import dual_arm_report, manipulator_report, swing_report
 from gcs.manifests import COMPANION_FILE, SITL_FILE, RunManifests
 from gcs.ports import sitl_port_bases
-from gcs.processes import Interrupted, PROGRESS_PERIOD_S, check_scenario, spawn, stop, wait_until_running
+from gcs.processes import Interrupted, PROGRESS_PERIOD_S, check_scenario, spawn, stop, wait_exit, wait_until_running
 from gcs.progress import FleetStatus, StatusLine
 from gcs.report import load_tracks, plot, vehicle_metrics
 from gcs.tlog import TlogRecorder
@@ -84,10 +84,8 @@ def _fly(companion: subprocess.Popen, sitl: subprocess.Popen, fleet: FleetStatus
         rtf = view.sim_time_s / wall if wall > 0 else 0.0
         status.show(f"{label}{view.summary()} | t = {view.sim_time_s:.1f} s simulated | x{rtf:.2f} real time | "
                     f"{wall:.0f} s")
-        try:  # returns as soon as it exits (the flight's wall time is measured to ~50 ms, not 0.25 s)
-            return companion.wait(PROGRESS_PERIOD_S)
-        except subprocess.TimeoutExpired:
-            pass
+        if (code := wait_exit(companion, PROGRESS_PERIOD_S)) is not None:  # the moment it exits
+            return code
     return code
 
 

@@ -45,3 +45,17 @@ def test_a_killed_tool_takes_its_child_with_it(how):
     finally:
         if alive(child):
             os.kill(child, signal.SIGKILL)
+
+
+def test_wait_exit_gives_the_code_of_a_child_that_exits_and_none_for_one_that_runs():
+    from gcs.processes import wait_exit
+
+    running = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    quitting = subprocess.Popen([sys.executable, "-c", "import sys, time; time.sleep(0.3); sys.exit(7)"])
+    try:
+        assert wait_exit(running, 0.1) is None
+        assert wait_exit(quitting, 30.0) == 7
+        assert wait_exit(quitting, 0.0) == 7  # reaped already: its code again
+    finally:
+        running.kill()
+        running.wait()
