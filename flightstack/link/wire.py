@@ -114,7 +114,16 @@ def has_text(cls) -> bool:
     return b"c" in bytes(cls.native_format)
 
 
-_CODECS = {msgid: _Codec(msgid, cls) for msgid, cls in mavlink.mavlink_map.items()}
+class _Codecs(dict):
+    """Each message type's `_Codec`, built when it is first needed (a process uses a few dozen of
+    the dialect's ~230: building them all cost ~12 ms of its start-up)."""
+
+    def __missing__(self, msgid: int) -> _Codec:
+        codec = self[msgid] = _Codec(msgid, mavlink.mavlink_map[msgid])
+        return codec
+
+
+_CODECS = _Codecs()
 
 
 def read_datagram(data: bytes, views: bool = False) -> list | None:
