@@ -23,16 +23,34 @@ behind the filter and is thrown the wrong way).
 The Euler-angle accelerations become the body angular acceleration through the
 kinematics w = W(phi, theta) x' (so w' = W x'' + W' x'), which the caller turns into torque
 (I w' + w x I w) as it does the rate loop's output.
+
+One period of the law is a compiled kernel (`fixed_time_step`, ~1 us against ~35 us
+interpreted: the tethered fleets fly it on every vehicle every period); its helpers are
+`register_jitable`, so Python callers run the same arithmetic. Interpreted
+(`fixed_time_step.py_func`) the kernel is the reference tests/property/test_fixed_time_attitude.py
+holds the compiled one to, bit for bit.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from numba import njit
+from numba.extending import register_jitable
 
 from sitl.rotation import Quat, Vec3, q_to_euler
 
 FILTER_SUBSTEPS = 4
+
+#: `FixedTimeAttitudeGains.packed`, what `fixed_time_step` reads
+K_KP, K_KD, K_A1, K_A2, K_B1, K_B2, K_WN, K_ZETA, K_ACC_MAX, K_RATE_MAX = 0, 1, 2, 3, 4, 5, 6, 7, 8, 11
+N_K = 14
+#: the command filter's state: the filtered angles x_d, their rates x_d', 1.0 once started
+S_X_D, S_V_D, S_STARTED = 0, 3, 6
+N_S = 7
 
 
 @dataclass(frozen=True)
@@ -54,15 +72,24 @@ class FixedTimeAttitudeGains:
     def beta2(self) -> float:
         return 2.0 * self.beta1 / (self.beta1 + 1.0)
 
+    @cached_property
+    def packed(self) -> np.ndarray:
+        """The gains as `fixed_time_step` reads them (K_*)."""
+        return np.array([self.kp, self.kd, self.alpha1, self.alpha2, self.beta1, self.beta2, self.filter_wn_rad_s,
+                         self.filter_zeta, *self.filter_acc_max, *self.filter_rate_max], dtype=np.float64)
 
+
+@register_jitable
 def _sig(x: float, a: float) -> float:
     return math.copysign(abs(x) ** a, x)
 
 
+@register_jitable
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
+@register_jitable
 def euler_rates(euler: Vec3, w: Vec3) -> Vec3:
     """x' = W^-1 w: ZYX Euler-angle rates from body rates (FRD)."""
     phi, theta, _ = euler
@@ -71,6 +98,7 @@ def euler_rates(euler: Vec3, w: Vec3) -> Vec3:
     return (p + (q * sp + r * cp) * math.tan(theta), q * cp - r * sp, (q * sp + r * cp) / ct)
 
 
+@register_jitable
 def body_acceleration(euler: Vec3, rates: Vec3, acc: Vec3) -> Vec3:
     """w' = W x'' + W' x' for Euler angles, their rates and accelerations (ZYX)."""
     phi, theta, _ = euler
@@ -84,43 +112,54 @@ def body_acceleration(euler: Vec3, rates: Vec3, acc: Vec3) -> Vec3:
     )
 
 
+@njit(cache=True)
+def fixed_time_step(s, q, rates_frd, q_sp, k, dt):
+    """One period of eq. 33-35 with the command filter: the body angular acceleration for
+    attitude q, body rates rates_frd and setpoint q_sp; s (S_*) is the filter's state, updated
+    in place (started at the current attitude at rest when s[S_STARTED] is 0); k: the gains (K_*)."""
+    euler = q_to_euler(q)
+    tr, tp, ty = q_to_euler(q_sp)
+    if s[S_STARTED] == 0.0:
+        for i in range(3):
+            s[S_X_D + i], s[S_V_D + i] = euler[i], 0.0
+        s[S_STARTED] = 1.0
+    target = (tr, tp, s[S_X_D + 2] + _wrap(ty - s[S_X_D + 2]))  # yaw: the nearest turn
+    wn, zeta = k[K_WN], k[K_ZETA]
+    h = dt / FILTER_SUBSTEPS
+    a_d = [0.0, 0.0, 0.0]
+    for _ in range(FILTER_SUBSTEPS):  # semi-implicit Euler
+        for i in range(3):
+            x_d, v_d = s[S_X_D + i], s[S_V_D + i]
+            a_max = k[K_ACC_MAX + i]
+            # no faster than it can stop at the target with a_max (else it overshoots)
+            v_max = min(k[K_RATE_MAX + i], math.sqrt(2.0 * a_max * abs(target[i] - x_d)) + a_max * h)
+            a_d[i] = max(-a_max, min(a_max, wn * wn * (target[i] - x_d) - 2.0 * zeta * wn * v_d))
+            v = v_d + h * a_d[i]
+            if abs(v) > v_max:  # at the rate limit the acceleration is what reaching it took
+                v = math.copysign(v_max, v)
+                a_d[i] = (v - v_d) / h
+            s[S_V_D + i] = v
+            s[S_X_D + i] = x_d + h * v
+    s[S_X_D + 2] = euler[2] + _wrap(s[S_X_D + 2] - euler[2])  # keep the filter's yaw near the vehicle's
+    x_rates = euler_rates(euler, rates_frd)
+    acc = [0.0, 0.0, 0.0]
+    for i in range(3):
+        e = _wrap(euler[i] - s[S_X_D + i]) if i == 2 else euler[i] - s[S_X_D + i]
+        e_v = x_rates[i] - s[S_V_D + i]
+        acc[i] = (a_d[i] - k[K_KP] * (_sig(e, k[K_A1]) + _sig(e_v, k[K_A2]))
+                  - k[K_KD] * (_sig(e, k[K_B1]) + _sig(e_v, k[K_B2])))
+    return body_acceleration(euler, x_rates, (acc[0], acc[1], acc[2]))
+
+
 class FixedTimeAttitude:
     """Eq. 33-35 with the command filter; `update` returns the body angular acceleration."""
 
     def __init__(self) -> None:
+        self.state = np.zeros(N_S)
         self.reset()
 
     def reset(self) -> None:
-        self._x_d: list[float] | None = None  # filtered angles
-        self._v_d = [0.0, 0.0, 0.0]
+        self.state[S_STARTED] = 0.0  # the filter starts again at the attitude of the next update
 
     def update(self, q: Quat, rates_frd: Vec3, q_sp: Quat, g: FixedTimeAttitudeGains, dt: float) -> Vec3:
-        euler = q_to_euler(q)
-        target = list(q_to_euler(q_sp))
-        if self._x_d is None:
-            self._x_d, self._v_d = list(euler), [0.0, 0.0, 0.0]
-        target[2] = self._x_d[2] + _wrap(target[2] - self._x_d[2])  # yaw: the nearest turn
-        wn, zeta = g.filter_wn_rad_s, g.filter_zeta
-        h = dt / FILTER_SUBSTEPS
-        a_d = [0.0, 0.0, 0.0]
-        for _ in range(FILTER_SUBSTEPS):  # semi-implicit Euler
-            for i in range(3):
-                a_max = g.filter_acc_max[i]
-                # no faster than it can stop at the target with a_max (else it overshoots)
-                v_max = min(g.filter_rate_max[i], math.sqrt(2.0 * a_max * abs(target[i] - self._x_d[i])) + a_max * h)
-                a_d[i] = max(-a_max, min(a_max, wn * wn * (target[i] - self._x_d[i]) - 2.0 * zeta * wn * self._v_d[i]))
-                v = self._v_d[i] + h * a_d[i]
-                if abs(v) > v_max:  # at the rate limit the acceleration is what reaching it took
-                    v = math.copysign(v_max, v)
-                    a_d[i] = (v - self._v_d[i]) / h
-                self._v_d[i] = v
-                self._x_d[i] += h * v
-        self._x_d[2] = euler[2] + _wrap(self._x_d[2] - euler[2])  # keep the filter's yaw near the vehicle's
-        x_rates = euler_rates(euler, rates_frd)
-        acc = []
-        for i in range(3):
-            e = _wrap(euler[i] - self._x_d[i]) if i == 2 else euler[i] - self._x_d[i]
-            e_v = x_rates[i] - self._v_d[i]
-            acc.append(a_d[i] - g.kp * (_sig(e, g.alpha1) + _sig(e_v, g.alpha2))
-                       - g.kd * (_sig(e, g.beta1) + _sig(e_v, g.beta2)))
-        return body_acceleration(euler, x_rates, (acc[0], acc[1], acc[2]))
+        return fixed_time_step(self.state, tuple(q), tuple(rates_frd), tuple(q_sp), g.packed, dt)

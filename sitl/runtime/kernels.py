@@ -19,6 +19,7 @@ import numpy as np
 
 from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.cascade import cascade_fleet
+from sitl.autopilot.fixed_time_attitude import N_K, N_S, fixed_time_step
 from sitl.autopilot.params import Parameters, default_specs
 from sitl.dynamics import cables
 from sitl.dynamics import quadrotor as quad
@@ -30,7 +31,7 @@ from sitl.scenario import SimSettings, default_scenario
 from sitl.sensors.fleet_step import sense_fleet
 
 KERNELS = (quad.step_fleet, quad.rotation_matrix, quad.rotor_wrench, cables.step_coupled, sense_fleet, cascade_fleet,
-           compiled_streams.encode_frames)
+           compiled_streams.encode_frames, fixed_time_step)
 
 
 @dataclass(frozen=True)
@@ -49,8 +50,8 @@ def compile_kernels() -> KernelReport:
     """Compile (or load from numba's cache) every kernel the simulation calls, with the
     argument types it calls them with: by building a `Simulation` of one vehicle carrying a
     payload on one cable (its constructor runs both the vehicle and the coupled kernel once),
-    stepping it once (the sensors' kernel), the control cascade's and the telemetry's kernels
-    and the truth log's helpers on it."""
+    stepping it once (the sensors' kernel), the control cascade's, the telemetry's and the
+    fixed-time attitude law's kernels and the truth log's helpers on it."""
     t0 = time.perf_counter()
     flush_stale(KERNELS)
     sim_cfg = SimSettings()
@@ -63,6 +64,8 @@ def compile_kernels() -> KernelReport:
     sim.step()  # the sensors' kernel
     autopilot.cascade.bank.run()  # the control cascade's (nothing is asked of it on the ground: loaded, not run)
     compiled_streams.FrameWriter().frames(np.zeros(compiled_streams.N_R), [0], 0, 1, 1)  # the telemetry's
+    q = (1.0, 0.0, 0.0, 0.0)
+    fixed_time_step(np.zeros(N_S), q, (0.0, 0.0, 0.0), q, np.ones(N_K), 0.004)  # paper 000's attitude law's
     return KernelReport(time.perf_counter() - t0, sum(sum(k.stats.cache_misses.values()) for k in KERNELS),
                         sum(sum(k.stats.cache_hits.values()) for k in KERNELS), KERNELS[0].stats.cache_path)
 
