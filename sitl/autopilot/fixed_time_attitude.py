@@ -24,7 +24,7 @@ The Euler-angle accelerations become the body angular acceleration through the
 kinematics w = W(phi, theta) x' (so w' = W x'' + W' x'), which the caller turns into torque
 (I w' + w x I w) as it does the rate loop's output.
 
-One period of the law is a compiled kernel (`fixed_time_step`, ~1 us against ~35 us
+One period of the law is a compiled kernel (`fixed_time_step`, 1.1 us against 10.8 us
 interpreted: the tethered fleets fly it on every vehicle every period); its helpers are
 `register_jitable`, so Python callers run the same arithmetic. Interpreted
 (`fixed_time_step.py_func`) the kernel is the reference tests/property/test_fixed_time_attitude.py
