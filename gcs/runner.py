@@ -76,7 +76,7 @@ def _fly(companion: subprocess.Popen, sitl: subprocess.Popen, fleet: FleetStatus
          wall0: float, timeout_s: float) -> int:
     """Wait for the companion to finish, showing the fleet's phase, simulated time and speed;
     stop it when timeout_s passes or the SITL exits under it. Returns its exit code."""
-    while (code := companion.poll()) is None:
+    while True:
         wall = time.monotonic() - wall0
         if wall > timeout_s or sitl.poll() is not None:
             return stop(companion)
@@ -86,7 +86,6 @@ def _fly(companion: subprocess.Popen, sitl: subprocess.Popen, fleet: FleetStatus
                     f"{wall:.0f} s")
         if (code := wait_exit(companion, PROGRESS_PERIOD_S)) is not None:  # the moment it exits
             return code
-    return code
 
 
 def _transport_report(run: RunManifests, tracks, out_dir: Path) -> dict:

@@ -364,7 +364,7 @@ class VehicleEndpoint:
             text_id = self._text_id
         return [mavlink.MAVLink_statustext_message(severity, chunk, text_id, seq) for seq, chunk in enumerate(chunks)]
 
-    def send_beacon(self, gcs: bool = True) -> None:
+    def send_beacon(self, gcs: bool) -> None:
         """HEARTBEAT plus stamped ATTITUDE and LOCAL_POSITION_NED on the onboard link, and with
         gcs a HEARTBEAT on the GCS link.
 

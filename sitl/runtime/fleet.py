@@ -314,7 +314,7 @@ class Fleet:
                           *world.tool_ned(k), *rod_xyz)
                 self._arms_truth.writerow([t, ids[k], *(repr(float(v)) for v in values)])
 
-    def beacon(self, gcs: bool = True) -> None:
+    def beacon(self, gcs: bool) -> None:
         """Repeat the current stamped telemetry without advancing time (lockstep, waiting to be
         joined); gcs: the GCS links' HEARTBEAT too."""
         for ep in self.endpoints:
