@@ -320,8 +320,12 @@ def test_the_loss_failsafes_and_the_sticks_fly_the_same(vehicles):
         gs.repeat(sticks(gs))
         gs.collect(1.0)
         log.append((gs.set_mode(POSCTL), gs.settle_beat().main_mode))
-        start = gs.position()
+        # from the first position stamped at or after the vehicle's clock when the sticks went
+        # (what was waiting read first): the next position to arrive may be one a starved ground
+        # station had left waiting, and time before the sticks would count as theirs
+        sticks_ms = gs.clock_s() * 1e3
         gs.repeat(sticks(gs, 800))
+        start = gs.position_at(sticks_ms, timeout_s=2.0)
         end = gs.position_at(start.time_boot_ms + 4000, timeout_s=12.0)
         moved_m = end.x - start.x
         gs.repeat(None)
