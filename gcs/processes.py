@@ -11,6 +11,7 @@ from __future__ import annotations
 import ctypes
 import json
 import os
+import re
 import select
 import signal
 import subprocess
@@ -123,10 +124,15 @@ def stop(proc: subprocess.Popen, timeout_s: float = 10.0) -> int:
     return proc.returncode
 
 
-def wait_until_running(sitl: subprocess.Popen, log: Path, status: StatusLine, label: str) -> None:
-    """Until the SITL says "running", with a progress line; its log if it exits first."""
+#: the SITL's line when it starts running, with the instant on the machine's monotonic clock
+RUNNING = re.compile(r"sitl: running \(monotonic clock ([0-9.]+) s\)")
+
+
+def wait_until_running(sitl: subprocess.Popen, log: Path, status: StatusLine, label: str) -> float:
+    """Until the SITL says "running", with a progress line; its log if it exits first. Returns
+    the instant it began running, on the monotonic clock (`time.monotonic`: this process's too)."""
     t0 = time.monotonic()
-    while "sitl: running" not in (text := log.read_text()):
+    while (running := RUNNING.search(text := log.read_text())) is None:
         waited = time.monotonic() - t0
         if sitl.poll() is not None:
             raise RuntimeError(f"sitl exited with {sitl.returncode} before it ran:\n{text}")
@@ -137,3 +143,4 @@ def wait_until_running(sitl: subprocess.Popen, log: Path, status: StatusLine, la
             doing = "opening its links"
         status.show(f"{label}starting: sitl {doing} ({waited:.0f} s; a first run compiles for one to two minutes)")
         time.sleep(PROGRESS_PERIOD_S)
+    return float(running.group(1))

@@ -193,10 +193,13 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
     companion = None
     interrupted: Interrupted | None = None
     try:
-        wait_until_running(sitl, out_dir / "sitl.log", status, label)
-        status.say(f"gcs run: {label}{config.name}: sitl running ({pace}), starting the companion")
-        wall0 = time.monotonic()
+        # the companion starts alongside: its imports and set-up (~0.5 s) overlap the SITL's
+        # start-up, and it waits for the vehicles' telemetry (on their clocks: no timeout runs)
+        companion_started = time.monotonic()
         companion = spawn(companion_cmd, stdout=companion_log, stderr=subprocess.STDOUT)
+        running = wait_until_running(sitl, out_dir / "sitl.log", status, label)
+        status.say(f"gcs run: {label}{config.name}: sitl running ({pace}), the companion started alongside")
+        wall0 = max(running, companion_started)  # the flight can begin from here
         companion_code = _fly(companion, sitl, fleet, status, label, wall0, timeout_s)
         flown = time.monotonic()
         wall = flown - wall0
@@ -226,7 +229,7 @@ def run_scenario(config: Path, out_dir: Path, pace: str = "lockstep", timeout_s:
             "start_time_unix_s": start_unix_us * 1e-6,
             "start_time_utc": datetime.fromtimestamp(start_unix_us * 1e-6, timezone.utc).isoformat(),
             "sim_time_s": sim_s,
-            "wall_time_s": round(wall, 3),  # from the companion's start to its end
+            "wall_time_s": round(wall, 3),  # from the SITL running (and the companion started) to the companion's end
             "real_time_factor": round(sim_s / wall, 3) if wall > 0 else None,
             "companion_exit_code": companion_code,
             "sitl_exit_code": sitl_code,

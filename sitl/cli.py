@@ -249,7 +249,9 @@ def run(args) -> int:
         m = scenario.mocap
         print(f"sitl: mocap {net.bind_host}:{m.bind_port} -> {m.remote_port}, {m.rate_hz:g} Hz, "
               f"{m.position_noise_m * 1000:g} mm, latency {m.latency_s * 1000:g} ms", flush=True)
-    print("sitl: running", flush=True)
+    # the instant on the machine's monotonic clock (CLOCK_MONOTONIC: every process's): `gcs run`
+    # times the flight from it when the companion was started alongside
+    print(f"sitl: running (monotonic clock {time.monotonic():.6f} s)", flush=True)
     gc.freeze()  # what start-up built stays: the collector no longer scans it (a full pass was ~0.1 s mid-flight)
     wall0 = time.perf_counter()
     try:

@@ -63,5 +63,5 @@ def test_every_entry_point_refuses_a_broken_file_and_starts_nothing(tmp_path, na
         assert result.returncode == 2, f"{tool}: exit {result.returncode}\n{said}"
         assert re.search(needle, said), f"{tool} did not name the field ({needle}):\n{said}"
         assert "broken.toml" in said  # the file, then the field
-        assert "sitl: running" not in said and "starting the companion" not in said and " vehicle(s) on " not in said
+        assert "sitl: running" not in said and "the companion started alongside" not in said and " vehicle(s) on " not in said
         assert not out.exists(), f"{tool} left {sorted(p.name for p in out.rglob('*'))}"
