@@ -23,7 +23,7 @@ udpout): on udpin the peer is whoever spoke first, and the key travels in clear.
 from __future__ import annotations
 
 import os
-import selectors
+import select
 import socket
 import termios
 import time
@@ -133,11 +133,14 @@ class MavlinkLink:
         self.endpoints = [Endpoint(n, u) for n, u in zip(names, urls, strict=True)]
         self.mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=comp_id)
         self.counters: Counter[str] = Counter()
-        # epoll where there is one: a poll of a fleet's dozen sockets in ~2 us, against ~5 us for
-        # select(), called every pass and while the companion polls for the next telemetry
-        self._selector = selectors.DefaultSelector()
+        # epoll itself (Linux), not through `selectors`: a poll of the fleet's sockets in ~0.8 us
+        # with nothing waiting, against ~1.7 us (and ~5 us for select()), called every pass and
+        # while the companion polls for the next telemetry
+        self._epoll = select.epoll()
+        self._endpoint_of_fd = {}
         for i, e in enumerate(self.endpoints):
-            self._selector.register(e.sock, selectors.EVENT_READ, i)
+            self._epoll.register(e.sock.fileno(), select.EPOLLIN)
+            self._endpoint_of_fd[e.sock.fileno()] = i
         self.key: SigningKey | None = None
         self.verifier: Verifier | None = None
         self._wall_s = time.time
@@ -179,7 +182,10 @@ class MavlinkLink:
 
     def ready(self, timeout_s: float) -> list[int]:
         """The endpoints with something waiting, in index order (waiting up to timeout_s)."""
-        return sorted(key.data for key, _ in self._selector.select(max(0.0, timeout_s)))
+        events = self._epoll.poll(max(0.0, timeout_s))
+        if len(events) < 2:  # the usual case: nothing to sort
+            return [self._endpoint_of_fd[fd] for fd, _ in events]
+        return sorted(self._endpoint_of_fd[fd] for fd, _ in events)
 
     def receive(self, i: int) -> list[Received]:
         """Everything waiting on endpoint i, decoded, in arrival order."""
@@ -285,6 +291,6 @@ class MavlinkLink:
         return msgs
 
     def close(self) -> None:
-        self._selector.close()
+        self._epoll.close()
         for e in self.endpoints:
             e.close()

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import csv
 import math
-import selectors
+import select
 import time
 from pathlib import Path
 
@@ -89,7 +89,10 @@ class Fleet:
             Home(*scenario.home.to_global(ve.start_ned_m[0], ve.start_ned_m[1]), scenario.home.alt_amsl_m)
             for ve in scenario.vehicles
         ]
-        self.selector = selectors.DefaultSelector()
+        # epoll itself (Linux), not through `selectors`: ~1 us less a poll, and the lockstep wait polls
+        # for each answer
+        self._epoll = select.epoll()
+        self._link_of_fd: dict[int, tuple] = {}
         self.endpoints: list[VehicleEndpoint] = []
         self._truth_file = self._arms_file = None
         try:
@@ -149,7 +152,8 @@ class Fleet:
                                  lambda tau, k=i: self.sim.world.command_torques(k, tau))
             self.endpoints.append(ep)
             for link in ep.links:
-                self.selector.register(link.transport, selectors.EVENT_READ, (ep, link))
+                self._epoll.register(link.transport.fileno(), select.EPOLLIN)
+                self._link_of_fd[link.transport.fileno()] = (ep, link)
 
     def _impair_links(self) -> None:
         """[network.impairment]: each direction of each link given, its own seeded draws. The
@@ -209,8 +213,8 @@ class Fleet:
     def poll(self, timeout_s: float) -> int:
         """Handle every datagram that arrives within timeout_s (0: only those waiting)."""
         handled = 0
-        for key, _ in self.selector.select(max(0.0, timeout_s)):
-            ep, link = key.data
+        for fd, _ in self._epoll.poll(max(0.0, timeout_s)):
+            ep, link = self._link_of_fd[fd]
             for data, addr, arrived_s in link.transport.receive():
                 ep.handle(link, data, addr, self.sim.t_us, arrived_s)
                 handled += 1
@@ -321,7 +325,7 @@ class Fleet:
             ep.send_beacon(gcs)
 
     def close(self) -> None:
-        self.selector.close()
+        self._epoll.close()
         for ep in self.endpoints:
             for link in ep.links:
                 link.transport.close()

@@ -60,6 +60,7 @@ class Px4HilFleet(Fleet):
         s = self.scenario
         net, sensors, tick_us = s.network, s.sensors, self.sim.tick_us
         self.px4_links: list[Px4SimulatorLink] = []  # kept as they open, so that close() closes each
+        self.selector = selectors.DefaultSelector()  # PX4's TCP links: a server, then its connection
         for i in range(len(s.vehicles)):
             self.px4_links.append(Px4SimulatorLink((net.bind_host, net.px4_sim_port_base + i)))
             self.selector.register(self.px4_links[i].server, selectors.EVENT_READ, i)
@@ -168,6 +169,8 @@ class Px4HilFleet(Fleet):
     def close(self) -> None:
         for link in getattr(self, "px4_links", ()):
             link.close()
+        if hasattr(self, "selector"):
+            self.selector.close()
         super().close()
 
 
