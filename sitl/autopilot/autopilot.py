@@ -456,10 +456,10 @@ class Autopilot:
     def begin_tick(self, est: Estimate) -> tuple[float, float, float, float] | None:
         """The commander's part of a control period: the rotor speed commands if the loops do
         not run (disarmed, idle on the ground), else None with this period's request in the
-        cascade row, for `finish_tick` once the bank has run. A command handled in between (in
-        lockstep: after this vehicle's answer, before the period's physics) acts from the next
-        period, as when the whole tick ran at once, except that a loop reset it causes
-        (arming, OFFBOARD's entry, a disarm) already applies to this period's run."""
+        cascade row, for `finish_tick` once the bank has run. A command handled in between (a
+        fleet's bank runs with the period's physics unless lockstep ran this row at the answer)
+        acts from the next period, as when the whole tick ran at once, except that a loop reset
+        it causes (arming, OFFBOARD's entry, a disarm) already applies to this period's run."""
         self.t_us = est.t_us
         self._est = est
         if self.params.version != self._params_version:

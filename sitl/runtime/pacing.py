@@ -122,8 +122,9 @@ def run(
 
 def _wait_for_lockstep(fleet: Fleet, timeout_s: float, clock, should_stop, spin: Spin) -> None:
     """Wait for every lockstep companion's answer; a vehicle whose companions have all answered
-    runs its autopilot for the next period at once (`Simulation.tick`), while the others'
-    companions are still working: the two processes then overlap instead of taking turns."""
+    runs its autopilot (commander and cascade) for the next period at once (`Simulation.tick`),
+    while the others' companions are still working: the two processes then overlap instead of
+    taking turns."""
     start = clock()
     while not should_stop():
         pending = []
@@ -136,7 +137,7 @@ def _wait_for_lockstep(fleet: Fleet, timeout_s: float, clock, should_stop, spin:
                 pending += [(ep, addr) for addr in waiting]
             elif ep.answers.peers:
                 ep.release(fleet.t_us)  # an impaired link's setpoints due now, before the autopilot runs
-                fleet.sim.tick(i)
+                fleet.sim.tick(i, cascade_now=True)
         if not pending:
             return
         remaining = start + timeout_s - clock()

@@ -275,14 +275,19 @@ class Simulation:
         """Whether vehicle i's autopilot has already run for the coming period."""
         return self._ticked[i]
 
-    def tick(self, i: int) -> None:
+    def tick(self, i: int, cascade_now: bool = False) -> None:
         """Run vehicle i's autopilot's commander for the coming period, once its inputs are in (in
         lockstep, as soon as its companion has answered: the others' answers need not be waited
-        for); its control cascade runs with the fleet's, in `step_physics`."""
+        for); its control cascade runs with the fleet's, in `step_physics`, or with cascade_now
+        at once (lockstep: while the other vehicles' companions are still working, so that only
+        the last vehicle's is left for the period's physics to wait for)."""
         if not self._ticked[i]:
             ap = self.autopilots[i]
             ap.t_us = self.t_us
             w = ap.begin_tick(self.estimates[i])
+            if w is None and cascade_now:
+                ap.cascade.bank.run()  # this row alone: the rows already run are IDLE
+                w = ap.finish_tick()
             if w is None:
                 self._pending.append(i)
             else:
