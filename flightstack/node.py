@@ -101,6 +101,8 @@ class Companion:
         self._clock_ref: int | None = None
         self.mission_started = False
         self._fleet_updated_s = -math.inf  # the fleet clock of the last fleet update (one clock)
+        self._fleet_stamps_ms: tuple[int, int] | None = None  # the newest stamp then, and its step from the one before
+        self._prepared_ms: int | None = None  # the stamp `_prepare_next_period` last prepared for
         self.mission_t0_s: float | None = None
         self.exit_reason = "not run"
         self.log_fields = VEHICLE_FIELDS + self.mission.log_columns()
@@ -150,8 +152,12 @@ class Companion:
         wall time (so that `run` checks for a signal)."""
         served: set[int] = set()
         end = time.monotonic() + PASS_S
-        if self._rows and (len(self._rows) >= self._rows_held_max or not self.link.ready(0.0)):
-            self._flush_log()  # nothing to answer (or a second's rows held): the time to write the log
+        if not self.link.ready(0.0):  # nothing to answer: the time for the next period's work, and the log's
+            self._prepare_next_period()
+            if self._rows:
+                self._flush_log()
+        elif len(self._rows) >= self._rows_held_max:
+            self._flush_log()  # a second's rows held
         ready = self._spin.ready(self.link.ready, timeout_s)
         while ready:
             # the SITL sends a period's poses before its telemetry: with a vehicle's telemetry
@@ -214,8 +220,21 @@ class Companion:
         # (all() from the last vehicle: in lockstep the vehicles are served in order, the last one last)
         elif fleet_now > self._fleet_updated_s and all(a.now == fleet_now for a in reversed(self.agents) if not a.finished):
             self._fleet_updated_s = fleet_now
+            newest = max(stamps)
+            self._fleet_stamps_ms = (newest, newest - self._fleet_stamps_ms[0] if self._fleet_stamps_ms else 0)
             self._fleet_policy()
             self.mission.fleet_update(fleet_now, self.agents)
+
+    def _prepare_next_period(self) -> None:
+        """The mission's work for the next period (`Mission.prepare`), once the fleet has
+        completed one, at the time it will come with if the stamps go on in the same steps (in
+        lockstep they do; a wrong guess costs the work and nothing else). One shared clock only."""
+        if self._fleet_stamps_ms is None or self._fleet_stamps_ms[0] == self._prepared_ms:
+            return
+        newest, step = self._fleet_stamps_ms
+        self._prepared_ms = newest
+        if step > 0:
+            self.mission.prepare((newest + step) * 1e-3)  # as `_fleet_clocks` gives a stamp
 
     def _fleet_policy(self) -> None:
         """A coupled fleet (a tethered payload, `Mission.coupled`) takes off only when every vehicle

@@ -112,6 +112,10 @@ class Mission(Protocol):
 
     def fleet_update(self, now_s: float, vehicles: Sequence[FlyingVehicle]) -> None: ...
 
+    def prepare(self, t_s: float) -> None:
+        """Work the control period at t_s will need, done while the companion waits for its
+        telemetry (a cache warmed: it must not change what any call returns)."""
+
     def messages(self, vehicle: FlyingVehicle) -> list: ...
 
     def log_columns(self) -> tuple[str, ...]: ...
@@ -165,6 +169,9 @@ class MissionBase:
         return reference
 
     def fleet_update(self, now_s: float, vehicles: Sequence[FlyingVehicle]) -> None:
+        pass
+
+    def prepare(self, t_s: float) -> None:
         pass
 
     def messages(self, vehicle: FlyingVehicle) -> list:

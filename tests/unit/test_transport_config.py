@@ -136,3 +136,37 @@ def test_bad_swing_tables_name_the_field(tmp_path, second, extra, message):
     p.write_text(text)
     with pytest.raises(config.ConfigError, match=message):
         config.load(p)
+
+
+def test_prepare_changes_no_reference_bit_for_bit():
+    """`TransportMission.prepare` (the companion's work for the next period while it waits) only
+    warms the plan's cache: every vehicle's reference at every time is the same float with or
+    without it, whether it guessed the time asked for or another."""
+    from types import SimpleNamespace
+
+    from flightstack.control.base import Reference
+    from flightstack.missions import FleetSettings
+    from flightstack.missions.transport.mission import TransportMission
+
+    cfg = config.load(SCENARIOS / "tether3.toml")
+    fleet = FleetSettings(cfg.n_vehicles, cfg.companion.control_rate_hz, SCENARIOS)
+
+    def started() -> TransportMission:
+        mission = TransportMission(cfg.mission, fleet, lambda text: None)
+        vehicles = [SimpleNamespace(index=i, vehicle=SimpleNamespace(mass_kg=cfg.mission.vehicle_mass_kg,
+                                                                     thrust_max_n=cfg.mission.thrust_max_n),
+                                    hold=Reference(np.array([2.0 * i, 0.0, 2.0]), np.zeros(3), np.zeros(3), 0.0),
+                                    log=lambda text: None) for i in range(cfg.n_vehicles)]
+        mission.start(vehicles, 10.0)
+        return mission
+
+    def bits(r: Reference) -> list:
+        return [np.asarray(v, float).tobytes() for v in (r.position_enu_m, r.velocity_enu_m_s, r.acceleration_enu_m_s2)]
+
+    plain, prepared = started(), started()
+    times = [10.0 + k * 0.004 for k in range(0, int((plain.end_s - 10.0) / 0.004), 37)]
+    assert len(times) > 100 and any(0.0 <= t - 10.0 - cfg.mission.approach_s <= plain.plan.end_s for t in times)
+    for k, t in enumerate(times):
+        prepared.prepare(t if k % 3 else t + 0.004)  # right, or a wrong guess
+        for i in range(cfg.n_vehicles):
+            assert bits(prepared.reference(i, t)) == bits(plain.reference(i, t)), (i, t)
