@@ -21,6 +21,7 @@ class SquareMission(MissionBase):
         self.cfg = cfg
         self._traj: WaypointTrajectory | None = None
         self._offsets: dict[int, tuple[np.ndarray, float]] = {}  # vehicle -> (offset, yaw)
+        self._centre_at: tuple[float, Reference] | None = None  # the newest instant's centre reference
 
     def start(self, vehicles: Sequence[FlyingVehicle], t0: float) -> float:
         m = self.cfg
@@ -35,8 +36,19 @@ class SquareMission(MissionBase):
 
     def reference(self, i: int, t: float) -> Reference:
         offset, yaw = self._offsets[i]
-        r = self._traj.at(t, offset)
-        return Reference(r.position_enu_m, r.velocity_enu_m_s, r.acceleration_enu_m_s2, yaw)
+        r = self._centre(t)
+        return Reference(r.position_enu_m + offset, r.velocity_enu_m_s.copy(), r.acceleration_enu_m_s2.copy(), yaw)
+
+    def prepare(self, t_s: float) -> None:
+        if self._traj is not None:
+            self._centre(t_s)
+
+    def _centre(self, t: float) -> Reference:
+        """The square's centre at t: every vehicle asks for the same instant each period (kept
+        for the newest; `prepare` evaluates it while the companion waits)."""
+        if self._centre_at is None or self._centre_at[0] != t:
+            self._centre_at = (t, self._traj.at(t))
+        return self._centre_at[1]
 
 
 MISSION = SquareMission
