@@ -3,7 +3,8 @@
 ATTITUDE, ATTITUDE_QUATERNION, GLOBAL_POSITION_INT, LOCAL_POSITION_NED, ATTITUDE_TARGET,
 POSITION_TARGET_LOCAL_NED, SERVO_OUTPUT_RAW and HIGHRES_IMU are most of what a vehicle sends
 (the GCS link sends the first seven at 50 Hz, the onboard link the first four at 30-100 Hz and
-HIGHRES_IMU at the rate a companion asks for: every period in the lockstep loop).
+HIGHRES_IMU at the rate a companion asks for: every period in the lockstep loop); ODOMETRY,
+ALTITUDE and TIMESYNC (the onboard link's at 30, 10 and 10 Hz) are most of the rest.
 `encode_frames` computes their fields from a snapshot's row (`snapshot_row`) as
 `sitl.mavlink.streams`' encoders do and writes each as the unsigned MAVLink 2 frame
 `sitl.mavlink.wire.pack` gives: fields in wire order, the payload's trailing zeros dropped,
@@ -32,10 +33,12 @@ M = mavlink
 MESSAGES = (M.MAVLink_attitude_message, M.MAVLink_attitude_quaternion_message, M.MAVLink_global_position_int_message,
             M.MAVLink_local_position_ned_message, M.MAVLink_attitude_target_message,
             M.MAVLink_position_target_local_ned_message, M.MAVLink_servo_output_raw_message,
-            M.MAVLink_highres_imu_message)
+            M.MAVLink_highres_imu_message, M.MAVLink_odometry_message, M.MAVLink_altitude_message,
+            M.MAVLink_timesync_message)
 SLOT = {cls.id: k for k, cls in enumerate(MESSAGES)}
 (ATTITUDE, ATTITUDE_QUATERNION, GLOBAL_POSITION_INT, LOCAL_POSITION_NED, ATTITUDE_TARGET, POSITION_TARGET, SERVO,
- HIGHRES_IMU) = range(8)  # a slot takes 3 bits of `encode_frames`' slots
+ HIGHRES_IMU, ODOMETRY, ALTITUDE, TIMESYNC) = range(11)
+SLOT_BITS = 4  # a slot's bits in `encode_frames`' slots (a link's due ones fit an int64)
 
 #: a snapshot's row (`snapshot_row`)
 R_T_US, R_POS, R_VEL, R_Q, R_RATES = 0, 1, 4, 7, 11
@@ -49,7 +52,7 @@ N_R = 58
 
 _CODES = {"B": 0, "b": 1, "H": 2, "h": 3, "I": 4, "i": 5, "Q": 6, "q": 7, "f": 8, "d": 9}
 _SIZES = np.array([1, 1, 2, 2, 4, 4, 8, 8, 4, 8], dtype=np.int64)
-MAX_FIELDS = 24  # elements (array members counted one by one) of the largest message here
+MAX_FIELDS = max(sum(cls.lengths) for cls in MESSAGES)  # elements (array members one by one) of the largest
 
 
 def _layout(cls) -> tuple[list[int], list[int]]:
@@ -156,6 +159,24 @@ def _values(slot, r, vals):
             vals[9 + k] = r[R_PT_ACC + k] if has else math.nan
         vals[12] = r[R_PT_YAW] if has else math.nan
         vals[13] = r[R_PT_YAWSPEED] if has else math.nan
+    elif slot == ODOMETRY:
+        vals[0], vals[1], vals[2] = r[R_T_US], float(mavlink.MAV_FRAME_LOCAL_NED), float(mavlink.MAV_FRAME_BODY_FRD)
+        q = (r[R_Q], r[R_Q + 1], r[R_Q + 2], r[R_Q + 3])
+        vb = q_rotate_inv(q, (r[R_VEL], r[R_VEL + 1], r[R_VEL + 2]))
+        for k in range(3):
+            vals[3 + k], vals[10 + k], vals[13 + k] = r[R_POS + k], vb[k], r[R_RATES + k]
+        for k in range(4):
+            vals[6 + k] = q[k]
+        for k in range(42):  # the covariances unknown: NaN first, as MAVLink says, then zeros
+            vals[16 + k] = math.nan if k % 21 == 0 else 0.0
+        vals[58], vals[59], vals[60] = 0.0, float(mavlink.MAV_ESTIMATOR_TYPE_AUTOPILOT), 100.0
+    elif slot == ALTITUDE:
+        alt = r[R_GEO + 6] - r[R_POS + 2]
+        local = -r[R_POS + 2]
+        vals[0], vals[1], vals[2], vals[3] = r[R_T_US], alt, alt, local
+        vals[4], vals[5], vals[6] = alt - r[R_HOME_ALT], math.nan, local
+    elif slot == TIMESYNC:  # a request (tc1 0) carrying the simulated time in ns, as PX4 sends them
+        vals[0], vals[1] = 0.0, float(int(r[R_T_US]) * 1000)
     elif slot == HIGHRES_IMU:
         vals[0] = r[R_IMU_T]
         for k in range(3):
@@ -204,7 +225,7 @@ def _put(buf, at, code, v, f32, f64):
 
 @njit(cache=True)
 def encode_frames(row, slots, n_slots, seq, sys_id, comp_id, buf, ends):
-    """The frames of n_slots messages (slot k in bits 3k..3k+2 of slots, in that order,
+    """The frames of n_slots messages (slot k in bits 4k..4k+3 of slots, in that order,
     sequence numbers from seq) written one after another into buf; ends[k] is where frame k
     ends. Returns that of the last."""
     codes, sources, ids, crc_extra = CODES, SOURCES, IDS, CRC_EXTRA
@@ -213,7 +234,7 @@ def encode_frames(row, slots, n_slots, seq, sys_id, comp_id, buf, ends):
     f64 = np.zeros(1, dtype=np.float64)
     at = 0
     for k in range(n_slots):
-        slot = (slots >> (3 * k)) & 7
+        slot = (slots >> (SLOT_BITS * k)) & 15
         _values(slot, row, vals)
         p = at + 10
         end = p
@@ -239,17 +260,19 @@ def encode_frames(row, slots, n_slots, seq, sys_id, comp_id, buf, ends):
 
 
 class FrameWriter:
-    """A link's buffers for `encode_frames` (a frame here is at most 10 + 70 + 2 bytes)."""
+    """A link's buffers for `encode_frames`: room for as many frames as there are messages here,
+    each of the largest whole (10 + payload + 2 bytes; the payload's trailing zeros are dropped
+    after it is written)."""
 
     def __init__(self):
-        self.buf = np.zeros(len(MESSAGES) * 96, dtype=np.uint8)
+        self.buf = np.zeros(len(MESSAGES) * max(12 + cls.unpacker.size for cls in MESSAGES), dtype=np.uint8)
         self.ends = np.zeros(len(MESSAGES), dtype=np.int64)
 
     def frames(self, row: np.ndarray, slots: list[int], seq: int, sys_id: int, comp_id: int) -> list[bytes]:
         """The frames of these messages (slots), sequence numbers from seq."""
         code = 0
         for k, slot in enumerate(slots):
-            code |= slot << (3 * k)
+            code |= slot << (SLOT_BITS * k)
         n = len(slots)
         end = encode_frames(row, code, n, seq, sys_id, comp_id, self.buf, self.ends)
         data = self.buf[:end].tobytes()
