@@ -108,6 +108,7 @@ class Agent:
         self.controller: Controller | None = None
         self.phase = Phase.CONNECT
         self.now = -1.0  # this vehicle's clock: its newest telemetry stamp [s]
+        self._moved_unheard = False  # the script last moved before the vehicle's first HEARTBEAT
         self.answered_ms = -1
         self.last_heard_s = 0.0  # fleet clock when anything last came from the vehicle
         self.mission_started = False  # the node started the mission for this vehicle
@@ -219,8 +220,11 @@ class Agent:
         script moves once per new stamp of the vehicle's: advanced again at the same time (a pass
         in which only others' telemetry came), only the link is checked, so that what it sends,
         and when, does not depend on how the datagrams fell into passes (lockstep determinism).
+        It moves again at the same time once the vehicle's first HEARTBEAT has come, if it last
+        moved before: a byte stream joined mid-frame may bring a stamp before its first HEARTBEAT,
+        a datagram of the SITL's never does (a serial line's flight is then the UDP one).
         """
-        fresh = now_s != self.now
+        fresh = now_s != self.now or (self._moved_unheard and self.sys_id is not None)
         self.now = now_s
         if self._heard:
             self.last_heard_s, self._heard = fleet_now_s, False
@@ -234,6 +238,7 @@ class Agent:
             return
         if not fresh:
             return
+        self._moved_unheard = self.sys_id is None
         self._check_poses()
         if now_s >= self._next_heartbeat_s:
             self._send(encode.heartbeat())

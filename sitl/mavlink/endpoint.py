@@ -385,8 +385,9 @@ class VehicleEndpoint:
 
     def send_periodic(self, t_us: int) -> None:
         """The onboard link's part of the period, sent at once (a lockstep companion waits for it):
-        what is due on it, the autopilot's STATUSTEXTs. The GCS link's part waits for
-        `send_gcs_periodic` (the fleet sends it once every vehicle's onboard telemetry is out)."""
+        the autopilot's STATUSTEXTs, then what is due on it (`rates.send_rank`'s order: the stamped
+        messages last). The GCS link's part waits for `send_gcs_periodic` (the fleet sends it once
+        every vehicle's onboard telemetry is out)."""
         self.mission_protocol.tick(t_us)
         self.param_protocol.tick(t_us)
         if not self._saturation_said and self.link_errors().total > SYS_STATUS_COUNTER_MAX:
@@ -395,26 +396,26 @@ class VehicleEndpoint:
                              "SYS_STATUS counters saturate, the run manifest has the full counts")
         onboard = self.onboard
         self._snapshot = None
+        self._for_gcs = self._autopilot_messages()
+        for m in self._for_gcs:
+            onboard.send(m)
         self._send_due(onboard, t_us)
         if self.lockstep and onboard.last_stamp_ms != t_us // 1000:
             # every period carries a stamp on the onboard link, so every period is answered
             # (and waited for) whatever streams the companion has chosen
             onboard.send(streams.system_time(t_us))
             onboard.last_stamp_ms = t_us // 1000
-        self._for_gcs = self._autopilot_messages()
-        for m in self._for_gcs:
-            onboard.send(m)
         onboard.transport.flush()
         if onboard.last_stamp_ms == t_us // 1000:
             self.answers.sent(onboard.last_stamp_ms)
 
     def send_gcs_periodic(self, t_us: int) -> None:
-        """The GCS link's part of the period `send_periodic` began: the same snapshot's streams,
-        then the same STATUSTEXTs."""
+        """The GCS link's part of the period `send_periodic` began: the same STATUSTEXTs, then
+        the same snapshot's streams."""
         gcs = self.links[1]
-        self._send_due(gcs, t_us)
         for m in self._for_gcs:
             gcs.send(m)
+        self._send_due(gcs, t_us)
         self._for_gcs, self._snapshot = [], None
         gcs.transport.flush()
 

@@ -66,14 +66,27 @@ DEFAULT_RATES_HZ: dict[LinkKind, dict[int, float]] = {
 }
 
 
+def send_rank(msg_id: int) -> int:
+    """Where a stream goes among a period's: the messages without a time stamp first
+    (time_boot_ms or time_usec: what a companion keys its lockstep answer on), then
+    HIGHRES_IMU, then the other stamped ones. On a byte stream a lockstep companion answers
+    after the read that brings the period's first stamp: the period's state and its IMU sample
+    are in by then wherever the reads cut before it (docs/px4.md, "Serial links and clocks")."""
+    if msg_id == mavlink.MAVLINK_MSG_ID_HIGHRES_IMU:
+        return 1
+    fields = mavlink.mavlink_map[msg_id].fieldnames
+    return 2 if "time_boot_ms" in fields or "time_usec" in fields else 0
+
+
 class StreamSchedule:
-    """Which periodic messages are due on one link; intervals in integer microseconds."""
+    """Which periodic messages are due on one link, in `send_rank`'s order; intervals in integer
+    microseconds."""
 
     def __init__(self, kind: LinkKind, phase_us: int = 0):
         """Every default stream first due at phase_us, then once per interval."""
         self._defaults = {mid: int(round(1e6 / hz)) for mid, hz in DEFAULT_RATES_HZ[kind].items()}
         self.interval_us: dict[int, int] = dict(self._defaults)
-        self._next_us: dict[int, int] = {mid: phase_us for mid in self.interval_us}
+        self._next_us: dict[int, int] = {mid: phase_us for mid in sorted(self.interval_us, key=send_rank)}
         self._earliest_us = phase_us  # the soonest any stream is due (most periods none is)
 
     def set_interval(self, msg_id: int, interval_us: float, t_us: int) -> None:
@@ -90,6 +103,7 @@ class StreamSchedule:
             interval_us = self._defaults[msg_id]
         self.interval_us[msg_id] = max(1, int(round(interval_us)))
         self._next_us[msg_id] = t_us
+        self._next_us = {mid: self._next_us[mid] for mid in sorted(self._next_us, key=send_rank)}
         self._earliest_us = min(self._earliest_us, t_us)
 
     def due(self, t_us: int) -> list[int]:

@@ -80,6 +80,22 @@ def test_set_message_interval_semantics():
     assert sched.interval_us[mavlink.MAVLINK_MSG_ID_VFR_HUD] == 100_000
 
 
+@pytest.mark.parametrize("kind", list(LinkKind))
+def test_a_periods_unstamped_messages_go_first_then_highres_imu_then_the_stamped(kind):
+    """A companion answers right after the first new stamp (`MavlinkLink.receive`): before it
+    comes the period's state, at it the IMU sample; so too after SET_MESSAGE_INTERVAL."""
+    sched = StreamSchedule(kind)
+    sched.set_interval(mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, 4000, 0)
+    sched.set_interval(mavlink.MAVLINK_MSG_ID_HEARTBEAT, 4000, 0)  # re-set: not moved behind the stamped
+    due = sched.due(0)
+    stamped = ["time_boot_ms" in mavlink.mavlink_map[m].fieldnames or "time_usec" in mavlink.mavlink_map[m].fieldnames
+               for m in due]
+    first = stamped.index(True)
+    assert all(stamped[first:]) and not any(stamped[:first])
+    assert due[first] == mavlink.MAVLINK_MSG_ID_HIGHRES_IMU
+    assert mavlink.MAVLINK_MSG_ID_HEARTBEAT in due[:first]
+
+
 def test_a_phase_delays_every_default_stream_and_keeps_its_rate():
     sched = StreamSchedule(LinkKind.GCS, phase_us=8000)
     att = [t for t in range(0, 1_000_000, 4000) if mavlink.MAVLINK_MSG_ID_ATTITUDE in sched.due(t)]
