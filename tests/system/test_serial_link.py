@@ -17,7 +17,7 @@ from tests.system.conftest import ROOT, SitlProcess
 
 pytestmark = pytest.mark.slow
 # without motion capture: a pose on its own UDP socket and telemetry on a serial line arrive
-# in no fixed order, so a flight on them is not the same twice (docs/px4.md, "Serial links and clocks")
+# in no fixed order, so a flight on them can differ run to run (docs/px4.md, "Serial links and clocks")
 SQUARE1 = ROOT / "configs" / "scenarios" / "square1_no_mocap.toml"
 
 

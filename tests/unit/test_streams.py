@@ -82,8 +82,9 @@ def test_set_message_interval_semantics():
 
 @pytest.mark.parametrize("kind", list(LinkKind))
 def test_a_periods_unstamped_messages_go_first_then_highres_imu_then_the_stamped(kind):
-    """A companion answers right after the first new stamp (`MavlinkLink.receive`): before it
-    comes the period's state, at it the IMU sample; so too after SET_MESSAGE_INTERVAL."""
+    """A lockstep companion on a byte stream answers after the read that brings the period's
+    first stamp (docs/px4.md, "Serial links and clocks"): before it comes the period's state, at
+    it the IMU sample; so too after SET_MESSAGE_INTERVAL."""
     sched = StreamSchedule(kind)
     sched.set_interval(mavlink.MAVLINK_MSG_ID_HIGHRES_IMU, 4000, 0)
     sched.set_interval(mavlink.MAVLINK_MSG_ID_HEARTBEAT, 4000, 0)  # re-set: not moved behind the stamped
