@@ -111,9 +111,9 @@ class TransportMission(MissionBase):
         """The plan's payload state and cable directions at t_s (`TransportPlan.vehicle_state`
         keeps the newest instant's for every vehicle): evaluated while the companion waits, not
         on the first vehicle's answer (~60 us a period with three vehicles)."""
-        base = self._base_refs if self._base_refs is not None else list(self._refs.values())
-        if base and 0.0 <= self._tau(t_s) - self.cfg.approach_s <= self.plan.end_s:  # (elsewhere: no cache)
-            base[0](t_s)
+        ref = self._base_refs[0] if self._base_refs else next(iter(self._refs.values()), None)
+        if ref is not None and 0.0 <= self._tau(t_s) - self.cfg.approach_s <= self.plan.end_s:  # (elsewhere: no cache)
+            ref(t_s)
 
     def on_body_pose(self, pose: PoseMeasurement) -> None:
         if pose.sys_id == self.payload_sys_id:
