@@ -22,6 +22,7 @@ from sitl.autopilot.cascade import cascade_fleet
 from sitl.autopilot.fixed_time_attitude import N_K, N_S, fixed_time_step
 from sitl.autopilot.params import Parameters, default_specs
 from sitl.dynamics import cables
+from sitl.dynamics.battery import battery_fleet
 from sitl.dynamics import quadrotor as quad
 from sitl.mavlink import compiled_streams
 from sitl.runtime.kernel_cache import flush_stale
@@ -30,8 +31,8 @@ from sitl.runtime.simulation import Simulation
 from sitl.scenario import SimSettings, default_scenario
 from sitl.sensors.fleet_step import sense_fleet
 
-KERNELS = (quad.step_fleet, quad.rotation_matrix, quad.rotor_wrench, cables.step_coupled, sense_fleet, cascade_fleet,
-           compiled_streams.encode_frames, fixed_time_step)
+KERNELS = (quad.step_fleet, quad.rotation_matrix, quad.rotor_wrench, cables.step_coupled, sense_fleet, battery_fleet,
+           cascade_fleet, compiled_streams.encode_frames, fixed_time_step)
 
 
 @dataclass(frozen=True)
@@ -61,7 +62,7 @@ def compile_kernels() -> KernelReport:
     sim = Simulation([VehicleSetup(model, (0.0, 0.0, 0.0))], [autopilot], sim_cfg.physics_dt_us,
                      sim_cfg.physics_steps_per_tick, payload=payload)
     quad.rotor_wrench(sim.X[0, quad.ROTORS], sim.P[0])
-    sim.step()  # the sensors' kernel
+    sim.step()  # the sensors' and the batteries' kernels
     autopilot.cascade.bank.run()  # the control cascade's (nothing is asked of it on the ground: loaded, not run)
     compiled_streams.FrameWriter().frames(np.zeros(compiled_streams.N_R), [0], 0, 1, 1)  # the telemetry's
     q = (1.0, 0.0, 0.0, 0.0)

@@ -17,6 +17,7 @@ live in `sitl.runtime.fleet`.
 from __future__ import annotations
 
 import math
+from dataclasses import astuple
 
 import numpy as np
 
@@ -24,7 +25,7 @@ from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.inputs import Estimate
 from sitl.dynamics import cables
 from sitl.dynamics import quadrotor as quad
-from sitl.dynamics.battery import CELL_FULL_V, BatteryState, battery_step, esc_currents_a
+from sitl.dynamics.battery import CELL_FULL_V, BatteryState, battery_fleet
 from sitl.environment import DrydenGusts
 from sitl.runtime.setup import (AerialArmsSetup, ArmSetup, DisturbanceSetup, FaultSetup, PayloadSetup, SensorSettings,
                                 VehicleSetup, WindSetup)
@@ -85,6 +86,14 @@ class Simulation:
         self.imu_samples: list[ImuSample] = [ImuSample(0, rest, (0.0, 0.0, 0.0)) for _ in vehicles]
         self.estimates: list[Estimate] = [self._estimate(i, (0.0, 0.0, 0.0)) for i in range(n)]
         self.batteries = [BatteryState(voltage_v=v.model.battery_cells * CELL_FULL_V) for v in vehicles]
+        self._battery = np.array([astuple(b) for b in self.batteries])  # `battery_fleet`'s rows
+        self._esc_a = np.zeros((n, 4))
+        models = [v.model for v in vehicles]
+        self._hover_w = np.array([m.hover_rotor_speed_rad_s for m in models])
+        self._hover_w3 = np.array([m.hover_rotor_speed_rad_s**3 for m in models])  # as Python computes it
+        self._hover_i = np.array([m.hover_current_a for m in models])
+        self._cells = np.array([m.battery_cells for m in models], dtype=np.int64)
+        self._capacity = np.array([m.battery_capacity_mah for m in models])
         self.payload = payload
         if payload is not None:
             self._init_payload(payload)
@@ -92,11 +101,11 @@ class Simulation:
         self._pending: list[int] = []  # of those, the ones whose cascade row waits for its bank's run
         self._banks = list({id(ap.cascade.bank): ap.cascade.bank for ap in autopilots if ap.cascade is not None}.values())
         self._before: tuple[np.ndarray, np.ndarray] | None = None  # velocities, attitudes before the period (`sense`)
-        self._sensed: tuple[list, list, list] | None = None  # `sample_sensors`' outputs, for `read_sensors`
+        self._sensed: tuple[list, ...] | None = None  # `sample_sensors`' outputs, for `read_sensors`
         # [[faults]] and [wind] (docs/faults.md, "Vehicle faults")
         self.faults = faults
         self._rotor_scale = np.ones((n, 4))  # each rotor's speed per its command (a motor fault)
-        self._drain_a = [0.0] * n  # extra battery current (a battery fault)
+        self._drain_a = np.zeros(n)  # extra battery current [A] (a battery fault)
         self.gusts = None if wind is None else DrydenGusts(
             wind.mean_ned_m_s, wind.sigma_horizontal_m_s, wind.sigma_vertical_m_s, wind.length_horizontal_m,
             wind.length_vertical_m, self.tick_us * 1e-6,
@@ -183,7 +192,7 @@ class Simulation:
         -R D R^T v, with the wind: -R D R^T (v - w)) and the payload through its own."""
         if self.faults:
             self._rotor_scale[:] = 1.0
-            self._drain_a = [0.0] * len(self.vehicles)
+            self._drain_a[:] = 0.0
             for f in (f for f in self.faults if f.active(self.t_us)):
                 if f.kind == "motor":
                     self._rotor_scale[f.vehicle, f.motor] = math.sqrt(f.thrust_fraction)
@@ -352,11 +361,14 @@ class Simulation:
         sense_fleet(self.X, v_before, q_before, self._origins, dt_s, GRAVITY_M_S2, self._accel_bias, self._gyro_bias,
                     self._z_imu, self._imu_coeffs, self._est_e, self._z_est, self._phi, self._gain, self._force,
                     self._imu, self._est)
-        self._sensed = (self._force.tolist(), self._imu.tolist(), self._est.tolist())
+        battery_fleet(self.X[:, quad.ROTORS], self._hover_w, self._hover_w3, self._hover_i, self._cells, self._capacity,
+                      dt_s, self._drain_a, self._battery, self._esc_a)
+        self._sensed = (self._force.tolist(), self._imu.tolist(), self._est.tolist(), self._battery.tolist(),
+                        self._esc_a.tolist())
 
     def read_sensors(self, i: int) -> None:
         """Vehicle i's IMU sample, estimate and battery from `sample_sensors`."""
-        forces, imus, ests = self._sensed
+        forces, imus, ests, batteries, escs = self._sensed
         self.specific_force_frd[i] = tuple(forces[i])
         r = imus[i]
         self.imu_samples[i] = ImuSample(self.t_us, (r[0], r[1], r[2]), (r[3], r[4], r[5]))
@@ -366,11 +378,6 @@ class Simulation:
             e[0], e[1], e[3], e[4] = e[0] + d[0], e[1] + d[1], e[3] + d[2], e[4] + d[3]
         self.estimates[i] = Estimate(self.t_us, (e[0], e[1], e[2]), (e[3], e[4], e[5]), (e[6], e[7], e[8], e[9]),
                                      (e[10], e[11], e[12]))
-        m = self.vehicles[i].model
-        rotors = self.X[i, quad.ROTORS].tolist()
-        self.batteries[i] = battery_step(
-            self.batteries[i], rotors, m.hover_rotor_speed_rad_s,
-            m.hover_current_a, m.battery_cells, m.battery_capacity_mah, self.tick_us * 1e-6, self._drain_a[i],
-        )
-        self.autopilots[i].power_status(self.batteries[i].remaining,
-                                        esc_currents_a(rotors, m.hover_rotor_speed_rad_s, m.hover_current_a))
+        b = batteries[i]
+        self.batteries[i] = BatteryState(b[0], b[1], b[2], b[3])
+        self.autopilots[i].power_status(b[3], tuple(escs[i]))
