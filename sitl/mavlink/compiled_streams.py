@@ -55,7 +55,7 @@ _SIZES = np.array([1, 1, 2, 2, 4, 4, 8, 8, 4, 8], dtype=np.int64)
 MAX_FIELDS = max(sum(cls.lengths) for cls in MESSAGES)  # elements (array members one by one) of the largest
 
 
-def _layout(cls) -> tuple[list[int], list[int]]:
+def layout(cls) -> tuple[list[int], list[int]]:
     """Per element of the payload in wire order: its type code and its index among the
     message's values in declaration order (arrays flattened)."""
     length = dict(zip(cls.ordered_fieldnames, cls.lengths))  # 1, or an array's length
@@ -78,7 +78,7 @@ def _tables():
     ids = np.array([cls.id for cls in MESSAGES], dtype=np.int64)
     crc_extra = np.array([cls.crc_extra for cls in MESSAGES], dtype=np.int64)
     for k, cls in enumerate(MESSAGES):
-        c, s = _layout(cls)
+        c, s = layout(cls)
         codes[k, :len(c)], src[k, :len(s)] = c, s
     return codes, src, ids, crc_extra
 
@@ -204,23 +204,47 @@ def _crc(byte, crc):
 
 
 @njit(cache=True)
-def _put(buf, at, code, v, f32, f64):
+def _put(buf, at, code, v):
     """v as the type code's little-endian bytes at buf[at:]; the bytes written."""
-    if code >= 8:  # float, double: their IEEE 754 bytes
-        if code == 8:
-            f32[0] = v
-            b = f32.view(np.uint8)
-        else:
-            f64[0] = v
-            b = f64.view(np.uint8)
-        for k in range(b.shape[0]):
-            buf[at + k] = b[k]
-        return b.shape[0]
+    if code == 8:  # float: its IEEE 754 bits
+        x = np.float32(v).view(np.uint32)
+        buf[at], buf[at + 1], buf[at + 2], buf[at + 3] = x & 0xFF, (x >> 8) & 0xFF, (x >> 16) & 0xFF, x >> 24
+        return 4
+    if code == 9:  # double
+        y = np.float64(v).view(np.uint64)
+        for k in range(8):
+            buf[at + k] = (y >> np.uint64(8 * k)) & np.uint64(0xFF)
+        return 8
     n = _SIZES[code]
-    x = int(v)
+    z = int(v)
     for k in range(n):
-        buf[at + k] = (x >> (8 * k)) & 0xFF
+        buf[at + k] = (z >> (8 * k)) & 0xFF
     return n
+
+
+@njit(cache=True)
+def write_frame(buf, at, codes, sources, vals, msgid, crc_extra, seq, sys_id, comp_id):
+    """One message's unsigned MAVLink 2 frame at buf[at:]: its payload's elements (type codes,
+    and where each is among vals: `layout`) in wire order, the trailing zeros dropped, then the
+    header and the CRC. Returns where the frame ends."""
+    p = at + 10
+    end = p
+    for j in range(codes.shape[0]):
+        code = codes[j]
+        if code < 0:
+            break
+        end += _put(buf, end, code, vals[sources[j]])
+    while end > p + 1 and buf[end - 1] == 0:  # MAVLink 2 drops the payload's trailing zeros, keeps one byte
+        end -= 1
+    buf[at], buf[at + 1], buf[at + 2], buf[at + 3] = 0xFD, end - p, 0, 0
+    buf[at + 4], buf[at + 5], buf[at + 6] = seq & 0xFF, sys_id, comp_id
+    buf[at + 7], buf[at + 8], buf[at + 9] = msgid & 0xFF, (msgid >> 8) & 0xFF, (msgid >> 16) & 0xFF
+    crc = 0xFFFF
+    for j in range(at + 1, end):
+        crc = _crc(buf[j], crc)
+    crc = _crc(crc_extra, crc)
+    buf[end], buf[end + 1] = crc & 0xFF, crc >> 8
+    return end + 2
 
 
 @njit(cache=True)
@@ -230,31 +254,12 @@ def encode_frames(row, slots, n_slots, seq, sys_id, comp_id, buf, ends):
     ends. Returns that of the last."""
     codes, sources, ids, crc_extra = CODES, SOURCES, IDS, CRC_EXTRA
     vals = np.zeros(MAX_FIELDS)
-    f32 = np.zeros(1, dtype=np.float32)
-    f64 = np.zeros(1, dtype=np.float64)
     at = 0
     for k in range(n_slots):
         slot = (slots >> (SLOT_BITS * k)) & 15
         _values(slot, row, vals)
-        p = at + 10
-        end = p
-        for j in range(MAX_FIELDS):
-            code = codes[slot, j]
-            if code < 0:
-                break
-            end += _put(buf, end, code, vals[sources[slot, j]], f32, f64)
-        while end > p + 1 and buf[end - 1] == 0:  # MAVLink 2 drops the payload's trailing zeros, keeps one byte
-            end -= 1
-        msgid = ids[slot]
-        buf[at], buf[at + 1], buf[at + 2], buf[at + 3] = 0xFD, end - p, 0, 0
-        buf[at + 4], buf[at + 5], buf[at + 6] = (seq + k) & 0xFF, sys_id, comp_id
-        buf[at + 7], buf[at + 8], buf[at + 9] = msgid & 0xFF, (msgid >> 8) & 0xFF, (msgid >> 16) & 0xFF
-        crc = 0xFFFF
-        for j in range(at + 1, end):
-            crc = _crc(buf[j], crc)
-        crc = _crc(crc_extra[slot], crc)
-        buf[end], buf[end + 1] = crc & 0xFF, crc >> 8
-        at = end + 2
+        at = write_frame(buf, at, codes[slot], sources[slot], vals, ids[slot], crc_extra[slot], seq + k, sys_id,
+                         comp_id)
         ends[k] = at
     return at
 

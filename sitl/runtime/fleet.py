@@ -25,20 +25,19 @@ import time
 from pathlib import Path
 
 import numpy as np
-from pymavlink.dialects.v20 import common as mavlink
 
 from sitl.dynamics import cables
 from sitl.dynamics import quadrotor as quad
 from sitl.autopilot.autopilot import Autopilot
 from sitl.autopilot.cascade import CascadeBank
 from sitl.autopilot.params import Parameters, default_specs
-from sitl.mavlink import wire
 from sitl.mavlink.arm_telemetry import ArmTelemetry
 from sitl.mavlink.cable_arm_telemetry import CableArmTelemetry
 from sitl.geo import LocalFrame
 from sitl.mavlink.endpoint import VehicleEndpoint
 from sitl.mavlink.impairment import Impairment, seeded
 from sitl.mavlink.link import UdpLink
+from sitl.mavlink.mocap_stream import MocapFrameWriter, covariance
 from sitl.mavlink.serial_link import SerialLink
 from sitl.mavlink.signing import Signer, read_key_file
 from sitl.mavlink.payload_telemetry import PayloadTelemetry
@@ -46,7 +45,7 @@ from sitl.mavlink.snapshot import Home, VehicleSnapshot
 from sitl.runtime.setup import VehicleSetup
 from sitl.runtime.simulation import Simulation
 from sitl.scenario import Scenario, check_ports
-from sitl.sensors.mocap import BodyId, Mocap, MocapPose
+from sitl.sensors.mocap import BodyId, Mocap, MocapCapture
 
 TRUTH_LOG_FIELDS = ("t_s", "sysid", "x_ned_m", "y_ned_m", "z_ned_m", "vx_ned_m_s", "vy_ned_m_s", "vz_ned_m_s",
                     "qw", "qx", "qy", "qz", "tension_n", "thrust_n", "tau_x_frd_nm", "tau_y_frd_nm", "tau_z_frd_nm",
@@ -79,7 +78,10 @@ class Fleet:
                               scenario.aerial_arms, scenario.wind, scenario.faults)
         mocap_seed = np.random.SeedSequence([sim_cfg.seed, 0x6D6F636170])  # "mocap": apart from the vehicles'
         self.mocap = Mocap(scenario.mocap, np.random.default_rng(mocap_seed)) if scenario.mocap.enabled else None
-        self._mocap_seq: dict[BodyId, int] = {}
+        self._body_ids: list[int] = []  # the vehicles' mocap bodies, for these system ids (`_tracked_bodies`)
+        self._bodies: tuple[BodyId, ...] = ()
+        m = scenario.mocap
+        self._mocap_frames = MocapFrameWriter(covariance(m.position_noise_m ** 2, m.attitude_noise_rad ** 2))
         self.mocap_link: UdpLink | None = None
         self.payload_telemetry: PayloadTelemetry | None = None
         self.arm_telemetry = (ArmTelemetry(self.sim, scenario.arm_telemetry_rate_hz) if scenario.arm else
@@ -235,7 +237,8 @@ class Fleet:
         self.sim.step_physics()
         t = self.sim.t_us
         if self.mocap is not None:
-            self._send_mocap(self.mocap.update(t, self._tracked_bodies() if self.mocap.capture_due(t) else []))
+            bodies, truth = self._tracked_bodies() if self.mocap.capture_due(t) else ((), None)
+            self._send_mocap(self.mocap.update(t, bodies, truth))
         self.sim.sample_sensors()
         if self.payload_telemetry is not None:
             self.payload_telemetry.send(t, self.endpoints)
@@ -257,32 +260,28 @@ class Fleet:
         """Each vehicle's MAVLink system id (its mocap body's too)."""
         return [i + 1 for i in range(len(self.scenario.vehicles))]
 
-    def _tracked_bodies(self):
-        """The bodies the mocap sees now (not a vehicle whose mocap has dropped out: [[faults]])."""
+    def _tracked_bodies(self) -> tuple[tuple[BodyId, ...], np.ndarray]:
+        """The bodies the mocap sees now (not a vehicle whose mocap has dropped out: [[faults]]),
+        each body's true position and attitude (`Mocap.update`'s truth)."""
+        sim = self.sim
         ids = self.vehicle_sys_ids()
-        bodies = [(BodyId(ids[i]), tuple(x[quad.POS]), tuple(x[quad.QUAT])) for i, x in enumerate(self.sim.X.tolist())
-                  if not self.sim.fault_active("mocap", i)]
-        if self.sim.payload is not None and not self.sim.fault_active("mocap", -1):
-            bodies.append((BodyId(self.scenario.payload_system), tuple(self.sim.Xp[cables.PAYLOAD_POS].tolist()), (1.0, 0.0, 0.0, 0.0)))
-        return bodies
+        if ids != self._body_ids:
+            self._body_ids, self._bodies = ids, tuple(BodyId(i) for i in ids)
+        seen = [i for i in range(len(sim.X)) if not sim.fault_active("mocap", i)] if sim.faults else None
+        X = sim.X if seen is None else sim.X[seen]
+        truth = np.concatenate((X[:, quad.POS], X[:, quad.QUAT]), axis=1)
+        bodies = self._bodies if seen is None else tuple(self._bodies[i] for i in seen)
+        if sim.payload is not None and not sim.fault_active("mocap", -1):
+            payload = np.concatenate((sim.Xp[cables.PAYLOAD_POS], (1.0, 0.0, 0.0, 0.0)))
+            return (*bodies, BodyId(self.scenario.payload_system)), np.vstack((truth, payload))
+        return bodies, truth
 
-    def _send_mocap(self, poses: list[MocapPose]) -> None:
-        """One ATT_POS_MOCAP per pose, from the body's system id and component (docs/mocap.md)."""
-        if not poses:
-            self.mocap_link.flush()  # what an impaired link holds may be due
-            return
-        var_p = self.scenario.mocap.position_noise_m ** 2
-        var_a = self.scenario.mocap.attitude_noise_rad ** 2
-        cov = [0.0] * 21
-        for k, var in zip((0, 6, 11, 15, 18, 20), (var_p, var_p, var_p, var_a, var_a, var_a)):
-            cov[k] = var  # diagonal of the upper-triangular 6x6 (x, y, z, roll, pitch, yaw)
-        for pose in poses:
-            seq = self._mocap_seq.get(pose.body, 0)
-            x, y, z = pose.position_ned_m
-            msg = mavlink.MAVLink_att_pos_mocap_message(pose.capture_us, pose.q, x, y, z, cov)
-            self.mocap_link.queue(wire.pack(msg, seq, pose.body.sys_id, pose.body.comp_id))
-            self._mocap_seq[pose.body] = (seq + 1) % 256
-        self.mocap_link.flush()
+    def _send_mocap(self, captures: list[MocapCapture]) -> None:
+        """One ATT_POS_MOCAP per body and capture, from the body's system id and component (docs/mocap.md)."""
+        for c in captures:
+            for frame in self._mocap_frames.frames(c.capture_us, [(b.sys_id, b.comp_id) for b in c.bodies], c.poses):
+                self.mocap_link.queue(frame)
+        self.mocap_link.flush()  # (with nothing queued: what an impaired link holds may be due)
 
     def _log_truth(self, t_us: int) -> None:
         """One row per vehicle (tension: the sum over its cables; the rotors' collective thrust

@@ -25,14 +25,16 @@ from sitl.dynamics import cables
 from sitl.dynamics.battery import battery_fleet
 from sitl.dynamics import quadrotor as quad
 from sitl.mavlink import compiled_streams
+from sitl.mavlink.mocap_stream import MocapFrameWriter, covariance, encode_mocap_frames
 from sitl.runtime.kernel_cache import flush_stale
 from sitl.runtime.setup import CableSetup, PayloadSetup, VehicleSetup
 from sitl.runtime.simulation import Simulation
 from sitl.scenario import SimSettings, default_scenario
 from sitl.sensors.fleet_step import sense_fleet
+from sitl.sensors.mocap import add_noise
 
 KERNELS = (quad.step_fleet, quad.rotation_matrix, quad.rotor_wrench, cables.step_coupled, sense_fleet, battery_fleet,
-           cascade_fleet, compiled_streams.encode_frames, fixed_time_step)
+           cascade_fleet, compiled_streams.encode_frames, add_noise, encode_mocap_frames, fixed_time_step)
 
 
 @dataclass(frozen=True)
@@ -51,8 +53,8 @@ def compile_kernels() -> KernelReport:
     """Compile (or load from numba's cache) every kernel the simulation calls, with the
     argument types it calls them with: by building a `Simulation` of one vehicle carrying a
     payload on one cable (its constructor runs both the vehicle and the coupled kernel once),
-    stepping it once (the sensors' kernel), the control cascade's, the telemetry's and the
-    fixed-time attitude law's kernels and the truth log's helpers on it."""
+    stepping it once (the sensors' kernel), the control cascade's, the telemetry's, the motion
+    capture's and the fixed-time attitude law's kernels and the truth log's helpers on it."""
     t0 = time.perf_counter()
     flush_stale(KERNELS)
     sim_cfg = SimSettings()
@@ -65,6 +67,9 @@ def compile_kernels() -> KernelReport:
     sim.step()  # the sensors' and the batteries' kernels
     autopilot.cascade.bank.run()  # the control cascade's (nothing is asked of it on the ground: loaded, not run)
     compiled_streams.FrameWriter().frames(np.zeros(compiled_streams.N_R), [0], 0, 1, 1)  # the telemetry's
+    poses = np.array([[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]])
+    add_noise(poses, np.zeros((1, 6)), 0.0, 0.0, poses)  # the motion capture's
+    MocapFrameWriter(covariance(0.0, 0.0)).frames(0, [(1, 25)], poses)
     q = (1.0, 0.0, 0.0, 0.0)
     fixed_time_step(np.zeros(N_S), q, (0.0, 0.0, 0.0), q, np.ones(N_K), 0.004)  # paper 000's attitude law's
     return KernelReport(time.perf_counter() - t0, sum(sum(k.stats.cache_misses.values()) for k in KERNELS),

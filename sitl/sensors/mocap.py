@@ -19,6 +19,7 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from sitl.schema import Bool, Int, Real, Schema, described, integer, real
 from sitl.rotation import Quat, Vec3, q_mul, q_normalize
@@ -60,6 +61,20 @@ class MocapPose:
     q: Quat  # body FRD -> world NED
 
 
+@dataclass(frozen=True, eq=False)
+class MocapCapture:
+    """Every body seen at one instant, with the mocap's noise: poses[k] is bodies[k]'s position
+    (NED) then attitude (q, body FRD -> world NED)."""
+
+    capture_us: int
+    bodies: tuple[BodyId, ...]
+    poses: np.ndarray  # (len(bodies), 7)
+
+    def pose(self, k: int) -> MocapPose:
+        p = self.poses[k].tolist()
+        return MocapPose(self.capture_us, self.bodies[k], (p[0], p[1], p[2]), (p[3], p[4], p[5], p[6]))
+
+
 class Mocap:
     def __init__(self, cfg: MocapSettings, rng: np.random.Generator):
         self.cfg = cfg
@@ -67,30 +82,38 @@ class Mocap:
         self.period_us = int(round(1e6 / cfg.rate_hz))
         self.latency_us = int(round(cfg.latency_s * 1e6))
         self._next_capture_us = 0
-        self._in_flight: deque[tuple[int, list[MocapPose]]] = deque()
+        self._in_flight: deque[tuple[int, MocapCapture]] = deque()
 
     def capture_due(self, t_us: int) -> bool:
         """Whether `update(t_us, ...)` captures (the bodies it is given are read only then)."""
         return t_us >= self._next_capture_us
 
-    def update(self, t_us: int, bodies: list[tuple[BodyId, Vec3, Quat]]) -> list[MocapPose]:
-        """Capture if due; return the captures whose latency has elapsed by t_us."""
+    def update(self, t_us: int, bodies: tuple[BodyId, ...], truth: np.ndarray) -> list[MocapCapture]:
+        """Capture if due (truth[k]: bodies[k]'s position, then q, as `MocapCapture.poses`); return
+        the captures whose latency has elapsed by t_us."""
         if self.capture_due(t_us):
             self._next_capture_us += self.period_us
             if self._next_capture_us <= t_us:
                 self._next_capture_us = t_us + self.period_us
             # every body's noise in one draw (the same stream as one draw of six per body, in order)
-            z = self.rng.standard_normal((len(bodies), 6)).tolist()
-            self._in_flight.append((t_us + self.latency_us, [self._noisy(t_us, *b, zb) for b, zb in zip(bodies, z)]))
-        out: list[MocapPose] = []
+            z = self.rng.standard_normal((len(bodies), 6))
+            poses = np.empty((len(bodies), 7))
+            add_noise(truth, z, self.cfg.position_noise_m, self.cfg.attitude_noise_rad, poses)
+            self._in_flight.append((t_us + self.latency_us, MocapCapture(t_us, bodies, poses)))
+        out: list[MocapCapture] = []
         while self._in_flight and self._in_flight[0][0] <= t_us:
-            out += self._in_flight.popleft()[1]
+            out.append(self._in_flight.popleft()[1])
         return out
 
-    def _noisy(self, t_us: int, body: BodyId, p: Vec3, q: Quat, z: list[float]) -> MocapPose:
-        """The pose of a body with its noise: z, six standard normal draws."""
-        sp, sa = self.cfg.position_noise_m, self.cfg.attitude_noise_rad
-        dq = q_normalize((1.0, 0.5 * sa * z[3], 0.5 * sa * z[4], 0.5 * sa * z[5]))
-        return MocapPose(
-            t_us, body, (p[0] + sp * z[0], p[1] + sp * z[1], p[2] + sp * z[2]), q_normalize(q_mul(q, dq))
-        )
+
+@njit(cache=True)
+def add_noise(truth, z, sp, sa, out):
+    """Each body's pose (truth[k]: position, q) with its noise (z[k]: six standard normal draws):
+    white position noise of sigma sp, and a small rotation of sigma sa about each body axis."""
+    for k in range(truth.shape[0]):
+        dq = q_normalize((1.0, 0.5 * sa * z[k, 3], 0.5 * sa * z[k, 4], 0.5 * sa * z[k, 5]))
+        q = q_normalize(q_mul((truth[k, 3], truth[k, 4], truth[k, 5], truth[k, 6]), dq))
+        for j in range(3):
+            out[k, j] = truth[k, j] + sp * z[k, j]
+        for j in range(4):
+            out[k, 3 + j] = q[j]

@@ -54,12 +54,12 @@ def test_estimate_errors_are_stationary_with_the_configured_sigma():
 def test_mocap_rate_latency_and_noise():
     cfg = MocapSettings(rate_hz=100.0, position_noise_m=0.002, attitude_noise_deg=0.5, latency_s=0.012)
     mocap = Mocap(cfg, np.random.default_rng(3))
-    body = (BodyId(1), (1.0, 2.0, -3.0), (1.0, 0.0, 0.0, 0.0))
+    bodies, truth = (BodyId(1),), np.array([[1.0, 2.0, -3.0, 1.0, 0.0, 0.0, 0.0]])
     released = []
     for k in range(2500):  # 10 s at 250 Hz
         t_us = k * 4000
-        for pose in mocap.update(t_us, [body]):
-            released.append((t_us, pose))
+        for capture in mocap.update(t_us, bodies, truth):
+            released.append((t_us, capture.pose(0)))
     assert len(released) == pytest.approx(1000, abs=2)
     delays = {t - p.capture_us for t, p in released}
     assert delays <= {12_000, 16_000} and min(delays) >= 12_000  # delivered at the first tick after the latency
@@ -70,6 +70,24 @@ def test_mocap_rate_latency_and_noise():
     # a rotation with independent N(0, s^2) components has an angle with RMS s sqrt(3)
     assert np.sqrt(np.mean(np.square(angles))) == pytest.approx(math.radians(0.5) * math.sqrt(3), rel=0.1)
     assert released[0][1].body.comp_id == 25
+
+
+def test_the_mocap_noise_kernel_is_the_rotation_helpers_bit_for_bit():
+    """add_noise (compiled) against the pose noise in plain Python with sitl.rotation's helpers."""
+    from sitl.rotation import q_normalize
+    from sitl.sensors.mocap import add_noise
+
+    rng = np.random.default_rng(11)
+    n, sp, sa = 40, 0.003, math.radians(0.7)
+    q = rng.standard_normal((n, 4))
+    truth = np.hstack((rng.uniform(-50.0, 50.0, (n, 3)), q / np.linalg.norm(q, axis=1, keepdims=True)))
+    z = rng.standard_normal((n, 6))
+    out = np.empty((n, 7))
+    add_noise(truth, z, sp, sa, out)
+    for k, (t, zk) in enumerate(zip(truth.tolist(), z.tolist())):
+        dq = q_normalize((1.0, 0.5 * sa * zk[3], 0.5 * sa * zk[4], 0.5 * sa * zk[5]))
+        expected = (t[0] + sp * zk[0], t[1] + sp * zk[1], t[2] + sp * zk[2], *q_normalize(q_mul(tuple(t[3:]), dq)))
+        assert tuple(out[k].tolist()) == expected
 
 
 def test_the_fleet_kernel_is_the_per_vehicle_classes_bit_for_bit():
