@@ -125,6 +125,7 @@ class CascadeRow:
 
     def __init__(self, bank: CascadeBank, k: int):
         self.bank, self.k = bank, k
+        self._gains_in: PositionGains | None = None  # the position gains the row's inputs hold
 
     def set_gains(self, att: AttitudeGains, rate: RateGains, airframe: AirframeModel, dt_s: float) -> None:
         self.bank.gains[self.k] = (*att.p, att.yaw_weight, *att.rate_max, *rate.p, *rate.i, *rate.d, rate.int_lim,
@@ -146,9 +147,13 @@ class CascadeRow:
         """Track sp (None entries: not held) with the position loops' gains g."""
         p = sp.position_ned
         p_sp = _NAN3 if p is None else tuple(math.nan if v is None else v for v in p)
-        self.bank.inputs[self.k] = (*est.position_ned_m, *est.velocity_ned_m_s, *est.q, *est.rates_frd_rad_s, *p_sp,
-                                    *(sp.velocity_ned or _ZERO3), *(sp.acceleration_ned or _ZERO3), sp.yaw, sp.yawspeed,
-                                    *est.q, *_ZERO3, 0.0, 1.0 if integrate else 0.0, *g.packed)
+        x = self.bank.inputs[self.k]
+        x[:IN_PG] = (*est.position_ned_m, *est.velocity_ned_m_s, *est.q, *est.rates_frd_rad_s, *p_sp,
+                     *(sp.velocity_ned or _ZERO3), *(sp.acceleration_ned or _ZERO3), sp.yaw, sp.yawspeed,
+                     *est.q, *_ZERO3, 0.0, 1.0 if integrate else 0.0)
+        if g is not self._gains_in:  # a mode's gains stay the same object while it lasts
+            x[IN_PG:] = g.packed
+            self._gains_in = g
         self._request(POSITION, px4_law)
 
     def attitude(self, est, q_sp, yawspeed_ff: float, thrust: float, integrate: bool, px4_law: bool) -> None:
