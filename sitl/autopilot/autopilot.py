@@ -815,14 +815,15 @@ class Autopilot:
             self._motor_low_since_us.clear()
             return
         threshold, c2t = self.params["FD_ACT_MOT_THR"], self.params["FD_ACT_MOT_C2T"]
+        low = self._motor_low_since_us
         for k, (u, current) in enumerate(zip(self.motor_outputs, self.esc_current_a)):
             command = u * u
-            if k in self.motor_failed or not (command > threshold and current < command * c2t):
-                self._motor_low_since_us.pop(k, None)
-                continue
-            since = self._motor_low_since_us.setdefault(k, self.t_us)
-            if self.t_us - since >= self.params["FD_ACT_MOT_TOUT"] * 1000:
-                self._motor_failure(k)
+            if command > threshold and current < command * c2t and k not in self.motor_failed:
+                since = low.setdefault(k, self.t_us)
+                if self.t_us - since >= self.params["FD_ACT_MOT_TOUT"] * 1000:
+                    self._motor_failure(k)
+            elif low:
+                low.pop(k, None)
 
     def _motor_failure(self, k: int) -> None:
         self.motor_failed += (k,)

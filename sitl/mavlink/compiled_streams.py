@@ -17,6 +17,7 @@ tests/property/test_compiled_streams.py checks every frame byte for byte against
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 from numba import njit
@@ -88,6 +89,9 @@ def _tables():
 CODES, SOURCES, IDS, CRC_EXTRA = _tables()
 
 
+_ROW = struct.Struct(f"={N_R}d")  # a row's doubles, written straight into its buffer (faster than numpy's from a tuple)
+
+
 def snapshot_row(s: VehicleSnapshot, row: np.ndarray | None = None) -> np.ndarray:
     """What the compiled encoders read of a snapshot, written into row (a new one if None)."""
     row = np.empty(N_R) if row is None else row
@@ -101,9 +105,9 @@ def snapshot_row(s: VehicleSnapshot, row: np.ndarray | None = None) -> np.ndarra
         target = (1.0, *(math.nan if c is None else c for c in p), *(v or (math.nan,) * 3), 0.0 if v is None else 1.0,
                   *(acc or (math.nan,) * 3), 0.0 if acc is None else 1.0, pt.yaw, pt.yawspeed)
     motors = (0.0, 0.0, 0.0, 0.0, 0.0) if out is None else (1.0, *out)
-    row[:R_GEO] = (s.t_us, *e.position_ned_m, *e.velocity_ned_m_s, *e.q, *e.rates_frd_rad_s, *a.q, *a.body_rates_rad_s,
-                   a.thrust, *target, *motors, imu.t_us, *imu.accel_frd_m_s2, *imu.gyro_frd_rad_s)
-    row[R_GEO:] = (*s.geo.row, s.home.alt_amsl_m, s.origin_ned_m[0], s.origin_ned_m[1])
+    _ROW.pack_into(row, 0, s.t_us, *e.position_ned_m, *e.velocity_ned_m_s, *e.q, *e.rates_frd_rad_s, *a.q,
+                   *a.body_rates_rad_s, a.thrust, *target, *motors, imu.t_us, *imu.accel_frd_m_s2, *imu.gyro_frd_rad_s,
+                   *s.geo.row, s.home.alt_amsl_m, s.origin_ned_m[0], s.origin_ned_m[1])
     return row
 
 
