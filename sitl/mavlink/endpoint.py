@@ -85,6 +85,22 @@ def _mission(handler_name: str, timed: bool = False) -> Callable:
     return handle
 
 
+def _send_plan(due: tuple[int, ...]) -> tuple[tuple, bool]:
+    """How `VehicleEndpoint._send_due` sends these streams, in this order: the parts (a stream
+    id: its Python encoder; a tuple of slots: compiled streams due one after another, encoded in
+    one call), and whether any carries a stamp."""
+    parts: list = []
+    for mid in due:
+        slot = compiled_streams.SLOT.get(mid)
+        if slot is None:
+            parts.append(mid)
+        elif parts and type(parts[-1]) is tuple:
+            parts[-1] += (slot,)
+        else:
+            parts.append((slot,))
+    return tuple(parts), any(mid in streams.STAMPED for mid in due)
+
+
 class VehicleEndpoint:
     def __init__(
         self,
@@ -128,6 +144,7 @@ class VehicleEndpoint:
         self._row_of: VehicleSnapshot | None = None  # the snapshot `_row` is of
         self._row = None  # what the compiled encoders read of it (`compiled_streams.snapshot_row`)
         self._frames = compiled_streams.FrameWriter()
+        self._plans: dict[tuple[int, ...], tuple[tuple, bool]] = {}  # `_send_plan`'s, by the streams due
         self._for_gcs: list[mavlink.MAVLink_message] = []  # sent on the onboard link, due on the GCS link
 
     # ----------------------------------------------------------------- inbound
@@ -427,22 +444,20 @@ class VehicleEndpoint:
         if self._snapshot is None:
             self._snapshot = self._snapshot_fn()
         s = self._snapshot
-        run: list[int] = []  # the compiled streams due one after another: encoded in one call
-        for mid in due:
-            slot = compiled_streams.SLOT.get(mid)
-            if slot is not None:
-                run.append(slot)
+        key = tuple(due)
+        plan = self._plans.get(key)
+        if plan is None:
+            plan = self._plans[key] = _send_plan(key)
+        parts, stamped = plan
+        for part in parts:
+            if type(part) is int:
+                lk.send(streams.STREAMS[part](s))
             else:
-                if run:
-                    self._send_compiled(lk, s, run)
-                    run = []
-                lk.send(streams.STREAMS[mid](s))
-            if mid in streams.STAMPED:
-                lk.last_stamp_ms = s.time_boot_ms
-        if run:
-            self._send_compiled(lk, s, run)
+                self._send_compiled(lk, s, part)
+        if stamped:
+            lk.last_stamp_ms = s.time_boot_ms
 
-    def _send_compiled(self, lk: VehicleLink, s: VehicleSnapshot, slots: list[int]) -> None:
+    def _send_compiled(self, lk: VehicleLink, s: VehicleSnapshot, slots: tuple[int, ...]) -> None:
         """These high-rate streams, encoded in compiled code (`sitl.mavlink.compiled_streams`:
         the frames `VehicleLink.send` gives for `streams`' messages, byte for byte)."""
         if self._row_of is not s:
