@@ -551,7 +551,7 @@ class Autopilot:
             rates = tuple(0.0 if r is None else r for r in sp.body_rates_rad_s)
             self.cascade.rates(est, rates, self._offboard_thrust, integrate)
             return
-        self._law = self._laws.get(AttitudeControl(self.params["MC_ATT_CTRL"]))
+        self._law = self._chosen_law
         if isinstance(sp, OffboardAttitude):
             yaw_ff = sp.body_rates_rad_s[2] if sp.body_rates_rad_s[2] is not None else 0.0
             self.cascade.attitude(est, sp.q, yaw_ff, self._offboard_thrust, integrate, self._law is None)
@@ -883,6 +883,7 @@ class Autopilot:
     def _rebuild_gains(self) -> None:
         P = self.params
         self._params_version = P.version
+        self._chosen_law = self._laws.get(AttitudeControl(P["MC_ATT_CTRL"]))  # None: PX4's, in the cascade
         self._att_g = AttitudeGains(
             p=(P["MC_ROLL_P"], P["MC_PITCH_P"], P["MC_YAW_P"]),
             yaw_weight=P["MC_YAW_WEIGHT"],
