@@ -112,13 +112,18 @@ class StreamSchedule:
             return []
         out = []
         next_us = self._next_us
+        earliest = t_us + 1 if not next_us else None
         for mid, at_us in next_us.items():
             if at_us <= t_us:
                 out.append(mid)
                 interval = self.interval_us[mid]
-                nxt = at_us + interval
-                next_us[mid] = nxt if nxt > t_us else t_us + interval
-        self._earliest_us = min(next_us.values(), default=t_us + 1)
+                at_us += interval
+                if at_us <= t_us:
+                    at_us = t_us + interval
+                next_us[mid] = at_us
+            if earliest is None or at_us < earliest:
+                earliest = at_us
+        self._earliest_us = earliest
         return out
 
 

@@ -127,6 +127,9 @@ class Simulation:
         self._z_imu, self._z_est = np.zeros((n, 12)), np.zeros((n, 12))
         self._force, self._imu = np.zeros((n, 3)), np.zeros((n, 6))
         self._est = np.zeros((n, ESTIMATE_ROW))
+        # each vehicle's draws into its rows of _z_imu and _z_est, from its own generators
+        self._draws = [(imu.rng.standard_normal, z_imu, err.rng.standard_normal, z_est)
+                       for imu, z_imu, err, z_est in zip(self.imus, self._z_imu, self.estimate_errors, self._z_est)]
         self._sensor_dt_s: float | None = None
 
         # compile (or load from cache) the physics kernel now, not in the first period
@@ -347,7 +350,6 @@ class Simulation:
         vehicle's leaves without waiting for the others')."""
         v_before, q_before = self._before
         dt_s = self.tick_us * 1e-6
-        n = len(self.vehicles)
         if self._sensor_dt_s != dt_s:
             self._sensor_dt_s = dt_s
             noise = self.imus[0].noise
@@ -355,9 +357,9 @@ class Simulation:
             self._imu_coeffs = np.array([noise.accel_noise_density / root, noise.gyro_noise_density / root,
                                          noise.accel_bias_random_walk * root, noise.gyro_bias_random_walk * root])
             self._phi, self._gain = self.estimate_errors[0].coefficients(dt_s)
-        for i in range(n):
-            self.imus[i].rng.standard_normal(out=self._z_imu[i])
-            self.estimate_errors[i].rng.standard_normal(out=self._z_est[i])
+        for draw_imu, z_imu, draw_est, z_est in self._draws:
+            draw_imu(out=z_imu)
+            draw_est(out=z_est)
         sense_fleet(self.X, v_before, q_before, self._origins, dt_s, GRAVITY_M_S2, self._accel_bias, self._gyro_bias,
                     self._z_imu, self._imu_coeffs, self._est_e, self._z_est, self._phi, self._gain, self._force,
                     self._imu, self._est)
