@@ -4,7 +4,8 @@ One `step()` is one control period: every autopilot reads its estimate and
 commands its rotors (`tick(i)` runs one ahead of the others when its inputs are in),
 the physics advances `physics_steps_per_tick` RK4 steps, then each vehicle's IMU
 is sampled and its autopilot estimate formed from the new truth, all vehicles in
-one compiled call (`sitl.sensors.fleet_step`). The IMU sees what a delta-velocity / delta-angle IMU integrates over
+one compiled call (`sitl.sensors.fleet_step`), and every battery stepped in another
+(`sitl.dynamics.battery`). The IMU sees what a delta-velocity / delta-angle IMU integrates over
 the period: the mean rate Log(q0^-1 q1) / T and the mean specific force
 (v1 - v0) / T - g expressed at the mid-period attitude. With a payload the
 vehicles and the payload are one coupled system (`sitl.dynamics.cables`). Time is
