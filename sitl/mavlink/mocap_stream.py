@@ -14,6 +14,7 @@ from numba import njit
 from pymavlink.dialects.v20 import common as mavlink
 
 from sitl.mavlink.compiled_streams import layout, write_frame
+from sitl.sensors.mocap import BodyId
 
 MESSAGE = mavlink.MAVLink_att_pos_mocap_message
 N_VALUES = 1 + 4 + 3 + 21  # time_usec, q, x, y, z, covariance (declaration order)
@@ -55,23 +56,23 @@ class MocapFrameWriter:
 
     def __init__(self, cov: np.ndarray):
         self.cov = cov
-        self._seq: dict[tuple[int, int], int] = {}
-        self._ids: list[tuple[int, int]] = []
+        self._seq: dict[BodyId, int] = {}
+        self._bodies: tuple[BodyId, ...] = ()
         self._sys_ids = self._comp_ids = np.zeros(0, dtype=np.int64)
         self.buf = np.zeros(0, dtype=np.uint8)
         self.ends = np.zeros(0, dtype=np.int64)
 
-    def frames(self, capture_us: int, ids: list[tuple[int, int]], poses: np.ndarray) -> list[bytes]:
-        """One frame per body (ids[k]: its system and component id; poses[k] its pose)."""
-        n = len(ids)
-        if ids != self._ids:  # the bodies seen change only with a fault
-            self._ids = list(ids)
-            self._sys_ids = np.array([i[0] for i in ids], dtype=np.int64)
-            self._comp_ids = np.array([i[1] for i in ids], dtype=np.int64)
+    def frames(self, capture_us: int, bodies: tuple[BodyId, ...], poses: np.ndarray) -> list[bytes]:
+        """One frame per body (poses[k]: bodies[k]'s pose), from the body's system id and component."""
+        n = len(bodies)
+        if bodies != self._bodies:  # the bodies seen change only with a fault
+            self._bodies = bodies
+            self._sys_ids = np.array([b.sys_id for b in bodies], dtype=np.int64)
+            self._comp_ids = np.array([b.comp_id for b in bodies], dtype=np.int64)
             self.buf, self.ends = np.zeros(n * FRAME_BYTES, dtype=np.uint8), np.zeros(n, dtype=np.int64)
-        seqs = [self._seq.get(i, 0) for i in ids]
-        for i, s in zip(ids, seqs):
-            self._seq[i] = (s + 1) % 256
+        seqs = [self._seq.get(b, 0) for b in bodies]
+        for b, s in zip(bodies, seqs):
+            self._seq[b] = (s + 1) % 256
         end = encode_mocap_frames(capture_us, poses, self._sys_ids, self._comp_ids, np.array(seqs, dtype=np.int64),
                                   self.cov, self.buf, self.ends)
         data = self.buf[:end].tobytes()

@@ -112,18 +112,16 @@ class StreamSchedule:
             return []
         out = []
         next_us = self._next_us
-        earliest = t_us + 1 if not next_us else None
+        earliest = None  # of the times after this pass (none: no stream left)
         for mid, at_us in next_us.items():
             if at_us <= t_us:
                 out.append(mid)
                 interval = self.interval_us[mid]
-                at_us += interval
-                if at_us <= t_us:
-                    at_us = t_us + interval
-                next_us[mid] = at_us
+                nxt = at_us + interval
+                at_us = next_us[mid] = nxt if nxt > t_us else t_us + interval
             if earliest is None or at_us < earliest:
                 earliest = at_us
-        self._earliest_us = earliest
+        self._earliest_us = t_us + 1 if earliest is None else earliest
         return out
 
 

@@ -279,7 +279,7 @@ class Fleet:
     def _send_mocap(self, captures: list[MocapCapture]) -> None:
         """One ATT_POS_MOCAP per body and capture, from the body's system id and component (docs/mocap.md)."""
         for c in captures:
-            for frame in self._mocap_frames.frames(c.capture_us, [(b.sys_id, b.comp_id) for b in c.bodies], c.poses):
+            for frame in self._mocap_frames.frames(c.capture_us, c.bodies, c.poses):
                 self.mocap_link.queue(frame)
         self.mocap_link.flush()  # (with nothing queued: what an impaired link holds may be due)
 

@@ -31,7 +31,7 @@ from sitl.runtime.setup import CableSetup, PayloadSetup, VehicleSetup
 from sitl.runtime.simulation import Simulation
 from sitl.scenario import SimSettings, default_scenario
 from sitl.sensors.fleet_step import sense_fleet
-from sitl.sensors.mocap import add_noise
+from sitl.sensors.mocap import BodyId, add_noise
 
 KERNELS = (quad.step_fleet, quad.rotation_matrix, quad.rotor_wrench, cables.step_coupled, sense_fleet, battery_fleet,
            cascade_fleet, compiled_streams.encode_frames, add_noise, encode_mocap_frames, fixed_time_step)
@@ -69,7 +69,7 @@ def compile_kernels() -> KernelReport:
     compiled_streams.FrameWriter().frames(np.zeros(compiled_streams.N_R), [0], 0, 1, 1)  # the telemetry's
     poses = np.array([[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]])
     add_noise(poses, np.zeros((1, 6)), 0.0, 0.0, poses)  # the motion capture's
-    MocapFrameWriter(covariance(0.0, 0.0)).frames(0, [(1, 25)], poses)
+    MocapFrameWriter(covariance(0.0, 0.0)).frames(0, (BodyId(1),), poses)
     q = (1.0, 0.0, 0.0, 0.0)
     fixed_time_step(np.zeros(N_S), q, (0.0, 0.0, 0.0), q, np.ones(N_K), 0.004)  # paper 000's attitude law's
     return KernelReport(time.perf_counter() - t0, sum(sum(k.stats.cache_misses.values()) for k in KERNELS),

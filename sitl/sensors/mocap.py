@@ -22,7 +22,7 @@ import numpy as np
 from numba import njit
 
 from sitl.schema import Bool, Int, Real, Schema, described, integer, real
-from sitl.rotation import Quat, Vec3, q_mul, q_normalize
+from sitl.rotation import q_mul, q_normalize
 
 COMPONENT_BASE = 25  # MAV_COMP_ID_USER1
 
@@ -53,14 +53,6 @@ class BodyId:
         return COMPONENT_BASE + self.part
 
 
-@dataclass(frozen=True)
-class MocapPose:
-    capture_us: int
-    body: BodyId
-    position_ned_m: Vec3
-    q: Quat  # body FRD -> world NED
-
-
 @dataclass(frozen=True, eq=False)
 class MocapCapture:
     """Every body seen at one instant, with the mocap's noise: poses[k] is bodies[k]'s position
@@ -69,10 +61,6 @@ class MocapCapture:
     capture_us: int
     bodies: tuple[BodyId, ...]
     poses: np.ndarray  # (len(bodies), 7)
-
-    def pose(self, k: int) -> MocapPose:
-        p = self.poses[k].tolist()
-        return MocapPose(self.capture_us, self.bodies[k], (p[0], p[1], p[2]), (p[3], p[4], p[5], p[6]))
 
 
 class Mocap:

@@ -10,11 +10,12 @@ from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
 from sitl.mavlink.mocap_stream import MocapFrameWriter, covariance
+from sitl.sensors.mocap import BodyId
 
 coord = st.floats(-1e4, 1e4, allow_nan=False)
 unit = st.floats(-1.0, 1.0, allow_nan=False)
 pose = st.tuples(coord, coord, coord, unit, unit, unit, unit)
-body = st.tuples(st.integers(1, 255), st.integers(25, 30))
+body = st.builds(BodyId, st.integers(1, 255), st.integers(0, 5))
 
 
 def pymavlink_frame(capture_us, p, cov, seq, sys_id, comp_id) -> bytes:
@@ -30,11 +31,10 @@ def pymavlink_frame(capture_us, p, cov, seq, sys_id, comp_id) -> bytes:
 def test_every_mocap_frame_is_pymavlinks(captures, sigma_p, sigma_a):
     cov = covariance(sigma_p ** 2, sigma_a ** 2)
     writer = MocapFrameWriter(cov)
-    seq: dict[tuple[int, int], int] = {}
+    seq: dict[BodyId, int] = {}
     for capture_us, seen in captures:
-        ids = [b for b, _ in seen]
-        frames = writer.frames(capture_us, ids, np.array([p for _, p in seen]))
+        frames = writer.frames(capture_us, tuple(b for b, _ in seen), np.array([p for _, p in seen]))
         assert len(frames) == len(seen)
         for (b, p), frame in zip(seen, frames):
-            assert frame == pymavlink_frame(capture_us, p, cov.tolist(), seq.get(b, 0), *b)
+            assert frame == pymavlink_frame(capture_us, p, cov.tolist(), seq.get(b, 0), b.sys_id, b.comp_id)
             seq[b] = (seq.get(b, 0) + 1) % 256

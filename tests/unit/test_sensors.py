@@ -59,17 +59,18 @@ def test_mocap_rate_latency_and_noise():
     for k in range(2500):  # 10 s at 250 Hz
         t_us = k * 4000
         for capture in mocap.update(t_us, bodies, truth):
-            released.append((t_us, capture.pose(0)))
+            released.append((t_us, capture))
     assert len(released) == pytest.approx(1000, abs=2)
-    delays = {t - p.capture_us for t, p in released}
+    delays = {t - c.capture_us for t, c in released}
     assert delays <= {12_000, 16_000} and min(delays) >= 12_000  # delivered at the first tick after the latency
-    pos = np.array([p.position_ned_m for _, p in released])
+    pos = np.array([c.poses[0, :3] for _, c in released])
     assert pos.mean(axis=0) == pytest.approx([1.0, 2.0, -3.0], abs=3e-4)
     assert pos.std(axis=0) == pytest.approx([0.002] * 3, rel=0.1)
-    angles = [2.0 * math.acos(min(1.0, abs(q_mul(q_conj((1.0, 0.0, 0.0, 0.0)), p.q)[0]))) for _, p in released]
+    angles = [2.0 * math.acos(min(1.0, abs(q_mul(q_conj((1.0, 0.0, 0.0, 0.0)), tuple(c.poses[0, 3:]))[0])))
+              for _, c in released]
     # a rotation with independent N(0, s^2) components has an angle with RMS s sqrt(3)
     assert np.sqrt(np.mean(np.square(angles))) == pytest.approx(math.radians(0.5) * math.sqrt(3), rel=0.1)
-    assert released[0][1].body.comp_id == 25
+    assert released[0][1].bodies[0].comp_id == 25
 
 
 def test_the_mocap_noise_kernel_is_the_rotation_helpers_bit_for_bit():
