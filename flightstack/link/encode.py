@@ -10,22 +10,23 @@ from typing import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from flightstack.link import frames
+from flightstack.link import frames, wire
 from flightstack.topics import AttitudeThrust
 
 AUTOPILOT = mavlink.MAV_COMP_ID_AUTOPILOT1
 #: SET_ATTITUDE_TARGET type_mask: body rates ignored, attitude and thrust used (as MAVSDK's attitude offboard)
 ATTITUDE_AND_THRUST = 0b0000_0111
+SET_ATTITUDE_TARGET = mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET
 NAN = float("nan")
 
 
-def attitude_target(stamp_ms: int, target: int, sp: AttitudeThrust) -> mavlink.MAVLink_message:
-    """SET_ATTITUDE_TARGET; stamp_ms is the newest telemetry time answered (the lockstep handshake)."""
+def attitude_target(stamp_ms: int, target: int, sp: AttitudeThrust) -> wire.Payload:
+    """SET_ATTITUDE_TARGET; stamp_ms is the newest telemetry time answered (the lockstep handshake).
+    As a `wire.Payload` (every period and vehicle): time_boot_ms, q, the body rates, thrust,
+    target system and component, type_mask."""
     q = frames.q_enu_flu_to_ned_frd(sp.q_enu_flu)
     thrust = min(1.0, max(0.0, float(sp.thrust)))
-    return mavlink.MAVLink_set_attitude_target_message(
-        stamp_ms, target, AUTOPILOT, ATTITUDE_AND_THRUST, list(q), 0.0, 0.0, 0.0, thrust
-    )
+    return wire.Payload(SET_ATTITUDE_TARGET, (stamp_ms, *q, 0.0, 0.0, 0.0, thrust, target, AUTOPILOT, ATTITUDE_AND_THRUST))
 
 
 #: SET_POSITION_TARGET_LOCAL_NED type_mask: position only (velocity, acceleration, yaw, yaw rate ignored)

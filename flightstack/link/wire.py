@@ -5,7 +5,8 @@ array length and CRC extra, and the messages these functions return or take are 
 objects. What is skipped is its per-byte parser state machine (~40 us a frame here) and its
 packing machinery: a datagram from the SITL holds whole frames, so `read_datagram` splits it
 at the frames' length bytes, checks each CRC (fastcrc, as pymavlink uses it) and unpacks the
-payload with the class's own struct; `pack` builds a frame from a message object the way
+payload with the class's own struct; `pack` builds a frame from a message object, or from a
+`Payload` (its values without the object: the setpoint sent every period), the way
 `MAVLink_message._pack` does (trailing zeros of the payload stripped, CRC extra, unsigned). A
 text field is packed from the bytes pymavlink keeps raw (`_<name>_raw`) and decoded trimmed of
 its trailing NULs, as pymavlink's own `pack` and `decode` do.
@@ -27,6 +28,7 @@ from __future__ import annotations
 
 import struct
 from operator import attrgetter, itemgetter
+from typing import NamedTuple
 
 from fastcrc.crc16 import mcrf4xx
 from pymavlink.dialects.v20 import common as mavlink
@@ -37,6 +39,16 @@ _MAGIC_V2 = mavlink.PROTOCOL_MARKER_V2
 _OVERHEAD = 12  # header 10 + CRC 2
 _SIGNED = mavlink.MAVLINK_IFLAG_SIGNED
 _SIGNATURE_LEN = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN
+
+
+class Payload(NamedTuple):
+    """A message to send as its payload's values, flat and in wire order (as its class's struct
+    packs them: an array's items in its place, a text field as bytes): `pack` frames it without
+    a pymavlink object, whose constructor and attribute reads cost ~3.5 us of a setpoint's 6
+    (`flightstack.link.encode.attitude_target`: every period and vehicle)."""
+
+    msgid: int
+    values: tuple
 
 
 class View(tuple):
@@ -176,8 +188,8 @@ def read_datagram(data: bytes, views: bool = False) -> list | None:
     return out
 
 
-def pack(msg: mavlink.MAVLink_message, seq: int, sys_id: int, comp_id: int) -> bytes:
-    """The unsigned MAVLink 2 frame `msg.pack(mav)` gives for a MAVLink(seq, sys_id, comp_id)."""
+def as_payload(msg: mavlink.MAVLink_message) -> Payload:
+    """msg as a `Payload`."""
     c = _CODECS[msg._header.msgId]  # (not msg.id: a field of some messages)
     values = c.values(msg)
     if c.arrays:
@@ -185,7 +197,15 @@ def pack(msg: mavlink.MAVLink_message, seq: int, sys_id: int, comp_id: int) -> b
         for start, end, array in c.runs:
             flat += values[start] if array else values[start:end]
         values = flat
-    payload = c.unpacker.pack(*values)
+    return Payload(c.msgid, tuple(values))
+
+
+def pack(msg: mavlink.MAVLink_message | Payload, seq: int, sys_id: int, comp_id: int) -> bytes:
+    """The unsigned MAVLink 2 frame `msg.pack(mav)` gives for a MAVLink(seq, sys_id, comp_id)
+    (of a `Payload`: that of the message it holds)."""
+    p = msg if type(msg) is Payload else as_payload(msg)
+    c = _CODECS[p.msgid]
+    payload = c.unpacker.pack(*p.values)
     payload = payload.rstrip(b"\0") or payload[:1]  # MAVLink 2 drops trailing zeros, keeps one byte
     body = _HEADER.pack(_MAGIC_V2, len(payload), 0, 0, seq, sys_id, comp_id, c.msgid & 0xFFFF, c.msgid >> 16) + payload
     return body + _CRC.pack(mcrf4xx(c.crc_extra, mcrf4xx(body[1:], 0xFFFF)))

@@ -18,7 +18,9 @@ from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
 from flightstack.link import decode as companion_decode
+from flightstack.link import encode, frames
 from flightstack.link import wire as companion_wire
+from flightstack.topics import AttitudeThrust
 from gcs import frames as gcs_frames
 from sitl.mavlink import wire as sitl_wire
 
@@ -65,6 +67,36 @@ def test_pack_is_pymavlinks_frame(wire, msg, seq, sys_id, comp_id):
     mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=comp_id)
     mav.seq = seq
     assert wire.pack(msg, seq, sys_id, comp_id) == msg.pack(mav)
+
+
+@settings(max_examples=300, deadline=None)
+@given(msg=messages(ALL), seq=st.integers(0, 255), sys_id=st.integers(1, 255), comp_id=st.integers(0, 255))
+def test_a_payload_packs_as_its_message(msg, seq, sys_id, comp_id):
+    """The companion sends some messages as `wire.Payload`s, without pymavlink's objects."""
+    mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=comp_id)
+    mav.seq = seq
+    p = companion_wire.as_payload(msg)
+    assert companion_wire.pack(companion_wire.Payload(p.msgid, p.values), seq, sys_id, comp_id) == msg.pack(mav)
+
+
+unit = st.floats(-1.0, 1.0, allow_nan=False)
+
+
+@settings(max_examples=300, deadline=None)
+@given(stamp=st.integers(0, 2**32 - 1), target=st.integers(1, 255), q=st.tuples(unit, unit, unit, unit),
+       thrust=st.floats(-1.0, 2.0, allow_nan=False), seq=st.integers(0, 255))
+def test_the_setpoint_encoder_writes_pymavlinks_frame(stamp, target, q, thrust, seq):
+    """encode.attitude_target's hand-ordered payload is the frame of pymavlink's
+    SET_ATTITUDE_TARGET of the same values (q converted to NED/FRD, thrust clamped to 0..1)."""
+    n = math.sqrt(sum(c * c for c in q))
+    q_enu = np.array(q) / n if n > 0.1 else np.array((1.0, 0.0, 0.0, 0.0))
+    mav = mavlink.MAVLink(None, srcSystem=255, srcComponent=191)
+    mav.seq = seq
+    want = mavlink.MAVLink_set_attitude_target_message(
+        stamp, target, 1, encode.ATTITUDE_AND_THRUST, list(frames.q_enu_flu_to_ned_frd(q_enu)), 0.0, 0.0, 0.0,
+        min(1.0, max(0.0, thrust)))
+    got = encode.attitude_target(stamp, target, AttitudeThrust(q_enu, thrust))
+    assert companion_wire.pack(got, seq, 255, 191) == want.pack(mav)
 
 
 @WIRES
