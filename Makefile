@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml Makefile
 	$(PY) -m pip install --quiet --no-deps mavproxy==1.8.75
 	touch $@
 
-# The SITL's physics kernels compiled into numba's cache ahead of the first run (80-90 s on 2
+# The SITL's physics kernels compiled into numba's cache ahead of the first run (~50 s on 2
 # cores; again after a change to them), and the companion's estimator kernels built ahead of
 # time into one extension module (~10 s; a flight then imports no numba). A run whose cache is
 # cold compiles its kernels at its start instead, and says so. `sitl compile` itself finds

@@ -22,7 +22,7 @@ from pathlib import Path
 from gcs.progress import StatusLine
 
 #: How long a SITL that is alive may take to say "running": far longer than a cold compile of its
-#: physics kernels (80-90 s measured on 2 cores, more with the other core busy). A SITL that
+#: physics kernels (~50 s measured on 2 cores, more with the other core busy). A SITL that
 #: exits fails the run at once.
 STARTUP_TIMEOUT_S = 900.0
 

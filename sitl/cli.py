@@ -78,7 +78,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help="json (every vehicle), env (PX4_PARAM_NAME=VALUE lines, PX4's start-up reads them), "
                              "qgc (a QGroundControl parameter file)")
     params.add_argument("--vehicle", type=int, default=0, metavar="I", help="env, qgc: which vehicle (default 0)")
-    sub.add_parser("compile", help="compile the physics kernels now (80-90 s on a cold cache on 2 cores)")
+    sub.add_parser("compile", help="compile the physics kernels now (~50 s on a cold cache on 2 cores)")
     check = sub.add_parser("check", help="validate a scenario file and exit (0: valid, 2: not)")
     check.add_argument("config", type=Path)
     check.add_argument("--resolved", action="store_true",

@@ -431,13 +431,6 @@ def _constrain(X, P, Xp, Pp, cv, cl, co, taut, on_ground, dX, dXp, mu_out, ws, s
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def coupled_derivative(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground, F_ext, dX, dXp, mu_out, ws, star, decide):
-    """x' of vehicles and payload with the constraint forces of the taut cables and the ground."""
-    _free_derivative(X, W, P, Xp, Pp, on_ground, F_ext, dX, dXp)
-    _constrain(X, P, Xp, Pp, cv, cl, co, taut, on_ground, dX, dXp, mu_out, ws, star, decide)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
 def _contacts(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr, dX, dXp, dt, ws, star):
     """Decide, after a step, which cables are taut and whether the payload rests on the
     ground: the velocity-level contact problem of the module docstring, with the free
@@ -537,6 +530,35 @@ def _cable_length(X, Xp, cv, co, k):
     return math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _end_of_step(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground_arr, on_ground, F_ext, dX, dXp, dt, ws, star):
+    """The RK4 combination of the four stages into X, Xp, then the switching (module docstring):
+    which constraints act over the next step, with the free derivative at the new X in dX[0],
+    dXp[0] (on_ground: the payload's ground contact over the step just taken)."""
+    n = X.shape[0]
+    for i in range(n):
+        for j in range(quad.STATE_SIZE):
+            X[i, j] += (dt / 6.0) * (dX[0, i, j] + 2.0 * dX[1, i, j] + 2.0 * dX[2, i, j] + dX[3, i, j])
+        nq = math.sqrt(X[i, 6] ** 2 + X[i, 7] ** 2 + X[i, 8] ** 2 + X[i, 9] ** 2)
+        for j in range(6, 10):
+            X[i, j] /= nq
+    for j in range(PAYLOAD_STATE_SIZE):
+        Xp[j] += (dt / 6.0) * (dXp[0, j] + 2.0 * dXp[1, j] + 2.0 * dXp[2, j] + dXp[3, j])
+    _free_derivative(X, W, P, Xp, Pp, on_ground, F_ext, dX[0], dXp[0])
+    moved = _contacts(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr, dX[0], dXp[0], dt, ws, star)
+    if moved:
+        _project_positions(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr[0], ws)
+        _jerk(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr[0], ws)
+    if on_ground_arr[0] and Xp[2] > Pp[PP_GROUND_Z]:
+        Xp[2] = Pp[PP_GROUND_Z]  # never below the ground
+        moved = True
+    for i in range(n):
+        moved |= quad._ground_contact(X[i], P[i], F_ext[i])
+    # the free derivative just computed is still that of X unless something above moved it
+    if moved or on_ground_arr[0] != on_ground:
+        _free_derivative(X, W, P, Xp, Pp, on_ground_arr[0], F_ext, dX[0], dXp[0])
+
+
 @njit(cache=True, error_model="numpy")
 def step_coupled(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground_arr, F_ext, dt, n_steps, tension_out):
     """Advance vehicles and payload by n_steps RK4 steps of dt, in place, switching cables
@@ -557,44 +579,35 @@ def step_coupled(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground_arr, F_ext, dt, n_
                 star = False
     Xs = np.empty_like(X)
     Xps = np.empty(PAYLOAD_STATE_SIZE)
-    # k1 of the first step (afterwards the end of each step gives the next one's)
-    coupled_derivative(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground_arr[0], F_ext, dX[0], dXp[0], mu_all,
-                       ws, star, True)
-    for _ in range(n_steps):
-        on_ground = on_ground_arr[0]
-        for s in range(1, 4):
-            h = dt if s == 3 else 0.5 * dt
-            for i in range(n):
-                for j in range(quad.STATE_SIZE):
-                    Xs[i, j] = X[i, j] + h * dX[s - 1, i, j]
-            for j in range(PAYLOAD_STATE_SIZE):
-                Xps[j] = Xp[j] + h * dXp[s - 1, j]
-            coupled_derivative(Xs, W, P, Xps, Pp, cv, cl, co, taut, on_ground, F_ext, dX[s], dXp[s], mu_all,
-                               ws, star, False)
-        for i in range(n):
-            for j in range(quad.STATE_SIZE):
-                X[i, j] += (dt / 6.0) * (dX[0, i, j] + 2.0 * dX[1, i, j] + 2.0 * dX[2, i, j] + dX[3, i, j])
-            nq = math.sqrt(X[i, 6] ** 2 + X[i, 7] ** 2 + X[i, 8] ** 2 + X[i, 9] ** 2)
-            for j in range(6, 10):
-                X[i, j] /= nq
-        for j in range(PAYLOAD_STATE_SIZE):
-            Xp[j] += (dt / 6.0) * (dXp[0, j] + 2.0 * dXp[1, j] + 2.0 * dXp[2, j] + dXp[3, j])
-        # switching (module docstring): which constraints act over the next step
-        _free_derivative(X, W, P, Xp, Pp, on_ground, F_ext, dX[0], dXp[0])
-        moved = _contacts(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr, dX[0], dXp[0], dt, ws, star)
-        if moved:
-            _project_positions(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr[0], ws)
-            _jerk(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr[0], ws)
-        if on_ground_arr[0] and Xp[2] > Pp[PP_GROUND_Z]:
-            Xp[2] = Pp[PP_GROUND_Z]  # never below the ground
-            moved = True
-        for i in range(n):
-            moved |= quad._ground_contact(X[i], P[i], F_ext[i])
-        # k1 of the next step, and the multipliers (tensions) at the end of this one (the free
-        # derivative just computed is still that of X unless something above moved it)
-        if moved or on_ground_arr[0] != on_ground:
-            _free_derivative(X, W, P, Xp, Pp, on_ground_arr[0], F_ext, dX[0], dXp[0])
-        _constrain(X, P, Xp, Pp, cv, cl, co, taut, on_ground_arr[0], dX[0], dXp[0], mu_all, ws, star, True)
+    # Each step is four evaluations of the constrained derivative: the three inner RK4 stages
+    # (at Xs), then, after the step and its switching, the end of the step (at X: the next step's
+    # k1, and the multipliers, the tensions, at its end); k1 of the first step is one such end
+    # before any step. The constraint solve is called in one place for all of them: numba
+    # inlines it with everything it calls, at every place it is called from (with three, the
+    # k1 before the steps, the stages and the end of a step, this kernel's cold compile took
+    # 66 s; with one, 43 s; the same operations in the same order).
+    on_ground = on_ground_arr[0]
+    for m in range(n_steps + 1):
+        for s in range(4 if m == 0 else 1, 5):
+            if s < 4:  # an inner stage
+                if s == 1:
+                    on_ground = on_ground_arr[0]
+                h = dt if s == 3 else 0.5 * dt
+                for i in range(n):
+                    for j in range(quad.STATE_SIZE):
+                        Xs[i, j] = X[i, j] + h * dX[s - 1, i, j]
+                for j in range(PAYLOAD_STATE_SIZE):
+                    Xps[j] = Xp[j] + h * dXp[s - 1, j]
+                _free_derivative(Xs, W, P, Xps, Pp, on_ground, F_ext, dX[s], dXp[s])
+                Xa, Xpa, dXa, dXpa, ground, decide = Xs, Xps, dX[s], dXp[s], on_ground, False
+            else:  # the end of a step (m > 0), or the start (m == 0)
+                if m == 0:
+                    _free_derivative(X, W, P, Xp, Pp, on_ground, F_ext, dX[0], dXp[0])
+                else:
+                    _end_of_step(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground_arr, on_ground, F_ext, dX, dXp, dt,
+                                 ws, star)
+                Xa, Xpa, dXa, dXpa, ground, decide = X, Xp, dX[0], dXp[0], on_ground_arr[0], True
+            _constrain(Xa, P, Xpa, Pp, cv, cl, co, taut, ground, dXa, dXpa, mu_all, ws, star, decide)
     for k in range(n_cables):
         tension_out[k] = 2.0 * _cable_length(X, Xp, cv, co, k) * mu_all[k]
     tension_out[n_cables] = mu_all[n_cables]

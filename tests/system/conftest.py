@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[2]
 def physics_kernels_compiled():
     """Compile the numba kernels here (or load them from their cache), once, as `make` does
     before the tests: a SITL process that a test starts then loads them from the cache
-    within its start-up deadline instead of compiling them (80-90 s on a cold cache)."""
+    within its start-up deadline instead of compiling them (~50 s on a cold cache)."""
     from sitl.runtime.kernels import compile_kernels
 
     compile_kernels()
