@@ -75,8 +75,8 @@ def predict_through(x, t_s, samples, first, last, g):
 def _congruence(A, P, scratch):
     """P <- A P A^T in place (scratch: a work array of P's shape), skipping A's zeros: F, I - K H
     and the reset Jacobian are mostly identity. Each row's nonzero columns are listed in the first
-    pass and only they are visited in the second (the same sums in the same order: 2.1 us less
-    than testing all 15 x 15 x 15 of A's entries there)."""
+    pass and only they are visited in the second (the same sums in the same order: 2.1 us a call,
+    against 4.3 us testing all 15 x 15 x 15 of A's entries there)."""
     n = P.shape[0]
     nonzero = np.empty((n, n), np.int64)  # row i of A: its nonzero columns, ascending
     count = np.zeros(n, np.int64)

@@ -188,24 +188,32 @@ def read_datagram(data: bytes, views: bool = False) -> list | None:
     return out
 
 
-def as_payload(msg: mavlink.MAVLink_message) -> Payload:
-    """msg as a `Payload`."""
-    c = _CODECS[msg._header.msgId]  # (not msg.id: a field of some messages)
+def _flat_values(c: _Codec, msg: mavlink.MAVLink_message):
+    """msg's payload values, flat in wire order (what its struct packs)."""
     values = c.values(msg)
     if c.arrays:
         flat = []
         for start, end, array in c.runs:
             flat += values[start] if array else values[start:end]
-        values = flat
-    return Payload(c.msgid, tuple(values))
+        return flat
+    return values
+
+
+def as_payload(msg: mavlink.MAVLink_message) -> Payload:
+    """msg as a `Payload`."""
+    c = _CODECS[msg._header.msgId]  # (not msg.id: a field of some messages)
+    return Payload(c.msgid, tuple(_flat_values(c, msg)))
 
 
 def pack(msg: mavlink.MAVLink_message | Payload, seq: int, sys_id: int, comp_id: int) -> bytes:
     """The unsigned MAVLink 2 frame `msg.pack(mav)` gives for a MAVLink(seq, sys_id, comp_id)
     (of a `Payload`: that of the message it holds)."""
-    p = msg if type(msg) is Payload else as_payload(msg)
-    c = _CODECS[p.msgid]
-    payload = c.unpacker.pack(*p.values)
+    if type(msg) is Payload:
+        c, values = _CODECS[msg.msgid], msg.values
+    else:
+        c = _CODECS[msg._header.msgId]  # (not msg.id: a field of some messages)
+        values = _flat_values(c, msg)
+    payload = c.unpacker.pack(*values)
     payload = payload.rstrip(b"\0") or payload[:1]  # MAVLink 2 drops trailing zeros, keeps one byte
     body = _HEADER.pack(_MAGIC_V2, len(payload), 0, 0, seq, sys_id, comp_id, c.msgid & 0xFFFF, c.msgid >> 16) + payload
     return body + _CRC.pack(mcrf4xx(c.crc_extra, mcrf4xx(body[1:], 0xFFFF)))

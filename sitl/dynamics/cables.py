@@ -586,12 +586,10 @@ def step_coupled(X, W, P, Xp, Pp, cv, cl, co, taut, on_ground_arr, F_ext, dt, n_
     # inlines it with everything it calls, at every place it is called from (with three, the
     # k1 before the steps, the stages and the end of a step, this kernel's cold compile took
     # 66 s; with one, 43 s; the same operations in the same order).
-    on_ground = on_ground_arr[0]
     for m in range(n_steps + 1):
+        on_ground = on_ground_arr[0]  # the payload's ground contact over this step
         for s in range(4 if m == 0 else 1, 5):
             if s < 4:  # an inner stage
-                if s == 1:
-                    on_ground = on_ground_arr[0]
                 h = dt if s == 3 else 0.5 * dt
                 for i in range(n):
                     for j in range(quad.STATE_SIZE):

@@ -3,9 +3,9 @@
 The truth dynamics (`sitl.dynamics.quadrotor`, `sitl.dynamics.cables`) are numba kernels
 compiled on first use and cached on disk (in `NUMBA_CACHE_DIR` if it is set, else beside
 their sources). A cold compile of every kernel takes ~50 s on the project's 2-core
-machine (40 s of it the payload kernel's); a warm start loads every kernel in well under a second. `sitl compile` (run
-by the Makefile's install step) and the start of `sitl run` both call `compile_kernels`, so
-that a run never compiles in its first control period. Before any of them runs, the cache
+machine (~40 s of it the payload kernel's); a warm start loads every kernel in well under a
+second. `sitl compile` (run by the Makefile's install step) and the start of `sitl run` both
+call `compile_kernels`, so that a run never compiles in its first control period. Before any of them runs, the cache
 entries of those whose sources changed are emptied (`sitl.runtime.kernel_cache`: numba itself
 notices a change to a kernel's own file only).
 """

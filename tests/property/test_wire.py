@@ -75,8 +75,7 @@ def test_a_payload_packs_as_its_message(msg, seq, sys_id, comp_id):
     """The companion sends some messages as `wire.Payload`s, without pymavlink's objects."""
     mav = mavlink.MAVLink(None, srcSystem=sys_id, srcComponent=comp_id)
     mav.seq = seq
-    p = companion_wire.as_payload(msg)
-    assert companion_wire.pack(companion_wire.Payload(p.msgid, p.values), seq, sys_id, comp_id) == msg.pack(mav)
+    assert companion_wire.pack(companion_wire.as_payload(msg), seq, sys_id, comp_id) == msg.pack(mav)
 
 
 unit = st.floats(-1.0, 1.0, allow_nan=False)
